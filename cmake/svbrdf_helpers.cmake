@@ -1,0 +1,25 @@
+# svbrdf_test(NAME <name> SOURCES <files...> LIBS <targets...> [LABELS <labels...>])
+# Builds one GoogleTest binary into build/bin and registers it with ctest under its labels
+# (unit by default). Tests run from the build directory so relative outputs stay out of the tree.
+function(svbrdf_test)
+  cmake_parse_arguments(T "" "NAME;TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  if(NOT T_LABELS)
+    set(T_LABELS unit)
+  endif()
+  if(NOT T_TIMEOUT)
+    set(T_TIMEOUT 300)
+  endif()
+  add_executable(${T_NAME} ${T_SOURCES})
+  target_link_libraries(${T_NAME} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main)
+  add_test(NAME ${T_NAME} COMMAND ${T_NAME} WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
+  set_tests_properties(${T_NAME} PROPERTIES LABELS "${T_LABELS}" TIMEOUT ${T_TIMEOUT})
+endfunction()
+
+# svbrdf_library(NAME <name> SOURCES <files...> [DEPS <public targets...>] [PRIVATE_DEPS <...>])
+# One folder, one library; include paths are rooted at the repository top (#include "common/...").
+function(svbrdf_library)
+  cmake_parse_arguments(L "" "NAME" "SOURCES;DEPS;PRIVATE_DEPS" ${ARGN})
+  add_library(${L_NAME} STATIC ${L_SOURCES})
+  target_include_directories(${L_NAME} PUBLIC ${PROJECT_SOURCE_DIR})
+  target_link_libraries(${L_NAME} PUBLIC ${L_DEPS} PRIVATE ${L_PRIVATE_DEPS})
+endfunction()
