@@ -1,0 +1,11 @@
+# Pure C++ libraries (no gRPC). Each folder is one module with one library, svbrdf_<folder>.
+add_subdirectory(status)
+add_subdirectory(logging)
+add_subdirectory(camera)
+add_subdirectory(mesh)
+add_subdirectory(image)
+add_subdirectory(brdf)
+add_subdirectory(raytrace)
+add_subdirectory(render)
+add_subdirectory(formats)
+add_subdirectory(eval)

@@ -1,0 +1,1 @@
+# svbrdf_brdf: to be filled by the module's owner

@@ -1,0 +1,1 @@
+# svbrdf_camera: to be filled by the module's owner

@@ -1,0 +1,1 @@
+# svbrdf_eval: to be filled by the module's owner

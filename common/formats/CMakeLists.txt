@@ -1,0 +1,1 @@
+# svbrdf_formats: to be filled by the module's owner

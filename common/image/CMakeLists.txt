@@ -1,0 +1,1 @@
+# svbrdf_image: to be filled by the module's owner

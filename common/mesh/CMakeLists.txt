@@ -1,0 +1,1 @@
+# svbrdf_mesh: to be filled by the module's owner

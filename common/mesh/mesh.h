@@ -1,0 +1,79 @@
+// Indexed triangle mesh with optional per-vertex shading normals and named per-vertex float
+// properties (e.g. the blending weights w0..w{B-1} of the native model, ARCHITECTURE section 5).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+
+namespace svbrdf::common {
+
+// A named float attribute with one value per vertex.
+struct VertexProperty {
+  std::string name;
+  std::vector<float> values;  // size == Mesh::positions.size()
+};
+
+struct Mesh {
+  std::vector<Eigen::Vector3d> positions;  // metres, world frame
+  // Per-vertex unit normals; either empty or one per vertex.
+  std::vector<Eigen::Vector3d> normals;
+  // Counter-clockwise seen from outside (right-hand rule gives the outward normal).
+  std::vector<Eigen::Vector3i> triangles;
+  // Extra per-vertex properties, written to PLY in this order after x y z [nx ny nz].
+  std::vector<VertexProperty> vertex_properties;
+
+  size_t NumVertices() const { return positions.size(); }
+  size_t NumTriangles() const { return triangles.size(); }
+
+  // Returns the property called `name`, or nullptr.
+  const VertexProperty* FindProperty(const std::string& name) const;
+  VertexProperty* FindProperty(const std::string& name);
+
+  // OK when every index is in range, normals and properties have one entry per vertex and no
+  // position is NaN/inf. The message names the first violation.
+  absl::Status Validate() const;
+};
+
+// Unnormalised face normal (length = 2 * area).
+Eigen::Vector3d FaceNormalScaled(const Mesh& mesh, int triangle);
+
+// Area-weighted vertex normals from the faces, unit length (zero-area neighbourhoods get +z).
+std::vector<Eigen::Vector3d> ComputeVertexNormals(const Mesh& mesh);
+
+// Total surface area in square metres.
+double SurfaceArea(const Mesh& mesh);
+
+// Axis-aligned bounding box of the positions.
+struct Aabb {
+  Eigen::Vector3d min = Eigen::Vector3d::Constant(1e300);
+  Eigen::Vector3d max = Eigen::Vector3d::Constant(-1e300);
+  Eigen::Vector3d Diagonal() const { return max - min; }
+};
+Aabb BoundingBox(const Mesh& mesh);
+
+// Labels vertices by connected component (through shared triangles); returns the number of
+// components and writes one label per vertex (isolated vertices are components of their own).
+int ConnectedComponents(const Mesh& mesh, std::vector<int>* vertex_labels);
+
+// Keeps only the component with the most triangles (drops unreferenced vertices).
+Mesh LargestComponent(const Mesh& mesh);
+
+// Splits every triangle into four (midpoint subdivision); normals and properties are
+// interpolated (normals renormalised).
+Mesh SubdivideMidpoint(const Mesh& mesh);
+
+// Remeshes so that edges are about `target_edge_m` long: splits edges longer than 4/3 of it,
+// collapses edges shorter than 4/5 of it, flips edges toward valence 6 and smooths tangentially,
+// for `iterations` rounds. Properties and normals are carried over by interpolation. Keeps the
+// surface within a small fraction of the edge length of the input.
+absl::StatusOr<Mesh> RemeshToEdgeLength(const Mesh& mesh, double target_edge_m, int iterations = 5);
+
+// Mean edge length (metres) over all triangle edges.
+double MeanEdgeLength(const Mesh& mesh);
+
+}  // namespace svbrdf::common

@@ -1,0 +1,1 @@
+# svbrdf_raytrace: to be filled by the module's owner

@@ -1,0 +1,1 @@
+# svbrdf_render: to be filled by the module's owner
