@@ -1,1 +1,2 @@
-# svbrdf_brdf: to be filled by the module's owner
+svbrdf_library(NAME svbrdf_brdf SOURCES brdf.cc DEPS Eigen3::Eigen svbrdf_status)
+svbrdf_test(NAME brdf_test SOURCES brdf_test.cc LIBS svbrdf_brdf)

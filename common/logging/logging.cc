@@ -1,8 +1,8 @@
 #include "common/logging/logging.h"
 
-#include <mutex>
-
 #include <spdlog/sinks/stdout_color_sinks.h>
+
+#include <mutex>
 
 namespace svbrdf::common {
 
@@ -15,8 +15,6 @@ std::shared_ptr<spdlog::logger> GetLogger(const std::string& component) {
   return logger;
 }
 
-void SetLogLevel(const std::string& level) {
-  spdlog::set_level(spdlog::level::from_str(level));
-}
+void SetLogLevel(const std::string& level) { spdlog::set_level(spdlog::level::from_str(level)); }
 
 }  // namespace svbrdf::common

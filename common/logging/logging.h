@@ -1,10 +1,10 @@
 // One spdlog logger per component ("render", "synth", "sfm", ...), created on first use.
 #pragma once
 
+#include <spdlog/spdlog.h>
+
 #include <memory>
 #include <string>
-
-#include <spdlog/spdlog.h>
 
 namespace svbrdf::common {
 

@@ -8,9 +8,9 @@
 #include "absl/strings/str_cat.h"
 
 // Returns from the current function if `expr` (an absl::Status) is not OK.
-#define SVBRDF_RETURN_IF_ERROR(expr)              \
-  do {                                            \
-    ::absl::Status svbrdf_status_ = (expr);       \
+#define SVBRDF_RETURN_IF_ERROR(expr)                 \
+  do {                                               \
+    ::absl::Status svbrdf_status_ = (expr);          \
     if (!svbrdf_status_.ok()) return svbrdf_status_; \
   } while (0)
 
