@@ -1,1 +1,12 @@
-# Cross-process tests and the capture simulator
+# Cross-process tests and the capture simulator.
+add_subdirectory(synth)
+
+# COLMAP registers every photo of the simulator's small and demo captures.
+add_test(NAME colmap_registers_small
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sfm/colmap_registers_all.sh $<TARGET_FILE:svbrdf-synth>
+                 small ${CMAKE_BINARY_DIR}/test-work/colmap_small)
+set_tests_properties(colmap_registers_small PROPERTIES LABELS "integration" TIMEOUT 900)
+add_test(NAME colmap_registers_demo
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sfm/colmap_registers_all.sh $<TARGET_FILE:svbrdf-synth>
+                 demo ${CMAKE_BINARY_DIR}/test-work/colmap_demo)
+set_tests_properties(colmap_registers_demo PROPERTIES LABELS "integration;slow" TIMEOUT 1800)

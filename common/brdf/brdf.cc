@@ -67,6 +67,17 @@ absl::Status BasisBrdf::Validate(const LobeModel& model) const {
   return absl::OkStatus();
 }
 
+absl::Status Materials::Validate() const {
+  if (absl::Status s = model.Validate(); !s.ok()) return s;
+  if (bases.empty()) return absl::InvalidArgumentError("bases is empty: a model needs >= 1 basis");
+  for (size_t b = 0; b < bases.size(); ++b) {
+    if (absl::Status s = bases[b].Validate(model); !s.ok()) {
+      return absl::Status(s.code(), absl::StrCat("bases[", b, "].", s.message()));
+    }
+  }
+  return absl::OkStatus();
+}
+
 std::optional<BrdfAngles> MakeBrdfAngles(const Eigen::Vector3d& normal,
                                          const Eigen::Vector3d& to_light,
                                          const Eigen::Vector3d& to_viewer, double min_cos) {
@@ -190,6 +201,8 @@ double LobeSampler::SampleTheta(double u1, double* pdf_theta) const {
   *pdf_theta = bin_weight_[k] / total_ / dtheta_dx;
   return theta;
 }
+
+double LobeSampler::Albedo() const { return 2 * kPi * total_; }
 
 double LobeSampler::PdfHalfVector(double theta_h_rad) const {
   if (total_ <= 0 || theta_h_rad > model_.theta_max_rad || theta_h_rad <= 0) return 0.0;

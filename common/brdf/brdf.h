@@ -50,6 +50,13 @@ struct BasisBrdf {
   absl::Status Validate(const LobeModel& model) const;
 };
 
+// The materials of a model: shared lobe parameters plus B bases (materials.json).
+struct Materials {
+  LobeModel model;
+  std::vector<BasisBrdf> bases;
+  absl::Status Validate() const;  // "bases[1].specular[4] ..."
+};
+
 // Angles of one (n, i, o) configuration; i toward the light, o toward the viewer.
 struct BrdfAngles {
   double cos_i = 1;    // n . i, > 0
@@ -99,6 +106,9 @@ class LobeSampler {
   LobeSampler(const BasisBrdf& basis, const LobeModel& model);
   // True when the table is all zero (nothing to sample).
   bool Empty() const { return total_ <= 0; }
+  // Approximate specular albedo at normal incidence (G = F = 1): 2 pi * integral of
+  // Lum(T) cos sin dtheta. Used to choose between lobes when sampling a mixture.
+  double Albedo() const;
   // Maps u1 in [0,1) to theta_h and returns it; `pdf_theta` gets its density in theta (1/rad).
   double SampleTheta(double u1, double* pdf_theta) const;
   // Density over the solid angle of the half vector at theta_h (1/sr), phi uniform.

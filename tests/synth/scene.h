@@ -1,0 +1,109 @@
+// The capture simulator's scene description (scene.json, documented in tests/synth/README.md)
+// and its built-in presets. Parsing validates every field and names the bad one.
+#pragma once
+
+#include <Eigen/Core>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "common/brdf/brdf.h"
+
+namespace svbrdf::synth {
+
+using common::Rgb;
+
+struct ShapeSpec {
+  // "sphere", "superellipsoid", "blob", "concave" or "ply".
+  std::string type = "blob";
+  double radius_m = 0.1;                     // sphere, blob, concave: base radius
+  Eigen::Vector3d radii_m{0.1, 0.08, 0.09};  // superellipsoid
+  double exponent = 0.7;                     // superellipsoid shape exponent (1 = ellipsoid)
+  int subdivisions = 6;                      // icosphere levels: 20 * 4^n triangles
+  int octaves = 3;                           // blob: bump octaves
+  int bumps_per_octave = 6;                  // blob
+  double bump_width_deg = 35;                // blob: widest bumps
+  double bump_height = 0.12;                 // blob: relative height of the widest bumps
+  int dents = 8;                             // concave
+  double dent_depth = 0.25;                  // concave: relative depth
+  std::string ply_path;     // ply: mesh file (resolved against the scene file's folder)
+  double ply_size_m = 0.2;  // ply: rescaled so its bbox diagonal is this
+};
+
+struct BasisSpec {
+  std::string name;
+  Rgb diffuse = Rgb::Constant(0.5);
+  // Analytic lobe ("ggx" or "beckmann") with roughness alpha and normal-incidence scale, or a
+  // table given explicitly (num_bins RGB entries).
+  std::string lobe = "ggx";
+  double roughness = 0.3;
+  Rgb specular_scale = Rgb::Constant(0.04);
+  std::vector<Rgb> table;
+};
+
+struct MaterialSpec {
+  common::LobeModel model;
+  std::vector<BasisSpec> bases;
+  // Spatial layout: B smooth noise fields, soft-maxed into weights. `feature_size_m` sets the
+  // size of the regions; `detail` adds high-frequency mixing (texture for SfM to match) with
+  // cells of `detail_size_m`; `sharpness` (>= 1) sharpens region boundaries.
+  double feature_size_m = 0.04;
+  double detail_size_m = 0.004;
+  double detail_strength = 0.6;
+  double sharpness = 6;
+};
+
+struct CaptureSpec {
+  int photos = 30;
+  int width = 320;
+  int height = 240;
+  double focal_35mm = 35;     // EXIF FocalLengthIn35mmFilm; focal_px = f35 * max(w,h) / 36
+  double focal_mm = 4.3;      // EXIF FocalLength (phone-like)
+  double radial_k = 0.0;      // SIMPLE_RADIAL k of the true camera
+  double distance_min = 2.5;  // camera distance, in units of the object's bounding radius
+  double distance_max = 3.5;
+  double elevation_min_deg = -15;  // camera height as elevation above the object's equator
+  double elevation_max_deg = 55;
+  double azimuth_jitter_deg = 4;
+  double look_noise_deg = 2;        // look-at target noise, as an angle
+  double roll_deg = 8;              // random roll, uniform in +-roll
+  double exposure_variation = 0.3;  // fraction of photos with another shutter/ISO
+  double exposure_time_s = 1.0 / 60;
+  double f_number = 2.0;
+  double iso = 100;
+  Eigen::Vector3d flash_offset_m{0.012, -0.006, 0.0};  // flash in the camera frame
+  double flash_falloff_exponent = 0;                   // cos^p beam
+  // Exposure target: a white Lambertian facing the camera at the mean distance maps to this.
+  double target_white = 0.9;
+  double vignetting = 0;       // 1 - v * (r / r_corner)^2 falloff
+  double shot_noise = 0.0005;  // variance per unit signal at ISO 100
+  double read_noise = 0.002;   // standard deviation, linear units
+  int jpeg_quality = 92;
+  int supersampling = 2;
+  std::string make = "SynthCam";
+  std::string model = "Flash One";
+};
+
+struct SceneSpec {
+  unsigned seed = 1;
+  ShapeSpec shape;
+  MaterialSpec materials;
+  CaptureSpec capture;
+};
+
+// Parses a scene.json file. Errors name the file and the field ("scene.json: shape.radius_m must
+// be > 0, got -1").
+absl::StatusOr<SceneSpec> ReadSceneFile(const std::string& path);
+// Parses JSON text; `source` names it in errors. `base_dir` resolves relative ply paths.
+absl::StatusOr<SceneSpec> ParseScene(const std::string& json_text, const std::string& source,
+                                     const std::string& base_dir = ".");
+// Presets: "tiny", "small", "demo", "bench". Unknown names list the known ones.
+absl::StatusOr<SceneSpec> PresetScene(const std::string& name);
+std::vector<std::string> PresetNames();
+// The scene as JSON (all fields, defaults filled in), e.g. to store beside the output.
+std::string SceneToJson(const SceneSpec& scene);
+// Checks ranges; names the bad field.
+absl::Status ValidateScene(const SceneSpec& scene);
+
+}  // namespace svbrdf::synth

@@ -1,0 +1,346 @@
+#include "tests/synth/synth.h"
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <numbers>
+#include <random>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "common/image/image_io.h"
+#include "common/logging/logging.h"
+#include "common/mesh/ply.h"
+#include "common/render/render.h"
+#include "common/shapes/shapes.h"
+#include "common/status/status_macros.h"
+
+namespace svbrdf::synth {
+namespace {
+
+namespace fs = std::filesystem;
+using common::Camera;
+using common::CameraModel;
+using common::Mesh;
+using common::Rigid3d;
+constexpr double kPi = std::numbers::pi;
+constexpr double kDegToRad = kPi / 180.0;
+
+// Deterministic lattice hash -> [-1, 1].
+double LatticeValue(int64_t x, int64_t y, int64_t z, uint64_t salt) {
+  uint64_t h = static_cast<uint64_t>(x) * 0x9E3779B185EBCA87ULL ^
+               static_cast<uint64_t>(y) * 0xC2B2AE3D27D4EB4FULL ^
+               static_cast<uint64_t>(z) * 0x165667B19E3779F9ULL ^ salt * 0x27D4EB2F165667C5ULL;
+  h ^= h >> 29;
+  h *= 0xBF58476D1CE4E5B9ULL;
+  h ^= h >> 32;
+  return (h >> 11) * 0x1.0p-53 * 2.0 - 1.0;
+}
+
+// Smooth 3D value noise in [-1, 1] with unit lattice spacing.
+double ValueNoise(const Eigen::Vector3d& p, uint64_t salt) {
+  const Eigen::Vector3d f = p.array().floor();
+  const Eigen::Vector3d t = p - f;
+  const Eigen::Vector3d s = t.array() * t.array() * (3.0 - 2.0 * t.array());  // smoothstep
+  const int64_t x = static_cast<int64_t>(f.x()), y = static_cast<int64_t>(f.y()),
+                z = static_cast<int64_t>(f.z());
+  double v = 0;
+  for (int dz = 0; dz < 2; ++dz) {
+    for (int dy = 0; dy < 2; ++dy) {
+      for (int dx = 0; dx < 2; ++dx) {
+        const double w =
+            (dx ? s.x() : 1 - s.x()) * (dy ? s.y() : 1 - s.y()) * (dz ? s.z() : 1 - s.z());
+        v += w * LatticeValue(x + dx, y + dy, z + dz, salt);
+      }
+    }
+  }
+  return v;
+}
+
+double Fbm(const Eigen::Vector3d& p, uint64_t salt, int octaves) {
+  double v = 0, amp = 1, norm = 0;
+  for (int o = 0; o < octaves; ++o) {
+    v += amp * ValueNoise(p * std::pow(2.0, o), salt + 131 * o);
+    norm += amp;
+    amp *= 0.5;
+  }
+  return v / norm;
+}
+
+absl::StatusOr<Mesh> BuildShape(const SceneSpec& scene) {
+  const ShapeSpec& s = scene.shape;
+  Mesh mesh;
+  if (s.type == "sphere") {
+    mesh = common::MakeIcosphere(s.radius_m, s.subdivisions);
+  } else if (s.type == "superellipsoid") {
+    mesh = common::MakeSuperellipsoid(s.radii_m, s.exponent, s.subdivisions);
+  } else if (s.type == "blob") {
+    mesh = common::MakeBlob(s.radius_m,
+                            common::RandomBumps(scene.seed, s.octaves, s.bumps_per_octave,
+                                                s.bump_width_deg * kDegToRad, s.bump_height),
+                            s.subdivisions);
+  } else if (s.type == "concave") {
+    mesh = common::MakeConcave(s.radius_m, s.dents, s.dent_depth, s.subdivisions);
+  } else if (s.type == "ply") {
+    auto read = common::ReadPly(s.ply_path);
+    if (!read.ok()) {
+      return common::Annotate(read.status(), "shape.ply_path");
+    }
+    mesh = std::move(*read);
+    mesh.vertex_properties.clear();
+    if (mesh.NumTriangles() == 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("shape.ply_path: ", s.ply_path, " has no triangles; give a surface mesh"));
+    }
+    const common::Aabb box = common::BoundingBox(mesh);
+    const double scale = s.ply_size_m / std::max(box.Diagonal().norm(), 1e-12);
+    for (auto& p : mesh.positions) p *= scale;
+    if (mesh.normals.size() != mesh.positions.size())
+      mesh.normals = common::ComputeVertexNormals(mesh);
+  } else {
+    return absl::InvalidArgumentError(absl::StrCat("shape.type \"", s.type, "\" is not supported"));
+  }
+  // Centre the object at the origin.
+  const common::Aabb box = common::BoundingBox(mesh);
+  const Eigen::Vector3d centre = 0.5 * (box.min + box.max);
+  for (auto& p : mesh.positions) p -= centre;
+  return mesh;
+}
+
+common::Materials BuildMaterials(const MaterialSpec& spec) {
+  common::Materials m;
+  m.model = spec.model;
+  for (const BasisSpec& b : spec.bases) {
+    common::BasisBrdf basis;
+    basis.diffuse = b.diffuse;
+    basis.specular = b.table.empty()
+                         ? common::TabulateLobe(b.lobe == "ggx" ? common::AnalyticLobe::kGgx
+                                                                : common::AnalyticLobe::kBeckmann,
+                                                b.roughness, b.specular_scale, m.model)
+                         : b.table;
+    m.bases.push_back(std::move(basis));
+  }
+  return m;
+}
+
+// Soft-maxed noise fields: smooth regions plus high-frequency mixing for texture.
+void AssignWeights(const MaterialSpec& spec, unsigned seed, Mesh* mesh) {
+  const size_t nb = spec.bases.size(), nv = mesh->NumVertices();
+  std::vector<common::VertexProperty> props(nb);
+  for (size_t b = 0; b < nb; ++b) {
+    props[b].name = absl::StrCat("w", b);
+    props[b].values.resize(nv);
+  }
+  std::vector<double> field(nb);
+  for (size_t v = 0; v < nv; ++v) {
+    const Eigen::Vector3d& p = mesh->positions[v];
+    double max_field = -1e300;
+    for (size_t b = 0; b < nb; ++b) {
+      const uint64_t salt = seed * 1000003ULL + b * 7919ULL;
+      field[b] = Fbm(p / spec.feature_size_m, salt, 3) +
+                 spec.detail_strength * Fbm(p / spec.detail_size_m, salt + 17, 2);
+      max_field = std::max(max_field, field[b]);
+    }
+    double sum = 0;
+    for (size_t b = 0; b < nb; ++b) {
+      field[b] = std::exp(spec.sharpness * (field[b] - max_field));
+      sum += field[b];
+    }
+    for (size_t b = 0; b < nb; ++b) props[b].values[v] = static_cast<float>(field[b] / sum);
+  }
+  mesh->vertex_properties = std::move(props);
+}
+
+struct Shot {
+  Rigid3d cam_from_world;
+  PhotoExposure exposure;
+};
+
+// Camera path: a ring around the object with a slow up-and-down, jittered like a hand-held
+// walk-around; distances, look-at target and roll vary per shot.
+std::vector<Shot> PlanShots(const SceneSpec& scene, double bounding_radius) {
+  const CaptureSpec& c = scene.capture;
+  std::mt19937 rng(scene.seed * 7 + 3);
+  std::uniform_real_distribution<double> u01(0, 1);
+  std::normal_distribution<double> gauss(0, 1);
+  std::vector<Shot> shots;
+  for (int k = 0; k < c.photos; ++k) {
+    const double azimuth = 2 * kPi * k / c.photos + c.azimuth_jitter_deg * kDegToRad * gauss(rng);
+    const double wave = 0.5 + 0.5 * std::sin(2 * kPi * 2.5 * k / c.photos + 0.7);
+    const double elevation =
+        (c.elevation_min_deg + (c.elevation_max_deg - c.elevation_min_deg) *
+                                   std::clamp(wave + 0.1 * gauss(rng), 0.0, 1.0)) *
+        kDegToRad;
+    const double distance =
+        bounding_radius * (c.distance_min + (c.distance_max - c.distance_min) * u01(rng));
+    const Eigen::Vector3d eye =
+        distance * Eigen::Vector3d(std::cos(elevation) * std::cos(azimuth),
+                                   std::cos(elevation) * std::sin(azimuth), std::sin(elevation));
+    const Eigen::Vector3d target = distance * std::tan(c.look_noise_deg * kDegToRad) *
+                                   Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)) /
+                                   std::sqrt(3.0);
+    const double roll = c.roll_deg * kDegToRad * (2 * u01(rng) - 1);
+    Shot shot;
+    shot.cam_from_world = common::LookAt(eye, target, Eigen::Vector3d::UnitZ(), roll);
+    shot.exposure = {c.exposure_time_s, c.f_number, c.iso};
+    if (u01(rng) < c.exposure_variation) {
+      switch (static_cast<int>(u01(rng) * 3)) {
+        case 0:
+          shot.exposure.iso *= 2;
+          break;
+        case 1:
+          shot.exposure.exposure_time_s /= 2;
+          break;
+        default:
+          shot.exposure.exposure_time_s *= 2;
+          break;
+      }
+    }
+    shots.push_back(shot);
+  }
+  return shots;
+}
+
+double BoundingRadius(const Mesh& mesh) {
+  double r = 0;
+  for (const auto& p : mesh.positions) r = std::max(r, p.norm());
+  return r;
+}
+
+std::string PhotoName(int k) { return absl::StrFormat("IMG_%04d.jpg", k + 1); }
+
+}  // namespace
+
+absl::StatusOr<common::NativeModel> BuildTruth(const SceneSpec& scene) {
+  SVBRDF_RETURN_IF_ERROR(ValidateScene(scene));
+  SVBRDF_ASSIGN_OR_RETURN(Mesh mesh, BuildShape(scene));
+  AssignWeights(scene.materials, scene.seed, &mesh);
+  common::NativeModel truth;
+  truth.materials = BuildMaterials(scene.materials);
+  for (const BasisSpec& b : scene.materials.bases) truth.basis_names.push_back(b.name);
+
+  const CaptureSpec& c = scene.capture;
+  const double radius = BoundingRadius(mesh);
+  Camera camera;
+  camera.camera_id = 1;
+  camera.model = CameraModel::kSimpleRadial;
+  camera.width = c.width;
+  camera.height = c.height;
+  const double focal_px = c.focal_35mm * std::max(c.width, c.height) / 36.0;
+  camera.params = {focal_px, c.width / 2.0, c.height / 2.0, c.radial_k};
+
+  common::SparseModel sparse;
+  sparse.cameras[1] = camera;
+  const std::vector<Shot> shots = PlanShots(scene, radius);
+  for (int k = 0; k < c.photos; ++k) {
+    common::Image image;
+    image.image_id = k + 1;
+    image.camera_id = 1;
+    image.name = PhotoName(k);
+    image.cam_from_world = shots[k].cam_from_world;
+    sparse.images[image.image_id] = image;
+  }
+  truth.cameras = std::move(sparse);
+
+  // Flash: exposed so that a white Lambertian facing the camera at the mean distance reaches
+  // target_white at the base exposure: s * (1/pi) * I / d^2 = target.
+  common::Flash flash;
+  flash.position_in_cam = c.flash_offset_m;
+  flash.falloff_exponent = c.flash_falloff_exponent;
+  const double d_mean = radius * 0.5 * (c.distance_min + c.distance_max);
+  const double s_base = PhotoExposure{c.exposure_time_s, c.f_number, c.iso}.Scale();
+  flash.intensity = common::Rgb::Constant(c.target_white * kPi * d_mean * d_mean / s_base);
+  truth.flash = flash;
+  truth.mesh = std::move(mesh);
+  return truth;
+}
+
+absl::StatusOr<SynthSummary> Synthesize(const SceneSpec& scene, const std::string& out_dir,
+                                        const std::function<void(int, int)>& progress) {
+  auto log = common::GetLogger("synth");
+  SVBRDF_ASSIGN_OR_RETURN(common::NativeModel truth, BuildTruth(scene));
+  const fs::path root(out_dir), photos = root / "photos";
+  std::error_code ec;
+  fs::create_directories(photos, ec);
+  if (ec)
+    return absl::InternalError(absl::StrCat(photos.string(), ": cannot create: ", ec.message()));
+  SVBRDF_RETURN_IF_ERROR(common::WriteNativeModel((root / "truth").string(), truth));
+  {
+    std::ofstream out(root / "scene.json");
+    out << SceneToJson(scene);
+  }
+
+  SVBRDF_ASSIGN_OR_RETURN(auto renderer, common::Renderer::Create(*truth.mesh, *truth.materials));
+  const CaptureSpec& c = scene.capture;
+  const std::vector<Shot> shots = PlanShots(scene, BoundingRadius(*truth.mesh));
+  const Camera& camera = truth.cameras->cameras.at(1);
+  common::RenderOptions options;
+  options.supersampling = c.supersampling;
+  options.seed = scene.seed;
+
+  SynthSummary summary;
+  summary.vertices = static_cast<int>(truth.mesh->NumVertices());
+  summary.triangles = static_cast<int>(truth.mesh->NumTriangles());
+  const auto start = std::chrono::steady_clock::now();
+  size_t object_pixels = 0, saturated = 0;
+  const double corner2 = 0.25 * (c.width * c.width + c.height * c.height);
+  for (int k = 0; k < c.photos; ++k) {
+    const Shot& shot = shots[k];
+    const common::PointLight light = common::FlashLight(*truth.flash, shot.cam_from_world);
+    common::RenderOutput out =
+        renderer->RenderPointLight(camera, shot.cam_from_world, light, options);
+    // Sensor: exposure, vignetting, shot + read noise, clipping. Noise is seeded per photo.
+    std::mt19937 rng(scene.seed * 1315423911u + k);
+    std::normal_distribution<float> gauss(0.f, 1.f);
+    const double s = shot.exposure.Scale();
+    const double gain = shot.exposure.iso / 100.0;
+    common::FloatImage& img = out.radiance;
+    for (int y = 0; y < img.height; ++y) {
+      for (int x = 0; x < img.width; ++x) {
+        const double dx = x + 0.5 - c.width / 2.0, dy = y + 0.5 - c.height / 2.0;
+        const double vignette = 1 - c.vignetting * (dx * dx + dy * dy) / corner2;
+        bool clipped = false;
+        for (int ch = 0; ch < 3; ++ch) {
+          float& v = img.at(x, y, ch);
+          const double signal = std::max(0.0, v * s * vignette);
+          const double sigma =
+              std::sqrt(c.shot_noise * gain * signal + c.read_noise * c.read_noise);
+          const double noisy = signal + sigma * gauss(rng);
+          clipped |= noisy >= 1.0;
+          v = static_cast<float>(std::clamp(noisy, 0.0, 1.0));
+        }
+        if (out.coverage.pixels[static_cast<size_t>(y) * img.width + x] > 0) {
+          ++object_pixels;
+          saturated += clipped;
+        }
+      }
+    }
+    common::ExifData exif;
+    exif.exposure_time_s = shot.exposure.exposure_time_s;
+    exif.f_number = shot.exposure.f_number;
+    exif.iso = shot.exposure.iso;
+    exif.focal_length_mm = c.focal_mm;
+    exif.focal_length_35mm = c.focal_35mm;
+    exif.make = c.make;
+    exif.model = c.model;
+    exif.orientation = 1;
+    common::WriteOptions write;
+    write.jpeg_quality = c.jpeg_quality;
+    write.exif = exif;
+    SVBRDF_RETURN_IF_ERROR(common::WriteImage((photos / PhotoName(k)).string(), img, write));
+    ++summary.photos;
+    if (progress) progress(k + 1, c.photos);
+  }
+  summary.render_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  summary.saturated_fraction = object_pixels ? static_cast<double>(saturated) / object_pixels : 0;
+  log->info(
+      "wrote {} photos of {}x{} ({} triangles) to {} in {:.1f} s; {:.2f}% of object pixels "
+      "saturated",
+      summary.photos, c.width, c.height, summary.triangles, photos.string(), summary.render_seconds,
+      100 * summary.saturated_fraction);
+  return summary;
+}
+
+}  // namespace svbrdf::synth
