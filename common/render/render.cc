@@ -399,7 +399,9 @@ RenderOutput RenderImage(const Renderer& renderer, const Camera& camera,
       int hits = 0;
       for (int sy = 0; sy < s; ++sy) {
         for (int sx = 0; sx < s; ++sx) {
-          const Eigen::Vector2d pixel(x + (sx + Uniform(&rng)) / s, y + (sy + Uniform(&rng)) / s);
+          const double jx = options.jitter ? Uniform(&rng) : 0.5;
+          const double jy = options.jitter ? Uniform(&rng) : 0.5;
+          const Eigen::Vector2d pixel(x + (sx + jx) / s, y + (sy + jy) / s);
           const Eigen::Vector3d dir = world_from_cam.rotation * camera.CamRayFromImage(pixel);
           const auto point = renderer.Trace(eye, dir);
           if (!point) continue;

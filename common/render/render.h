@@ -65,6 +65,9 @@ class EnvironmentMap {
 struct RenderOptions {
   // S: each pixel averages S x S stratified, jittered samples (anti-aliasing).
   int supersampling = 2;
+  // Jitter each sample inside its sub-pixel cell (anti-aliasing); off puts it at the cell centre,
+  // so that an S = 1 image samples exactly the pixel centres (for closed-form comparisons).
+  bool jitter = true;
   bool shadows = true;
   // Environment lighting: samples per pixel in total (spread over the S x S sub-pixels), each
   // one light sample and one BRDF sample combined by multiple importance sampling.

@@ -1,11 +1,10 @@
 // Small helpers around absl::Status used across the project.
 #pragma once
 
-#include <string_view>
-
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/string_view.h"
 
 // Returns from the current function if `expr` (an absl::Status) is not OK.
 #define SVBRDF_RETURN_IF_ERROR(expr)                 \
@@ -28,7 +27,7 @@
 namespace svbrdf::common {
 
 // Prefixes a status message with context ("materials.json: ..."), keeping its code.
-inline absl::Status Annotate(const absl::Status& status, std::string_view context) {
+inline absl::Status Annotate(const absl::Status& status, absl::string_view context) {
   if (status.ok()) return status;
   return absl::Status(status.code(), absl::StrCat(context, ": ", status.message()));
 }
