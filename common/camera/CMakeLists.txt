@@ -1,1 +1,3 @@
-# svbrdf_camera: to be filled by the module's owner
+# svbrdf_camera: COLMAP camera models (PINHOLE, SIMPLE_RADIAL, OPENCV), rigid poses, LookAt.
+svbrdf_library(NAME svbrdf_camera SOURCES camera.cc DEPS Eigen3::Eigen svbrdf_status)
+svbrdf_test(NAME camera_test SOURCES camera_test.cc LIBS svbrdf_camera)

@@ -9,7 +9,13 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "absl/status/status.h"
 #include "absl/status/statusor.h"
+
+// Eigen 3.4 has no fixed 3x4 typedef; COLMAP (src/util/types.h) adds this same one.
+namespace Eigen {
+using Matrix3x4d = Matrix<double, 3, 4>;
+}  // namespace Eigen
 
 namespace svbrdf::common {
 
