@@ -63,8 +63,8 @@ struct CaptureSpec {
   double radial_k = 0.0;      // SIMPLE_RADIAL k of the true camera
   double distance_min = 2.5;  // camera distance, in units of the object's bounding radius
   double distance_max = 3.5;
-  double elevation_min_deg = -15;  // camera height as elevation above the object's equator
-  double elevation_max_deg = 55;
+  double elevation_min_deg = -10;  // camera height as elevation above the object's equator
+  double elevation_max_deg = 45;
   double azimuth_jitter_deg = 4;
   double look_noise_deg = 2;        // look-at target noise, as an angle
   double roll_deg = 8;              // random roll, uniform in +-roll
@@ -75,7 +75,7 @@ struct CaptureSpec {
   Eigen::Vector3d flash_offset_m{0.012, -0.006, 0.0};  // flash in the camera frame
   double flash_falloff_exponent = 0;                   // cos^p beam
   // Exposure target: a white Lambertian facing the camera at the mean distance maps to this.
-  double target_white = 0.9;
+  double target_white = 0.5;
   double vignetting = 0;       // 1 - v * (r / r_corner)^2 falloff
   double shot_noise = 0.0005;  // variance per unit signal at ISO 100
   double read_noise = 0.002;   // standard deviation, linear units

@@ -167,7 +167,7 @@ std::vector<Shot> PlanShots(const SceneSpec& scene, double bounding_radius) {
   std::vector<Shot> shots;
   for (int k = 0; k < c.photos; ++k) {
     const double azimuth = 2 * kPi * k / c.photos + c.azimuth_jitter_deg * kDegToRad * gauss(rng);
-    const double wave = 0.5 + 0.5 * std::sin(2 * kPi * 2.5 * k / c.photos + 0.7);
+    const double wave = 0.5 + 0.5 * std::sin(2 * kPi * k / c.photos + 0.7);
     const double elevation =
         (c.elevation_min_deg + (c.elevation_max_deg - c.elevation_min_deg) *
                                    std::clamp(wave + 0.1 * gauss(rng), 0.0, 1.0)) *
