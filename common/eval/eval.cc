@@ -1,0 +1,779 @@
+#include "common/eval/eval.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <numeric>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "common/eval/geometry.h"
+#include "common/render/render.h"
+#include "common/status/status_macros.h"
+
+namespace svbrdf::common {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+constexpr double kPi = std::numbers::pi;
+constexpr double kDegPerRad = 180.0 / kPi;
+
+// One registered photo with its intrinsics.
+struct View {
+  std::string name;
+  Camera camera;
+  Rigid3d cam_from_world;
+  Eigen::Vector3d CenterInWorld() const { return cam_from_world.Inverse().translation; }
+};
+
+// The photos of a sparse model sorted by name; fails when an image refers to a missing camera.
+absl::StatusOr<std::vector<View>> ViewsOf(const SparseModel& model, const std::string& which) {
+  std::vector<View> views;
+  for (const auto& [image_id, image] : model.images) {
+    const auto camera = model.cameras.find(image.camera_id);
+    if (camera == model.cameras.end()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(which, " sparse/images.txt: image ", image.name, " refers to camera ",
+                       image.camera_id, ", which cameras.txt does not list; fix the model"));
+    }
+    views.push_back({image.name, camera->second, image.cam_from_world});
+  }
+  std::sort(views.begin(), views.end(),
+            [](const View& a, const View& b) { return a.name < b.name; });
+  return views;
+}
+
+// `count` indices evenly spread over [0, n), in increasing order (all of them when count >= n).
+std::vector<int> EvenlySpread(int n, int count) {
+  std::vector<int> out;
+  if (count >= n) {
+    out.resize(n);
+    std::iota(out.begin(), out.end(), 0);
+    return out;
+  }
+  for (int i = 0; i < count; ++i) out.push_back(static_cast<int>((i + 0.5) * n / count));
+  return out;
+}
+
+// The q-quantile (q in [0, 1]) by the nearest-rank rule; `values` is reordered.
+double Quantile(std::vector<double>* values, double q) {
+  if (values->empty()) return 0;
+  const size_t n = values->size();
+  size_t rank = static_cast<size_t>(std::ceil(q * n));
+  rank = std::clamp<size_t>(rank, 1, n) - 1;
+  std::nth_element(values->begin(), values->begin() + rank, values->end());
+  return (*values)[rank];
+}
+
+double Mean(const std::vector<double>& v) {
+  if (v.empty()) return 0;
+  return std::accumulate(v.begin(), v.end(), 0.0) / v.size();
+}
+
+// Albedo sum_b w_b rho_d,b at a surface sample.
+Rgb AlbedoAt(const Mesh& mesh, const std::vector<std::vector<float>>& weights,
+             const Materials& materials, const SurfaceSample& at) {
+  Rgb a = Rgb::Zero();
+  for (size_t b = 0; b < materials.bases.size(); ++b) {
+    a += InterpolateValue(mesh, weights[b], at) * materials.bases[b].diffuse;
+  }
+  return a;
+}
+
+// A camera whose image is `factor` times smaller (same field of view): focal lengths and the
+// principal point scale; distortion acts on normalised coordinates and is unchanged.
+Camera Downscaled(const Camera& camera, int factor) {
+  if (factor <= 1) return camera;
+  Camera out = camera;
+  out.width = std::max(1, camera.width / factor);
+  out.height = std::max(1, camera.height / factor);
+  const double sx = static_cast<double>(out.width) / camera.width;
+  const double sy = static_cast<double>(out.height) / camera.height;
+  switch (camera.model) {
+    case CameraModel::kPinhole:
+    case CameraModel::kOpenCV:
+      out.params[0] *= sx;
+      out.params[1] *= sy;
+      out.params[2] *= sx;
+      out.params[3] *= sy;
+      break;
+    case CameraModel::kSimpleRadial:
+      out.params[0] *= 0.5 * (sx + sy);
+      out.params[1] *= sx;
+      out.params[2] *= sy;
+      break;
+  }
+  return out;
+}
+
+// The procedural sky of the environment PSNR: an equirectangular map (+z up) with a vertical
+// gradient (pale horizon to blue zenith), a dim ground below the horizon and a small sun.
+constexpr char kSkyDescription[] =
+    "procedural sky, equirectangular, +z up: blue-to-pale gradient above the horizon, dim grey "
+    "ground below, sun of radius 6 deg and radiance (40, 38, 34) at elevation 40 deg, azimuth "
+    "30 deg";
+
+FloatImage MakeSky(int width, int height) {
+  FloatImage sky = FloatImage::Filled(width, height, 3, 0.f);
+  const double sun_elev = 40.0 / kDegPerRad, sun_az = 30.0 / kDegPerRad;
+  const Eigen::Vector3d sun(std::cos(sun_elev) * std::cos(sun_az),
+                            std::cos(sun_elev) * std::sin(sun_az), std::sin(sun_elev));
+  const Rgb zenith(0.25, 0.45, 0.9), horizon(0.9, 0.9, 0.95), ground(0.2, 0.18, 0.16);
+  const Rgb sun_radiance(40, 38, 34);
+  int best_x = 0, best_y = 0;
+  double best_cos = -2;
+  for (int y = 0; y < height; ++y) {
+    const double theta = (y + 0.5) / height * kPi;
+    for (int x = 0; x < width; ++x) {
+      const double phi = -kPi + (x + 0.5) / width * 2 * kPi;
+      const Eigen::Vector3d d(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi),
+                              std::cos(theta));
+      Rgb c;
+      if (d.z() > 0) {
+        const double t = std::sqrt(d.z());
+        c = (1 - t) * horizon + t * zenith;
+      } else {
+        c = ground;
+      }
+      const double cos_sun = d.dot(sun);
+      if (cos_sun > std::cos(6.0 / kDegPerRad)) c = sun_radiance;
+      if (cos_sun > best_cos) {
+        best_cos = cos_sun;
+        best_x = x;
+        best_y = y;
+      }
+      for (int k = 0; k < 3; ++k) sky.at(x, y, k) = static_cast<float>(c[k]);
+    }
+  }
+  // The texel nearest the sun is always lit, whatever the resolution.
+  for (int k = 0; k < 3; ++k) sky.at(best_x, best_y, k) = static_cast<float>(sun_radiance[k]);
+  return sky;
+}
+
+// Accumulates squared errors over pixels whose truth coverage is 1, pooled over views.
+class PsnrAccumulator {
+ public:
+  // `scale_result` multiplies the result's radiance per channel before comparing.
+  void Add(const RenderOutput& truth, const RenderOutput& result,
+           const Rgb& scale_result = Rgb::Ones()) {
+    const size_t n = truth.coverage.pixels.size();
+    for (size_t i = 0; i < n; ++i) {
+      if (truth.coverage.pixels[i] < 1.0f) continue;
+      for (int c = 0; c < 3; ++c) {
+        const double t = truth.radiance.pixels[i * 3 + c];
+        const double r = result.radiance.pixels[i * 3 + c] * scale_result[c];
+        sum_sq_ += (t - r) * (t - r);
+        truth_values_.push_back(t);
+      }
+    }
+  }
+  size_t NumValues() const { return truth_values_.size(); }
+  // 10 log10(peak^2 / MSE), peak = 99th percentile of the truth values; capped at cap_db.
+  std::optional<double> Psnr(double cap_db) {
+    if (truth_values_.empty()) return std::nullopt;
+    const double mse = sum_sq_ / truth_values_.size();
+    const double peak = Quantile(&truth_values_, 0.99);
+    if (!(peak > 0)) return std::nullopt;
+    if (mse <= 0) return cap_db;
+    return std::min(cap_db, 10.0 * std::log10(peak * peak / mse));
+  }
+
+ private:
+  double sum_sq_ = 0;
+  std::vector<double> truth_values_;
+};
+
+// Minimum-cost one-to-one assignment of the smaller side into the larger: returns, for each row
+// (rows <= cols), its column. Brute force over injective maps for up to 8 per side (8! = 40320
+// maps), greedy by increasing cost beyond (with `greedy` set).
+std::vector<int> MinCostAssignment(const std::vector<std::vector<double>>& cost, bool* greedy) {
+  const int rows = static_cast<int>(cost.size());
+  const int cols = rows ? static_cast<int>(cost[0].size()) : 0;
+  std::vector<int> best(rows, -1), current(rows, -1);
+  std::vector<bool> used(cols, false);
+  *greedy = cols > 8;
+  if (*greedy) {
+    std::vector<std::tuple<double, int, int>> all;
+    for (int r = 0; r < rows; ++r) {
+      for (int c = 0; c < cols; ++c) all.emplace_back(cost[r][c], r, c);
+    }
+    std::sort(all.begin(), all.end());
+    for (const auto& [v, r, c] : all) {
+      if (best[r] < 0 && !used[c]) {
+        best[r] = c;
+        used[c] = true;
+      }
+    }
+    return best;
+  }
+  double best_cost = std::numeric_limits<double>::infinity();
+  std::function<void(int, double)> search = [&](int r, double sum) {
+    if (sum >= best_cost) return;
+    if (r == rows) {
+      best_cost = sum;
+      best = current;
+      return;
+    }
+    for (int c = 0; c < cols; ++c) {
+      if (used[c]) continue;
+      used[c] = true;
+      current[r] = c;
+      search(r + 1, sum + cost[r][c]);
+      used[c] = false;
+    }
+  };
+  search(0, 0.0);
+  return best;
+}
+
+// The flash of the result in the truth's frame after the similarity: the flash is rigid with the
+// camera, so its offset scales by s; its intensity scales by s^2 so that, with distances s times
+// longer, the inverse-square law gives the same irradiance the result was fitted with.
+Flash AlignFlash(const Flash& flash, double scale) {
+  Flash out = flash;
+  out.position_in_cam *= scale;
+  out.intensity *= scale * scale;
+  return out;
+}
+
+json OptionalJson(const std::optional<double>& v) { return v ? json(*v) : json(nullptr); }
+
+}  // namespace
+
+absl::Status EvalOptions::Check() const {
+  const auto bad = [](const std::string& field, const std::string& need, double got) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("EvalOptions.", field, " must be ", need, ", got ", got));
+  };
+  if (samples < 100) return bad("samples", ">= 100", samples);
+  if (max_views < 1) return bad("max_views", ">= 1", max_views);
+  if (env_views < 0) return bad("env_views", ">= 0", env_views);
+  if (supersampling < 1 || supersampling > 8)
+    return bad("supersampling", "in [1, 8]", supersampling);
+  if (env_samples < 1) return bad("env_samples", ">= 1", env_samples);
+  if (env_downscale < 1) return bad("env_downscale", ">= 1", env_downscale);
+  if (env_width < 2) return bad("env_width", ">= 2", env_width);
+  if (env_height < 1) return bad("env_height", ">= 1", env_height);
+  if (!(lobe_theta_max_deg > 0 && lobe_theta_max_deg <= 90)) {
+    return bad("lobe_theta_max_deg", "in (0, 90]", lobe_theta_max_deg);
+  }
+  if (lobe_grid < 2) return bad("lobe_grid", ">= 2", lobe_grid);
+  if (closest_point_candidates < 1) {
+    return bad("closest_point_candidates", ">= 1", closest_point_candidates);
+  }
+  if (closest_point_max_candidates < closest_point_candidates) {
+    return bad("closest_point_max_candidates", ">= closest_point_candidates",
+               closest_point_max_candidates);
+  }
+  if (!(psnr_cap_db > 0)) return bad("psnr_cap_db", "> 0", psnr_cap_db);
+  if (min_matched_images < 3) return bad("min_matched_images", ">= 3", min_matched_images);
+  return absl::OkStatus();
+}
+
+absl::StatusOr<EvalReport> Evaluate(const NativeModel& truth, const NativeModel& result,
+                                    const Split* split, const EvalOptions& options) {
+  SVBRDF_RETURN_IF_ERROR(options.Check());
+  if (!truth.cameras) {
+    return absl::FailedPreconditionError(
+        "truth model has no cameras (sparse/ with cameras.txt and images.txt); the evaluator "
+        "aligns by camera centres, so give the ground truth its COLMAP model");
+  }
+  if (!result.cameras) {
+    return absl::FailedPreconditionError(
+        "result model has no cameras (sparse/ with cameras.txt and images.txt); the evaluator "
+        "aligns by camera centres, so evaluate a directory that holds the SfM output");
+  }
+  EvalReport report;
+  report.samples = options.samples;
+  SVBRDF_ASSIGN_OR_RETURN(const std::vector<View> truth_views, ViewsOf(*truth.cameras, "truth"));
+  SVBRDF_ASSIGN_OR_RETURN(std::vector<View> result_views, ViewsOf(*result.cameras, "result"));
+
+  // ---- Alignment: similarity truth_from_result on camera centres matched by name.
+  std::map<std::string, const View*> truth_by_name;
+  for (const View& v : truth_views) truth_by_name[v.name] = &v;
+  std::vector<Eigen::Vector3d> centers_result, centers_truth;
+  for (const View& v : result_views) {
+    const auto it = truth_by_name.find(v.name);
+    if (it == truth_by_name.end()) continue;
+    centers_result.push_back(v.CenterInWorld());
+    centers_truth.push_back(it->second->CenterInWorld());
+  }
+  report.matched_images = static_cast<int>(centers_result.size());
+  if (report.matched_images < options.min_matched_images) {
+    const auto names = [](const std::vector<View>& views) {
+      std::vector<std::string> out;
+      for (size_t i = 0; i < views.size() && i < 3; ++i) out.push_back(views[i].name);
+      return absl::StrCat(absl::StrJoin(out, ", "), views.size() > 3 ? ", ..." : "");
+    };
+    return absl::FailedPreconditionError(absl::StrCat(
+        "only ", report.matched_images, " image(s) have the same name in both models (need >= ",
+        options.min_matched_images, " to align them): truth has ", truth_views.size(), " (",
+        names(truth_views), "), result has ", result_views.size(), " (", names(result_views),
+        "); check that the result was reconstructed from the truth's photos under their names"));
+  }
+  auto sim_or = EstimateSimilarity(centers_result, centers_truth);
+  if (!sim_or.ok()) return Annotate(sim_or.status(), "aligning result cameras onto truth");
+  const Similarity3d truth_from_result = *sim_or;
+  report.aligned_scale = truth_from_result.scale;
+
+  std::optional<Mesh> result_mesh;
+  if (result.mesh) {
+    result_mesh = truth_from_result.Apply(*result.mesh);
+    if (result_mesh->normals.empty()) {
+      result_mesh->normals = ComputeVertexNormals(*result_mesh);
+      report.warnings.push_back("result mesh.ply has no normals; used area-weighted face normals");
+    }
+  }
+  std::optional<Mesh> truth_mesh = truth.mesh;
+  if (truth_mesh && truth_mesh->normals.empty()) {
+    truth_mesh->normals = ComputeVertexNormals(*truth_mesh);
+    report.warnings.push_back("truth mesh.ply has no normals; used area-weighted face normals");
+  }
+  for (const auto& [mesh, which] : {std::pair{&truth_mesh, "truth"}, {&result_mesh, "result"}}) {
+    if (!*mesh) continue;
+    SVBRDF_RETURN_IF_ERROR(Annotate((*mesh)->Validate(), absl::StrCat(which, " mesh.ply")));
+    if ((*mesh)->NumTriangles() == 0 || !(SurfaceArea(**mesh) > 0)) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          which,
+          " mesh.ply has no triangles with area; write a surface mesh, or remove the file "
+          "to evaluate cameras only"));
+    }
+  }
+
+  // Scene size: T's mesh bounding box, else T's camera centres.
+  Aabb box;
+  if (truth_mesh) {
+    box = BoundingBox(*truth_mesh);
+  } else {
+    for (const View& v : truth_views) {
+      box.min = box.min.cwiseMin(v.CenterInWorld());
+      box.max = box.max.cwiseMax(v.CenterInWorld());
+    }
+    report.warnings.push_back(
+        "truth has no mesh.ply; distances are relative to the bounding box "
+        "of its camera centres");
+  }
+  const double diagonal = box.Diagonal().norm();
+  if (!(diagonal > 0)) {
+    return absl::InvalidArgumentError(
+        "truth bounding box has zero size (one point?); cannot make errors relative to it");
+  }
+  const Eigen::Vector3d box_center = 0.5 * (box.min + box.max);
+  {
+    double sum = 0;
+    for (size_t i = 0; i < centers_result.size(); ++i) {
+      sum += (truth_from_result * centers_result[i] - centers_truth[i]).norm();
+    }
+    report.camera_center_err_rel = sum / centers_result.size() / diagonal;
+  }
+
+  // ---- Geometry: symmetric distances, normals, albedo at T's samples.
+  const bool have_geometry = truth_mesh && result_mesh;
+  const bool have_materials = have_geometry && truth.materials && result.materials;
+  if (truth.materials) report.bases_truth = static_cast<int>(truth.materials->bases.size());
+  if (result.materials) report.bases_result = static_cast<int>(result.materials->bases.size());
+  if (!truth_mesh) report.warnings.push_back("truth has no mesh.ply: geometry figures are null");
+  if (!result_mesh) report.warnings.push_back("result has no mesh.ply: geometry figures are null");
+  for (const auto& [model, which] : {std::pair{&truth, "truth"}, {&result, "result"}}) {
+    if (!model->materials) {
+      report.warnings.push_back(
+          absl::StrCat(which, " has no materials.json: material and relighting figures are null"));
+    }
+  }
+  if (have_geometry) {
+    const ClosestPointOptions cp{options.closest_point_candidates,
+                                 options.closest_point_max_candidates};
+    SVBRDF_ASSIGN_OR_RETURN(auto on_truth, MeshClosestPoint::Create(*truth_mesh, cp));
+    SVBRDF_ASSIGN_OR_RETURN(auto on_result, MeshClosestPoint::Create(*result_mesh, cp));
+    const std::vector<SurfaceSample> truth_samples =
+        SampleSurfaceUniform(*truth_mesh, options.samples, options.seed);
+    const std::vector<SurfaceSample> result_samples =
+        SampleSurfaceUniform(*result_mesh, options.samples, options.seed + 1);
+    const size_t nt = truth_samples.size(), nr = result_samples.size();
+    std::vector<MeshClosestPoint::Result> truth_to_result(nt), result_to_truth(nr);
+    tbb::parallel_for(size_t{0}, nt, [&](size_t i) {
+      truth_to_result[i] = on_result->Query(truth_samples[i].point);
+    });
+    tbb::parallel_for(size_t{0}, nr, [&](size_t i) {
+      result_to_truth[i] = on_truth->Query(result_samples[i].point);
+    });
+    std::vector<double> distances;
+    distances.reserve(nt + nr);
+    std::vector<double> angles_deg;
+    angles_deg.reserve(nt);
+    for (size_t i = 0; i < nt; ++i) {
+      distances.push_back(truth_to_result[i].distance);
+      const Eigen::Vector3d n_t =
+          InterpolateNormal(*truth_mesh, truth_mesh->normals, truth_samples[i]);
+      const Eigen::Vector3d n_r =
+          InterpolateNormal(*result_mesh, result_mesh->normals, truth_to_result[i].sample);
+      // atan2 keeps precision for tiny angles (acos of a dot near 1 does not).
+      angles_deg.push_back(std::atan2(n_t.cross(n_r).norm(), n_t.dot(n_r)) * kDegPerRad);
+      report.closest_point_uncertified += !truth_to_result[i].certified;
+    }
+    for (size_t i = 0; i < nr; ++i) {
+      distances.push_back(result_to_truth[i].distance);
+      report.closest_point_uncertified += !result_to_truth[i].certified;
+    }
+    report.geo_mean_dist_rel = Mean(distances) / diagonal;
+    report.geo_p95_dist_rel = Quantile(&distances, 0.95) / diagonal;
+    report.normal_err_deg_mean = Mean(angles_deg);
+    report.normal_err_deg_median = Quantile(&angles_deg, 0.5);
+    if (report.closest_point_uncertified > 0) {
+      report.warnings.push_back(
+          absl::StrCat(report.closest_point_uncertified,
+                       " closest-point queries could not be certified exact (raise "
+                       "closest_point_max_candidates); their distances may be slightly too large"));
+    }
+
+    if (have_materials) {
+      const Materials& mt = *truth.materials;
+      const Materials& mr = *result.materials;
+      const auto wt = MeshWeights(*truth_mesh, static_cast<int>(mt.bases.size()));
+      const auto wr = MeshWeights(*result_mesh, static_cast<int>(mr.bases.size()));
+      std::vector<Rgb> albedo_t(nt), albedo_r(nt);
+      Rgb sum_rt = Rgb::Zero(), sum_rr = Rgb::Zero();
+      double sum_sq = 0;
+      for (size_t i = 0; i < nt; ++i) {
+        albedo_t[i] = AlbedoAt(*truth_mesh, wt, mt, truth_samples[i]);
+        albedo_r[i] = AlbedoAt(*result_mesh, wr, mr, truth_to_result[i].sample);
+        sum_rt += albedo_r[i] * albedo_t[i];
+        sum_rr += albedo_r[i] * albedo_r[i];
+        sum_sq += (albedo_r[i] - albedo_t[i]).square().sum();
+      }
+      Rgb scale = Rgb::Ones();
+      for (int c = 0; c < 3; ++c) {
+        if (sum_rr[c] > 0) {
+          scale[c] = sum_rt[c] / sum_rr[c];
+        } else {
+          report.warnings.push_back(
+              absl::StrCat("result albedo is 0 in channel ", c, "; its scale is left at 1"));
+        }
+      }
+      double sum_sq_scaled = 0;
+      for (size_t i = 0; i < nt; ++i) {
+        sum_sq_scaled += (scale * albedo_r[i] - albedo_t[i]).square().sum();
+      }
+      report.albedo_rmse = std::sqrt(sum_sq / (3.0 * nt));
+      report.albedo_rmse_scaled = std::sqrt(sum_sq_scaled / (3.0 * nt));
+      report.albedo_scale = scale;
+
+      // Lobes: both tables on a common theta_h grid, R's scaled like its albedo.
+      const int grid = options.lobe_grid;
+      const double theta_max = options.lobe_theta_max_deg / kDegPerRad;
+      const auto table = [&](const BasisBrdf& basis, const LobeModel& model, const Rgb& s) {
+        std::vector<Rgb> out(grid);
+        for (int j = 0; j < grid; ++j) {
+          out[j] = s * LookupSpecular(basis, model, theta_max * j / (grid - 1));
+        }
+        return out;
+      };
+      const size_t bt = mt.bases.size(), br = mr.bases.size();
+      std::vector<std::vector<Rgb>> tables_t(bt), tables_r(br);
+      for (size_t b = 0; b < bt; ++b) tables_t[b] = table(mt.bases[b], mt.model, Rgb::Ones());
+      for (size_t b = 0; b < br; ++b) tables_r[b] = table(mr.bases[b], mr.model, scale);
+      // ||T_R - T_T|| / ||T_T||; a truth lobe that is all zero counts 0 if R's is too, else 1.
+      const auto lobe_err = [&](size_t t, size_t r) {
+        double diff = 0, norm = 0, norm_r = 0;
+        for (int j = 0; j < grid; ++j) {
+          diff += (tables_r[r][j] - tables_t[t][j]).square().sum();
+          norm += tables_t[t][j].square().sum();
+          norm_r += tables_r[r][j].square().sum();
+        }
+        if (norm > 0) return std::sqrt(diff / norm);
+        return norm_r > 0 ? 1.0 : 0.0;
+      };
+      const auto albedo_err = [&](size_t t, size_t r) {
+        const Rgb& dt = mt.bases[t].diffuse;
+        return (scale * mr.bases[r].diffuse - dt).matrix().norm() /
+               std::max(dt.matrix().norm(), 1e-6);
+      };
+      if (bt > 0 && br > 0) {
+        // Cost: relative albedo difference + relative lobe difference, rows = the smaller side.
+        const bool truth_rows = bt <= br;
+        const size_t rows = truth_rows ? bt : br, cols = truth_rows ? br : bt;
+        std::vector<std::vector<double>> cost(rows, std::vector<double>(cols));
+        for (size_t i = 0; i < rows; ++i) {
+          for (size_t j = 0; j < cols; ++j) {
+            const size_t t = truth_rows ? i : j, r = truth_rows ? j : i;
+            cost[i][j] = albedo_err(t, r) + lobe_err(t, r);
+          }
+        }
+        bool greedy = false;
+        const std::vector<int> assign = MinCostAssignment(cost, &greedy);
+        if (greedy) {
+          report.warnings.push_back(
+              "more than 8 bases: matched greedily by increasing cost, not optimally");
+        }
+        report.basis_match.assign(bt, -1);
+        double sum = 0;
+        for (size_t i = 0; i < rows; ++i) {
+          const size_t t = truth_rows ? i : assign[i], r = truth_rows ? assign[i] : i;
+          report.basis_match[t] = static_cast<int>(r);
+          sum += lobe_err(t, r);
+        }
+        report.lobe_err_rel = sum / rows;
+      }
+      if (bt != br) {
+        report.warnings.push_back(absl::StrCat("truth has ", bt, " bases and the result ", br,
+                                               "; lobe_err_rel averages the ", std::min(bt, br),
+                                               " matched pairs"));
+      }
+    }
+  }
+
+  // ---- Relighting.
+  if (!have_materials) return report;
+  std::optional<Flash> flash_t = truth.flash, flash_r;
+  if (result.flash) flash_r = AlignFlash(*result.flash, truth_from_result.scale);
+  if (!flash_t) {
+    flash_t = result.flash ? *result.flash : Flash{};
+    report.warnings.push_back(
+        result.flash ? "truth has no flash.json; rendered it with the result's flash"
+                     : "neither model has flash.json; rendered both with a unit flash at the lens");
+  }
+  if (!flash_r) {
+    flash_r = flash_t;
+    report.warnings.push_back("result has no flash.json; rendered it with the truth's flash");
+  }
+  auto renderer_t = Renderer::Create(*truth_mesh, *truth.materials);
+  if (!renderer_t.ok()) return Annotate(renderer_t.status(), "truth model");
+  auto renderer_r = Renderer::Create(*result_mesh, *result.materials);
+  if (!renderer_r.ok()) return Annotate(renderer_r.status(), "result model");
+
+  // Views: R's held-out photos among T's cameras, else all of T's, evenly capped.
+  std::vector<const View*> candidates;
+  report.heldout_source = "all truth cameras";
+  if (split && !split->test.empty()) {
+    std::vector<std::string> missing;
+    for (const std::string& name : split->test) {
+      const auto it = truth_by_name.find(name);
+      if (it == truth_by_name.end()) {
+        missing.push_back(name);
+      } else {
+        candidates.push_back(it->second);
+      }
+    }
+    std::sort(candidates.begin(), candidates.end(),
+              [](const View* a, const View* b) { return a->name < b->name; });
+    candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+    if (!missing.empty()) {
+      report.warnings.push_back(absl::StrCat("split.json test photos not in the truth cameras: ",
+                                             absl::StrJoin(missing, ", ")));
+    }
+    if (candidates.empty()) {
+      report.warnings.push_back("no split.json test photo is a truth camera; used all of them");
+    } else {
+      report.heldout_source = "split.json test";
+    }
+  } else if (split) {
+    report.warnings.push_back("split.json lists no test photos; rendered all truth cameras");
+  }
+  if (candidates.empty()) {
+    for (const View& v : truth_views) candidates.push_back(&v);
+  }
+  std::vector<const View*> views;
+  for (int i : EvenlySpread(static_cast<int>(candidates.size()), options.max_views)) {
+    views.push_back(candidates[i]);
+  }
+  RenderOptions render_options;
+  render_options.supersampling = options.supersampling;
+  render_options.env_samples = options.env_samples;
+  render_options.seed = options.seed;
+
+  PsnrAccumulator flash_psnr, novel_psnr;
+  for (const View* v : views) {
+    report.heldout_views.push_back(v->name);
+    const Rigid3d& pose = v->cam_from_world;
+    flash_psnr.Add(
+        (*renderer_t)
+            ->RenderPointLight(v->camera, pose, FlashLight(*flash_t, pose), render_options),
+        (*renderer_r)
+            ->RenderPointLight(v->camera, pose, FlashLight(*flash_r, pose), render_options));
+    // Novel light: camera centre + (0.3 d, -0.3 d, 0) in the camera frame (right and up).
+    const Rigid3d world_from_cam = pose.Inverse();
+    const double d = (world_from_cam.translation - box_center).norm();
+    PointLight light_t, light_r;
+    light_t.position_in_world = world_from_cam * Eigen::Vector3d(0.3 * d, -0.3 * d, 0);
+    light_r.position_in_world = light_t.position_in_world;
+    light_t.intensity = flash_t->intensity;
+    light_r.intensity = flash_r->intensity;
+    novel_psnr.Add((*renderer_t)->RenderPointLight(v->camera, pose, light_t, render_options),
+                   (*renderer_r)->RenderPointLight(v->camera, pose, light_r, render_options));
+  }
+  report.heldout_psnr_db = flash_psnr.Psnr(options.psnr_cap_db);
+  report.novel_light_psnr_db = novel_psnr.Psnr(options.psnr_cap_db);
+  report.novel_light =
+      "isotropic point light at the camera centre + (0.3 d, -0.3 d, 0) in the camera frame "
+      "(right and up), d = distance from the camera to the truth bbox centre; intensity = each "
+      "model's flash intensity (the result's after alignment)";
+  if (!report.heldout_psnr_db) {
+    report.warnings.push_back(
+        "no rendered pixel is fully covered by the truth object in the "
+        "chosen views; flash PSNRs are null");
+  }
+
+  if (options.env_views > 0) {
+    SVBRDF_ASSIGN_OR_RETURN(const EnvironmentMap sky,
+                            EnvironmentMap::Create(MakeSky(options.env_width, options.env_height)));
+    report.environment = kSkyDescription;
+    // R's albedo is relative to its flash: it was fitted so that I_R f_R = I_T f_T, so its
+    // renders under a light that is not its flash carry a factor I_T / I_R too many.
+    Rgb env_scale = Rgb::Ones();
+    for (int c = 0; c < 3; ++c) {
+      if (flash_t->intensity[c] > 0) env_scale[c] = flash_r->intensity[c] / flash_t->intensity[c];
+    }
+    PsnrAccumulator env_psnr;
+    for (int i : EvenlySpread(static_cast<int>(views.size()), options.env_views)) {
+      const View* v = views[i];
+      report.env_views.push_back(v->name);
+      const Camera camera = Downscaled(v->camera, options.env_downscale);
+      env_psnr.Add((*renderer_t)->RenderEnvironment(camera, v->cam_from_world, sky, render_options),
+                   (*renderer_r)->RenderEnvironment(camera, v->cam_from_world, sky, render_options),
+                   env_scale);
+    }
+    report.env_psnr_db = env_psnr.Psnr(options.psnr_cap_db);
+  }
+  return report;
+}
+
+absl::StatusOr<Split> ReadSplitJson(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return absl::NotFoundError(absl::StrCat(path, ": cannot open file"));
+  const json j = json::parse(in, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded() || !j.is_object()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        path, ": not a JSON object; expected {\"train\": [names...], \"test\": [names...]}"));
+  }
+  Split split;
+  for (const auto& [key, out] : {std::pair{"train", &split.train}, {"test", &split.test}}) {
+    if (!j.contains(key)) continue;
+    if (!j[key].is_array()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(path, ": \"", key, "\" must be an array of image names"));
+    }
+    for (size_t i = 0; i < j[key].size(); ++i) {
+      if (!j[key][i].is_string()) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(path, ": \"", key, "\"[", i, "] must be a string (an image name)"));
+      }
+      out->push_back(j[key][i].get<std::string>());
+    }
+  }
+  return split;
+}
+
+absl::StatusOr<EvalReport> EvaluateDirectories(const std::string& truth_dir,
+                                               const std::string& result_dir,
+                                               const EvalOptions& options) {
+  for (const auto& [dir, which, flag] :
+       {std::tuple{truth_dir, "truth", "--truth"}, {result_dir, "result", "--result"}}) {
+    if (!fs::is_directory(dir)) {
+      return absl::NotFoundError(absl::StrCat(
+          which, " directory ", dir, (fs::exists(dir) ? " is not a directory" : " does not exist"),
+          "; pass ", flag,
+          " a native model directory (mesh.ply, materials.json, sparse/, "
+          "flash.json)"));
+    }
+    if (!fs::is_directory(fs::path(dir) / "sparse")) {
+      return absl::NotFoundError(absl::StrCat(
+          (fs::path(dir) / "sparse").string(), ": missing; the ", which,
+          " model needs its cameras as a COLMAP text model (cameras.txt, images.txt) so that the "
+          "two can be aligned"));
+    }
+  }
+  auto truth = ReadNativeModel(truth_dir);
+  if (!truth.ok()) return Annotate(truth.status(), "truth");
+  auto result = ReadNativeModel(result_dir);
+  if (!result.ok()) return Annotate(result.status(), "result");
+  std::optional<Split> split;
+  const fs::path split_path = fs::path(result_dir) / "split.json";
+  if (fs::exists(split_path)) {
+    SVBRDF_ASSIGN_OR_RETURN(split, ReadSplitJson(split_path.string()));
+  }
+  return Evaluate(*truth, *result, split ? &*split : nullptr, options);
+}
+
+std::string ReportToJson(const EvalReport& r) {
+  json j;
+  j["aligned_scale"] = r.aligned_scale;
+  j["matched_images"] = r.matched_images;
+  j["samples"] = r.samples;
+  j["camera_center_err_rel"] = r.camera_center_err_rel;
+  j["geo_mean_dist_rel"] = OptionalJson(r.geo_mean_dist_rel);
+  j["geo_p95_dist_rel"] = OptionalJson(r.geo_p95_dist_rel);
+  j["normal_err_deg_mean"] = OptionalJson(r.normal_err_deg_mean);
+  j["normal_err_deg_median"] = OptionalJson(r.normal_err_deg_median);
+  j["closest_point_uncertified"] = r.closest_point_uncertified;
+  j["albedo_rmse"] = OptionalJson(r.albedo_rmse);
+  j["albedo_rmse_scaled"] = OptionalJson(r.albedo_rmse_scaled);
+  j["albedo_scale"] =
+      r.albedo_scale
+          ? json::array({(*r.albedo_scale)[0], (*r.albedo_scale)[1], (*r.albedo_scale)[2]})
+          : json(nullptr);
+  j["bases_truth"] = r.bases_truth;
+  j["bases_result"] = r.bases_result ? json(*r.bases_result) : json(nullptr);
+  j["lobe_err_rel"] = OptionalJson(r.lobe_err_rel);
+  j["basis_match"] = r.basis_match;
+  j["heldout_psnr_db"] = OptionalJson(r.heldout_psnr_db);
+  j["heldout_views"] = r.heldout_views;
+  j["heldout_source"] = r.heldout_source;
+  j["novel_light_psnr_db"] = OptionalJson(r.novel_light_psnr_db);
+  j["novel_light"] = r.novel_light;
+  j["env_psnr_db"] = OptionalJson(r.env_psnr_db);
+  j["env_views"] = r.env_views;
+  j["environment"] = r.environment;
+  j["warnings"] = r.warnings;
+  return j.dump(2) + "\n";
+}
+
+std::string ReportToTable(const EvalReport& r) {
+  const auto g = [](const std::optional<double>& v, int precision) -> std::string {
+    return v ? absl::StrFormat("%.*g", precision, *v) : std::string("n/a");
+  };
+  std::string out;
+  const auto row = [&](const std::string& name, const std::string& value,
+                       const std::string& note = "") {
+    absl::StrAppend(&out, absl::StrFormat("  %-24s %-14s %s\n", name, value, note));
+  };
+  absl::StrAppend(&out, "Alignment\n");
+  row("matched_images", absl::StrCat(r.matched_images));
+  row("aligned_scale", g(r.aligned_scale, 6), "s of truth_from_result");
+  row("camera_center_err_rel", g(r.camera_center_err_rel, 4), "/ truth bbox diagonal");
+  absl::StrAppend(&out, "Geometry (", r.samples, " samples per mesh)\n");
+  row("geo_mean_dist_rel", g(r.geo_mean_dist_rel, 4), "symmetric, / bbox diagonal");
+  row("geo_p95_dist_rel", g(r.geo_p95_dist_rel, 4));
+  row("normal_err_deg_mean", g(r.normal_err_deg_mean, 4), "degrees");
+  row("normal_err_deg_median", g(r.normal_err_deg_median, 4), "degrees");
+  absl::StrAppend(&out, "Materials\n");
+  row("albedo_rmse", g(r.albedo_rmse, 4), "linear");
+  row("albedo_rmse_scaled", g(r.albedo_rmse_scaled, 4),
+      r.albedo_scale ? absl::StrFormat("after RGB scale (%.4g, %.4g, %.4g)", (*r.albedo_scale)[0],
+                                       (*r.albedo_scale)[1], (*r.albedo_scale)[2])
+                     : "");
+  row("bases truth / result",
+      absl::StrCat(r.bases_truth, " / ", r.bases_result ? absl::StrCat(*r.bases_result) : "n/a"));
+  row("lobe_err_rel", g(r.lobe_err_rel, 4), "theta_h in the compared range");
+  absl::StrAppend(&out, "Relighting (PSNR, dB)\n");
+  const auto views = [](size_t n, const std::string& what) {
+    return n ? absl::StrCat(n, n == 1 ? " view, " : " views, ", what) : std::string();
+  };
+  row("heldout_psnr_db", g(r.heldout_psnr_db, 4), views(r.heldout_views.size(), r.heldout_source));
+  row("novel_light_psnr_db", g(r.novel_light_psnr_db, 4),
+      views(r.heldout_views.size(), "light off the camera"));
+  row("env_psnr_db", g(r.env_psnr_db, 4), views(r.env_views.size(), "procedural sky"));
+  for (const std::string& w : r.warnings) absl::StrAppend(&out, "warning: ", w, "\n");
+  return out;
+}
+
+}  // namespace svbrdf::common

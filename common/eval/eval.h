@@ -1,0 +1,147 @@
+// The evaluator: compares a reconstructed native model (the result R) with ground truth (T),
+// both in the native model format of ARCHITECTURE section 5, after a similarity alignment of R's
+// cameras onto T's (SfM fixes no scale, position or orientation).
+//
+// What is measured (every figure is also described in EvalReport below):
+//   alignment   Umeyama similarity with scale mapping R's camera centres onto T's, cameras matched
+//               by image name; applied to R's mesh, normals, cameras and flash before anything.
+//   geometry    symmetric point-to-surface distances between area-uniform samples and the other
+//               mesh, and shading-normal angles, relative to T's bounding-box diagonal.
+//   materials   albedo sum_b w_b rho_d,b at sample points, raw and after the best per-channel
+//               scale (the flash calibration kappa is unknown up to an RGB constant, section 6);
+//               bases matched one to one and their specular tables compared over theta_h.
+//   relighting  PSNR of renders of T and of aligned R from T's cameras: co-located flash on
+//               held-out photos, a point light off the camera, and a procedural sky.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "common/brdf/brdf.h"
+#include "common/formats/native_model.h"
+
+namespace svbrdf::common {
+
+struct EvalOptions {
+  // Area-uniform sample points drawn on EACH mesh for the geometric, normal and albedo figures.
+  int samples = 20000;
+  // Seed of the surface samples and of the renders' random streams (same for T and R).
+  uint64_t seed = 1;
+  // Views rendered for the flash and novel-light PSNRs: at most this many, evenly spread over the
+  // held-out (or all) cameras in name order.
+  int max_views = 8;
+  // Views rendered for the environment-map PSNR (a subset of the above, evenly spread).
+  int env_views = 2;
+  // Render settings: S x S samples per pixel, and environment samples per pixel.
+  int supersampling = 1;
+  int env_samples = 32;
+  // Environment renders use images downscaled by this integer factor (intrinsics scaled), since
+  // they cost env_samples times more than a point-light render.
+  int env_downscale = 2;
+  // Procedural sky, texels (equirectangular, +z up).
+  int env_width = 64;
+  int env_height = 32;
+  // Specular tables are compared over theta_h in [0, lobe_theta_max_deg] on this many uniformly
+  // spaced angles.
+  double lobe_theta_max_deg = 60.0;
+  int lobe_grid = 61;
+  // Closest-point query: nearest triangle centroids examined first, and the most it may grow to.
+  int closest_point_candidates = 16;
+  int closest_point_max_candidates = 256;
+  // PSNR reported when the MSE is 0 (identical renders), and the cap on any PSNR, dB.
+  double psnr_cap_db = 100.0;
+  // Minimum number of images present in both models (by name) for the alignment.
+  int min_matched_images = 3;
+
+  // Names the first bad field, e.g. "EvalOptions.samples must be >= 100, got 3".
+  absl::Status Check() const;
+};
+
+// Where R's held-out photos come from (R/split.json), as names of T's images.
+struct Split {
+  std::vector<std::string> train;
+  std::vector<std::string> test;
+};
+
+struct EvalReport {
+  // Alignment (always present).
+  double aligned_scale = 1;  // s of the similarity T_from_R
+  int matched_images = 0;    // images present in both models by name
+  // Mean camera-centre distance after alignment / T's bbox diagonal (of T's mesh, or of T's
+  // camera centres when T has no mesh).
+  double camera_center_err_rel = 0;
+  int samples = 0;  // surface samples per mesh (EvalOptions::samples)
+
+  // Geometry (null when either model lacks a mesh). Distances / T's bbox diagonal: mean and 95th
+  // percentile over the union of T->R and R->T sample distances.
+  std::optional<double> geo_mean_dist_rel;
+  std::optional<double> geo_p95_dist_rel;
+  // Angle (degrees) between T's shading normal at samples on T and R's interpolated shading normal
+  // at the closest point on R.
+  std::optional<double> normal_err_deg_mean;
+  std::optional<double> normal_err_deg_median;
+  // Closest-point queries that could not be certified exact (see MeshClosestPoint).
+  int closest_point_uncertified = 0;
+
+  // Materials (null when either lacks a mesh or materials). RMSE over T's samples and 3 channels
+  // of the albedo sum_b w_b rho_d,b, raw and with R scaled per channel by albedo_scale.
+  std::optional<double> albedo_rmse;
+  std::optional<double> albedo_rmse_scaled;
+  std::optional<Rgb> albedo_scale;  // s_c = sum aR aT / sum aR^2
+  int bases_truth = 0;
+  std::optional<int> bases_result;
+  // Mean over matched basis pairs of ||s T_R - T_T|| / ||T_T|| over theta_h in the compared range.
+  std::optional<double> lobe_err_rel;
+  // basis_match[b] = R's basis matched to T's basis b, or -1 (when R has fewer bases).
+  std::vector<int> basis_match;
+
+  // Relighting (null when either lacks a mesh or materials, or no view could be rendered).
+  // T and the aligned R are rendered from T's cameras (R's split.json test photos, else all of
+  // T's, at most max_views evenly spread) with the same seed. PSNR = 10 log10(peak^2 / MSE) on
+  // linear RGB over the pixels whose truth coverage is 1, pooled over views, peak = 99th
+  // percentile of the truth values there; MSE 0 gives psnr_cap_db (100 dB), as does anything
+  // above it.
+  // Flashes: each model's own flash.json (R without one uses T's). R's flash lives in R's units:
+  // after the similarity its offset from the lens scales by s and its intensity by s^2, so that
+  // the inverse-square law gives R the irradiance it was fitted with.
+  std::optional<double> heldout_psnr_db;
+  std::vector<std::string> heldout_views;  // names of T's images rendered
+  std::string heldout_source;              // "split.json test" or "all truth cameras"
+  std::optional<double> novel_light_psnr_db;
+  std::string novel_light;  // where the light was
+  // Environment map: R's reflectance is relative to its flash (I_R f_R = I_T f_T on the photos),
+  // so R's render is multiplied per channel by I_R / I_T (aligned intensities) before comparing.
+  std::optional<double> env_psnr_db;
+  std::vector<std::string> env_views;
+  std::string environment;  // what the sky was
+
+  // Things a reader should know (missing parts, fallbacks).
+  std::vector<std::string> warnings;
+};
+
+// Compares `result` with `truth`. Needs both models' cameras (sparse/) and >= min_matched_images
+// images with the same names; every other part is optional and its figures are null when either
+// model lacks it. `split` lists R's held-out photos (nullptr: render all of T's cameras, capped).
+// Errors are InvalidArgument/FailedPrecondition messages saying what is missing and what to do.
+absl::StatusOr<EvalReport> Evaluate(const NativeModel& truth, const NativeModel& result,
+                                    const Split* split, const EvalOptions& options);
+
+// Reads both directories (and R/split.json if present) and calls Evaluate. Errors name the
+// directory or the file that is missing or malformed.
+absl::StatusOr<EvalReport> EvaluateDirectories(const std::string& truth_dir,
+                                               const std::string& result_dir,
+                                               const EvalOptions& options);
+
+// {"train": [...], "test": [...]} (lists of image names; either may be absent).
+absl::StatusOr<Split> ReadSplitJson(const std::string& path);
+
+// The report as a JSON object (keys as the EvalReport fields; null where a figure is absent),
+// pretty-printed, and as a table for people.
+std::string ReportToJson(const EvalReport& report);
+std::string ReportToTable(const EvalReport& report);
+
+}  // namespace svbrdf::common

@@ -1,0 +1,339 @@
+#include "common/eval/eval.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "common/eval/geometry.h"
+#include "common/shapes/shapes.h"
+
+namespace svbrdf::common {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr double kRadius = 0.5;  // metres
+constexpr int kNumCameras = 6;
+
+// Per-vertex weights w0 = (1 + z/R) / 2, w1 = 1 - w0: the material varies from pole to pole.
+void SetWeights(Mesh* mesh) {
+  VertexProperty w0{"w0", {}}, w1{"w1", {}};
+  for (const Eigen::Vector3d& p : mesh->positions) {
+    const float w = static_cast<float>(0.5 * (1.0 + p.z() / p.norm()));
+    w0.values.push_back(w);
+    w1.values.push_back(1.0f - w);
+  }
+  mesh->vertex_properties = {w0, w1};
+}
+
+Mesh MakeTruthMesh(double radius) {
+  Mesh mesh = MakeIcosphere(radius, 3);
+  SetWeights(&mesh);
+  return mesh;
+}
+
+// The small truth scene: a 0.5 m icosphere with two bases blended pole to pole, six 64x48
+// cameras on a ring 2 m away (alternating elevation so the centres are not coplanar-degenerate),
+// and a flash 1 cm right of the lens.
+NativeModel MakeTruth() {
+  NativeModel model;
+  model.mesh = MakeTruthMesh(kRadius);
+  Materials materials;
+  BasisBrdf red, blue;
+  red.diffuse = Rgb(0.6, 0.3, 0.2);
+  red.specular = TabulateLobe(AnalyticLobe::kGgx, 0.2, Rgb::Constant(0.04), materials.model);
+  blue.diffuse = Rgb(0.2, 0.4, 0.7);
+  blue.specular = TabulateLobe(AnalyticLobe::kBeckmann, 0.4, Rgb::Constant(0.02), materials.model);
+  materials.bases = {red, blue};
+  model.materials = materials;
+  model.basis_names = {"red", "blue"};
+  SparseModel sparse;
+  sparse.cameras[1] = Camera::Pinhole(1, 64, 48, 60.0);
+  for (int k = 0; k < kNumCameras; ++k) {
+    const double phi = 2 * M_PI * k / kNumCameras;
+    const double z = (k % 2 == 0) ? 0.6 : -0.3;
+    Image image;
+    image.image_id = k + 1;
+    image.camera_id = 1;
+    image.name = absl::StrFormat("IMG_%04d.png", k);
+    image.cam_from_world = LookAt(Eigen::Vector3d(2 * std::cos(phi), 2 * std::sin(phi), z),
+                                  Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ());
+    sparse.images[image.image_id] = image;
+  }
+  model.cameras = sparse;
+  Flash flash;
+  flash.position_in_cam = Eigen::Vector3d(0.01, 0, 0);
+  flash.intensity = Rgb(4.0, 3.6, 3.2);
+  model.flash = flash;
+  return model;
+}
+
+// Small, fast settings: 2000 samples per mesh, 3 point-light views, 1 environment view.
+EvalOptions FastOptions() {
+  EvalOptions options;
+  options.samples = 2000;
+  options.max_views = 3;
+  options.env_views = 1;
+  options.env_samples = 8;
+  return options;
+}
+
+std::string NewDir(const std::string& name) {
+  const fs::path dir = fs::path(testing::TempDir()) / "eval_test" / name;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir.string();
+}
+
+std::string Write(const std::string& name, const NativeModel& model) {
+  const std::string dir = NewDir(name);
+  const absl::Status s = WriteNativeModel(dir, model);
+  EXPECT_TRUE(s.ok()) << s;
+  return dir;
+}
+
+double BoxDiagonal(const Mesh& mesh) { return BoundingBox(mesh).Diagonal().norm(); }
+
+// RMS of the truth albedo over the surface, approximated over the icosphere's vertices (nearly
+// uniform in area: subdivision-3 Voronoi areas vary by < 20%, and the albedo is smooth).
+double TruthAlbedoRms(const NativeModel& t) {
+  double sum = 0;
+  const Mesh& mesh = *t.mesh;
+  for (size_t v = 0; v < mesh.NumVertices(); ++v) {
+    const Rgb a = mesh.vertex_properties[0].values[v] * t.materials->bases[0].diffuse +
+                  mesh.vertex_properties[1].values[v] * t.materials->bases[1].diffuse;
+    sum += a.square().sum();
+  }
+  return std::sqrt(sum / (3.0 * mesh.NumVertices()));
+}
+
+TEST(EvalTest, TruthAgainstItselfIsPerfect) {
+  const NativeModel t = MakeTruth();
+  const std::string truth_dir = Write("self_truth", t);
+  const std::string result_dir = Write("self_result", t);
+  {
+    std::ofstream split(fs::path(result_dir) / "split.json");
+    split
+        << R"({"train": ["IMG_0000.png", "IMG_0002.png"], "test": ["IMG_0004.png", "IMG_0001.png"]})";
+  }
+  const auto r = EvaluateDirectories(truth_dir, result_dir, FastOptions());
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_EQ(r->matched_images, kNumCameras);
+  EXPECT_NEAR(r->aligned_scale, 1.0, 1e-12);
+  EXPECT_LT(r->camera_center_err_rel, 1e-9);
+  ASSERT_TRUE(r->geo_mean_dist_rel && r->geo_p95_dist_rel);
+  // Same float positions on both sides: distances are round-off (~1e-16 m).
+  EXPECT_LT(*r->geo_mean_dist_rel, 1e-6);
+  EXPECT_LT(*r->geo_p95_dist_rel, 1e-6);
+  ASSERT_TRUE(r->normal_err_deg_mean && r->normal_err_deg_median);
+  EXPECT_LT(*r->normal_err_deg_mean, 1e-4);
+  EXPECT_LT(*r->normal_err_deg_median, 1e-4);
+  EXPECT_EQ(r->closest_point_uncertified, 0);
+  ASSERT_TRUE(r->albedo_rmse && r->albedo_rmse_scaled && r->lobe_err_rel);
+  EXPECT_LT(*r->albedo_rmse, 1e-7);  // weights are floats in the PLY: identical on both sides
+  EXPECT_LT(*r->albedo_rmse_scaled, 1e-7);
+  EXPECT_EQ(r->bases_truth, 2);
+  EXPECT_EQ(r->bases_result, 2);
+  EXPECT_EQ(r->basis_match, (std::vector<int>{0, 1}));
+  EXPECT_LT(*r->lobe_err_rel, 1e-9);
+  // Held-out views come from split.json, in name order.
+  EXPECT_EQ(r->heldout_source, "split.json test");
+  EXPECT_EQ(r->heldout_views, (std::vector<std::string>{"IMG_0001.png", "IMG_0004.png"}));
+  ASSERT_TRUE(r->heldout_psnr_db && r->novel_light_psnr_db && r->env_psnr_db);
+  EXPECT_GE(*r->heldout_psnr_db, 60.0);
+  EXPECT_GE(*r->novel_light_psnr_db, 60.0);
+  EXPECT_GE(*r->env_psnr_db, 60.0);
+  EXPECT_FALSE(r->novel_light.empty());
+
+  // The JSON has the documented keys.
+  const nlohmann::json j = nlohmann::json::parse(ReportToJson(*r));
+  for (const char* key :
+       {"camera_center_err_rel", "geo_mean_dist_rel", "geo_p95_dist_rel", "normal_err_deg_mean",
+        "normal_err_deg_median", "albedo_rmse", "albedo_rmse_scaled", "bases_truth", "bases_result",
+        "lobe_err_rel", "heldout_psnr_db", "novel_light_psnr_db", "env_psnr_db", "novel_light",
+        "aligned_scale", "matched_images", "samples"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+  EXPECT_FALSE(ReportToTable(*r).empty());
+}
+
+TEST(EvalTest, AlbedoScaledBy1Point1IsCaughtRawAndRemovedByTheRgbScale) {
+  const NativeModel t = MakeTruth();
+  NativeModel r_model = t;
+  for (BasisBrdf& b : r_model.materials->bases) b.diffuse *= 1.1;
+  const auto r = Evaluate(t, r_model, nullptr, FastOptions());
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_TRUE(r->albedo_rmse && r->albedo_rmse_scaled && r->albedo_scale && r->lobe_err_rel);
+  // R's albedo is 1.1 a_T everywhere, so the RMSE is 0.1 RMS(a_T). Tolerance 5%: the reference
+  // RMS is taken over vertices rather than 2000 area samples (both estimate the same integral;
+  // the albedo varies smoothly, so they differ by about 1%).
+  const double expected = 0.1 * TruthAlbedoRms(t);
+  EXPECT_NEAR(*r->albedo_rmse, expected, 0.05 * expected);
+  EXPECT_LT(*r->albedo_rmse_scaled, 1e-6);
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR((*r->albedo_scale)[c], 1 / 1.1, 1e-6);
+  // The same RGB scale is applied to R's (unchanged) lobes: they come out 1/1.1 of the truth's.
+  EXPECT_NEAR(*r->lobe_err_rel, 1 - 1 / 1.1, 1e-6);
+}
+
+TEST(EvalTest, SimilarityTransformOfTheResultIsUndone) {
+  const NativeModel t = MakeTruth();
+  Similarity3d result_from_truth;
+  result_from_truth.scale = 2.5;
+  result_from_truth.rotation =
+      Eigen::AngleAxisd(0.9, Eigen::Vector3d(0.3, -1, 0.5).normalized()).toRotationMatrix();
+  result_from_truth.translation = Eigen::Vector3d(0.7, -0.4, 1.3);
+  NativeModel r_model = t;
+  r_model.mesh = result_from_truth.Apply(*t.mesh);
+  for (auto& [id, image] : r_model.cameras->images) {
+    image.cam_from_world = result_from_truth.Apply(image.cam_from_world);
+  }
+  // A reconstruction in units 2.5 times smaller fits its flash 2.5 times farther and 2.5^2
+  // times brighter (inverse-square law): then it predicts the same photos.
+  r_model.flash->position_in_cam *= 2.5;
+  r_model.flash->intensity *= 2.5 * 2.5;
+  const std::string truth_dir = Write("sim_truth", t);
+  const std::string result_dir = Write("sim_result", r_model);
+  const auto r = EvaluateDirectories(truth_dir, result_dir, FastOptions());
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_NEAR(r->aligned_scale, 1 / 2.5, 1e-9);
+  EXPECT_LT(r->camera_center_err_rel, 1e-6);
+  // PLY stores float positions (relative precision 6e-8 on coordinates of ~2 m): 1e-6 of the
+  // 1.7 m diagonal leaves a margin of ~10.
+  ASSERT_TRUE(r->geo_mean_dist_rel && r->geo_p95_dist_rel && r->normal_err_deg_mean);
+  EXPECT_LT(*r->geo_mean_dist_rel, 1e-6);
+  EXPECT_LT(*r->geo_p95_dist_rel, 1e-6);
+  EXPECT_LT(*r->normal_err_deg_mean, 1e-3);
+  EXPECT_LT(*r->albedo_rmse, 1e-6);
+  ASSERT_TRUE(r->heldout_psnr_db && r->novel_light_psnr_db && r->env_psnr_db);
+  // Rays hit float-rounded copies of the same triangles: agreement to ~1e-6 relative.
+  EXPECT_GE(*r->heldout_psnr_db, 60.0);
+  EXPECT_GE(*r->novel_light_psnr_db, 60.0);
+  EXPECT_GE(*r->env_psnr_db, 60.0);
+}
+
+TEST(EvalTest, LargerSphereGivesTheExpectedDistance) {
+  const NativeModel t = MakeTruth();
+  NativeModel r_model = t;
+  r_model.mesh = MakeTruthMesh(1.05 * kRadius);
+  const auto r = Evaluate(t, r_model, nullptr, FastOptions());
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_TRUE(r->geo_mean_dist_rel && r->normal_err_deg_mean);
+  // Both meshes are the same icosphere scaled, so every point is 0.05 |p| from the other surface
+  // and |p| lies within 1.5% below R (faces of subdivision 3 sag by at most ~1.5%): the mean is
+  // 0.05 R / diagonal within 2%.
+  const double expected = 0.05 * kRadius / BoxDiagonal(*t.mesh);
+  EXPECT_NEAR(*r->geo_mean_dist_rel, expected, 0.02 * expected);
+  EXPECT_LE(*r->geo_p95_dist_rel, 1.0 * expected * 1.001);
+  EXPECT_GT(*r->geo_p95_dist_rel, 0.97 * expected);
+  // Scaled sphere: same normals at corresponding points (closest points shift slightly across
+  // facets, which tilts the interpolated normal by well under a degree).
+  EXPECT_LT(*r->normal_err_deg_mean, 0.5);
+}
+
+// R's albedo and lobes are relative to its flash: a result with half the reflectance and twice
+// the flash predicts the same photos, so flash and environment PSNRs must not penalise it.
+TEST(EvalTest, ReflectanceRelativeToTheFlashIsNotPenalised) {
+  const NativeModel t = MakeTruth();
+  NativeModel r_model = t;
+  for (BasisBrdf& b : r_model.materials->bases) {
+    b.diffuse *= 0.5;
+    for (Rgb& v : b.specular) v *= 0.5;
+  }
+  r_model.flash->intensity *= 2.0;
+  const auto r = Evaluate(t, r_model, nullptr, FastOptions());
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_TRUE(r->heldout_psnr_db && r->novel_light_psnr_db && r->env_psnr_db);
+  EXPECT_GE(*r->heldout_psnr_db, 60.0);
+  EXPECT_GE(*r->novel_light_psnr_db, 60.0);
+  EXPECT_GE(*r->env_psnr_db, 60.0);
+  EXPECT_LT(*r->albedo_rmse_scaled, 1e-6);
+  EXPECT_LT(*r->lobe_err_rel, 1e-6);
+  EXPECT_NEAR((*r->albedo_scale)[0], 2.0, 1e-6);
+}
+
+// A result with an extra, unused basis (and its bases in another order) is matched one to one.
+TEST(EvalTest, BasesAreMatchedOneToOne) {
+  const NativeModel t = MakeTruth();
+  NativeModel r_model = t;
+  BasisBrdf unused;
+  unused.diffuse = Rgb(0.9, 0.9, 0.9);
+  unused.specular.assign(t.materials->model.num_bins, Rgb::Zero());
+  // Order in R: blue, unused, red; weights follow.
+  r_model.materials->bases = {t.materials->bases[1], unused, t.materials->bases[0]};
+  const VertexProperty w_red = t.mesh->vertex_properties[0], w_blue = t.mesh->vertex_properties[1];
+  r_model.mesh->vertex_properties = {{"w0", w_blue.values},
+                                     {"w1", std::vector<float>(w_red.values.size(), 0.f)},
+                                     {"w2", w_red.values}};
+  const auto r = Evaluate(t, r_model, nullptr, FastOptions());
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_EQ(r->bases_result, 3);
+  EXPECT_EQ(r->basis_match, (std::vector<int>{2, 0}));
+  ASSERT_TRUE(r->lobe_err_rel && r->albedo_rmse && r->heldout_psnr_db);
+  EXPECT_LT(*r->lobe_err_rel, 1e-9);
+  EXPECT_LT(*r->albedo_rmse, 1e-7);
+  EXPECT_GE(*r->heldout_psnr_db, 60.0);
+}
+
+TEST(EvalTest, PartsMissingFromTheResultGiveNull) {
+  const NativeModel t = MakeTruth();
+  NativeModel r_model;
+  r_model.cameras = t.cameras;
+  r_model.mesh = t.mesh;
+  const auto r = Evaluate(t, r_model, nullptr, FastOptions());
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_TRUE(r->geo_mean_dist_rel.has_value());
+  EXPECT_FALSE(r->albedo_rmse.has_value());
+  EXPECT_FALSE(r->heldout_psnr_db.has_value());
+  const nlohmann::json j = nlohmann::json::parse(ReportToJson(*r));
+  EXPECT_TRUE(j["albedo_rmse"].is_null());
+  EXPECT_TRUE(j["bases_result"].is_null());
+  EXPECT_TRUE(j["env_psnr_db"].is_null());
+}
+
+TEST(EvalTest, MissingDirectoryIsNamed) {
+  const std::string truth_dir = Write("missing_truth", MakeTruth());
+  const std::string nowhere = (fs::path(testing::TempDir()) / "eval_test" / "no_such_dir").string();
+  const auto r = EvaluateDirectories(truth_dir, nowhere, FastOptions());
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_NE(r.status().message().find(nowhere), std::string::npos) << r.status();
+  EXPECT_NE(r.status().message().find("--result"), std::string::npos) << r.status();
+}
+
+TEST(EvalTest, MalformedFileIsNamed) {
+  const std::string truth_dir = Write("malformed_truth", MakeTruth());
+  const std::string result_dir = Write("malformed_result", MakeTruth());
+  std::ofstream(fs::path(result_dir) / "materials.json") << "{ not json";
+  const auto r = EvaluateDirectories(truth_dir, result_dir, FastOptions());
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("materials.json"), std::string::npos) << r.status();
+}
+
+TEST(EvalTest, FewerThanThreeMatchingImagesIsAnError) {
+  const NativeModel t = MakeTruth();
+  NativeModel r_model = t;
+  int k = 0;
+  for (auto& [id, image] : r_model.cameras->images) {
+    if (k++ >= 2) image.name = absl::StrCat("OTHER_", image.name);
+  }
+  const auto r = Evaluate(t, r_model, nullptr, FastOptions());
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(r.status().message().find("only 2 image"), std::string::npos) << r.status();
+}
+
+TEST(EvalOptionsTest, CheckNamesTheBadField) {
+  EvalOptions options;
+  options.samples = 3;
+  const absl::Status s = options.Check();
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("EvalOptions.samples"), std::string::npos) << s;
+}
+
+}  // namespace
+}  // namespace svbrdf::common
