@@ -20,6 +20,8 @@
 namespace svbrdf::common {
 
 class RayScene;
+struct Hit;
+struct Ray;
 
 struct PointLight {
   Eigen::Vector3d position_in_world = Eigen::Vector3d::Zero();  // metres
@@ -122,6 +124,12 @@ class Renderer {
   Rgb ShadeEnvironment(const SurfacePoint& point, const Eigen::Vector3d& to_viewer,
                        const EnvironmentMap& env, int samples, uint64_t* rng_state,
                        bool shadows) const;
+  SurfacePoint PointFromHit(const Hit& hit) const;
+  // Point-light radiance without the shadow test.
+  Rgb UnshadowedPointLight(const SurfacePoint& point, const Eigen::Vector3d& eye_in_world,
+                           const PointLight& light) const;
+  // Segment from just off `point` to the light, stopping short of it.
+  Ray ShadowRay(const SurfacePoint& point, const Eigen::Vector3d& light_in_world) const;
   Eigen::Vector3d OffsetOrigin(const SurfacePoint& point, const Eigen::Vector3d& direction) const;
 
   Mesh mesh_;
