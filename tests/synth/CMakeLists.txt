@@ -5,3 +5,8 @@ svbrdf_library(NAME svbrdf_synth SOURCES scene.cc synth.cc
 add_executable(svbrdf-synth synth_main.cc)
 target_link_libraries(svbrdf-synth PRIVATE svbrdf_synth svbrdf_logging CLI11::CLI11)
 svbrdf_test(NAME synth_test SOURCES synth_test.cc LIBS svbrdf_synth svbrdf_image svbrdf_mesh)
+# Bad scene files: non-zero exit and a message naming the file and field.
+add_test(NAME synth_cli_errors
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_errors_test.sh $<TARGET_FILE:svbrdf-synth>
+                 ${CMAKE_BINARY_DIR}/test-work/synth_cli_errors)
+set_tests_properties(synth_cli_errors PROPERTIES LABELS "unit" TIMEOUT 60)
