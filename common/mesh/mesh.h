@@ -71,7 +71,41 @@ Mesh SubdivideMidpoint(const Mesh& mesh);
 // collapses edges shorter than 4/5 of it, flips edges toward valence 6 and smooths tangentially,
 // for `iterations` rounds. Properties and normals are carried over by interpolation. Keeps the
 // surface within a small fraction of the edge length of the input.
+//
+// Details (isotropic remeshing after Botsch & Kobbelt 2004; RemeshOptions below has the knobs):
+// - Moved vertices are projected onto the closest point of the input surface; their normals and
+//   properties are interpolated (barycentrically) from the input triangle they land on, normals
+//   renormalised. The output has normals iff the input has them, and the same properties in the
+//   same order.
+// - Vertices on the boundary, on non-manifold edges or fans, and on creases (input edges whose
+//   face normals differ by more than RemeshOptions::crease_angle_deg, where the crease edges form
+//   chains that do not dangle) never move and are never removed; boundary and crease edges are
+//   only split, so the boundary and the creases are kept exactly.
+// - Collapses and flips that would fold, flip or crush (angle below ~1 degree) a triangle or
+//   break the manifold are skipped, so a closed manifold input stays closed and manifold.
+// - Unreferenced input vertices and triangles that repeat a corner are dropped.
+// Errors (InvalidArgument, nothing computed): target_edge_m <= 0 or not finite, iterations < 1,
+// an invalid mesh (Validate() fails), a mesh without triangles, or a target so short that the
+// result would exceed 50 million triangles. Cost: about 1 s per 100k output triangles (5
+// iterations, one core).
 absl::StatusOr<Mesh> RemeshToEdgeLength(const Mesh& mesh, double target_edge_m, int iterations = 5);
+
+// Options of the RemeshToEdgeLength overload below.
+struct RemeshOptions {
+  // Target edge length in metres; must be > 0.
+  double target_edge_m = 0.0;
+  // Rounds of split / collapse / flip / smooth; must be >= 1. 5 is usually converged.
+  int iterations = 5;
+  // Input edges whose two face normals differ by more than this many degrees are creases, kept as
+  // they are (see above). 180 turns crease detection off; must be > 0.
+  double crease_angle_deg = 60.0;
+
+  // OK, or InvalidArgument naming the bad field.
+  absl::Status Validate() const;
+};
+
+// As above, with every option explicit.
+absl::StatusOr<Mesh> RemeshToEdgeLength(const Mesh& mesh, const RemeshOptions& options);
 
 // Mean edge length (metres) over all triangle edges.
 double MeanEdgeLength(const Mesh& mesh);
