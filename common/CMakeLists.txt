@@ -1,6 +1,8 @@
 # Pure C++ libraries (no gRPC). Each folder is one module with one library, svbrdf_<folder>.
 add_subdirectory(status)
 add_subdirectory(logging)
+add_subdirectory(progress)
+add_subdirectory(subprocess)
 add_subdirectory(camera)
 add_subdirectory(mesh)
 add_subdirectory(shapes)

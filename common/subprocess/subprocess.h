@@ -1,0 +1,41 @@
+// Runs an external program (COLMAP) as a child process group: streams its output line by line,
+// enforces a timeout, and on cancel or timeout ends the whole group (SIGTERM, then SIGKILL after
+// a grace period) so that no helper process outlives the job.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "common/progress/progress.h"
+
+namespace svbrdf::common {
+
+struct SubprocessOptions {
+  std::vector<std::string> argv;  // argv[0] is looked up on PATH
+  std::string working_dir;        // empty: inherit
+  double timeout_s = 0;           // wall-clock limit in seconds; 0 = none
+  double kill_grace_s = 2;        // SIGTERM -> SIGKILL delay, seconds
+  std::string log_path;           // if set, stdout+stderr are appended to this file
+  std::function<void(const std::string& line)> on_line;  // each output line (stdout+stderr)
+  const CancelToken* cancel = nullptr;                   // polled every 50 ms
+  int tail_lines = 30;  // how many last lines to keep in the result
+};
+
+struct SubprocessResult {
+  int exit_code = -1;   // when the program exited by itself
+  int term_signal = 0;  // when a signal ended it
+  bool timed_out = false;
+  bool cancelled = false;
+  double seconds = 0;
+  std::vector<std::string> tail;  // last output lines, for error messages
+  bool Succeeded() const { return exit_code == 0 && !timed_out && !cancelled && term_signal == 0; }
+  std::string TailText() const;  // the tail joined by newlines
+};
+
+// Fails only when the program cannot be started (not found, fork failure); a non-zero exit,
+// a timeout or a cancel are reported in the result.
+absl::StatusOr<SubprocessResult> RunSubprocess(const SubprocessOptions& options);
+
+}  // namespace svbrdf::common
