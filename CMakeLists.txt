@@ -49,4 +49,5 @@ include(cmake/svbrdf_helpers.cmake)
 enable_testing()
 
 add_subdirectory(common)
+add_subdirectory(proto)
 add_subdirectory(tests)
