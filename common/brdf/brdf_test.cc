@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 #include <random>
 
@@ -116,21 +117,30 @@ TEST(BrdfTest, NormalisedLobesIntegrateToOne) {
 TEST(BrdfTest, DirectionalAlbedoAtMostOneForEnergyConservingBases) {
   // rho_d + scale/f0 <= 1 with Schlick (F <= 1) and V-cavity G <= 1: no basis may reflect more
   // than it receives, at any incidence.
-  LobeModel model;
-  for (AnalyticLobe lobe : {AnalyticLobe::kGgx, AnalyticLobe::kBeckmann}) {
-    for (double alpha : {0.1, 0.3, 0.6}) {
-      for (double rho_d : {0.0, 0.5}) {
-        const double scale = (1 - rho_d) * model.f0;
-        const BasisBrdf basis = MakeBasis(rho_d, lobe, alpha, scale, model);
-        for (double theta_i_deg : {0.0, 30.0, 60.0, 80.0}) {
-          const double a = DirectionalAlbedo(basis, model, theta_i_deg * kPi / 180);
-          EXPECT_LE(a, 1.0 + 2e-3) << AnalyticLobeName(lobe) << " alpha " << alpha << " rho_d "
-                                   << rho_d << " theta_i " << theta_i_deg;
-          EXPECT_GT(a, rho_d);
+  // f0 = 1 makes the Fresnel ratio 1 (a metal-like lobe), which puts the bound within reach.
+  double highest = 0;
+  for (double f0 : {0.04, 1.0}) {
+    LobeModel model;
+    model.f0 = f0;
+    for (AnalyticLobe lobe : {AnalyticLobe::kGgx, AnalyticLobe::kBeckmann}) {
+      for (double alpha : {0.1, 0.3, 0.6}) {
+        for (double rho_d : {0.0, 0.5}) {
+          const double scale = (1 - rho_d) * model.f0;
+          const BasisBrdf basis = MakeBasis(rho_d, lobe, alpha, scale, model);
+          for (double theta_i_deg : {0.0, 30.0, 60.0, 80.0}) {
+            const double a = DirectionalAlbedo(basis, model, theta_i_deg * kPi / 180);
+            // Slack: linear interpolation of the table overestimates a convex lobe by up to 0.5%
+            // (alpha 0.1, TabulatedGgx test); the quadrature itself is good to ~1e-4.
+            EXPECT_LE(a, 1.0 + 5e-3) << AnalyticLobeName(lobe) << " alpha " << alpha << " rho_d "
+                                     << rho_d << " theta_i " << theta_i_deg;
+            EXPECT_GT(a, rho_d);
+            highest = std::max(highest, a);
+          }
         }
       }
     }
   }
+  std::printf("highest directional albedo of an energy-conserving basis: %.5f\n", highest);
 }
 
 TEST(BrdfTest, SpecularAlbedoNearOneWithoutShadowingOrFresnelAtNormalIncidence) {
@@ -154,6 +164,7 @@ TEST(BrdfTest, TabulatedGgxWithinOnePercentOfAnalyticBelowSixtyDegrees) {
       const double table = LookupSpecular(basis, model, th)[0];
       worst = std::max(worst, std::abs(table - truth) / truth);
     }
+    std::printf("tabulated GGX alpha %.2f: worst relative error below 60 deg %.5f\n", alpha, worst);
     EXPECT_LT(worst, 0.01) << "alpha " << alpha;
   }
 }
