@@ -49,5 +49,6 @@ include(cmake/svbrdf_helpers.cmake)
 enable_testing()
 
 add_subdirectory(common)
+add_subdirectory(worker)
 add_subdirectory(proto)
 add_subdirectory(tests)

@@ -1,0 +1,427 @@
+#include "worker/ingest/ingest.h"
+
+#include <openssl/evp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <optional>
+#include <system_error>
+#include <utility>
+
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "common/logging/logging.h"
+#include "common/status/status_macros.h"
+
+namespace svbrdf::worker {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Hex SHA-256 of the file's bytes, read in 1 MiB chunks.
+absl::StatusOr<std::string> Sha256File(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return absl::NotFoundError(absl::StrCat(path, ": cannot be opened for reading"));
+  EVP_MD_CTX* ctx = EVP_MD_CTX_new();
+  if (ctx == nullptr || EVP_DigestInit_ex(ctx, EVP_sha256(), nullptr) != 1) {
+    EVP_MD_CTX_free(ctx);
+    return absl::InternalError("OpenSSL SHA-256 is unavailable");
+  }
+  std::vector<char> buffer(1 << 20);
+  while (in) {
+    in.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
+    const std::streamsize got = in.gcount();
+    if (got > 0) EVP_DigestUpdate(ctx, buffer.data(), static_cast<size_t>(got));
+  }
+  unsigned char digest[EVP_MAX_MD_SIZE];
+  unsigned int length = 0;
+  EVP_DigestFinal_ex(ctx, digest, &length);
+  EVP_MD_CTX_free(ctx);
+  std::string hex;
+  for (unsigned int i = 0; i < length; ++i) absl::StrAppendFormat(&hex, "%02x", digest[i]);
+  return hex;
+}
+
+// Width and height as a PNG's IHDR or a JPEG's SOF marker claims them, read from the first bytes
+// without any decoder (a decompression bomb need not be a file a decoder accepts); empty for
+// other formats or unparseable files.
+std::optional<std::pair<uint32_t, uint32_t>> SniffClaimedSize(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::string head(64 * 1024, '\0');
+  in.read(head.data(), static_cast<std::streamsize>(head.size()));
+  head.resize(static_cast<size_t>(in.gcount()));
+  auto byte = [&](size_t i) -> uint32_t { return static_cast<unsigned char>(head[i]); };
+  auto be16 = [&](size_t i) { return byte(i) << 8 | byte(i + 1); };
+  auto be32 = [&](size_t i) { return be16(i) << 16 | be16(i + 2); };
+  if (head.size() >= 24 && head.compare(0, 8, "\x89PNG\r\n\x1a\n") == 0 &&
+      head.compare(12, 4, "IHDR") == 0) {
+    return std::pair{be32(16), be32(20)};
+  }
+  if (head.size() >= 4 && byte(0) == 0xFF && byte(1) == 0xD8) {
+    size_t pos = 2;
+    while (pos + 9 < head.size() && byte(pos) == 0xFF) {
+      const uint32_t marker = byte(pos + 1);
+      const size_t length = be16(pos + 2);
+      // SOF0..SOF15 except DHT (C4), JPG (C8) and DAC (CC): height at +5, width at +7.
+      if (marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 && marker != 0xCC) {
+        return std::pair{be16(pos + 7), be16(pos + 5)};
+      }
+      if (marker == 0xDA || length < 2) break;  // start of scan: no SOF before it
+      pos += 2 + length;
+    }
+  }
+  return std::nullopt;
+}
+
+// The status message without a leading "<path>: " (the report names the photo separately).
+std::string Reason(const absl::Status& status, const std::string& path) {
+  std::string message(status.message());
+  const std::string prefix = path + ": ";
+  if (absl::StartsWith(message, prefix)) message = message.substr(prefix.size());
+  return message;
+}
+
+// "a.jpg, b.jpg, c.jpg and 4 more"
+std::string NameList(const std::vector<std::string>& names, size_t max_names = 5) {
+  if (names.size() <= max_names) return absl::StrJoin(names, ", ");
+  std::vector<std::string> head(names.begin(), names.begin() + max_names);
+  return absl::StrCat(absl::StrJoin(head, ", "), " and ", names.size() - max_names, " more");
+}
+
+bool SameFocal(const std::optional<double>& a, const std::optional<double>& b, double tolerance) {
+  if (!a || !b) return !a && !b;
+  return std::abs(*a - *b) <= tolerance * std::max(*a, *b);
+}
+
+// Writes `image` encoded as `extension` ("jpg" or "png") to `target` atomically, whatever the
+// target's own extension is.
+absl::Status WriteCopy(const common::FloatImage& image, const std::string& extension,
+                       const common::WriteOptions& write_options, const fs::path& target) {
+  const fs::path temp =
+      target.parent_path() / absl::StrCat(".ingest_", target.filename().string(), ".", extension);
+  SVBRDF_RETURN_IF_ERROR(common::WriteImage(temp.string(), image, write_options));
+  std::error_code error;
+  fs::rename(temp, target, error);
+  if (error) {
+    fs::remove(temp, error);
+    return absl::PermissionDeniedError(absl::StrCat(target.string(), ": cannot be written (",
+                                                    error.message(),
+                                                    "); check that the output folder is writable"));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::Status IngestOptions::Check() const {
+  auto bad = [](const std::string& field, const std::string& rule, double value) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("ingest.", field, " must be ", rule, ", got ", value));
+  };
+  if (min_photos < 1) return bad("min_photos", ">= 1", min_photos);
+  if (min_size_px < 1) return bad("min_size_px", ">= 1", min_size_px);
+  if (!(max_megapixels > 0) || !std::isfinite(max_megapixels)) {
+    return bad("max_megapixels", "> 0", max_megapixels);
+  }
+  if (!(saturation_threshold > 0 && saturation_threshold <= 1)) {
+    return bad("saturation_threshold", "in (0, 1]", saturation_threshold);
+  }
+  if (!(default_exposure_time_s > 0) || !std::isfinite(default_exposure_time_s)) {
+    return bad("default_exposure_time_s", "> 0", default_exposure_time_s);
+  }
+  if (!(default_f_number > 0) || !std::isfinite(default_f_number)) {
+    return bad("default_f_number", "> 0", default_f_number);
+  }
+  if (!(default_iso > 0) || !std::isfinite(default_iso)) {
+    return bad("default_iso", "> 0", default_iso);
+  }
+  if (jpeg_quality < 1 || jpeg_quality > 100) return bad("jpeg_quality", "1-100", jpeg_quality);
+  if (!(focal_group_tolerance >= 0 && focal_group_tolerance < 1)) {
+    return bad("focal_group_tolerance", "in [0, 1)", focal_group_tolerance);
+  }
+  return absl::OkStatus();
+}
+
+std::string CameraGroup::Describe() const {
+  std::string name = absl::StrJoin(
+      {make.empty() ? "unknown make" : make, model.empty() ? "unknown model" : model}, " ");
+  absl::StrAppend(&name, " ", width, "x", height);
+  if (focal_px) {
+    absl::StrAppend(&name, absl::StrFormat(" f=%.1fpx", *focal_px));
+  } else {
+    absl::StrAppend(&name, " focal unknown");
+  }
+  return name;
+}
+
+const IngestedPhoto* IngestResult::Find(const std::string& name) const {
+  for (const IngestedPhoto& photo : photos) {
+    if (photo.name == name) return &photo;
+  }
+  return nullptr;
+}
+
+absl::StatusOr<IngestResult> RunIngest(const IngestOptions& options, const std::string& photos_dir,
+                                       const std::string& images_dir,
+                                       const common::Progress& progress,
+                                       const common::CancelToken& cancel,
+                                       IngestResult* partial_result) {
+  SVBRDF_RETURN_IF_ERROR(options.Check());
+  auto log = common::GetLogger("ingest");
+  std::error_code error;
+  if (!fs::is_directory(photos_dir, error)) {
+    return absl::NotFoundError(absl::StrCat("photo folder ", photos_dir,
+                                            " does not exist or is not a folder; pass the folder "
+                                            "that holds the photos"));
+  }
+  fs::create_directories(images_dir, error);
+  if (error) {
+    return absl::PermissionDeniedError(
+        absl::StrCat("cannot create ", images_dir, ": ", error.message()));
+  }
+
+  std::vector<fs::path> files;
+  for (const fs::directory_entry& entry : fs::directory_iterator(photos_dir, error)) {
+    const std::string name = entry.path().filename().string();
+    if (name.empty() || name[0] == '.') continue;
+    if (!entry.is_regular_file(error)) continue;
+    files.push_back(entry.path());
+  }
+  if (error) {
+    return absl::PermissionDeniedError(
+        absl::StrCat("cannot list ", photos_dir, ": ", error.message()));
+  }
+  std::sort(files.begin(), files.end());
+
+  IngestResult result;
+  result.images_dir = images_dir;
+  result.files_seen = static_cast<int>(files.size());
+  std::map<std::string, std::string> name_by_hash;
+  std::vector<std::string> missing_time, missing_fnumber, missing_iso, saturated;
+  const int n = static_cast<int>(files.size());
+
+  for (int i = 0; i < n; ++i) {
+    SVBRDF_RETURN_IF_ERROR(cancel.Check("ingest"));
+    const std::string path = files[i].string();
+    const std::string name = files[i].filename().string();
+    progress.Report("ingest", static_cast<double>(i) / std::max(1, n),
+                    absl::StrCat("[", i + 1, "/", n, "] ", name));
+    auto reject = [&](const std::string& reason) {
+      log->warn("{}: rejected: {}", name, reason);
+      result.rejected.push_back({name, reason});
+    };
+
+    const uintmax_t bytes = fs::file_size(files[i], error);
+    if (error) {
+      reject(absl::StrCat("cannot be read (", error.message(), "); upload it again"));
+      continue;
+    }
+    if (bytes == 0) {
+      reject("file is empty (0 bytes): the upload or copy was cut short; upload it again");
+      continue;
+    }
+    const double max_pixels = options.max_megapixels * 1e6;
+    auto reject_bomb = [&](double width, double height) {
+      reject(absl::StrFormat(
+          "header claims %.0f x %.0f pixels (%.0f MP), more than the limit of %.0f MP, so it was "
+          "not decoded (a decompression bomb or a huge panorama); resize it or raise "
+          "ingest.max_megapixels",
+          width, height, width * height / 1e6, options.max_megapixels));
+    };
+    if (auto claimed = SniffClaimedSize(path);
+        claimed && static_cast<double>(claimed->first) * claimed->second > max_pixels) {
+      reject_bomb(claimed->first, claimed->second);
+      continue;
+    }
+    absl::StatusOr<common::ImageHeader> header = common::ReadImageHeader(path);
+    if (!header.ok()) {
+      reject(Reason(header.status(), path));
+      continue;
+    }
+    const double pixels = static_cast<double>(header->width) * header->height;
+    if (pixels > max_pixels) {
+      reject_bomb(header->width, header->height);
+      continue;
+    }
+    if (std::min(header->width, header->height) < options.min_size_px) {
+      reject(absl::StrFormat(
+          "only %d x %d pixels; photos need at least %d pixels on the short side to be matched: "
+          "upload the full-resolution original",
+          header->width, header->height, options.min_size_px));
+      continue;
+    }
+    absl::StatusOr<std::string> sha = Sha256File(path);
+    if (!sha.ok()) {
+      reject(Reason(sha.status(), path));
+      continue;
+    }
+    if (auto it = name_by_hash.find(*sha); it != name_by_hash.end()) {
+      reject(absl::StrCat("exact duplicate of ", it->second,
+                          " (same bytes); only the first copy is used"));
+      continue;
+    }
+    absl::StatusOr<common::ExifData> exif = common::ReadExif(path);
+    if (!exif.ok()) {
+      reject(Reason(exif.status(), path));
+      continue;
+    }
+    common::ReadImageOptions read_options;
+    read_options.apply_exif_orientation = true;
+    absl::StatusOr<common::FloatImage> image = common::ReadImage(path, nullptr, read_options);
+    if (!image.ok()) {
+      reject(absl::StrCat(Reason(image.status(), path),
+                          " (the pixels could not be decoded; the file may be truncated: upload "
+                          "it again)"));
+      continue;
+    }
+
+    IngestedPhoto photo;
+    photo.name = name;
+    photo.source_path = path;
+    photo.sfm_path = (fs::path(images_dir) / name).string();
+    photo.format = header->format;
+    photo.width = image->width;
+    photo.height = image->height;
+    photo.exif = *exif;
+    photo.sha256 = *sha;
+
+    // Saturation: the fraction of pixels with any channel at or above the threshold.
+    size_t saturated_pixels = 0;
+    const float threshold = static_cast<float>(options.saturation_threshold);
+    for (size_t p = 0; p < image->NumPixels(); ++p) {
+      const float* px = &image->pixels[p * image->channels];
+      if (px[0] >= threshold || px[1] >= threshold || px[2] >= threshold) ++saturated_pixels;
+    }
+    photo.saturated_fraction =
+        static_cast<double>(saturated_pixels) / std::max<size_t>(1, image->NumPixels());
+    if (photo.saturated_fraction > 0.05) saturated.push_back(name);
+
+    // Exposure scale s = t * ISO/100 / N^2 with defaults for missing fields.
+    const double t = exif->exposure_time_s.value_or(options.default_exposure_time_s);
+    const double f_number = exif->f_number.value_or(options.default_f_number);
+    const double iso = exif->iso.value_or(options.default_iso);
+    if (!exif->exposure_time_s) missing_time.push_back(name);
+    if (!exif->f_number) missing_fnumber.push_back(name);
+    if (!exif->iso) missing_iso.push_back(name);
+    photo.exposure_from_exif = exif->exposure_time_s && exif->f_number && exif->iso;
+    photo.exposure_scale = t * iso / 100.0 / (f_number * f_number);
+    if (exif->focal_length_35mm) {
+      photo.focal_px = *exif->focal_length_35mm * std::max(photo.width, photo.height) / 36.0;
+    }
+
+    // The copy COLMAP reads: verbatim when the stored pixels are already upright 8-bit-ish
+    // JPEG/PNG, else re-encoded upright.
+    const bool is_jpeg = header->format == "jpeg";
+    const bool is_png = header->format == "png";
+    absl::Status copied;
+    if ((is_jpeg || is_png) && exif->orientation == 1) {
+      fs::copy_file(files[i], photo.sfm_path, fs::copy_options::overwrite_existing, error);
+      if (error) {
+        copied = absl::PermissionDeniedError(
+            absl::StrCat(photo.sfm_path, ": cannot be written (", error.message(), ")"));
+      }
+    } else {
+      common::WriteOptions write_options;
+      write_options.jpeg_quality = options.jpeg_quality;
+      if (is_jpeg) {
+        common::ExifData upright = *exif;
+        upright.orientation = 1;
+        write_options.exif = upright;
+      }
+      copied = WriteCopy(*image, is_jpeg ? "jpg" : "png", write_options, photo.sfm_path);
+    }
+    // A copy that cannot be written is the worker's problem (disk, permissions), not the photo's.
+    if (!copied.ok()) return copied;
+    name_by_hash[*sha] = name;
+    result.photos.push_back(std::move(photo));
+  }
+
+  // Camera groups: (make, model, upright size, focal within tolerance).
+  for (IngestedPhoto& photo : result.photos) {
+    const std::string make = photo.exif.make.value_or("");
+    const std::string model = photo.exif.model.value_or("");
+    int found = -1;
+    for (size_t g = 0; g < result.groups.size(); ++g) {
+      const CameraGroup& group = result.groups[g];
+      if (group.make == make && group.model == model && group.width == photo.width &&
+          group.height == photo.height &&
+          SameFocal(group.focal_px, photo.focal_px, options.focal_group_tolerance)) {
+        found = static_cast<int>(g);
+        break;
+      }
+    }
+    if (found < 0) {
+      found = static_cast<int>(result.groups.size());
+      result.groups.push_back({make, model, photo.width, photo.height, photo.focal_px, {}});
+    }
+    photo.group = found;
+    result.groups[found].members.push_back(photo.name);
+  }
+
+  if (!missing_time.empty()) {
+    result.warnings.push_back(absl::StrFormat(
+        "%d of %d photos have no EXIF ExposureTime (%s): assumed %g s, so their exposure scale "
+        "may be wrong",
+        missing_time.size(), result.photos.size(), NameList(missing_time),
+        options.default_exposure_time_s));
+  }
+  if (!missing_fnumber.empty()) {
+    result.warnings.push_back(absl::StrFormat(
+        "%d of %d photos have no EXIF FNumber (%s): assumed f/%g, so their exposure scale may be "
+        "wrong",
+        missing_fnumber.size(), result.photos.size(), NameList(missing_fnumber),
+        options.default_f_number));
+  }
+  if (!missing_iso.empty()) {
+    result.warnings.push_back(absl::StrFormat(
+        "%d of %d photos have no EXIF ISO (%s): assumed ISO %g, so their exposure scale may be "
+        "wrong",
+        missing_iso.size(), result.photos.size(), NameList(missing_iso), options.default_iso));
+  }
+  if (!saturated.empty()) {
+    result.warnings.push_back(absl::StrFormat(
+        "%d photos have more than 5%% saturated pixels (%s): those pixels are not used for the "
+        "material fit; lower the exposure or move back from the object",
+        saturated.size(), NameList(saturated)));
+  }
+  if (result.groups.size() > 1) {
+    std::vector<std::string> described;
+    for (const CameraGroup& group : result.groups) {
+      described.push_back(absl::StrCat(group.Describe(), ": ", group.members.size(), " photos"));
+    }
+    result.warnings.push_back(absl::StrCat(
+        result.groups.size(),
+        " cameras (make, model, focal length, size): ", absl::StrJoin(described, "; ")));
+  }
+  for (const std::string& warning : result.warnings) log->warn("{}", warning);
+
+  progress.Report(common::ProgressEvent{
+      "ingest",
+      1.0,
+      absl::StrCat(result.photos.size(), " photos accepted, ", result.rejected.size(), " rejected"),
+      {{"accepted", static_cast<double>(result.photos.size())},
+       {"rejected", static_cast<double>(result.rejected.size())}}});
+
+  if (static_cast<int>(result.photos.size()) < options.min_photos) {
+    std::vector<std::string> reasons;
+    for (const RejectedPhoto& r : result.rejected) {
+      reasons.push_back(absl::StrCat(r.name, ": ", r.reason));
+    }
+    if (partial_result != nullptr) *partial_result = result;
+    return absl::FailedPreconditionError(absl::StrCat(
+        "only ", result.photos.size(), " usable photo", result.photos.size() == 1 ? "" : "s",
+        " in ", photos_dir, " (", result.files_seen, " files, ", result.rejected.size(),
+        " rejected); at least ", options.min_photos,
+        " are needed: take more photos all around the object (30 or more, about 70% overlap)",
+        reasons.empty() ? "" : absl::StrCat(". Rejected: ", absl::StrJoin(reasons, "; "))));
+  }
+  return result;
+}
+
+}  // namespace svbrdf::worker

@@ -1,0 +1,142 @@
+// Stage `ingest`: turns a folder of photos as a person uploaded them into the checked, upright,
+// grouped set that the later stages work on.
+//
+// For every regular file in the photo folder (sorted by name; subfolders and hidden files are
+// ignored) it:
+//   1. rejects 0-byte files, files whose header no image reader accepts (text named .jpg, ...),
+//      headers that claim more than `max_pixels` (decompression bombs: checked with
+//      common::ReadImageHeader BEFORE any pixel is decoded), images smaller than `min_size_px`
+//      on their short side, and exact byte duplicates of an earlier file (SHA-256);
+//   2. decodes the pixels (one photo at a time: at most one full-resolution float image is held,
+//      so 100 photos of 12 MP need ~150 MB, not 15 GB), applies the EXIF orientation, measures
+//      the saturated fraction, and rejects files whose pixels cannot be decoded (truncated);
+//   3. reads ExposureTime, FNumber, ISO, FocalLength, FocalLengthIn35mmFilm, Make and Model and
+//      derives the exposure scale s = ExposureTime * ISO/100 / FNumber^2 (ARCHITECTURE section
+//      6); a missing field takes the stated default of IngestOptions and adds a warning;
+//   4. writes an 8-bit upright copy for COLMAP to `images_dir`/<the same file name>: JPEG and PNG
+//      files whose orientation is 1 are copied byte for byte; others are re-encoded (JPEG stays
+//      JPEG; every other format becomes 8-bit PNG data under the original name, which COLMAP's
+//      FreeImage and OpenImageIO both recognise by content). Keeping the names keeps the sparse
+//      model's image names equal to the uploaded names, which svbrdf-eval and the reports use.
+//   5. groups the accepted photos into COLMAP cameras by (Make, Model, focal length, upright
+//      size): one group is one set of intrinsics for SfM.
+//
+// A rejected photo does not fail the stage while at least `min_photos` remain; each rejection
+// carries a reason a photographer can act on and is logged. Fewer than `min_photos` accepted
+// photos is FailedPrecondition with a message saying what to do.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "common/image/image_io.h"
+#include "common/progress/progress.h"
+
+namespace svbrdf::worker {
+
+struct IngestOptions {
+  // Fewer accepted photos than this fails the job (SfM and the SVBRDF fit need many views).
+  int min_photos = 8;
+  // Photos whose shorter side (pixels) is below this are rejected: too small to match.
+  int min_size_px = 200;
+  // Headers claiming more pixels than this (width * height, megapixels) are rejected before
+  // decoding (decompression bombs). 100 MP is above every current phone and most cameras.
+  double max_megapixels = 100.0;
+  // Saturation threshold on linearised values, any channel (ARCHITECTURE section 6).
+  double saturation_threshold = 0.98;
+  // Used when a photo's EXIF lacks the field (a warning names the photo): seconds, f-number,
+  // ISO. With all three defaults the exposure scale is 1/60 * 1 / 4 = 0.004167.
+  double default_exposure_time_s = 1.0 / 60.0;
+  double default_f_number = 2.0;
+  double default_iso = 100.0;
+  // JPEG quality (1-100) of re-encoded copies (rotated JPEGs); other formats become PNG.
+  int jpeg_quality = 95;
+  // Focal lengths (pixels, upright image) within this relative difference share a camera group.
+  double focal_group_tolerance = 0.01;
+
+  // OK, or InvalidArgument naming the bad field ("ingest.min_photos must be >= 1, got 0").
+  absl::Status Check() const;
+
+  // Calls f(name, field, help) for every field, for config files and --help (pipeline/config).
+  template <typename F>
+  void VisitFields(F&& f) {
+    f("min_photos", min_photos, "fewer accepted photos than this fail the job");
+    f("min_size_px", min_size_px, "photos whose short side is below this (pixels) are rejected");
+    f("max_megapixels", max_megapixels,
+      "headers claiming more pixels than this (MP) are rejected before decoding");
+    f("saturation_threshold", saturation_threshold,
+      "linear value (any channel) at or above which a pixel counts as saturated");
+    f("default_exposure_time_s", default_exposure_time_s,
+      "ExposureTime (s) assumed when EXIF lacks it (warning)");
+    f("default_f_number", default_f_number, "FNumber assumed when EXIF lacks it (warning)");
+    f("default_iso", default_iso, "ISO assumed when EXIF lacks it (warning)");
+    f("jpeg_quality", jpeg_quality, "JPEG quality (1-100) of re-encoded (rotated) JPEG copies");
+    f("focal_group_tolerance", focal_group_tolerance,
+      "relative focal-length difference within which photos share a camera");
+  }
+};
+
+// One accepted photo.
+struct IngestedPhoto {
+  std::string name;         // file name in the photo folder, e.g. "IMG_0001.jpg"
+  std::string source_path;  // the uploaded file
+  std::string sfm_path;     // the 8-bit upright copy COLMAP reads (images_dir/name)
+  std::string format;       // OpenImageIO format name ("jpeg", "png", "tiff", "openexr", "raw")
+  int width = 0;            // upright pixels (after EXIF orientation)
+  int height = 0;
+  common::ExifData exif;  // as read (orientation as stored in the file)
+  // s = ExposureTime * ISO/100 / FNumber^2, with defaults for missing fields.
+  double exposure_scale = 0;
+  bool exposure_from_exif = false;  // all three fields were present
+  // Focal length in pixels of the upright image from EXIF: FocalLengthIn35mmFilm * max(w, h) /
+  // 36 (the 35 mm frame is 36 mm wide), else empty. (COLMAP's own reader divides by 35.)
+  std::optional<double> focal_px;
+  double saturated_fraction = 0;  // pixels with any channel >= saturation_threshold
+  int group = 0;                  // index into IngestResult::groups
+  std::string sha256;             // hex digest of the file's bytes
+};
+
+// Photos that share intrinsics (one COLMAP camera).
+struct CameraGroup {
+  std::string make;   // "" when EXIF lacks it
+  std::string model;  // "" when EXIF lacks it
+  int width = 0;      // upright pixels
+  int height = 0;
+  std::optional<double> focal_px;    // EXIF prior (pixels), empty when unknown
+  std::vector<std::string> members;  // photo names, sorted
+  std::string Describe() const;      // "SynthCam Flash One 320x240 f=311.1px"
+};
+
+struct RejectedPhoto {
+  std::string name;    // file name in the photo folder
+  std::string reason;  // what is wrong and what to do
+};
+
+struct IngestResult {
+  std::vector<IngestedPhoto> photos;  // accepted, sorted by name
+  std::vector<CameraGroup> groups;
+  std::vector<RejectedPhoto> rejected;
+  std::vector<std::string> warnings;  // missing EXIF and the like
+  std::string images_dir;             // where the COLMAP copies are
+  int files_seen = 0;                 // regular files considered
+
+  const IngestedPhoto* Find(const std::string& name) const;  // nullptr if not accepted
+};
+
+// Ingests every regular, non-hidden file of `photos_dir` and writes COLMAP's copies into
+// `images_dir` (created; files of earlier runs with the same names are replaced). Errors:
+// NotFound when `photos_dir` does not exist, InvalidArgument for bad options, FailedPrecondition
+// when fewer than options.min_photos photos are accepted (the message lists the rejections),
+// Cancelled when `cancel` fires, PermissionDenied when `images_dir` cannot be written. On
+// FailedPrecondition, `partial_result` (if not null) receives what was found (the rejections),
+// so that the report can list them.
+absl::StatusOr<IngestResult> RunIngest(const IngestOptions& options, const std::string& photos_dir,
+                                       const std::string& images_dir,
+                                       const common::Progress& progress,
+                                       const common::CancelToken& cancel,
+                                       IngestResult* partial_result = nullptr);
+
+}  // namespace svbrdf::worker

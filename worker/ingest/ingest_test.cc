@@ -1,0 +1,211 @@
+#include "worker/ingest/ingest.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <string>
+
+#include "common/image/image_io.h"
+
+namespace svbrdf::worker {
+namespace {
+
+namespace fs = std::filesystem;
+
+uint32_t Crc32(const std::string& bytes) {
+  uint32_t crc = 0xFFFFFFFFu;
+  for (unsigned char c : bytes) {
+    crc ^= c;
+    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
+  }
+  return crc ^ 0xFFFFFFFFu;
+}
+
+std::string Be32(uint32_t v) {
+  return {static_cast<char>(v >> 24), static_cast<char>(v >> 16), static_cast<char>(v >> 8),
+          static_cast<char>(v)};
+}
+
+// A PNG signature plus an IHDR chunk claiming width x height RGB pixels (valid CRC) and an IEND,
+// with no pixel data: what a decompression bomb's header looks like.
+void WriteClaimingPng(const std::string& path, uint32_t width, uint32_t height) {
+  std::string ihdr = "IHDR" + Be32(width) + Be32(height) + std::string("\x08\x02\x00\x00\x00", 5);
+  std::string png("\x89PNG\r\n\x1a\n", 8);
+  png += Be32(13) + ihdr + Be32(Crc32(ihdr));
+  png += Be32(0) + "IEND" + Be32(Crc32("IEND"));
+  std::ofstream(path, std::ios::binary) << png;
+}
+
+// Noise texture (so that two photos never share bytes) of the given size.
+common::FloatImage Noise(int width, int height, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(0.05f, 0.9f);
+  common::FloatImage image = common::FloatImage::Filled(width, height, 3);
+  for (float& v : image.pixels) v = u(rng);
+  return image;
+}
+
+common::ExifData PhoneExif(int orientation = 1) {
+  common::ExifData exif;
+  exif.exposure_time_s = 1.0 / 60.0;
+  exif.f_number = 2.0;
+  exif.iso = 200;
+  exif.focal_length_mm = 4.3;
+  exif.focal_length_35mm = 36;
+  exif.make = "SynthCam";
+  exif.model = "Flash One";
+  exif.orientation = orientation;
+  return exif;
+}
+
+class IngestTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    root_ = fs::temp_directory_path() /
+            ("ingest_test_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
+             "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(root_);
+    fs::create_directories(root_ / "photos");
+  }
+  void TearDown() override { fs::remove_all(root_); }
+
+  std::string Photo(const std::string& name) const { return (root_ / "photos" / name).string(); }
+  std::string Images() const { return (root_ / "images").string(); }
+  void WriteJpeg(const std::string& name, int w, int h, unsigned seed, int orientation = 1) {
+    common::WriteOptions options;
+    options.exif = PhoneExif(orientation);
+    ASSERT_TRUE(common::WriteImage(Photo(name), Noise(w, h, seed), options).ok());
+  }
+
+  fs::path root_;
+};
+
+TEST_F(IngestTest, RejectsBadFilesWithReasonsAndKeepsGoodOnes) {
+  for (int i = 0; i < 8; ++i) WriteJpeg("good_" + std::to_string(i) + ".jpg", 320, 240, i);
+  std::ofstream(Photo("empty.jpg")).close();
+  std::ofstream(Photo("notes.jpg")) << "this is not an image, just text named .jpg\n";
+  WriteClaimingPng(Photo("bomb.png"), 100000, 100000);
+  WriteJpeg("tiny.jpg", 150, 150, 100);
+  fs::copy_file(Photo("good_3.jpg"), Photo("good_3_copy.jpg"));
+  std::ofstream(Photo(".hidden.jpg")) << "ignored";
+
+  IngestOptions options;
+  absl::StatusOr<IngestResult> result =
+      RunIngest(options, (root_ / "photos").string(), Images(), {}, {});
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(result->photos.size(), 8u);
+  EXPECT_EQ(result->files_seen, 13);
+  std::map<std::string, std::string> reasons;
+  for (const RejectedPhoto& r : result->rejected) reasons[r.name] = r.reason;
+  ASSERT_EQ(reasons.size(), 5u);
+  EXPECT_NE(reasons["empty.jpg"].find("0 bytes"), std::string::npos) << reasons["empty.jpg"];
+  EXPECT_NE(reasons["notes.jpg"].find("not a readable image"), std::string::npos)
+      << reasons["notes.jpg"];
+  EXPECT_NE(reasons["bomb.png"].find("100000 x 100000"), std::string::npos) << reasons["bomb.png"];
+  EXPECT_NE(reasons["bomb.png"].find("not decoded"), std::string::npos);
+  EXPECT_NE(reasons["tiny.jpg"].find("150 x 150"), std::string::npos) << reasons["tiny.jpg"];
+  EXPECT_NE(reasons["good_3_copy.jpg"].find("duplicate of good_3.jpg"), std::string::npos)
+      << reasons["good_3_copy.jpg"];
+
+  // The COLMAP copies: same names, byte-identical for upright JPEGs.
+  for (const IngestedPhoto& photo : result->photos) {
+    EXPECT_EQ(photo.sfm_path, (fs::path(Images()) / photo.name).string());
+    ASSERT_TRUE(fs::exists(photo.sfm_path));
+    EXPECT_EQ(fs::file_size(photo.sfm_path), fs::file_size(photo.source_path));
+    // s = t * ISO/100 / N^2 = 1/60 * 2 / 4.
+    EXPECT_NEAR(photo.exposure_scale, 1.0 / 120.0, 1e-12);
+    EXPECT_TRUE(photo.exposure_from_exif);
+    ASSERT_TRUE(photo.focal_px.has_value());
+    EXPECT_NEAR(*photo.focal_px, 320.0, 1e-9);  // 36 mm equivalent on a 320 px wide image
+  }
+  EXPECT_FALSE(fs::exists(fs::path(Images()) / "empty.jpg"));
+  ASSERT_EQ(result->groups.size(), 1u);
+  EXPECT_EQ(result->groups[0].members.size(), 8u);
+  EXPECT_TRUE(result->warnings.empty());
+}
+
+TEST_F(IngestTest, TooFewPhotosFailWithTheRejections) {
+  for (int i = 0; i < 3; ++i) WriteJpeg("good_" + std::to_string(i) + ".jpg", 320, 240, i);
+  std::ofstream(Photo("empty.jpg")).close();
+  IngestResult partial;
+  absl::StatusOr<IngestResult> result =
+      RunIngest(IngestOptions{}, (root_ / "photos").string(), Images(), {}, {}, &partial);
+  ASSERT_FALSE(result.ok());
+  EXPECT_EQ(result.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(result.status().message().find("only 3 usable photos"), std::string::npos)
+      << result.status();
+  EXPECT_NE(result.status().message().find("at least 8"), std::string::npos);
+  EXPECT_NE(result.status().message().find("empty.jpg"), std::string::npos);
+  EXPECT_EQ(partial.rejected.size(), 1u);
+  EXPECT_EQ(partial.photos.size(), 3u);
+}
+
+TEST_F(IngestTest, OrientsGroupsAndWarnsAboutMissingExif) {
+  // 4 landscape JPEGs, 3 rotated by EXIF (orientation 6: 90 degrees clockwise), 2 PNGs without
+  // exposure EXIF.
+  for (int i = 0; i < 4; ++i) WriteJpeg("a_" + std::to_string(i) + ".jpg", 320, 240, i);
+  for (int i = 0; i < 3; ++i) WriteJpeg("b_" + std::to_string(i) + ".jpg", 320, 240, 10 + i, 6);
+  for (int i = 0; i < 2; ++i) {
+    ASSERT_TRUE(
+        common::WriteImage(Photo("c_" + std::to_string(i) + ".png"), Noise(300, 300, 20 + i)).ok());
+  }
+  IngestOptions options;
+  options.min_photos = 9;
+  absl::StatusOr<IngestResult> result =
+      RunIngest(options, (root_ / "photos").string(), Images(), {}, {});
+  ASSERT_TRUE(result.ok()) << result.status();
+  ASSERT_EQ(result->photos.size(), 9u);
+  const IngestedPhoto* rotated = result->Find("b_0.jpg");
+  ASSERT_NE(rotated, nullptr);
+  EXPECT_EQ(rotated->width, 240);
+  EXPECT_EQ(rotated->height, 320);
+  absl::StatusOr<common::ImageHeader> copy = common::ReadImageHeader(rotated->sfm_path);
+  ASSERT_TRUE(copy.ok()) << copy.status();
+  EXPECT_EQ(copy->width, 240);
+  EXPECT_EQ(copy->height, 320);
+  absl::StatusOr<common::ExifData> copy_exif = common::ReadExif(rotated->sfm_path);
+  ASSERT_TRUE(copy_exif.ok());
+  EXPECT_EQ(copy_exif->orientation, 1);
+  ASSERT_TRUE(rotated->focal_px.has_value());
+  EXPECT_NEAR(*rotated->focal_px, 320.0, 1e-9);  // max(w, h) is unchanged by rotation
+
+  ASSERT_EQ(result->groups.size(), 3u);  // landscape, portrait, the PNG camera
+  EXPECT_EQ(result->groups[result->Find("a_0.jpg")->group].members.size(), 4u);
+  EXPECT_EQ(result->groups[rotated->group].members.size(), 3u);
+  const IngestedPhoto* png = result->Find("c_1.png");
+  ASSERT_NE(png, nullptr);
+  EXPECT_FALSE(png->exposure_from_exif);
+  EXPECT_NEAR(png->exposure_scale, 1.0 / 60.0 / 4.0, 1e-12);  // the stated defaults
+  bool warned = false;
+  for (const std::string& w : result->warnings) {
+    if (w.find("no EXIF ExposureTime") != std::string::npos &&
+        w.find("c_0.png") != std::string::npos) {
+      warned = true;
+    }
+  }
+  EXPECT_TRUE(warned);
+}
+
+TEST_F(IngestTest, ChecksOptionsAndFolder) {
+  IngestOptions options;
+  options.min_photos = 0;
+  EXPECT_NE(options.Check().message().find("ingest.min_photos"), std::string::npos);
+  options = IngestOptions{};
+  options.max_megapixels = -1;
+  EXPECT_NE(options.Check().message().find("ingest.max_megapixels"), std::string::npos);
+  EXPECT_EQ(
+      RunIngest(IngestOptions{}, (root_ / "missing").string(), Images(), {}, {}).status().code(),
+      absl::StatusCode::kNotFound);
+  common::CancelToken cancel;
+  cancel.Cancel();
+  WriteJpeg("a.jpg", 320, 240, 1);
+  EXPECT_EQ(
+      RunIngest(IngestOptions{}, (root_ / "photos").string(), Images(), {}, cancel).status().code(),
+      absl::StatusCode::kCancelled);
+}
+
+}  // namespace
+}  // namespace svbrdf::worker
