@@ -1,0 +1,4 @@
+# The service side (ARCHITECTURE.md section 3): stores (jobs, blobs) are pure C++ without gRPC;
+# only api/ links svbrdf_proto.
+find_package(SQLite3 REQUIRED)
+add_subdirectory(jobs)

@@ -1,0 +1,458 @@
+// One suite for every JobStore implementation (typed tests), plus SQLite-only durability tests.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <filesystem>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "server/jobs/memory_job_store.h"
+#include "server/jobs/sqlite_job_store.h"
+
+namespace svbrdf::server {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A manual clock shared by the store under test and the test.
+struct FakeClock {
+  std::shared_ptr<std::atomic<int64_t>> now = std::make_shared<std::atomic<int64_t>>(1'000'000);
+  JobStore::Clock AsFunction() const {
+    auto n = now;
+    return [n] { return n->load(); };
+  }
+  void Advance(int64_t ms) { *now += ms; }
+};
+
+std::string TempDbPath() {
+  static std::atomic<int> counter{0};
+  const fs::path dir =
+      fs::path(testing::TempDir()) /
+      ("job_store_test_" + std::to_string(getpid()) + "_" + std::to_string(counter++));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return (dir / "jobs.db").string();
+}
+
+struct MemoryFactory {
+  static std::unique_ptr<JobStore> Make(const FakeClock& clock) {
+    return std::make_unique<MemoryJobStore>(clock.AsFunction());
+  }
+};
+
+struct SqliteFactory {
+  static std::unique_ptr<JobStore> Make(const FakeClock& clock) {
+    auto store = SqliteJobStore::Open(TempDbPath(), clock.AsFunction());
+    EXPECT_TRUE(store.ok()) << store.status();
+    return std::move(store).value();
+  }
+};
+
+template <typename Factory>
+class JobStoreTest : public testing::Test {
+ protected:
+  void SetUp() override {
+    store_ = Factory::Make(clock_);
+    alice_ = store_->CreateUser("alice", Role::kUser).value();
+    bob_ = store_->CreateUser("bob", Role::kUser).value();
+  }
+
+  // A job of `owner` with one complete photo (distinct hash per job unless given).
+  Job UploadedJob(const User& owner, int priority = 0, int retry_cap = 3,
+                  const std::string& sha = "") {
+    NewJob spec;
+    spec.owner_id = owner.id;
+    spec.name = "job";
+    spec.priority = priority;
+    spec.retry_cap = retry_cap;
+    Job job = store_->CreateJob(spec).value();
+    const std::string hash = sha.empty() ? std::string(63, 'a') + char('0' + job.id % 10) : sha;
+    EXPECT_TRUE(store_->DeclarePhoto(job.id, "IMG_0001.jpg", 100, hash).ok());
+    EXPECT_TRUE(store_->CompletePhoto(job.id, "IMG_0001.jpg").ok());
+    return store_->GetJob(job.id).value();
+  }
+  Job QueuedJob(const User& owner, int priority = 0, int retry_cap = 3) {
+    Job job = UploadedJob(owner, priority, retry_cap);
+    clock_.Advance(1);
+    return store_->CommitJob(job.id).value();
+  }
+  Job Lease(const std::string& worker = "w1", int64_t lease_ms = 10'000) {
+    auto lease = store_->AcquireLease(worker, lease_ms);
+    EXPECT_TRUE(lease.ok()) << lease.status();
+    EXPECT_TRUE(lease->has_value());
+    return **lease;
+  }
+
+  FakeClock clock_;
+  std::unique_ptr<JobStore> store_;
+  User alice_, bob_;
+};
+
+using Factories = testing::Types<MemoryFactory, SqliteFactory>;
+TYPED_TEST_SUITE(JobStoreTest, Factories);
+
+TYPED_TEST(JobStoreTest, UsersAndTokens) {
+  auto& store = *this->store_;
+  EXPECT_EQ(store.CreateUser("alice", Role::kAdmin).status().code(),
+            absl::StatusCode::kAlreadyExists);
+  EXPECT_EQ(store.CreateUser("no spaces", Role::kUser).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(store.FindUser("bob").value().id, this->bob_.id);
+  EXPECT_EQ(store.FindUser("carol").status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(store.ListUsers().value().size(), 2u);
+
+  const TokenInfo token = store.AddToken(this->alice_.id, std::string(64, 'f'), "laptop").value();
+  EXPECT_EQ(store.Authenticate(std::string(64, 'f')).value().name, "alice");
+  EXPECT_EQ(store.Authenticate(std::string(64, 'e')).status().code(),
+            absl::StatusCode::kUnauthenticated);
+  EXPECT_EQ(store.AddToken(this->bob_.id, std::string(64, 'f'), "").status().code(),
+            absl::StatusCode::kAlreadyExists);
+  ASSERT_TRUE(store.RevokeToken(token.id).ok());
+  EXPECT_EQ(store.Authenticate(std::string(64, 'f')).status().code(),
+            absl::StatusCode::kUnauthenticated);
+  EXPECT_EQ(store.RevokeToken(999).code(), absl::StatusCode::kNotFound);
+}
+
+TYPED_TEST(JobStoreTest, CreateCommitAndPhotoRules) {
+  auto& store = *this->store_;
+  Job job = store.CreateJob(NewJob{this->alice_.id, "cup", R"({"preset":"fast"})", 5, 3}).value();
+  EXPECT_EQ(job.state, JobState::kUploading);
+  EXPECT_EQ(job.name, "cup");
+  EXPECT_EQ(job.options_json, R"({"preset":"fast"})");
+  EXPECT_EQ(job.priority, 5);
+  EXPECT_EQ(job.attempt, 0);
+  EXPECT_EQ(job.last_event_seq, 1);
+  EXPECT_EQ(store.GetJob(job.id + 100).status().code(), absl::StatusCode::kNotFound);
+
+  // No photos yet.
+  EXPECT_EQ(store.CommitJob(job.id).status().code(), absl::StatusCode::kFailedPrecondition);
+  const std::string sha_a(64, 'a'), sha_b(64, 'b');
+  Photo photo = store.DeclarePhoto(job.id, "a.jpg", 10, sha_a).value();
+  EXPECT_FALSE(photo.complete());
+  // Incomplete photo blocks the commit, with a message naming it.
+  absl::Status commit = store.CommitJob(job.id).status();
+  EXPECT_EQ(commit.code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(commit.message().find("a.jpg"), std::string::npos) << commit;
+  // Same declaration again = resume; another one replaces the incomplete photo.
+  EXPECT_EQ(store.DeclarePhoto(job.id, "a.jpg", 10, sha_a).value().sha256, sha_a);
+  EXPECT_EQ(store.DeclarePhoto(job.id, "a.jpg", 12, sha_b).value().size_bytes, 12);
+  EXPECT_TRUE(store.CompletePhoto(job.id, "a.jpg").value().complete());
+  // A complete photo cannot be replaced by other contents.
+  EXPECT_EQ(store.DeclarePhoto(job.id, "a.jpg", 10, sha_a).status().code(),
+            absl::StatusCode::kAlreadyExists);
+  EXPECT_EQ(store.CompletePhoto(job.id, "missing.jpg").status().code(),
+            absl::StatusCode::kNotFound);
+  ASSERT_TRUE(store.DeclarePhoto(job.id, "b.jpg", 20, sha_b).ok());
+  ASSERT_TRUE(store.CompletePhoto(job.id, "b.jpg").ok());
+
+  job = store.GetJob(job.id).value();
+  EXPECT_EQ(job.photo_count, 2);
+  EXPECT_EQ(job.photos_complete, 2);
+  EXPECT_EQ(job.photo_bytes, 32);
+  const std::vector<Photo> photos = store.ListPhotos(job.id).value();
+  ASSERT_EQ(photos.size(), 2u);
+  EXPECT_EQ(photos[0].name, "a.jpg");
+  EXPECT_EQ(photos[1].name, "b.jpg");
+
+  job = store.CommitJob(job.id).value();
+  EXPECT_EQ(job.state, JobState::kQueued);
+  EXPECT_GT(job.queued_ms, 0);
+  // Wrong states are refused.
+  EXPECT_EQ(store.CommitJob(job.id).status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(store.DeclarePhoto(job.id, "c.jpg", 1, sha_a).status().code(),
+            absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(store.RetryJob(job.id).status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(store.DeleteJob(job.id).status().code(), absl::StatusCode::kFailedPrecondition);
+}
+
+TYPED_TEST(JobStoreTest, TerminalStatesRefuseTransitions) {
+  auto& store = *this->store_;
+  const Job queued = this->QueuedJob(this->alice_);
+  Job leased = this->Lease();
+  ASSERT_EQ(leased.id, queued.id);
+  EXPECT_EQ(store.CancelJob(leased.id, "x").value().state, JobState::kCancelled);
+  EXPECT_EQ(store.CancelJob(leased.id, "x").status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(store.CommitJob(leased.id).status().code(), absl::StatusCode::kFailedPrecondition);
+
+  // Retry: back to QUEUED with a fresh budget; then it can succeed; SUCCEEDED refuses everything.
+  Job retried = store.RetryJob(leased.id).value();
+  EXPECT_EQ(retried.state, JobState::kQueued);
+  EXPECT_EQ(retried.max_attempts, 1 + 3);
+  EXPECT_TRUE(retried.failure_reason.empty());
+  leased = this->Lease();
+  EXPECT_EQ(leased.attempt, 2);
+  EXPECT_EQ(store.CompleteJob(leased.id, 2).value().state, JobState::kSucceeded);
+  EXPECT_EQ(store.CancelJob(leased.id, "x").status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(store.RetryJob(leased.id).status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(store.CompleteJob(leased.id, 2).status().code(), absl::StatusCode::kAborted);
+  EXPECT_TRUE(store.DeleteJob(leased.id).ok());
+  EXPECT_EQ(store.GetJob(leased.id).status().code(), absl::StatusCode::kNotFound);
+}
+
+TYPED_TEST(JobStoreTest, FairBetweenUsersThenPriorityThenAge) {
+  auto& store = *this->store_;
+  std::vector<int64_t> alice_jobs;
+  for (int i = 0; i < 10; ++i) alice_jobs.push_back(this->QueuedJob(this->alice_).id);
+  const int64_t bob_job = this->QueuedJob(this->bob_).id;
+
+  // Alice's oldest first, then Bob (who has nothing running), not Alice's other nine.
+  EXPECT_EQ(this->Lease("w1").id, alice_jobs[0]);
+  EXPECT_EQ(this->Lease("w2").id, bob_job);
+  EXPECT_EQ(this->Lease("w3").id, alice_jobs[1]);
+
+  // One worker finishing jobs one at a time alternates between users.
+  const int64_t bob_job2 = this->QueuedJob(this->bob_).id;
+  const int64_t bob_job3 = this->QueuedJob(this->bob_).id;
+  for (int64_t id : {alice_jobs[0], bob_job, alice_jobs[1]}) {
+    const int attempt = store.GetJob(id).value().attempt;
+    ASSERT_TRUE(store.CompleteJob(id, attempt).ok());
+  }
+  // Last leases: alice (3rd grant) after bob (2nd grant) -> bob first.
+  Job next = this->Lease();
+  EXPECT_EQ(next.id, bob_job2);
+  ASSERT_TRUE(store.CompleteJob(next.id, next.attempt).ok());
+  next = this->Lease();
+  EXPECT_EQ(next.id, alice_jobs[2]);
+  ASSERT_TRUE(store.CompleteJob(next.id, next.attempt).ok());
+  next = this->Lease();
+  EXPECT_EQ(next.id, bob_job3);
+  ASSERT_TRUE(store.CompleteJob(next.id, next.attempt).ok());
+
+  // Within one user: the higher priority first, then the older.
+  const int64_t low = this->QueuedJob(this->bob_, /*priority=*/0).id;
+  const int64_t high = this->QueuedJob(this->bob_, /*priority=*/10).id;
+  const int64_t high2 = this->QueuedJob(this->bob_, /*priority=*/10).id;
+  // Drain Alice's remaining jobs (each time she has fewer running than... she is fair game).
+  std::vector<int64_t> bob_order;
+  while (true) {
+    auto lease = store.AcquireLease("w", 1000).value();
+    if (!lease) break;
+    if (lease->owner_id == this->bob_.id) bob_order.push_back(lease->id);
+    ASSERT_TRUE(store.CompleteJob(lease->id, lease->attempt).ok());
+  }
+  EXPECT_EQ(bob_order, (std::vector<int64_t>{high, high2, low}));
+}
+
+TYPED_TEST(JobStoreTest, ExpiredLeaseRequeuesUpToTheRetryCapThenFails) {
+  auto& store = *this->store_;
+  const Job queued = this->QueuedJob(this->alice_, 0, /*retry_cap=*/2);
+  Job leased = this->Lease("worker-a", 5000);
+  EXPECT_EQ(leased.state, JobState::kRunning);
+  EXPECT_EQ(leased.attempt, 1);
+  EXPECT_EQ(leased.worker_id, "worker-a");
+  EXPECT_EQ(leased.lease_expiry_ms, this->clock_.now->load() + 5000);
+
+  // A heartbeat extends the lease; nothing expires before its time.
+  this->clock_.Advance(4000);
+  EXPECT_EQ(store.RenewLease(queued.id, 1, 5000).value().lease_expiry_ms,
+            this->clock_.now->load() + 5000);
+  this->clock_.Advance(4000);
+  EXPECT_TRUE(store.ExpireLeases().value().empty());
+  this->clock_.Advance(2000);
+  std::vector<Job> expired = store.ExpireLeases().value();
+  ASSERT_EQ(expired.size(), 1u);
+  EXPECT_EQ(expired[0].state, JobState::kQueued);
+  EXPECT_EQ(expired[0].attempt, 1);
+
+  leased = this->Lease("worker-b", 5000);
+  EXPECT_EQ(leased.attempt, 2);
+  this->clock_.Advance(6000);
+  expired = store.ExpireLeases().value();
+  ASSERT_EQ(expired.size(), 1u);
+  EXPECT_EQ(expired[0].state, JobState::kFailed);
+  EXPECT_NE(expired[0].failure_reason.find("worker-b"), std::string::npos)
+      << expired[0].failure_reason;
+  EXPECT_NE(expired[0].failure_reason.find("retry cap"), std::string::npos)
+      << expired[0].failure_reason;
+  EXPECT_FALSE(store.AcquireLease("w", 1000).value().has_value());
+
+  // The state events tell the whole story.
+  std::vector<std::string> states;
+  const std::vector<Event> events = store.ListEvents(queued.id, 0, 100).value();
+  for (const Event& e : events) {
+    if (e.kind == kEventState)
+      states.push_back(nlohmann::json::parse(e.payload_json)["to"].get<std::string>());
+  }
+  EXPECT_EQ(states, (std::vector<std::string>{"UPLOADING", "QUEUED", "RUNNING", "QUEUED", "RUNNING",
+                                              "FAILED"}));
+}
+
+TYPED_TEST(JobStoreTest, StaleAttemptIsFenced) {
+  auto& store = *this->store_;
+  const Job queued = this->QueuedJob(this->alice_);
+  this->Lease("old", 1000);
+  this->clock_.Advance(2000);
+  ASSERT_EQ(store.ExpireLeases().value().size(), 1u);
+  // Re-queued: the old attempt may not heartbeat, upload, complete or fail.
+  EXPECT_EQ(store.RenewLease(queued.id, 1, 1000).status().code(), absl::StatusCode::kAborted);
+  const Job leased = this->Lease("new", 1000);
+  ASSERT_EQ(leased.attempt, 2);
+  Artifact artifact{queued.id, 1, "model.glb", "model/gltf-binary", 10, std::string(64, 'c')};
+  EXPECT_EQ(store.RenewLease(queued.id, 1, 1000).status().code(), absl::StatusCode::kAborted);
+  EXPECT_EQ(store.AddArtifact(artifact).status().code(), absl::StatusCode::kAborted);
+  EXPECT_EQ(store.CompleteJob(queued.id, 1).status().code(), absl::StatusCode::kAborted);
+  EXPECT_EQ(store.FailJob(queued.id, 1, "x", false).status().code(), absl::StatusCode::kAborted);
+  // The current attempt may.
+  artifact.attempt = 2;
+  ASSERT_TRUE(store.AddArtifact(artifact).ok());
+  EXPECT_EQ(store.ListArtifacts(queued.id).value().size(), 1u);
+  EXPECT_EQ(store.GetArtifact(queued.id, "model.glb").value().size_bytes, 10);
+  EXPECT_EQ(store.GetArtifact(queued.id, "x.glb").status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(store.CompleteJob(queued.id, 2).value().state, JobState::kSucceeded);
+}
+
+TYPED_TEST(JobStoreTest, CancelReachesTheWorkerThroughTheHeartbeat) {
+  auto& store = *this->store_;
+  const Job queued = this->QueuedJob(this->alice_);
+  const Job leased = this->Lease();
+  EXPECT_EQ(store.CancelJob(queued.id, "cancelled by alice").value().failure_reason,
+            "cancelled by alice");
+  EXPECT_EQ(store.RenewLease(queued.id, leased.attempt, 1000).value().state, JobState::kCancelled);
+  EXPECT_EQ(store.CompleteJob(queued.id, leased.attempt).status().code(),
+            absl::StatusCode::kAborted);
+}
+
+TYPED_TEST(JobStoreTest, FailJobRetryableRequeuesElseFails) {
+  auto& store = *this->store_;
+  const Job queued = this->QueuedJob(this->alice_, 0, /*retry_cap=*/2);
+  Job leased = this->Lease();
+  EXPECT_EQ(store.FailJob(queued.id, 1, "out of memory", true).value().state, JobState::kQueued);
+  leased = this->Lease();
+  Job failed = store.FailJob(queued.id, 2, "sfm: 3 of 40 photos registered", false).value();
+  EXPECT_EQ(failed.state, JobState::kFailed);
+  EXPECT_EQ(failed.failure_reason, "sfm: 3 of 40 photos registered");
+  EXPECT_GT(failed.finished_ms, 0);
+}
+
+TYPED_TEST(JobStoreTest, NewAttemptDropsOldArtifacts) {
+  auto& store = *this->store_;
+  const Job queued = this->QueuedJob(this->alice_);
+  this->Lease("w", 1000);
+  ASSERT_TRUE(
+      store.AddArtifact({queued.id, 1, "a.txt", "text/plain", 1, std::string(64, 'd')}).ok());
+  this->clock_.Advance(2000);
+  ASSERT_EQ(store.ExpireLeases().value().size(), 1u);
+  this->Lease("w", 1000);
+  EXPECT_TRUE(store.ListArtifacts(queued.id).value().empty());
+}
+
+TYPED_TEST(JobStoreTest, EventsHaveIncreasingSequenceNumbers) {
+  auto& store = *this->store_;
+  const Job job = this->UploadedJob(this->alice_);
+  for (int i = 0; i < 5; ++i) {
+    const Event e = store.AppendEvent(job.id, kEventLog, R"({"message":"line"})").value();
+    EXPECT_EQ(e.seq, 2 + i);
+    EXPECT_EQ(e.kind, "log");
+  }
+  const std::string progress = R"({"stage":"sfm","fraction":0.5,"message":"","metrics":{}})";
+  ASSERT_TRUE(store.AppendEvent(job.id, kEventProgress, progress).ok());
+  EXPECT_EQ(store.GetJob(job.id).value().progress_json, progress);
+  EXPECT_EQ(store.GetJob(job.id).value().last_event_seq, 7);
+
+  const std::vector<Event> all = store.ListEvents(job.id, 0, 100).value();
+  ASSERT_EQ(all.size(), 7u);
+  for (size_t i = 0; i < all.size(); ++i) EXPECT_EQ(all[i].seq, static_cast<int64_t>(i + 1));
+  const std::vector<Event> tail = store.ListEvents(job.id, 4, 2).value();
+  ASSERT_EQ(tail.size(), 2u);
+  EXPECT_EQ(tail[0].seq, 5);
+  EXPECT_EQ(tail[1].seq, 6);
+  EXPECT_EQ(store.AppendEvent(job.id + 50, kEventLog, "{}").status().code(),
+            absl::StatusCode::kNotFound);
+}
+
+TYPED_TEST(JobStoreTest, ListJobsPagesAndFilters) {
+  auto& store = *this->store_;
+  std::vector<int64_t> ids;
+  for (int i = 0; i < 5; ++i) ids.push_back(this->QueuedJob(this->alice_).id);
+  const int64_t uploading = this->UploadedJob(this->alice_).id;
+  this->QueuedJob(this->bob_);
+
+  JobQuery query;
+  query.owner_id = this->alice_.id;
+  query.limit = 4;
+  JobPage page = store.ListJobs(query).value();
+  ASSERT_EQ(page.jobs.size(), 4u);
+  EXPECT_EQ(page.jobs[0].id, uploading);  // newest first
+  ASSERT_NE(page.next_before_id, 0);
+  query.before_id = page.next_before_id;
+  JobPage page2 = store.ListJobs(query).value();
+  ASSERT_EQ(page2.jobs.size(), 2u);
+  EXPECT_EQ(page2.next_before_id, 0);
+  EXPECT_EQ(page2.jobs.back().id, ids[0]);
+
+  JobQuery by_state;
+  by_state.owner_id = this->alice_.id;
+  by_state.states = {JobState::kUploading};
+  page = store.ListJobs(by_state).value();
+  ASSERT_EQ(page.jobs.size(), 1u);
+  EXPECT_EQ(page.jobs[0].id, uploading);
+
+  JobQuery everyone;
+  everyone.states = {JobState::kQueued};
+  EXPECT_EQ(store.ListJobs(everyone).value().jobs.size(), 6u);
+  everyone.limit = 0;
+  EXPECT_EQ(store.ListJobs(everyone).status().code(), absl::StatusCode::kInvalidArgument);
+
+  EXPECT_EQ(store.GetQueueStats().value().queued, 6);
+  const UserUsage usage = store.GetUserUsage(this->alice_.id).value();
+  EXPECT_EQ(usage.active_jobs, 5);
+  EXPECT_EQ(usage.photo_bytes, 600);
+}
+
+TYPED_TEST(JobStoreTest, DeleteReportsBlobsNoLongerReferenced) {
+  auto& store = *this->store_;
+  const std::string shared(64, '7');
+  const Job a = this->UploadedJob(this->alice_, 0, 3, shared);
+  const Job b = this->UploadedJob(this->bob_, 0, 3, shared);
+  EXPECT_TRUE(store.DeleteJob(a.id).value().empty());  // b still uses it
+  EXPECT_EQ(store.DeleteJob(b.id).value(), std::vector<std::string>{shared});
+  EXPECT_EQ(store.DeleteJob(b.id).status().code(), absl::StatusCode::kNotFound);
+}
+
+// ---- SQLite only ----
+
+TEST(SqliteJobStoreTest, ReopenLosesNothing) {
+  FakeClock clock;
+  const std::string path = TempDbPath();
+  int64_t job_id = 0;
+  {
+    auto store = SqliteJobStore::Open(path, clock.AsFunction()).value();
+    EXPECT_EQ(store->schema_version(), 1);
+    const User alice = store->CreateUser("alice", Role::kAdmin).value();
+    ASSERT_TRUE(store->AddToken(alice.id, std::string(64, '1'), "t").ok());
+    const Job job = store->CreateJob(NewJob{alice.id, "cup", "{}", 0, 3}).value();
+    job_id = job.id;
+    ASSERT_TRUE(store->DeclarePhoto(job.id, "a.jpg", 5, std::string(64, '2')).ok());
+    ASSERT_TRUE(store->CompletePhoto(job.id, "a.jpg").ok());
+    ASSERT_TRUE(store->CommitJob(job.id).ok());
+    ASSERT_TRUE(store->AcquireLease("w1", 60'000).value().has_value());
+    ASSERT_TRUE(store->AppendEvent(job.id, kEventLog, R"({"message":"hi"})").ok());
+    ASSERT_TRUE(
+        store->AddArtifact({job.id, 1, "report.json", "application/json", 3, std::string(64, '3')})
+            .ok());
+  }
+  auto store = SqliteJobStore::Open(path, clock.AsFunction()).value();
+  EXPECT_EQ(store->schema_version(), 1);
+  EXPECT_EQ(store->Authenticate(std::string(64, '1')).value().role, Role::kAdmin);
+  const Job job = store->GetJob(job_id).value();
+  EXPECT_EQ(job.state, JobState::kRunning);
+  EXPECT_EQ(job.attempt, 1);
+  EXPECT_EQ(job.worker_id, "w1");
+  EXPECT_EQ(job.photos_complete, 1);
+  EXPECT_EQ(job.last_event_seq, 5);  // created, queued, running, log, artifact
+  EXPECT_EQ(store->ListEvents(job_id, 0, 100).value().size(),
+            static_cast<size_t>(job.last_event_seq));
+  EXPECT_EQ(store->ListArtifacts(job_id).value().size(), 1u);
+  // The lease keeps running after a restart: the worker's heartbeat still works.
+  EXPECT_TRUE(store->RenewLease(job_id, 1, 60'000).ok());
+  EXPECT_TRUE(store->CompleteJob(job_id, 1).ok());
+}
+
+TEST(SqliteJobStoreTest, OpenFailsClearlyOnAnUnwritablePath) {
+  auto store = SqliteJobStore::Open("/nonexistent-dir/x/jobs.db");
+  EXPECT_FALSE(store.ok());
+}
+
+}  // namespace
+}  // namespace svbrdf::server
