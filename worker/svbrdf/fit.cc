@@ -1,0 +1,214 @@
+#include "worker/svbrdf/fit.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/combinable.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+
+#include <atomic>
+#include <cmath>
+#include <numbers>
+
+#include "absl/strings/str_cat.h"
+#include "common/status/status_macros.h"
+#include "worker/svbrdf/solvers.h"
+
+namespace svbrdf::worker {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+absl::Status CheckSizes(const Observations& obs, const std::vector<Eigen::Vector3d>& normals,
+                        const Weights& weights, int num_bases) {
+  if (normals.size() != obs.NumVertices() || weights.size() != obs.NumVertices()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("observations cover ", obs.NumVertices(), " vertices but there are ",
+                     normals.size(), " normals and ", weights.size(), " weight rows"));
+  }
+  for (const auto& w : weights) {
+    if (static_cast<int>(w.size()) != num_bases) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("a weight row has ", w.size(), " entries, expected ", num_bases));
+    }
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::Status BasisFitOptions::Check() const {
+  if (!(ridge >= 0)) return absl::InvalidArgumentError("ridge must be >= 0");
+  return absl::OkStatus();
+}
+
+absl::Status WeightFitOptions::Check() const {
+  if (min_samples < 1) return absl::InvalidArgumentError("min_samples must be >= 1");
+  if (!(ridge >= 0)) return absl::InvalidArgumentError("ridge must be >= 0");
+  return absl::OkStatus();
+}
+
+absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
+                                           const common::LobeModel& model, int num_bases,
+                                           const Observations& observations,
+                                           const std::vector<Eigen::Vector3d>& normals,
+                                           const Weights& weights) {
+  SVBRDF_RETURN_IF_ERROR(options.Check());
+  SVBRDF_RETURN_IF_ERROR(model.Validate());
+  if (num_bases < 1) return absl::InvalidArgumentError("num_bases must be >= 1");
+  SVBRDF_RETURN_IF_ERROR(CheckSizes(observations, normals, weights, num_bases));
+  const int n = model.num_bins, nb = num_bases, dim = nb * (1 + n);
+  // Unknowns z = [rho_0..rho_{B-1}, T_0[0..N-1], ..., T_{B-1}[0..N-1]]. The rows are the same
+  // for the three channels; only the right-hand sides differ. Each row has <= 3B non-zeros, so
+  // the normal equations are accumulated in this table form and changed to increments after.
+  struct Accumulator {
+    Eigen::MatrixXd q;
+    Eigen::Matrix<double, Eigen::Dynamic, 3> c;
+  };
+  tbb::combinable<Accumulator> partial([&] {
+    return Accumulator{Eigen::MatrixXd::Zero(dim, dim),
+                       Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(dim, 3)};
+  });
+  const size_t nv = observations.NumVertices();
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, nv, 256), [&](const auto& range) {
+    Accumulator& acc = partial.local();
+    std::vector<int> idx;
+    std::vector<double> val;
+    for (size_t v = range.begin(); v < range.end(); ++v) {
+      for (const Observation& s : observations.OfVertex(v)) {
+        const auto a = common::MakeBrdfAngles(normals[v], s.to_light.cast<double>(),
+                                              s.to_viewer.cast<double>());
+        if (!a) continue;
+        idx.clear();
+        val.clear();
+        const double spec =
+            common::Shadowing(model, *a) * common::FresnelRatio(model, a->cos_d) / (4 * a->cos_o);
+        const bool in_table = a->theta_h <= model.theta_max_rad;
+        const double x = model.BinCoordinate(a->theta_h);
+        const int k = std::min(static_cast<int>(x), n - 2);
+        const double t = std::clamp(x - k, 0.0, 1.0);
+        for (int b = 0; b < nb; ++b) {
+          const double w = weights[v][b];
+          if (w <= 0) continue;
+          idx.push_back(b);
+          val.push_back(w * a->cos_i / kPi);
+          if (in_table) {
+            idx.push_back(nb + b * n + k);
+            val.push_back(w * spec * (1 - t));
+            idx.push_back(nb + b * n + k + 1);
+            val.push_back(w * spec * t);
+          }
+        }
+        for (size_t p = 0; p < idx.size(); ++p) {
+          for (size_t r = 0; r < idx.size(); ++r) acc.q(idx[p], idx[r]) += val[p] * val[r];
+          for (int ch = 0; ch < 3; ++ch) acc.c(idx[p], ch) += val[p] * s.radiance[ch];
+        }
+      }
+    }
+  });
+  Accumulator total{Eigen::MatrixXd::Zero(dim, dim),
+                    Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(dim, 3)};
+  partial.combine_each([&](const Accumulator& a) {
+    total.q += a.q;
+    total.c += a.c;
+  });
+  // z = M u with u = [rho, delta]: T_k = sum_{j >= k} delta_j (upper-triangular ones per basis).
+  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(dim, dim);
+  for (int b = 0; b < nb; ++b) m(b, b) = 1;
+  for (int b = 0; b < nb; ++b) {
+    for (int k = 0; k < n; ++k) {
+      for (int j = k; j < n; ++j) m(nb + b * n + k, nb + b * n + j) = 1;
+    }
+  }
+  Eigen::MatrixXd qu = m.transpose() * total.q * m;
+  const Eigen::Matrix<double, Eigen::Dynamic, 3> cu = m.transpose() * total.c;
+  qu.diagonal().array() += options.ridge * std::max(1e-300, qu.diagonal().maxCoeff());
+
+  common::Materials materials;
+  materials.model = model;
+  materials.bases.assign(nb, common::BasisBrdf{});
+  for (auto& basis : materials.bases) basis.specular.assign(n, common::Rgb::Zero());
+  for (int ch = 0; ch < 3; ++ch) {
+    SVBRDF_ASSIGN_OR_RETURN(const QpResult r, NonNegativeQp(qu, cu.col(ch)));
+    const Eigen::VectorXd z = m * r.x;
+    for (int b = 0; b < nb; ++b) {
+      // Albedo is physically at most 1; a larger fit means the flash scale is off, which the
+      // caller handles (albedo is known up to kappa), so clamp only for the format's contract.
+      materials.bases[b].diffuse[ch] = std::min(1.0, z[b]);
+      for (int k = 0; k < n; ++k) materials.bases[b].specular[k][ch] = z[nb + b * n + k];
+    }
+  }
+  return materials;
+}
+
+absl::StatusOr<WeightFitResult> FitWeights(const WeightFitOptions& options,
+                                           const common::Materials& materials,
+                                           const Observations& observations,
+                                           const std::vector<Eigen::Vector3d>& normals,
+                                           const Weights& initial) {
+  SVBRDF_RETURN_IF_ERROR(options.Check());
+  const int nb = static_cast<int>(materials.bases.size());
+  SVBRDF_RETURN_IF_ERROR(CheckSizes(observations, normals, initial, nb));
+  const size_t nv = observations.NumVertices();
+  WeightFitResult result;
+  result.weights = initial;
+  result.hole.assign(nv, 0);
+  std::atomic<int> failures{0};
+  tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
+    const auto samples = observations.OfVertex(v);
+    Eigen::MatrixXd q = Eigen::MatrixXd::Zero(nb, nb);
+    Eigen::VectorXd c = Eigen::VectorXd::Zero(nb);
+    int used = 0;
+    Eigen::MatrixXd row(3, nb);
+    for (const Observation& s : samples) {
+      const auto a =
+          common::MakeBrdfAngles(normals[v], s.to_light.cast<double>(), s.to_viewer.cast<double>());
+      if (!a) continue;
+      for (int b = 0; b < nb; ++b) {
+        row.col(b) =
+            (common::EvalBasis(materials.bases[b], materials.model, *a) * a->cos_i).matrix();
+      }
+      q += row.transpose() * row;
+      c += row.transpose() * s.radiance.cast<double>();
+      ++used;
+    }
+    if (used < options.min_samples) {
+      result.hole[v] = 1;
+      return;
+    }
+    auto r = SimplexQp(q, c, options.ridge);
+    if (!r.ok()) {
+      ++failures;
+      result.hole[v] = 1;
+      return;
+    }
+    for (int b = 0; b < nb; ++b) result.weights[v][b] = static_cast<float>(r->x[b]);
+  });
+  for (uint8_t h : result.hole) result.holes += h;
+  if (failures > 0 && static_cast<size_t>(failures) == nv) {
+    return absl::InternalError("the weight fit failed at every vertex");
+  }
+  return result;
+}
+
+double ModelRmse(const common::Materials& materials, const Observations& observations,
+                 const std::vector<Eigen::Vector3d>& normals, const Weights& weights) {
+  const size_t nv = observations.NumVertices();
+  const auto [sum, count] = tbb::parallel_reduce(
+      tbb::blocked_range<size_t>(0, nv), std::pair<double, size_t>{0.0, 0},
+      [&](const auto& range, std::pair<double, size_t> acc) {
+        for (size_t v = range.begin(); v < range.end(); ++v) {
+          for (const Observation& s : observations.OfVertex(v)) {
+            const common::Rgb p = PredictSample(materials, weights[v], normals[v], s);
+            acc.first += (p - s.radiance.cast<double>().array()).square().sum();
+            acc.second += 3;
+          }
+        }
+        return acc;
+      },
+      [](auto a, auto b) {
+        return std::pair<double, size_t>{a.first + b.first, a.second + b.second};
+      });
+  return count ? std::sqrt(sum / count) : 0.0;
+}
+
+}  // namespace svbrdf::worker

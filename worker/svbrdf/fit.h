@@ -1,0 +1,58 @@
+// The two linear steps of the alternating optimisation (Nam et al. 2018, section 4):
+//  - FitBases: the B basis BRDFs with weights and normals fixed. Per colour channel one
+//    non-negative least-squares problem over the albedos rho_b and the increments delta of each
+//    lobe table (T_k = sum_{j >= k} delta_j), which makes every table non-negative and
+//    non-increasing by construction.
+//  - FitWeights: per vertex, least squares on the simplex (w >= 0, sum w = 1) with bases fixed.
+#pragma once
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "common/brdf/brdf.h"
+#include "worker/svbrdf/observations.h"
+
+namespace svbrdf::worker {
+
+// Per-vertex blending weights, V rows of B values.
+using Weights = std::vector<std::vector<float>>;
+
+struct BasisFitOptions {
+  // Ridge added to the normal equations, relative to their largest diagonal entry; keeps bins
+  // that no sample sees at zero instead of undetermined.
+  double ridge = 1e-9;
+  absl::Status Check() const;
+};
+
+// `normals` and `weights` have one entry per vertex of `observations`.
+absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
+                                           const common::LobeModel& model, int num_bases,
+                                           const Observations& observations,
+                                           const std::vector<Eigen::Vector3d>& normals,
+                                           const Weights& weights);
+
+struct WeightFitOptions {
+  int min_samples = 3;  // vertices with fewer samples keep their previous weights (holes)
+  double ridge = 1e-9;  // relative ridge of the per-vertex problem
+  absl::Status Check() const;
+};
+
+struct WeightFitResult {
+  Weights weights;
+  std::vector<uint8_t> hole;  // 1 where a vertex had too few samples
+  int holes = 0;
+};
+
+// `initial` gives the weights kept at holes (and must have one row of B per vertex).
+absl::StatusOr<WeightFitResult> FitWeights(const WeightFitOptions& options,
+                                           const common::Materials& materials,
+                                           const Observations& observations,
+                                           const std::vector<Eigen::Vector3d>& normals,
+                                           const Weights& initial);
+
+// Root-mean-square error of the model over the samples (all channels), in units of L'.
+double ModelRmse(const common::Materials& materials, const Observations& observations,
+                 const std::vector<Eigen::Vector3d>& normals, const Weights& weights);
+
+}  // namespace svbrdf::worker

@@ -1,0 +1,125 @@
+#include "worker/svbrdf/fit.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "common/shapes/shapes.h"
+
+namespace svbrdf::worker {
+namespace {
+
+using common::Rgb;
+
+common::Materials TruthMaterials() {
+  common::Materials m;
+  m.model.num_bins = 32;
+  common::BasisBrdf a, b;
+  a.diffuse = Rgb(0.7, 0.6, 0.5);
+  a.specular = common::TabulateLobe(common::AnalyticLobe::kGgx, 0.2, Rgb::Constant(0.04), m.model);
+  b.diffuse = Rgb(0.1, 0.2, 0.5);
+  b.specular =
+      common::TabulateLobe(common::AnalyticLobe::kBeckmann, 0.4, Rgb::Constant(0.03), m.model);
+  m.bases = {a, b};
+  return m;
+}
+
+struct Synthetic {
+  common::Mesh mesh;
+  std::vector<Eigen::Vector3d> normals;
+  Weights weights;
+  Observations obs;
+};
+
+// Every vertex seen from `views` random directions of its hemisphere with a co-located flash
+// 1.5 cm off the lens (so theta_d is small but not 0), radiance = the truth's prediction.
+Synthetic MakeSynthetic(const common::Materials& truth, int views, unsigned seed) {
+  Synthetic s;
+  s.mesh = common::MakeIcosphere(0.1, 3);
+  s.normals = s.mesh.normals;
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (size_t v = 0; v < s.mesh.NumVertices(); ++v) {
+    const double w0 = 0.5 + 0.5 * std::tanh(8 * s.mesh.positions[v].z() / 0.1);
+    s.weights.push_back({static_cast<float>(w0), static_cast<float>(1 - w0)});
+    const Eigen::Vector3d n = s.normals[v];
+    Eigen::Vector3d t = n.unitOrthogonal(), b = n.cross(t);
+    for (int k = 0; k < views; ++k) {
+      const double cos_o = 0.25 + 0.75 * u(rng), phi = 2 * M_PI * u(rng);
+      const double sin_o = std::sqrt(1 - cos_o * cos_o);
+      const Eigen::Vector3d to_viewer = cos_o * n + sin_o * (std::cos(phi) * t + std::sin(phi) * b);
+      const Eigen::Vector3d eye = s.mesh.positions[v] + 0.4 * to_viewer;
+      const Eigen::Vector3d flash = eye + 0.015 * t;
+      Observation o;
+      o.vertex = static_cast<uint32_t>(v);
+      o.photo = static_cast<uint32_t>(k);
+      o.to_viewer = to_viewer.cast<float>();
+      o.to_light = (flash - s.mesh.positions[v]).normalized().cast<float>();
+      o.radiance = PredictSample(truth, s.weights[v], n, o).cast<float>().matrix();
+      s.obs.samples.push_back(o);
+    }
+  }
+  s.obs.Index(s.mesh.NumVertices());
+  return s;
+}
+
+TEST(FitBasesTest, RecoversKnownBasesFromExactSamples) {
+  const common::Materials truth = TruthMaterials();
+  const Synthetic s = MakeSynthetic(truth, 12, 1);
+  auto fit = FitBases({}, truth.model, 2, s.obs, s.normals, s.weights);
+  ASSERT_TRUE(fit.ok()) << fit.status();
+  ASSERT_TRUE(fit->Validate().ok()) << fit->Validate();  // monotone, non-negative by construction
+  // Observed theta_h reaches acos(0.25) ~ 75 deg; compare the lobes up to 60 deg.
+  for (int b = 0; b < 2; ++b) {
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(fit->bases[b].diffuse[c], truth.bases[b].diffuse[c], 2e-3) << b << " " << c;
+    }
+    double err = 0, norm = 0;
+    for (int k = 0; k < truth.model.num_bins; ++k) {
+      if (truth.model.BinTheta(k) > 60 * M_PI / 180) break;
+      err += std::pow(fit->bases[b].specular[k][1] - truth.bases[b].specular[k][1], 2);
+      norm += std::pow(truth.bases[b].specular[k][1], 2);
+    }
+    std::printf("basis %d: lobe error %.2e relative, albedo %.4f vs %.4f\n", b,
+                std::sqrt(err / norm), fit->bases[b].diffuse[1], truth.bases[b].diffuse[1]);
+    EXPECT_LT(std::sqrt(err / norm), 0.02) << "basis " << b;
+  }
+  EXPECT_LT(ModelRmse(*fit, s.obs, s.normals, s.weights), 1e-3);
+}
+
+TEST(FitWeightsTest, RecoversKnownWeightsAndFlagsHoles) {
+  const common::Materials truth = TruthMaterials();
+  Synthetic s = MakeSynthetic(truth, 8, 2);
+  // Starve vertex 0 of samples: it must be reported as a hole and keep its initial weights.
+  s.obs.samples.erase(
+      std::remove_if(s.obs.samples.begin(), s.obs.samples.end(),
+                     [](const Observation& o) { return o.vertex == 0 && o.photo > 0; }),
+      s.obs.samples.end());
+  s.obs.Index(s.mesh.NumVertices());
+  const Weights initial(s.mesh.NumVertices(), std::vector<float>{0.5f, 0.5f});
+  auto fit = FitWeights({}, truth, s.obs, s.normals, initial);
+  ASSERT_TRUE(fit.ok()) << fit.status();
+  EXPECT_EQ(fit->holes, 1);
+  EXPECT_EQ(fit->hole[0], 1);
+  EXPECT_FLOAT_EQ(fit->weights[0][0], 0.5f);
+  double worst = 0;
+  for (size_t v = 1; v < s.mesh.NumVertices(); ++v) {
+    EXPECT_NEAR(fit->weights[v][0] + fit->weights[v][1], 1.f, 1e-5f);
+    worst = std::max(worst, std::abs(static_cast<double>(fit->weights[v][0]) - s.weights[v][0]));
+  }
+  EXPECT_LT(worst, 1e-4);
+}
+
+TEST(FitTest, RejectsMismatchedInputs) {
+  const common::Materials truth = TruthMaterials();
+  const Synthetic s = MakeSynthetic(truth, 2, 3);
+  Weights short_weights(3, std::vector<float>{1.f, 0.f});
+  EXPECT_FALSE(FitBases({}, truth.model, 2, s.obs, s.normals, short_weights).ok());
+  EXPECT_FALSE(FitWeights({}, truth, s.obs, s.normals, short_weights).ok());
+}
+
+}  // namespace
+}  // namespace svbrdf::worker

@@ -1,0 +1,149 @@
+#include "worker/svbrdf/observations.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <mutex>
+
+#include "absl/strings/str_cat.h"
+#include "common/raytrace/raytrace.h"
+#include "common/status/status_macros.h"
+
+namespace svbrdf::worker {
+
+using common::Rgb;
+
+void Observations::Index(size_t num_vertices) {
+  offsets.assign(num_vertices + 1, 0);
+  for (const Observation& s : samples) ++offsets[s.vertex + 1];
+  for (size_t v = 0; v < num_vertices; ++v) offsets[v + 1] += offsets[v];
+}
+
+absl::Status ObservationOptions::Check() const {
+  if (!(min_cos >= 0 && min_cos < 1)) {
+    return absl::InvalidArgumentError(absl::StrCat("min_cos must be in [0, 1), got ", min_cos));
+  }
+  if (!(saturation > 0 && saturation <= 1)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("saturation must be in (0, 1], got ", saturation));
+  }
+  if (border_px < 1) {
+    return absl::InvalidArgumentError(absl::StrCat("border_px must be >= 1, got ", border_px));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<Observations> CollectObservations(
+    const ObservationOptions& options, const common::Mesh& mesh, std::span<const PhotoView> views,
+    const common::Flash& flash, const PhotoLoader& load, const common::Progress& progress,
+    const common::CancelToken& cancel) {
+  SVBRDF_RETURN_IF_ERROR(options.Check());
+  SVBRDF_RETURN_IF_ERROR(common::Annotate(mesh.Validate(), "mesh"));
+  SVBRDF_ASSIGN_OR_RETURN(auto scene, common::RayScene::Create({&mesh}));
+  const std::vector<Eigen::Vector3d> normals = common::ComputeVertexNormals(mesh);
+  const size_t nv = mesh.NumVertices();
+  const double eps = 1e-5 * std::max(1e-9, static_cast<double>(scene->bounds().Diagonal().norm()));
+
+  Observations out;
+  std::vector<common::Ray> rays(2 * nv);
+  std::vector<uint8_t> occluded(2 * nv);
+  std::vector<uint8_t> candidate(nv);
+  std::vector<Eigen::Vector2d> pixels(nv);
+  for (size_t k = 0; k < views.size(); ++k) {
+    SVBRDF_RETURN_IF_ERROR(cancel.Check("observations"));
+    const PhotoView& view = views[k];
+    SVBRDF_ASSIGN_OR_RETURN(const common::FloatImage image, load(k));
+    if (image.width != view.camera.width || image.height != view.camera.height) {
+      return absl::InvalidArgumentError(absl::StrCat("photo ", view.name, " is ", image.width, "x",
+                                                     image.height, " but its camera says ",
+                                                     view.camera.width, "x", view.camera.height));
+    }
+    const common::Rigid3d world_from_cam = view.cam_from_world.Inverse();
+    const Eigen::Vector3d eye = world_from_cam.translation;
+    const common::PointLight light = common::FlashLight(flash, view.cam_from_world);
+    // Pass 1: geometry tests, and the two occlusion rays of each candidate.
+    tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
+      candidate[v] = 0;
+      rays[2 * v].t_far = rays[2 * v + 1].t_far = -1.f;  // invalid unless set below
+      const Eigen::Vector3d& p = mesh.positions[v];
+      const Eigen::Vector3d in_cam = view.cam_from_world * p;
+      if (in_cam.z() <= 0) return;
+      const Eigen::Vector2d px = view.camera.ImageFromCam(in_cam);
+      const int b = options.border_px;
+      if (!(px.x() >= b && px.y() >= b && px.x() <= image.width - b &&
+            px.y() <= image.height - b)) {
+        return;
+      }
+      const Eigen::Vector3d to_viewer = (eye - p).normalized();
+      const Eigen::Vector3d to_light = (light.position_in_world - p).normalized();
+      if (normals[v].dot(to_viewer) < options.min_cos ||
+          normals[v].dot(to_light) < options.min_cos) {
+        return;
+      }
+      candidate[v] = 1;
+      pixels[v] = px;
+      const Eigen::Vector3d origin = p + eps * normals[v];
+      for (int t = 0; t < 2; ++t) {
+        const Eigen::Vector3d target = t == 0 ? eye : light.position_in_world;
+        common::Ray& ray = rays[2 * v + t];
+        ray.origin = origin.cast<float>();
+        ray.direction = (target - origin).cast<float>();
+        ray.t_near = 0.f;
+        ray.t_far = 1.f - 1e-4f;
+      }
+    });
+    scene->OccludedBatch(rays, occluded);
+    // Pass 2: sample the photo where the vertex is seen and lit.
+    std::mutex mutex;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, nv, 4096), [&](const auto& range) {
+      std::vector<Observation> local;
+      for (size_t v = range.begin(); v < range.end(); ++v) {
+        if (!candidate[v] || occluded[2 * v] || occluded[2 * v + 1]) continue;
+        float rgb[3];
+        if (!common::SampleBilinear(image, pixels[v].x(), pixels[v].y(), rgb)) continue;
+        if (std::max({rgb[0], rgb[1], rgb[2]}) >= options.saturation) continue;
+        const Eigen::Vector3d& p = mesh.positions[v];
+        const Eigen::Vector3d to_light_vec = light.position_in_world - p;
+        const double r2 = to_light_vec.squaredNorm();
+        double falloff = 1;
+        if (light.axis_in_world && light.falloff_exponent > 0) {
+          falloff = std::pow(std::max(0.0, light.axis_in_world->dot(-to_light_vec.normalized())),
+                             light.falloff_exponent);
+        }
+        if (falloff <= 1e-6) continue;
+        Observation s;
+        s.vertex = static_cast<uint32_t>(v);
+        s.photo = static_cast<uint32_t>(k);
+        for (int c = 0; c < 3; ++c) {
+          s.radiance[c] = static_cast<float>(rgb[c] * r2 /
+                                             (view.exposure_scale * light.intensity[c] * falloff));
+        }
+        s.to_light = to_light_vec.normalized().cast<float>();
+        s.to_viewer = (eye - p).normalized().cast<float>();
+        local.push_back(s);
+      }
+      std::lock_guard<std::mutex> lock(mutex);
+      out.samples.insert(out.samples.end(), local.begin(), local.end());
+    });
+    progress.Report("observations", static_cast<double>(k + 1) / views.size(),
+                    absl::StrCat("[", k + 1, "/", views.size(), "] ", view.name));
+  }
+  std::stable_sort(out.samples.begin(), out.samples.end(),
+                   [](const Observation& a, const Observation& b) {
+                     return a.vertex != b.vertex ? a.vertex < b.vertex : a.photo < b.photo;
+                   });
+  out.Index(nv);
+  return out;
+}
+
+Rgb PredictSample(const common::Materials& materials, std::span<const float> weights,
+                  const Eigen::Vector3d& normal, const Observation& sample) {
+  const auto angles = common::MakeBrdfAngles(normal, sample.to_light.cast<double>(),
+                                             sample.to_viewer.cast<double>());
+  if (!angles) return Rgb::Zero();
+  return common::EvalMixture(materials.bases, materials.model, weights, *angles) * angles->cos_i;
+}
+
+}  // namespace svbrdf::worker

@@ -1,0 +1,80 @@
+// Radiometrically normalised reflectance samples of every mesh vertex in every photo that sees
+// it (ARCHITECTURE section 6). A sample stores L' = I * r_flash^2 / (s_k * kappa * falloff), the
+// pixel value with exposure, flash intensity and inverse-square distance divided out, so that
+// the model is L' = f(i, o; n) (n . i) for whatever normal n the fit tries.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <functional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "common/brdf/brdf.h"
+#include "common/camera/camera.h"
+#include "common/image/float_image.h"
+#include "common/mesh/mesh.h"
+#include "common/progress/progress.h"
+#include "common/render/render.h"
+
+namespace svbrdf::worker {
+
+struct Observation {
+  uint32_t vertex = 0;
+  uint32_t photo = 0;
+  Eigen::Vector3f radiance = Eigen::Vector3f::Zero();    // L', linear RGB
+  Eigen::Vector3f to_light = Eigen::Vector3f::UnitZ();   // unit, world frame, vertex -> flash
+  Eigen::Vector3f to_viewer = Eigen::Vector3f::UnitZ();  // unit, world frame, vertex -> camera
+};
+
+// Samples grouped by vertex: samples of vertex v are [offsets[v], offsets[v+1]).
+struct Observations {
+  std::vector<Observation> samples;
+  std::vector<uint32_t> offsets;  // NumVertices() + 1 entries
+  size_t NumVertices() const { return offsets.empty() ? 0 : offsets.size() - 1; }
+  std::span<const Observation> OfVertex(size_t v) const {
+    return {samples.data() + offsets[v], samples.data() + offsets[v + 1]};
+  }
+  // Rebuilds `offsets` after `samples` were sorted by vertex (or filtered).
+  void Index(size_t num_vertices);
+};
+
+// One registered photo as the observation pass needs it.
+struct PhotoView {
+  std::string name;
+  common::Camera camera;
+  common::Rigid3d cam_from_world;
+  double exposure_scale = 1;  // s_k = ExposureTime * ISO/100 / FNumber^2
+};
+
+struct ObservationOptions {
+  // Samples whose view or light direction is closer than this to grazing (cosine with the
+  // geometric normal) are dropped: they carry little signal and much error.
+  double min_cos = 0.15;
+  // A sample is saturated, and dropped, when any channel of the linear pixel is >= this.
+  double saturation = 0.98;
+  // Pixels closer than this to the image border are dropped (bilinear lookups stay inside).
+  int border_px = 2;
+  absl::Status Check() const;  // names the bad field
+};
+
+// Loads photo `index` (of the views given to CollectObservations) as linear RGB, pixels as the
+// cameras describe them. Called once per photo, in order, so only one image is held at a time.
+using PhotoLoader = std::function<absl::StatusOr<common::FloatImage>(size_t index)>;
+
+// Projects every vertex of `mesh` (with normals) into every view, keeps the samples that are in
+// the frustum, front-facing to camera and flash, not grazing, not occluded on the way to the
+// camera or the flash (Embree), and not saturated; returns them grouped by vertex.
+absl::StatusOr<Observations> CollectObservations(
+    const ObservationOptions& options, const common::Mesh& mesh, std::span<const PhotoView> views,
+    const common::Flash& flash, const PhotoLoader& load, const common::Progress& progress,
+    const common::CancelToken& cancel);
+
+// The model's prediction of a sample: sum_b w_b f_b(i, o; n) (n . i); zero when (n, i, o) is
+// degenerate (below the surface).
+common::Rgb PredictSample(const common::Materials& materials, std::span<const float> weights,
+                          const Eigen::Vector3d& normal, const Observation& sample);
+
+}  // namespace svbrdf::worker

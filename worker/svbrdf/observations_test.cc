@@ -1,0 +1,135 @@
+#include "worker/svbrdf/observations.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "common/shapes/shapes.h"
+
+namespace svbrdf::worker {
+namespace {
+
+using common::Rgb;
+
+// Does the segment a-b pass through the sphere (centre, radius)?
+bool SegmentHitsSphere(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                       const Eigen::Vector3d& centre, double radius) {
+  const Eigen::Vector3d d = b - a;
+  const double t = std::clamp((centre - a).dot(d) / d.squaredNorm(), 0.0, 1.0);
+  return (a + t * d - centre).norm() < radius;
+}
+
+TEST(CollectObservationsTest, SamplesMatchTheModelAndRespectOcclusion) {
+  // Object: a sphere of radius 0.1 with two bases split at z = 0, plus a small occluder sphere
+  // between it and camera 0.
+  common::Mesh mesh = common::MakeIcosphere(0.1, 4);
+  const size_t object_vertices = mesh.NumVertices();
+  common::Mesh blocker = common::MakeIcosphere(0.02, 2);
+  const Eigen::Vector3d blocker_centre(0.2, 0.0, 0.0);
+  const int offset = static_cast<int>(mesh.positions.size());
+  for (size_t i = 0; i < blocker.NumVertices(); ++i) {
+    mesh.positions.push_back(blocker.positions[i] + blocker_centre);
+    mesh.normals.push_back(blocker.normals[i]);
+  }
+  for (auto t : blocker.triangles) mesh.triangles.push_back(t + Eigen::Vector3i::Constant(offset));
+  common::VertexProperty w0{"w0", {}}, w1{"w1", {}};
+  for (const auto& p : mesh.positions) {
+    w0.values.push_back(p.z() > 0 ? 1.f : 0.f);
+    w1.values.push_back(p.z() > 0 ? 0.f : 1.f);
+  }
+  mesh.vertex_properties = {w0, w1};
+  common::Materials truth;
+  truth.model.num_bins = 32;
+  for (double rho : {0.6, 0.3}) {
+    common::BasisBrdf b;
+    b.diffuse = Rgb::Constant(rho);
+    b.specular =
+        common::TabulateLobe(common::AnalyticLobe::kGgx, 0.3, Rgb::Constant(0.03), truth.model);
+    truth.bases.push_back(b);
+  }
+  auto renderer = common::Renderer::Create(mesh, truth);
+  ASSERT_TRUE(renderer.ok()) << renderer.status();
+
+  common::Flash flash;
+  flash.position_in_cam = {0.01, 0.0, 0.0};
+  flash.intensity = Rgb(0.05, 0.06, 0.07);
+  std::vector<PhotoView> views;
+  const std::vector<Eigen::Vector3d> eyes = {{0.45, 0, 0}, {0, 0.45, 0.1}, {-0.3, -0.3, 0.2}};
+  for (size_t k = 0; k < eyes.size(); ++k) {
+    PhotoView v;
+    v.name = "view" + std::to_string(k);
+    v.camera = common::Camera::Pinhole(1, 200, 200, 300);
+    v.cam_from_world = common::LookAt(eyes[k], {0, 0, 0}, {0, 0, 1});
+    v.exposure_scale = 0.5 + 0.25 * k;
+    views.push_back(v);
+  }
+  common::RenderOptions options;
+  options.supersampling = 1;
+  options.jitter = false;
+  const PhotoLoader load = [&](size_t k) -> absl::StatusOr<common::FloatImage> {
+    common::FloatImage image =
+        (*renderer)
+            ->RenderPointLight(views[k].camera, views[k].cam_from_world,
+                               common::FlashLight(flash, views[k].cam_from_world), options)
+            .radiance;
+    for (float& p : image.pixels) p *= static_cast<float>(views[k].exposure_scale);
+    return image;
+  };
+  auto obs = CollectObservations({}, mesh, views, flash, load, {}, {});
+  ASSERT_TRUE(obs.ok()) << obs.status();
+  ASSERT_EQ(obs->NumVertices(), mesh.NumVertices());
+
+  std::vector<double> errors;
+  int behind_blocker = 0;
+  for (size_t v = 0; v < object_vertices; ++v) {
+    const std::vector<float> w = {w0.values[v], w1.values[v]};
+    for (const Observation& s : obs->OfVertex(v)) {
+      ASSERT_EQ(s.vertex, v);
+      const Eigen::Vector3d eye = views[s.photo].cam_from_world.Inverse().translation;
+      behind_blocker += SegmentHitsSphere(mesh.positions[v], eye, blocker_centre, 0.02 * 0.95);
+      // Away from the material border, where bilinear lookups mix the two albedos.
+      if (std::abs(mesh.positions[v].z()) < 0.01) continue;
+      const Rgb predicted = PredictSample(truth, w, mesh.normals[v], s);
+      for (int c = 0; c < 3; ++c) {
+        errors.push_back(std::abs(s.radiance[c] - predicted[c]) / predicted[c]);
+      }
+    }
+  }
+  EXPECT_EQ(behind_blocker, 0);
+  // ...and the blocker does hide front-facing vertices from camera 0, so the check above bites.
+  int hidden = 0;
+  for (size_t v = 0; v < object_vertices; ++v) {
+    const Eigen::Vector3d to_eye = eyes[0] - mesh.positions[v];
+    hidden += mesh.normals[v].dot(to_eye.normalized()) > 0.3 &&
+              SegmentHitsSphere(mesh.positions[v], eyes[0], blocker_centre, 0.02);
+  }
+  EXPECT_GT(hidden, 20);
+  ASSERT_GT(errors.size(), 3000u);
+  std::sort(errors.begin(), errors.end());
+  const double median = errors[errors.size() / 2], p95 = errors[errors.size() * 95 / 100];
+  std::printf("%zu samples: median relative error %.4f, 95th percentile %.4f\n", errors.size(),
+              median, p95);
+  // Bilinear lookups of a faceted render at vertex positions: small but not zero.
+  EXPECT_LT(median, 0.01);
+  EXPECT_LT(p95, 0.05);
+}
+
+TEST(CollectObservationsTest, RejectsAPhotoOfTheWrongSize) {
+  const common::Mesh mesh = common::MakeIcosphere(0.1, 1);
+  PhotoView v;
+  v.name = "IMG_1.jpg";
+  v.camera = common::Camera::Pinhole(1, 64, 48, 50);
+  v.cam_from_world = common::LookAt({0.5, 0, 0}, {0, 0, 0}, {0, 0, 1});
+  const std::vector<PhotoView> views = {v};
+  auto obs = CollectObservations({}, mesh, views, {},
+                                 [](size_t) -> absl::StatusOr<common::FloatImage> {
+                                   return common::FloatImage::Filled(10, 10, 3);
+                                 },
+                                 {}, {});
+  ASSERT_FALSE(obs.ok());
+  EXPECT_NE(obs.status().message().find("IMG_1.jpg"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace svbrdf::worker
