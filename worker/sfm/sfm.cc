@@ -1,0 +1,435 @@
+#include "worker/sfm/sfm.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <regex>
+#include <set>
+#include <system_error>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "common/logging/logging.h"
+#include "common/status/status_macros.h"
+#include "common/subprocess/subprocess.h"
+
+namespace svbrdf::worker {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Share of the stage's progress per step: features, matching, mapping.
+constexpr double kFeatureShare = 0.15;
+constexpr double kMatchingShare = 0.55;
+
+struct Step {
+  std::string name;  // "feature_extractor", also the log file's name
+  std::vector<std::string> args;
+  double timeout_s = 0;
+  std::function<void(const std::string&)> on_line;
+};
+
+// Runs one COLMAP call; Internal/DeadlineExceeded/Cancelled/NotFound as RunSfm documents.
+absl::StatusOr<double> RunColmap(const SfmOptions& options, const Step& step,
+                                 const std::string& workspace_dir,
+                                 const common::CancelToken& cancel) {
+  common::SubprocessOptions sub;
+  sub.argv = {options.colmap_binary, step.name};
+  sub.argv.insert(sub.argv.end(), step.args.begin(), step.args.end());
+  sub.timeout_s = step.timeout_s;
+  sub.log_path = (fs::path(workspace_dir) / (step.name + ".log")).string();
+  sub.on_line = step.on_line;
+  sub.cancel = &cancel;
+  {
+    std::ofstream log(sub.log_path, std::ios::app);
+    log << "$ " << absl::StrJoin(sub.argv, " ") << "\n";
+  }
+  common::GetLogger("sfm")->debug("running {}", absl::StrJoin(sub.argv, " "));
+  absl::StatusOr<common::SubprocessResult> result = common::RunSubprocess(sub);
+  if (!result.ok()) {
+    return absl::NotFoundError(absl::StrCat(
+        "cannot run ", options.colmap_binary, " ", step.name, ": ", result.status().message(),
+        "; install COLMAP (deploy/install-deps.sh) or set sfm.colmap_binary"));
+  }
+  if (result->cancelled) return absl::CancelledError(absl::StrCat("sfm ", step.name, " cancelled"));
+  if (result->timed_out) {
+    return absl::DeadlineExceededError(absl::StrFormat(
+        "colmap %s took longer than its limit of %.0f s and was stopped; use fewer or smaller "
+        "photos, or raise sfm.%s",
+        step.name, step.timeout_s,
+        step.name == "mapper"              ? "mapper_timeout_s"
+        : step.name == "feature_extractor" ? "feature_timeout_s"
+                                           : "matching_timeout_s"));
+  }
+  if (!result->Succeeded()) {
+    return absl::InternalError(
+        absl::StrCat("colmap ", step.name, " failed (",
+                     result->term_signal ? absl::StrCat("signal ", result->term_signal)
+                                         : absl::StrCat("exit code ", result->exit_code),
+                     "); see ", sub.log_path, ". Last lines:\n", result->TailText()));
+  }
+  return result->seconds;
+}
+
+std::string PhotographerMessage(int registered, int total) {
+  return absl::StrCat("only ", registered, " of ", total,
+                      " photos could be matched: take photos with more overlap (about 70%) and "
+                      "more texture (a plain, shiny or dark object gives SfM nothing to match; "
+                      "put it on a patterned surface)");
+}
+
+// Fills the derived figures of `result` from result->model and `photos`.
+void Summarise(const IngestResult& photos, SfmResult* result) {
+  result->registered = static_cast<int>(result->model.images.size());
+  result->total = static_cast<int>(photos.photos.size());
+  result->points = static_cast<int>(result->model.points3d.size());
+  result->reproj_err_px = MeanReprojectionError(result->model);
+  result->unregistered.clear();
+  for (const IngestedPhoto& photo : photos.photos) {
+    if (result->model.FindImageByName(photo.name) == nullptr) {
+      result->unregistered.push_back(photo.name);
+    }
+  }
+  std::sort(result->unregistered.begin(), result->unregistered.end());
+}
+
+absl::Status CheckEnough(const SfmOptions& options, const SfmResult& result) {
+  const int needed =
+      std::max(options.min_registered,
+               static_cast<int>(std::ceil(options.min_registered_fraction * result.total - 1e-9)));
+  if (result.registered < needed) {
+    return absl::FailedPreconditionError(PhotographerMessage(result.registered, result.total));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::Status SfmOptions::Check() const {
+  auto bad = [](const std::string& field, const std::string& rule, const std::string& value) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("sfm.", field, " must be ", rule, ", got ", value));
+  };
+  if (colmap_binary.empty()) return bad("colmap_binary", "a program name or path", "\"\"");
+  if (num_threads == 0 || num_threads < -1) {
+    return bad("num_threads", "-1 or >= 1", absl::StrCat(num_threads));
+  }
+  if (max_image_size_px < 100) {
+    return bad("max_image_size_px", ">= 100", absl::StrCat(max_image_size_px));
+  }
+  if (max_num_features < 100) {
+    return bad("max_num_features", ">= 100", absl::StrCat(max_num_features));
+  }
+  if (exhaustive_max_photos < 0) {
+    return bad("exhaustive_max_photos", ">= 0", absl::StrCat(exhaustive_max_photos));
+  }
+  if (sequential_overlap < 1) {
+    return bad("sequential_overlap", ">= 1", absl::StrCat(sequential_overlap));
+  }
+  if (!(init_min_tri_angle_deg > 0 && init_min_tri_angle_deg < 90)) {
+    return bad("init_min_tri_angle_deg", "in (0, 90)", absl::StrCat(init_min_tri_angle_deg));
+  }
+  for (const auto& [field, value] : {std::pair{"feature_timeout_s", feature_timeout_s},
+                                     {"matching_timeout_s", matching_timeout_s},
+                                     {"mapper_timeout_s", mapper_timeout_s}}) {
+    if (!(value >= 0) || !std::isfinite(value)) {
+      return bad(field, ">= 0 (0 = no limit)", absl::StrCat(value));
+    }
+  }
+  if (!(min_registered_fraction >= 0 && min_registered_fraction <= 1)) {
+    return bad("min_registered_fraction", "in [0, 1]", absl::StrCat(min_registered_fraction));
+  }
+  if (min_registered < 2) return bad("min_registered", ">= 2", absl::StrCat(min_registered));
+  return absl::OkStatus();
+}
+
+double MeanReprojectionError(const common::SparseModel& model) {
+  double sum = 0;
+  double count = 0;
+  for (const common::Point3D& point : model.points3d) {
+    sum += point.error * static_cast<double>(point.track.size());
+    count += static_cast<double>(point.track.size());
+  }
+  return count > 0 ? sum / count : 0.0;
+}
+
+absl::StatusOr<SfmResult> RunSfm(const SfmOptions& options, const IngestResult& photos,
+                                 const std::string& workspace_dir, const common::Progress& progress,
+                                 const common::CancelToken& cancel, SfmResult* partial_result) {
+  SVBRDF_RETURN_IF_ERROR(options.Check());
+  auto log = common::GetLogger("sfm");
+  const int total = static_cast<int>(photos.photos.size());
+  if (total < 2) {
+    return absl::FailedPreconditionError(PhotographerMessage(0, total));
+  }
+  std::error_code error;
+  const fs::path workspace(workspace_dir);
+  const fs::path database = workspace / "database.db";
+  const fs::path sparse = workspace / "sparse";
+  const fs::path lists = workspace / "image_lists";
+  fs::create_directories(workspace, error);
+  fs::remove(database, error);
+  fs::remove(workspace / "database.db-shm", error);
+  fs::remove(workspace / "database.db-wal", error);
+  fs::remove_all(sparse, error);
+  fs::remove_all(lists, error);
+  for (const char* step :
+       {"feature_extractor", "exhaustive_matcher", "sequential_matcher", "mapper"}) {
+    fs::remove(workspace / absl::StrCat(step, ".log"), error);
+  }
+  fs::create_directories(sparse, error);
+  fs::create_directories(lists, error);
+  if (error) {
+    return absl::PermissionDeniedError(
+        absl::StrCat("cannot create the SfM workspace ", workspace_dir, ": ", error.message()));
+  }
+  const std::string threads = absl::StrCat(options.num_threads);
+  SfmResult result;
+
+  // 1. Features, one COLMAP camera per ingest group.
+  int extracted_before = 0;
+  for (size_t g = 0; g < photos.groups.size(); ++g) {
+    const CameraGroup& group = photos.groups[g];
+    const fs::path list = lists / absl::StrCat("group_", g, ".txt");
+    {
+      std::ofstream out(list);
+      for (const std::string& name : group.members) out << name << "\n";
+    }
+    Step step;
+    step.name = "feature_extractor";
+    step.args = {"--database_path",
+                 database.string(),
+                 "--image_path",
+                 photos.images_dir,
+                 "--image_list_path",
+                 list.string(),
+                 "--ImageReader.single_camera",
+                 "1",
+                 "--ImageReader.camera_model",
+                 "SIMPLE_RADIAL",
+                 "--SiftExtraction.use_gpu",
+                 "0",
+                 "--SiftExtraction.num_threads",
+                 threads,
+                 "--SiftExtraction.max_image_size",
+                 absl::StrCat(options.max_image_size_px),
+                 "--SiftExtraction.max_num_features",
+                 absl::StrCat(options.max_num_features)};
+    if (options.use_exif_focal_prior && group.focal_px) {
+      step.args.push_back("--ImageReader.camera_params");
+      step.args.push_back(absl::StrFormat("%.6f,%.6f,%.6f,0", *group.focal_px, group.width / 2.0,
+                                          group.height / 2.0));
+    }
+    step.timeout_s = options.feature_timeout_s;
+    static const std::regex kProcessed(R"(Processed file \[(\d+)/(\d+)\])");
+    step.on_line = [&, before = extracted_before](const std::string& line) {
+      std::smatch m;
+      if (std::regex_search(line, m, kProcessed)) {
+        const int done = before + std::stoi(m[1]);
+        progress.Report("sfm", kFeatureShare * done / total,
+                        absl::StrCat("[", done, "/", total, "] features"));
+      }
+    };
+    SVBRDF_ASSIGN_OR_RETURN(const double seconds, RunColmap(options, step, workspace_dir, cancel));
+    result.feature_seconds += seconds;
+    extracted_before += static_cast<int>(group.members.size());
+  }
+
+  // 2. Matching.
+  {
+    Step step;
+    const bool exhaustive = total <= options.exhaustive_max_photos;
+    step.name = exhaustive ? "exhaustive_matcher" : "sequential_matcher";
+    step.args = {"--database_path",
+                 database.string(),
+                 "--SiftMatching.use_gpu",
+                 "0",
+                 "--SiftMatching.num_threads",
+                 threads};
+    if (!exhaustive) {
+      step.args.insert(step.args.end(),
+                       {"--SequentialMatching.overlap", absl::StrCat(options.sequential_overlap),
+                        "--SequentialMatching.quadratic_overlap", "1",
+                        "--SequentialMatching.loop_detection", "0"});
+    }
+    step.timeout_s = options.matching_timeout_s;
+    static const std::regex kBlock(R"(Matching block \[(\d+)/(\d+), (\d+)/(\d+)\])");
+    static const std::regex kImage(R"(Matching image \[(\d+)/(\d+)\])");
+    step.on_line = [&](const std::string& line) {
+      std::smatch m;
+      double fraction = -1;
+      if (std::regex_search(line, m, kBlock)) {
+        const double a = std::stod(m[1]), na = std::stod(m[2]);
+        const double b = std::stod(m[3]), nb = std::stod(m[4]);
+        fraction = ((a - 1) * nb + b) / (na * nb);
+      } else if (std::regex_search(line, m, kImage)) {
+        fraction = std::stod(m[1]) / std::stod(m[2]);
+      }
+      if (fraction >= 0) {
+        progress.Report("sfm", kFeatureShare + kMatchingShare * fraction,
+                        absl::StrFormat("matching %.0f%%", 100 * fraction));
+      }
+    };
+    log->info("{} matching of {} photos", exhaustive ? "exhaustive" : "sequential", total);
+    SVBRDF_ASSIGN_OR_RETURN(result.matching_seconds,
+                            RunColmap(options, step, workspace_dir, cancel));
+  }
+
+  // 3. Mapping, with one looser retry when photos stay unregistered.
+  struct Attempt {
+    double init_angle_deg;
+    int abs_pose_min_inliers;
+  };
+  std::vector<Attempt> attempts = {{options.init_min_tri_angle_deg, 30}};
+  if (options.retry_unregistered) attempts.push_back({options.init_min_tri_angle_deg / 2, 15});
+  int best_registered = -1;
+  int best_attempt_models = 0;  // how many models the attempt with the best one built
+  for (size_t a = 0; a < attempts.size(); ++a) {
+    const fs::path out = sparse / absl::StrCat("attempt_", a);
+    fs::create_directories(out, error);
+    Step step;
+    step.name = "mapper";
+    step.args = {"--database_path",
+                 database.string(),
+                 "--image_path",
+                 photos.images_dir,
+                 "--output_path",
+                 out.string(),
+                 "--Mapper.num_threads",
+                 threads,
+                 "--Mapper.init_min_tri_angle",
+                 absl::StrCat(attempts[a].init_angle_deg),
+                 "--Mapper.abs_pose_min_num_inliers",
+                 absl::StrCat(attempts[a].abs_pose_min_inliers),
+                 "--Mapper.min_model_size",
+                 absl::StrCat(std::min(10, std::max(3, total / 2)))};
+    step.timeout_s = options.mapper_timeout_s;
+    static const std::regex kRegistering(R"(Registering image #(\d+) \((\d+)\))");
+    step.on_line = [&](const std::string& line) {
+      std::smatch m;
+      if (std::regex_search(line, m, kRegistering)) {
+        const int count = std::stoi(m[2]);
+        progress.Report(common::ProgressEvent{
+            "sfm",
+            kFeatureShare + kMatchingShare +
+                (1 - kFeatureShare - kMatchingShare) * std::min(1.0, 1.0 * count / total),
+            absl::StrCat("[", count, "/", total, "] registering image #", std::string(m[1])),
+            {{"registered", static_cast<double>(count)}}});
+      }
+    };
+    SVBRDF_ASSIGN_OR_RETURN(const double seconds, RunColmap(options, step, workspace_dir, cancel));
+    result.mapper_seconds += seconds;
+
+    // Keep the largest model of this attempt if it beats the best so far.
+    int models = 0;
+    for (const fs::directory_entry& entry : fs::directory_iterator(out, error)) {
+      if (!entry.is_directory()) continue;
+      absl::StatusOr<common::SparseModel> model = common::ReadColmapModel(entry.path().string());
+      if (!model.ok()) {
+        result.warnings.push_back(absl::StrCat("COLMAP model ", entry.path().string(),
+                                               " unreadable: ", model.status().message()));
+        continue;
+      }
+      ++models;
+      const int registered = static_cast<int>(model->images.size());
+      if (registered > best_registered) {
+        best_registered = registered;
+        result.model = *std::move(model);
+        best_attempt_models = -1;  // this attempt holds the best: count its models
+      }
+    }
+    if (best_attempt_models < 0) best_attempt_models = models;
+    log->info("mapper attempt {} (init angle {} deg): {} model(s), best so far {}/{} registered",
+              a + 1, attempts[a].init_angle_deg, models, std::max(0, best_registered), total);
+    if (best_registered >= total) break;
+    SVBRDF_RETURN_IF_ERROR(cancel.Check("sfm"));
+  }
+
+  result.num_models = best_attempt_models;
+  Summarise(photos, &result);
+  if (result.num_models > 1) {
+    result.warnings.push_back(absl::StrCat("COLMAP built ", result.num_models,
+                                           " separate models (the photos do not form one "
+                                           "connected capture); kept the largest, with ",
+                                           result.registered, " photos"));
+  }
+  if (!result.unregistered.empty()) {
+    result.warnings.push_back(absl::StrCat(result.unregistered.size(), " of ", total,
+                                           " photos could not be registered and are not used: ",
+                                           absl::StrJoin(result.unregistered, ", ")));
+  }
+  if (absl::Status enough = CheckEnough(options, result); !enough.ok()) {
+    if (partial_result != nullptr) *partial_result = result;
+    return enough;
+  }
+  result.model_dir = (workspace / "model").string();
+  SVBRDF_RETURN_IF_ERROR(common::Annotate(common::WriteColmapText(result.model_dir, result.model),
+                                          "writing the SfM model"));
+  for (const std::string& warning : result.warnings) log->warn("{}", warning);
+  progress.Report(common::ProgressEvent{
+      "sfm",
+      1.0,
+      absl::StrFormat("%d/%d photos registered, %d points, reprojection error %.3f px",
+                      result.registered, total, result.points, result.reproj_err_px),
+      {{"registered", static_cast<double>(result.registered)},
+       {"total", static_cast<double>(total)},
+       {"reproj_err_px", result.reproj_err_px}}});
+  return result;
+}
+
+absl::StatusOr<SfmResult> LoadKnownCameras(const std::string& model_dir, const IngestResult& photos,
+                                           const std::string& workspace_dir) {
+  absl::StatusOr<common::SparseModel> model = common::ReadColmapModel(model_dir);
+  if (!model.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--cameras ", model_dir, ": ", model.status().message()));
+  }
+  SfmResult result;
+  // Drop images that are not accepted photos, with the track elements that refer to them.
+  std::set<int> dropped;
+  std::vector<std::string> dropped_names;
+  for (const auto& [id, image] : model->images) {
+    if (photos.Find(image.name) == nullptr) {
+      dropped.insert(id);
+      dropped_names.push_back(image.name);
+    }
+  }
+  for (int id : dropped) {
+    model->images.erase(id);
+    model->points2d.erase(id);
+  }
+  if (!dropped.empty()) {
+    for (common::Point3D& point : model->points3d) {
+      std::erase_if(point.track, [&](const auto& element) { return dropped.count(element.first); });
+    }
+    std::erase_if(model->points3d, [](const common::Point3D& p) { return p.track.empty(); });
+    result.warnings.push_back(absl::StrCat(dropped.size(),
+                                           " images of the given cameras are not among the "
+                                           "accepted photos and are ignored: ",
+                                           absl::StrJoin(dropped_names, ", ")));
+  }
+  if (model->images.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "--cameras ", model_dir,
+        ": no image name in images.txt matches an accepted photo; the names must be the photo "
+        "file names (e.g. IMG_0001.jpg)"));
+  }
+  result.model = *std::move(model);
+  result.num_models = 1;
+  Summarise(photos, &result);
+  if (!result.unregistered.empty()) {
+    result.warnings.push_back(absl::StrCat(result.unregistered.size(),
+                                           " photos have no camera in the given model and are "
+                                           "not used: ",
+                                           absl::StrJoin(result.unregistered, ", ")));
+  }
+  result.model_dir = (fs::path(workspace_dir) / "model").string();
+  SVBRDF_RETURN_IF_ERROR(common::Annotate(common::WriteColmapText(result.model_dir, result.model),
+                                          "writing the given cameras"));
+  return result;
+}
+
+}  // namespace svbrdf::worker

@@ -1,0 +1,194 @@
+// Fast tests of the SfM driver against a fake `colmap` (a shell script that prints COLMAP's
+// progress lines and "builds" the models the test gives it); real COLMAP runs are in
+// tests/pipeline (label integration).
+#include "worker/sfm/sfm.h"
+
+#include <gtest/gtest.h>
+#include <stdlib.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+namespace svbrdf::worker {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A model with cameras and the named images (no points).
+common::SparseModel ModelOf(const std::vector<std::string>& names) {
+  common::SparseModel model;
+  common::Camera camera;
+  camera.camera_id = 1;
+  camera.model = common::CameraModel::kSimpleRadial;
+  camera.width = 320;
+  camera.height = 240;
+  camera.params = {300, 160, 120, 0};
+  model.cameras[1] = camera;
+  for (size_t i = 0; i < names.size(); ++i) {
+    common::Image image;
+    image.image_id = static_cast<int>(i) + 1;
+    image.camera_id = 1;
+    image.name = names[i];
+    image.cam_from_world.translation = Eigen::Vector3d(0.1 * i, 0, 1);
+    model.images[image.image_id] = image;
+  }
+  return model;
+}
+
+class SfmTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    root_ = fs::temp_directory_path() /
+            ("sfm_test_" +
+             std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    fs::remove_all(root_);
+    fs::create_directories(root_ / "images");
+    fs::create_directories(root_ / "models");
+    // The fake colmap: prints progress like COLMAP 3.8 and copies $FAKE_MODELS/* to the mapper's
+    // --output_path.
+    fake_ = (root_ / "colmap").string();
+    std::ofstream(fake_) << R"SH(#!/bin/sh
+step=$1; shift
+out=""
+while [ $# -gt 0 ]; do [ "$1" = "--output_path" ] && out=$2; shift; done
+case $step in
+  feature_extractor) echo "Processed file [1/2]"; echo "Processed file [2/2]";;
+  exhaustive_matcher|sequential_matcher) echo "Matching block [1/1, 1/1] in 0.1s";;
+  mapper) echo "Registering image #3 (3)"; cp -r "$FAKE_MODELS"/. "$out"/ 2>/dev/null;;
+esac
+[ -n "$FAKE_SLEEP" ] && sleep "$FAKE_SLEEP"
+exit 0
+)SH";
+    fs::permissions(fake_, fs::perms::owner_all);
+    setenv("FAKE_MODELS", (root_ / "models").c_str(), 1);
+    unsetenv("FAKE_SLEEP");
+    photos_.images_dir = (root_ / "images").string();
+    photos_.groups.push_back({"Make", "Model", 320, 240, 300.0, {}});
+    for (int i = 0; i < 10; ++i) {
+      IngestedPhoto photo;
+      photo.name = "IMG_" + std::to_string(i) + ".jpg";
+      photo.width = 320;
+      photo.height = 240;
+      photos_.photos.push_back(photo);
+      photos_.groups[0].members.push_back(photo.name);
+    }
+    options_.colmap_binary = fake_;
+  }
+  void TearDown() override { fs::remove_all(root_); }
+
+  void AddModel(int index, const std::vector<std::string>& names) {
+    ASSERT_TRUE(
+        common::WriteColmapText((root_ / "models" / std::to_string(index)).string(), ModelOf(names))
+            .ok());
+  }
+  std::vector<std::string> Names(int from, int to) {
+    std::vector<std::string> names;
+    for (int i = from; i < to; ++i) names.push_back("IMG_" + std::to_string(i) + ".jpg");
+    return names;
+  }
+
+  fs::path root_;
+  std::string fake_;
+  IngestResult photos_;
+  SfmOptions options_;
+};
+
+TEST_F(SfmTest, NoModelFailsWithThePhotographerMessage) {
+  std::vector<common::ProgressEvent> events;
+  common::Progress progress([&](const common::ProgressEvent& e) { events.push_back(e); });
+  SfmResult partial;
+  absl::StatusOr<SfmResult> result =
+      RunSfm(options_, photos_, (root_ / "ws").string(), progress, {}, &partial);
+  ASSERT_FALSE(result.ok());
+  EXPECT_EQ(result.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(result.status().message().find("only 0 of 10 photos could be matched"),
+            std::string::npos)
+      << result.status();
+  EXPECT_NE(result.status().message().find("overlap (about 70%)"), std::string::npos);
+  EXPECT_EQ(partial.total, 10);
+  EXPECT_EQ(partial.unregistered.size(), 10u);
+  EXPECT_TRUE(fs::exists(root_ / "ws" / "feature_extractor.log"));
+  EXPECT_TRUE(fs::exists(root_ / "ws" / "exhaustive_matcher.log"));
+  EXPECT_TRUE(fs::exists(root_ / "ws" / "mapper.log"));
+  bool saw_features = false, saw_registering = false;
+  for (const auto& e : events) {
+    EXPECT_EQ(e.stage, "sfm");
+    EXPECT_GE(e.fraction, 0);
+    EXPECT_LE(e.fraction, 1);
+    if (e.message.find("features") != std::string::npos) saw_features = true;
+    if (e.message.find("registering") != std::string::npos) saw_registering = true;
+  }
+  EXPECT_TRUE(saw_features);
+  EXPECT_TRUE(saw_registering);
+}
+
+TEST_F(SfmTest, KeepsTheLargestModelAndListsTheRest) {
+  AddModel(0, Names(7, 10));
+  AddModel(1, Names(0, 7));
+  absl::StatusOr<SfmResult> result = RunSfm(options_, photos_, (root_ / "ws").string(), {}, {});
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(result->registered, 7);
+  EXPECT_EQ(result->total, 10);
+  EXPECT_EQ(result->num_models, 2);
+  EXPECT_EQ(result->unregistered, Names(7, 10));
+  EXPECT_TRUE(fs::exists(fs::path(result->model_dir) / "images.txt"));
+}
+
+TEST_F(SfmTest, TimeoutAndCancel) {
+  setenv("FAKE_SLEEP", "5", 1);
+  options_.feature_timeout_s = 0.3;
+  absl::StatusOr<SfmResult> result = RunSfm(options_, photos_, (root_ / "ws").string(), {}, {});
+  EXPECT_EQ(result.status().code(), absl::StatusCode::kDeadlineExceeded) << result.status();
+  EXPECT_NE(result.status().message().find("sfm.feature_timeout_s"), std::string::npos);
+  common::CancelToken cancel;
+  cancel.Cancel();
+  result = RunSfm(options_, photos_, (root_ / "ws").string(), {}, cancel);
+  EXPECT_EQ(result.status().code(), absl::StatusCode::kCancelled) << result.status();
+}
+
+TEST_F(SfmTest, MissingColmapIsNotFound) {
+  options_.colmap_binary = (root_ / "no-such-colmap").string();
+  absl::StatusOr<SfmResult> result = RunSfm(options_, photos_, (root_ / "ws").string(), {}, {});
+  EXPECT_FALSE(result.ok());
+}
+
+TEST_F(SfmTest, KnownCamerasAreMatchedByName) {
+  const fs::path given = root_ / "given";
+  std::vector<std::string> names = Names(0, 8);
+  names.push_back("not_a_photo.jpg");
+  ASSERT_TRUE(common::WriteColmapText(given.string(), ModelOf(names)).ok());
+  absl::StatusOr<SfmResult> result =
+      LoadKnownCameras(given.string(), photos_, (root_ / "ws").string());
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(result->registered, 8);
+  EXPECT_EQ(result->unregistered, Names(8, 10));
+  EXPECT_EQ(result->warnings.size(), 2u);
+  EXPECT_FALSE(LoadKnownCameras((root_ / "none").string(), photos_, (root_ / "ws").string()).ok());
+}
+
+TEST(SfmOptionsTest, CheckNamesTheField) {
+  SfmOptions options;
+  EXPECT_TRUE(options.Check().ok());
+  options.num_threads = 0;
+  EXPECT_NE(options.Check().message().find("sfm.num_threads"), std::string::npos);
+  options = SfmOptions{};
+  options.min_registered_fraction = 2;
+  EXPECT_NE(options.Check().message().find("sfm.min_registered_fraction"), std::string::npos);
+}
+
+TEST(SfmOptionsTest, MeanReprojectionErrorWeighsByTrackLength) {
+  common::SparseModel model;
+  common::Point3D a, b;
+  a.error = 1.0;
+  a.track = {{1, 0}, {2, 0}, {3, 0}};
+  b.error = 3.0;
+  b.track = {{1, 1}};
+  model.points3d = {a, b};
+  EXPECT_DOUBLE_EQ(MeanReprojectionError(model), (3 * 1.0 + 3.0) / 4);
+  EXPECT_EQ(MeanReprojectionError(common::SparseModel{}), 0.0);
+}
+
+}  // namespace
+}  // namespace svbrdf::worker
