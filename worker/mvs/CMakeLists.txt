@@ -1,0 +1,13 @@
+# svbrdf_mvs: stage `mvs` (dense initial geometry on the CPU: PatchMatch stereo, fusion, screened
+# Poisson through `colmap poisson_mesher`, cleanup, remeshing). mvs_tool runs it alone.
+svbrdf_library(
+  NAME svbrdf_mvs
+  SOURCES mvs.cc stereo.cc
+  DEPS svbrdf_formats svbrdf_mesh svbrdf_camera svbrdf_image svbrdf_progress svbrdf_status
+  PRIVATE_DEPS svbrdf_subprocess TBB::tbb absl::str_format)
+
+add_executable(mvs_tool mvs_tool.cc)
+target_link_libraries(mvs_tool PRIVATE svbrdf_mvs CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+# Fast tests of the numerical core (no image files); the Poisson guard runs no colmap.
+svbrdf_test(NAME mvs_test SOURCES stereo_test.cc mvs_test.cc LIBS svbrdf_mvs)

@@ -1,0 +1,161 @@
+// Stage `mvs` (issue 3): dense initial geometry on the CPU. COLMAP's patch_match_stereo needs
+// CUDA, which the Debian build lacks (ARCHITECTURE section 7), so this stage computes depth and
+// normal maps itself:
+//
+//   1. per registered photo, an undistorted grey view at reduced resolution with a foreground mask
+//      (flash photos have a near-black background, which carries no texture);
+//   2. per reference view, neighbour views from SfM co-visibility (shared 3D points, preferring
+//      triangulation angles of 5-30 degrees), or from the camera layout when the model has no
+//      points (known poses, `--cameras`);
+//   3. PatchMatch stereo (random init in the view's depth range, red-black propagation of planes,
+//      random refinement of depth and normal; NCC over a window, mean of the best K neighbours);
+//   4. geometric consistency filtering across views and fusion into an oriented point cloud,
+//      written as WORKSPACE/fused.ply in COLMAP's layout;
+//   5. screened Poisson meshing with `colmap poisson_mesher` (trim set explicitly; an empty cloud
+//      is an error, never passed on), cleanup (largest component, faces far from every fused
+//      point, degenerate triangles) and isotropic remeshing to a target vertex count.
+//
+// Where `colmap -h` reports CUDA and use_colmap_cuda allows it, steps 1-4 are COLMAP's
+// image_undistorter, patch_match_stereo and stereo_fusion instead.
+//
+// Units: lengths are in the sparse model's unit (metres for known poses; arbitrary after SfM),
+// so every distance threshold below is relative (to depth, to pixel footprint) or in pixels.
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "common/formats/colmap_model.h"
+#include "common/mesh/mesh.h"
+#include "common/progress/progress.h"
+#include "worker/mvs/stereo.h"
+
+namespace svbrdf::worker {
+
+struct MvsOptions {
+  // --- Views ---
+  // Longer side of the images PatchMatch works on, pixels (photos are shrunk, never enlarged).
+  // Default 480.
+  int max_image_size_px = 480;
+  // Grey level (sRGB-encoded, 0-1) below which a pixel is background: no depth is estimated
+  // there. Default 0.06 (about 15/255).
+  double black_level = 0.06;
+  // Foreground mask erosion, pixels of the reduced image. Default 1.
+  int mask_erode_px = 1;
+
+  // --- Neighbour selection ---
+  // Source views per reference view, the best by co-visibility. Default 8.
+  int num_neighbours = 8;
+  // Shared points (or view-angle pairs without points) below this triangulation angle do not
+  // count, degrees. Default 2.
+  double min_triangulation_angle_deg = 2.0;
+  // Views looking more than this far apart are never neighbours, degrees. Default 60.
+  double max_view_angle_deg = 60.0;
+
+  // --- PatchMatch ---
+  // NCC window half size, pixels of the reduced image (window = 2r+1). Default 5.
+  int patch_radius_px = 5;
+  // Sampling step inside the window, pixels. Default 2 (6x6 samples for radius 5).
+  int patch_step_px = 2;
+  // Red-black sweeps (propagation + refinement). Default 6.
+  int iterations = 6;
+  // Aggregated cost: mean over the best this many source views. Default 3.
+  int num_best_views = 3;
+  // Random perturbations per pixel and sweep. Default 4.
+  int refinement_steps = 4;
+  // Depth range margin around the sparse points' depths (fraction of the range). Default 0.3.
+  double depth_margin = 0.3;
+  // Random seed (same seed, same depth maps). Default 1.
+  uint64_t seed = 1;
+
+  // --- Filtering and fusion ---
+  // Pixels with aggregated cost 1 - NCC above this are dropped (so NCC >= 1 - this). Default 0.5.
+  double max_cost = 0.5;
+  // Other views whose depth maps must agree with a pixel for it to be fused. Default 2.
+  int min_consistent_views = 2;
+  // Forward-backward reprojection error allowed for agreement, pixels. Default 1.
+  double max_reprojection_px = 1.0;
+  // Relative depth difference allowed for agreement. Default 0.01.
+  double max_relative_depth = 0.01;
+  // Normal angle difference allowed for agreement, degrees. Default 30.
+  double max_normal_angle_deg = 30.0;
+  // Fusion voxel, in multiples of the median pixel footprint (depth / focal). Default 1.
+  double fusion_voxel_px = 1.0;
+  // Fewer fused points than this is an error ("not enough texture/overlap"). Default 500.
+  int min_points = 500;
+
+  // --- Meshing ---
+  // Octree depth of screened Poisson (colmap's --PoissonMeshing.depth). Default 8.
+  int poisson_depth = 8;
+  // Density trim of colmap's poisson_mesher (--PoissonMeshing.trim); colmap's own default 10
+  // returns an EMPTY mesh on our clouds. 0 = none. Default 5.
+  double poisson_trim = 5.0;
+  // Faces whose centroid is farther than this from every fused point are removed, in multiples of
+  // the fusion voxel. 0 keeps them all. Default 10.
+  double max_face_distance_voxels = 10.0;
+  // Vertex count of the final mesh (isotropic remeshing); 0 keeps Poisson's mesh. Default 30000.
+  int target_vertices = 30000;
+  // poisson_mesher wall-clock limit, seconds. Default 600.
+  double poisson_timeout_s = 600;
+
+  // --- COLMAP dense stereo ---
+  // "auto": use COLMAP's patch_match_stereo + stereo_fusion when `colmap -h` reports CUDA;
+  // "on": require it (error without CUDA); "off": always the CPU PatchMatch above. Default auto.
+  std::string use_colmap_cuda = "auto";
+  // Program name or path of COLMAP. Default "colmap".
+  std::string colmap = "colmap";
+
+  // OK, or InvalidArgument naming the first bad field ("MvsOptions.iterations must be >= 1").
+  absl::Status Check() const;
+};
+
+struct MvsInput {
+  // Registered cameras and images; points3d with tracks drive neighbour selection and depth
+  // ranges (a model without points falls back on the camera layout and the silhouettes).
+  const common::SparseModel* model = nullptr;
+  // Image name (as in the model) -> file ReadImage can read, pixels exactly as COLMAP saw them.
+  // Images of the model without an entry are skipped with a warning.
+  std::map<std::string, std::string> image_paths;
+};
+
+struct MvsResult {
+  common::Mesh mesh;  // closed-ish triangle mesh with vertex normals, model units and frame
+  int points = 0;     // fused points (fused.ply's vertex count)
+  int depth_maps = 0;
+  double seconds_per_depth_map = 0;  // wall clock of PatchMatch, averaged
+  std::vector<std::string> warnings;
+};
+
+// Runs the stage. Writes WORKSPACE/fused.ply and WORKSPACE/meshed.ply (Poisson, before cleanup)
+// and poisson.log; `workspace_dir` is created if needed. Progress: stage "mvs",
+// "[i/n] depth map of IMG_0012.jpg", then fusion and meshing. Errors: InvalidArgument for bad
+// options or input (no model, fewer than 2 usable images, size mismatch), FailedPrecondition with
+// what to do when the photos give too few consistent points or Poisson yields an empty mesh,
+// Cancelled on cancel, Internal/Unavailable when colmap cannot run.
+absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& input,
+                                 const std::string& workspace_dir, const common::Progress& progress,
+                                 const common::CancelToken& cancel);
+
+// The baseline: screened Poisson on the SfM points (track length >= 2), normals from a PCA of
+// each point's 12 nearest neighbours, oriented toward the cameras that see the point; then the
+// same cleanup and remeshing as RunMvs. Writes WORKSPACE/sparse_points.ply. Fails with
+// FailedPrecondition when the model has fewer than options.min_points / 10 (at least 20) points.
+absl::StatusOr<common::Mesh> MeshFromSparsePoints(const MvsOptions& options,
+                                                  const common::SparseModel& model,
+                                                  const std::string& workspace_dir,
+                                                  const common::Progress& progress = {},
+                                                  const common::CancelToken* cancel = nullptr);
+
+// Screened Poisson of an oriented cloud via `colmap poisson_mesher`, then cleanup and remeshing
+// (steps 5 above); `point_spacing` is the cloud's typical point distance (model units), used for
+// removing faces far from points. Never runs colmap on an empty cloud: FailedPrecondition instead.
+// `ply_path` is written (COLMAP's fused.ply layout) and WORKSPACE/meshed.ply read back.
+absl::StatusOr<common::Mesh> MeshPointCloud(
+    const MvsOptions& options, const std::vector<FusedPoint>& points, double point_spacing,
+    const std::string& ply_path, const std::string& workspace_dir, const common::Progress& progress,
+    const common::CancelToken* cancel, std::vector<std::string>* warnings);
+
+}  // namespace svbrdf::worker
