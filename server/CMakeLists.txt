@@ -2,3 +2,4 @@
 # only api/ links svbrdf_proto.
 find_package(SQLite3 REQUIRED)
 add_subdirectory(jobs)
+add_subdirectory(blobs)
