@@ -3,3 +3,4 @@
 find_package(SQLite3 REQUIRED)
 add_subdirectory(jobs)
 add_subdirectory(blobs)
+add_subdirectory(service)

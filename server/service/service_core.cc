@@ -1,0 +1,646 @@
+#include "server/service/service_core.h"
+
+#include <algorithm>
+#include <chrono>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+#include "common/hash/sha256.h"
+#include "common/logging/logging.h"
+#include "common/status/status_macros.h"
+
+namespace svbrdf::server {
+namespace {
+
+std::string RandomHex(size_t bytes) {
+  std::ifstream urandom("/dev/urandom", std::ios::binary);
+  std::string raw(bytes, '\0');
+  urandom.read(raw.data(), static_cast<std::streamsize>(bytes));
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string hex;
+  for (unsigned char c : raw) {
+    hex.push_back(kHex[c >> 4]);
+    hex.push_back(kHex[c & 15]);
+  }
+  return hex;
+}
+
+std::string UploadIdFor(int64_t job_id, const std::string& name, const std::string& sha256) {
+  return absl::StrCat("j", job_id, "-", common::Sha256Hex(name).substr(0, 16), "-", sha256);
+}
+
+std::string ArtifactUploadId(const Artifact& a) {
+  return absl::StrCat("a", a.job_id, "-", a.attempt, "-", common::Sha256Hex(a.name).substr(0, 16));
+}
+
+}  // namespace
+
+absl::Status ServiceLimits::Validate() const {
+  if (min_photos_per_job < 1) return absl::InvalidArgumentError("min_photos_per_job must be >= 1");
+  if (max_photos_per_job < min_photos_per_job) {
+    return absl::InvalidArgumentError("max_photos_per_job must be >= min_photos_per_job");
+  }
+  if (max_photo_bytes < 1) return absl::InvalidArgumentError("max_photo_bytes must be >= 1");
+  if (max_user_bytes < max_photo_bytes) {
+    return absl::InvalidArgumentError("max_user_bytes must be >= max_photo_bytes");
+  }
+  if (max_active_jobs_per_user < 1) {
+    return absl::InvalidArgumentError("max_active_jobs_per_user must be >= 1");
+  }
+  if (min_chunk_bytes < 1 || max_chunk_bytes < min_chunk_bytes) {
+    return absl::InvalidArgumentError("need 1 <= min_chunk_bytes <= max_chunk_bytes");
+  }
+  if (lease_ms < 1000) return absl::InvalidArgumentError("lease_ms must be >= 1000");
+  if (retry_cap < 1) return absl::InvalidArgumentError("retry_cap must be >= 1");
+  return absl::OkStatus();
+}
+
+absl::Status JobOptions::Validate() const {
+  if (!preset.empty() && preset != "default" && preset != "fast" && preset != "quality") {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "options.preset '", preset, "' is unknown; use \"default\", \"fast\" or \"quality\""));
+  }
+  if (basis_count < 0 || basis_count > 8) {
+    return absl::InvalidArgumentError("options.basis_count must be 0 (automatic) or 1..8");
+  }
+  if (max_iterations < 0 || max_iterations > 100) {
+    return absl::InvalidArgumentError("options.max_iterations must be 0..100");
+  }
+  if (!(test_fraction >= 0 && test_fraction <= 0.5)) {
+    return absl::InvalidArgumentError("options.test_fraction must be in [0, 0.5]");
+  }
+  if (overrides_json.size() > (64 << 10)) {
+    return absl::InvalidArgumentError("options.overrides_json is larger than 64 KiB");
+  }
+  if (!overrides_json.empty()) {
+    const nlohmann::json parsed = nlohmann::json::parse(overrides_json, nullptr, false);
+    if (parsed.is_discarded() || !parsed.is_object()) {
+      return absl::InvalidArgumentError("options.overrides_json must be a JSON object");
+    }
+  }
+  return absl::OkStatus();
+}
+
+std::string JobOptions::ToJson() const {
+  nlohmann::json j;
+  j["preset"] = preset.empty() ? "default" : preset;
+  j["basis_count"] = basis_count;
+  j["max_iterations"] = max_iterations;
+  j["test_fraction"] = test_fraction;
+  j["overrides"] = overrides_json.empty() ? nlohmann::json::object()
+                                          : nlohmann::json::parse(overrides_json, nullptr, false);
+  return j.dump();
+}
+
+JobOptions JobOptions::FromJson(const std::string& json) {
+  JobOptions options;
+  const nlohmann::json j = nlohmann::json::parse(json, nullptr, false);
+  if (!j.is_object()) return options;
+  options.preset = j.value("preset", std::string());
+  options.basis_count = j.value("basis_count", 0);
+  options.max_iterations = j.value("max_iterations", 0);
+  options.test_fraction = j.value("test_fraction", 0.0);
+  if (j.contains("overrides") && j["overrides"].is_object() && !j["overrides"].empty()) {
+    options.overrides_json = j["overrides"].dump();
+  }
+  return options;
+}
+
+absl::Status CheckPhotoName(const std::string& name) {
+  if (name.empty() || name.size() > 255) {
+    return absl::InvalidArgumentError("photo name must be 1-255 characters");
+  }
+  if (name == "." || name == "..")
+    return absl::InvalidArgumentError("photo name may not be . or ..");
+  for (unsigned char c : name) {
+    if (c == '/' || c == '\\' || c < 0x20 || c == 0x7f) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("photo name '", name, "' may not contain '/', '\\' or control characters"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status CheckArtifactName(const std::string& name) {
+  if (name.empty() || name.size() > 255) {
+    return absl::InvalidArgumentError("artifact name must be 1-255 characters");
+  }
+  size_t start = 0;
+  while (start <= name.size()) {
+    const size_t end = std::min(name.find('/', start), name.size());
+    const std::string part = name.substr(start, end - start);
+    if (part.empty() || part == "." || part == "..") {
+      return absl::InvalidArgumentError(
+          absl::StrCat("artifact name '", name, "' must be a relative path without . or .."));
+    }
+    for (unsigned char c : part) {
+      if (c == '\\' || c < 0x20) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("artifact name '", name, "' has a forbidden character"));
+      }
+    }
+    start = end + 1;
+  }
+  return absl::OkStatus();
+}
+
+ServiceCore::ServiceCore(JobStore* jobs, BlobStore* blobs, ServiceLimits limits,
+                         JobStore::Clock clock)
+    : jobs_(jobs), blobs_(blobs), limits_(limits), clock_(std::move(clock)) {}
+
+ServiceCore::~ServiceCore() { Stop(); }
+
+void ServiceCore::Start(int64_t period_ms) {
+  std::lock_guard lock(mutex_);
+  if (maintenance_.joinable()) return;
+  stopping_ = false;
+  maintenance_ = std::thread([this, period_ms] { MaintenanceLoop(period_ms); });
+}
+
+void ServiceCore::Stop() {
+  {
+    std::lock_guard lock(mutex_);
+    stopping_ = true;
+    ++generation_;
+  }
+  changed_.notify_all();
+  if (maintenance_.joinable()) maintenance_.join();
+}
+
+bool ServiceCore::stopping() const {
+  std::lock_guard lock(mutex_);
+  return stopping_;
+}
+
+void ServiceCore::Notify() {
+  {
+    std::lock_guard lock(mutex_);
+    ++generation_;
+  }
+  changed_.notify_all();
+}
+
+void ServiceCore::MaintenanceLoop(int64_t period_ms) {
+  auto log = common::GetLogger("server");
+  std::unique_lock lock(mutex_);
+  while (!stopping_) {
+    lock.unlock();
+    absl::StatusOr<std::vector<Job>> expired = jobs_->ExpireLeases();
+    if (!expired.ok()) {
+      log->error("expiring leases: {}", expired.status().ToString());
+    } else if (!expired->empty()) {
+      for (const Job& job : *expired) {
+        log->warn("job {}: {} -> {}", job.id,
+                  job.failure_reason.empty() ? "lease expired" : job.failure_reason,
+                  JobStateName(job.state));
+      }
+      Notify();
+    }
+    lock.lock();
+    changed_.wait_for(lock, std::chrono::milliseconds(period_ms), [&] { return stopping_; });
+  }
+}
+
+// ---- Users and tokens ----
+
+absl::StatusOr<User> ServiceCore::Authenticate(const std::string& authorization) {
+  constexpr std::string_view kBearer = "Bearer ";
+  if (authorization.empty()) {
+    return absl::UnauthenticatedError(
+        "no credentials: send the metadata 'authorization: Bearer <token>' (svbrdf --token, or "
+        "SVBRDF_TOKEN)");
+  }
+  if (authorization.size() <= kBearer.size() ||
+      !absl::StartsWithIgnoreCase(authorization, "bearer ")) {
+    return absl::UnauthenticatedError("the authorization metadata must be 'Bearer <token>'");
+  }
+  return jobs_->Authenticate(common::Sha256Hex(authorization.substr(kBearer.size())));
+}
+
+absl::StatusOr<std::string> ServiceCore::IssueToken(int64_t user_id, const std::string& label) {
+  const std::string token = absl::StrCat("svb_", RandomHex(32));
+  SVBRDF_RETURN_IF_ERROR(jobs_->AddToken(user_id, common::Sha256Hex(token), label).status());
+  return token;
+}
+
+absl::Status ServiceCore::CheckAdmin(const User& caller) const {
+  if (caller.role != Role::kAdmin) {
+    return absl::PermissionDeniedError(
+        absl::StrCat("user '", caller.name, "' is not an admin; ask an admin to do this"));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ServiceCore::CheckWorker(const User& caller) const {
+  if (caller.role != Role::kWorker && caller.role != Role::kAdmin) {
+    return absl::PermissionDeniedError(
+        absl::StrCat("user '", caller.name, "' is not a worker; use a worker token"));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::pair<std::string, TokenInfo>> ServiceCore::CreateToken(
+    const User& caller, const std::string& user_name, const std::string& label) {
+  SVBRDF_RETURN_IF_ERROR(CheckAdmin(caller));
+  if (label.size() > 200) return absl::InvalidArgumentError("token label is over 200 characters");
+  SVBRDF_ASSIGN_OR_RETURN(User user, jobs_->FindUser(user_name));
+  const std::string token = absl::StrCat("svb_", RandomHex(32));
+  SVBRDF_ASSIGN_OR_RETURN(TokenInfo info,
+                          jobs_->AddToken(user.id, common::Sha256Hex(token), label));
+  return std::make_pair(token, info);
+}
+
+absl::StatusOr<User> ServiceCore::CreateUser(const User& caller, const std::string& name,
+                                             Role role) {
+  SVBRDF_RETURN_IF_ERROR(CheckAdmin(caller));
+  return jobs_->CreateUser(name, role);
+}
+
+absl::StatusOr<std::vector<User>> ServiceCore::ListUsers(const User& caller) {
+  SVBRDF_RETURN_IF_ERROR(CheckAdmin(caller));
+  return jobs_->ListUsers();
+}
+
+absl::Status ServiceCore::RevokeToken(const User& caller, int64_t token_id) {
+  SVBRDF_RETURN_IF_ERROR(CheckAdmin(caller));
+  return jobs_->RevokeToken(token_id);
+}
+
+// ---- Jobs ----
+
+absl::StatusOr<Job> ServiceCore::OwnedJob(const User& caller, int64_t job_id) {
+  absl::StatusOr<Job> job = jobs_->GetJob(job_id);
+  // Another user's job looks exactly like a missing one.
+  if (job.ok() && job->owner_id != caller.id && caller.role != Role::kAdmin) {
+    return absl::NotFoundError(absl::StrCat("job ", job_id, " not found"));
+  }
+  return job;
+}
+
+absl::StatusOr<Job> ServiceCore::CreateJob(const User& caller, const std::string& name,
+                                           const JobOptions& options, int priority) {
+  if (name.size() > 200) return absl::InvalidArgumentError("job name is over 200 characters");
+  if (priority < -100 || priority > 100) {
+    return absl::InvalidArgumentError("priority must be in [-100, 100]");
+  }
+  SVBRDF_RETURN_IF_ERROR(options.Validate());
+  NewJob spec;
+  spec.owner_id = caller.id;
+  spec.name = name;
+  spec.options_json = options.ToJson();
+  spec.priority = priority;
+  spec.retry_cap = limits_.retry_cap;
+  SVBRDF_ASSIGN_OR_RETURN(Job job, jobs_->CreateJob(spec));
+  common::GetLogger("server")->info("job {}: created by {} ('{}')", job.id, caller.name, name);
+  Notify();
+  return job;
+}
+
+absl::StatusOr<Job> ServiceCore::GetJob(const User& caller, int64_t job_id) {
+  return OwnedJob(caller, job_id);
+}
+
+absl::StatusOr<std::vector<Photo>> ServiceCore::ListPhotos(const User& caller, int64_t job_id) {
+  SVBRDF_RETURN_IF_ERROR(OwnedJob(caller, job_id).status());
+  return jobs_->ListPhotos(job_id);
+}
+
+absl::StatusOr<JobPage> ServiceCore::ListJobs(const User& caller, JobQuery query, bool all_users) {
+  if (all_users) {
+    SVBRDF_RETURN_IF_ERROR(CheckAdmin(caller));
+    query.owner_id.reset();
+  } else {
+    query.owner_id = caller.id;
+  }
+  return jobs_->ListJobs(query);
+}
+
+absl::StatusOr<Job> ServiceCore::CommitJob(const User& caller, int64_t job_id) {
+  SVBRDF_ASSIGN_OR_RETURN(Job job, OwnedJob(caller, job_id));
+  if (job.state == JobState::kUploading && job.photo_count < limits_.min_photos_per_job) {
+    return absl::FailedPreconditionError(absl::StrCat("job ", job_id, " has ", job.photo_count,
+                                                      " photos; at least ",
+                                                      limits_.min_photos_per_job, " are needed"));
+  }
+  SVBRDF_ASSIGN_OR_RETURN(UserUsage usage, jobs_->GetUserUsage(job.owner_id));
+  if (usage.active_jobs >= limits_.max_active_jobs_per_user) {
+    return absl::ResourceExhaustedError(
+        absl::StrCat("limit max_active_jobs_per_user (", limits_.max_active_jobs_per_user,
+                     ") reached: wait for a queued or running job to finish, or cancel one"));
+  }
+  SVBRDF_ASSIGN_OR_RETURN(job, jobs_->CommitJob(job_id));
+  common::GetLogger("server")->info("job {}: committed with {} photos", job_id, job.photo_count);
+  Notify();
+  return job;
+}
+
+absl::StatusOr<Job> ServiceCore::CancelJob(const User& caller, int64_t job_id) {
+  SVBRDF_RETURN_IF_ERROR(OwnedJob(caller, job_id).status());
+  SVBRDF_ASSIGN_OR_RETURN(Job job,
+                          jobs_->CancelJob(job_id, absl::StrCat("cancelled by ", caller.name)));
+  common::GetLogger("server")->info("job {}: cancelled by {}", job_id, caller.name);
+  Notify();
+  return job;
+}
+
+absl::StatusOr<Job> ServiceCore::RetryJob(const User& caller, int64_t job_id) {
+  SVBRDF_ASSIGN_OR_RETURN(Job job, OwnedJob(caller, job_id));
+  SVBRDF_ASSIGN_OR_RETURN(UserUsage usage, jobs_->GetUserUsage(job.owner_id));
+  if (usage.active_jobs >= limits_.max_active_jobs_per_user) {
+    return absl::ResourceExhaustedError(
+        absl::StrCat("limit max_active_jobs_per_user (", limits_.max_active_jobs_per_user,
+                     ") reached: wait for a queued or running job to finish, or cancel one"));
+  }
+  SVBRDF_ASSIGN_OR_RETURN(job, jobs_->RetryJob(job_id));
+  Notify();
+  return job;
+}
+
+absl::Status ServiceCore::DeleteJob(const User& caller, int64_t job_id) {
+  SVBRDF_RETURN_IF_ERROR(OwnedJob(caller, job_id).status());
+  std::vector<Photo> photos = jobs_->ListPhotos(job_id).value_or(std::vector<Photo>{});
+  SVBRDF_ASSIGN_OR_RETURN(std::vector<std::string> unreferenced, jobs_->DeleteJob(job_id));
+  for (const Photo& photo : photos) {
+    (void)blobs_->RemoveUpload(UploadIdFor(job_id, photo.name, photo.sha256));
+  }
+  for (const std::string& sha : unreferenced) {
+    absl::Status removed = blobs_->Remove(sha);
+    if (!removed.ok()) common::GetLogger("server")->warn("job {}: {}", job_id, removed.ToString());
+  }
+  common::GetLogger("server")->info("job {}: deleted by {} ({} blobs freed)", job_id, caller.name,
+                                    unreferenced.size());
+  Notify();
+  return absl::OkStatus();
+}
+
+absl::StatusOr<ServiceStats> ServiceCore::Stats() {
+  ServiceStats stats;
+  SVBRDF_ASSIGN_OR_RETURN(stats.queue, jobs_->GetQueueStats());
+  const int64_t now = clock_();
+  std::lock_guard lock(mutex_);
+  for (const auto& [id, seen_ms] : workers_seen_ms_) stats.workers += now - seen_ms < 60'000;
+  return stats;
+}
+
+// ---- Photo uploads ----
+
+absl::StatusOr<PhotoUpload> ServiceCore::BeginPhotoUpload(const User& caller, int64_t job_id,
+                                                          const std::string& name,
+                                                          int64_t size_bytes,
+                                                          const std::string& sha256,
+                                                          int64_t write_offset) {
+  SVBRDF_RETURN_IF_ERROR(CheckPhotoName(name));
+  SVBRDF_RETURN_IF_ERROR(CheckSha256(sha256));
+  if (size_bytes < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("photo ", name, ": size ", size_bytes, " bytes; an empty file is no photo"));
+  }
+  if (size_bytes > limits_.max_photo_bytes) {
+    return absl::ResourceExhaustedError(absl::StrCat("photo ", name, ": ", size_bytes,
+                                                     " bytes exceeds the limit max_photo_bytes (",
+                                                     limits_.max_photo_bytes, ")"));
+  }
+  if (write_offset < 0 || write_offset > size_bytes) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("photo ", name, ": write_offset must be in [0, size_bytes]"));
+  }
+  SVBRDF_ASSIGN_OR_RETURN(Job job, OwnedJob(caller, job_id));
+  SVBRDF_RETURN_IF_ERROR(job_rules::CheckUploading(job));
+  absl::StatusOr<Photo> existing = jobs_->GetPhoto(job_id, name);
+  const bool same =
+      existing.ok() && existing->sha256 == sha256 && existing->size_bytes == size_bytes;
+  if (!existing.ok()) {
+    if (job.photo_count >= limits_.max_photos_per_job) {
+      return absl::ResourceExhaustedError(
+          absl::StrCat("job ", job_id, " has ", job.photo_count,
+                       " photos, the limit max_photos_per_job; commit it or start another job"));
+    }
+  }
+  if (!same) {
+    SVBRDF_ASSIGN_OR_RETURN(UserUsage usage, jobs_->GetUserUsage(job.owner_id));
+    const int64_t replaced = existing.ok() ? existing->size_bytes : 0;
+    if (usage.photo_bytes - replaced + size_bytes > limits_.max_user_bytes) {
+      return absl::ResourceExhaustedError(absl::StrCat(
+          "limit max_user_bytes (", limits_.max_user_bytes, ") reached: user '", caller.name,
+          "' stores ", usage.photo_bytes, " bytes of photos; delete old jobs to make room"));
+    }
+  }
+  PhotoUpload upload;
+  SVBRDF_ASSIGN_OR_RETURN(upload.photo, jobs_->DeclarePhoto(job_id, name, size_bytes, sha256));
+  if (upload.photo.complete()) {
+    upload.deduplicated = true;
+    return upload;
+  }
+  if (blobs_->Stat(sha256).ok()) {
+    // The same bytes are stored already (another photo or job): nothing to transfer.
+    SVBRDF_ASSIGN_OR_RETURN(upload.photo, jobs_->CompletePhoto(job_id, name));
+    (void)blobs_->RemoveUpload(UploadIdFor(job_id, name, sha256));
+    upload.deduplicated = true;
+    Notify();
+    return upload;
+  }
+  SVBRDF_ASSIGN_OR_RETURN(upload.writer, blobs_->OpenUpload(UploadIdFor(job_id, name, sha256),
+                                                            size_bytes, sha256, write_offset));
+  upload.photo.committed_bytes = upload.writer->committed_bytes();
+  return upload;
+}
+
+absl::Status ServiceCore::CheckChunk(const PhotoUpload& upload, size_t chunk_bytes) const {
+  const int64_t n = static_cast<int64_t>(chunk_bytes);
+  if (n > limits_.max_chunk_bytes) {
+    return absl::InvalidArgumentError(absl::StrCat("chunk of ", n, " bytes is over the ",
+                                                   limits_.max_chunk_bytes, "-byte maximum"));
+  }
+  const int64_t committed = upload.writer ? upload.writer->committed_bytes() : 0;
+  const bool last = committed + n >= upload.photo.size_bytes;
+  if (n < limits_.min_chunk_bytes && !last) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("chunk of ", n, " bytes is under the ", limits_.min_chunk_bytes,
+                     "-byte minimum (only the chunk that ends the photo may be shorter)"));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<Photo> ServiceCore::FinishPhotoUpload(PhotoUpload& upload) {
+  if (upload.deduplicated) return upload.photo;
+  absl::StatusOr<BlobInfo> stored = upload.writer->Finish();
+  upload.writer.reset();
+  if (!stored.ok()) {
+    return common::Annotate(stored.status(), absl::StrCat("photo ", upload.photo.name));
+  }
+  SVBRDF_ASSIGN_OR_RETURN(upload.photo,
+                          jobs_->CompletePhoto(upload.photo.job_id, upload.photo.name));
+  Notify();
+  return upload.photo;
+}
+
+absl::StatusOr<Photo> ServiceCore::QueryUpload(const User& caller, int64_t job_id,
+                                               const std::string& name) {
+  SVBRDF_RETURN_IF_ERROR(OwnedJob(caller, job_id).status());
+  SVBRDF_ASSIGN_OR_RETURN(Photo photo, jobs_->GetPhoto(job_id, name));
+  if (!photo.complete()) {
+    photo.committed_bytes =
+        blobs_->QueryUpload(UploadIdFor(job_id, name, photo.sha256)).value_or(0);
+  }
+  return photo;
+}
+
+// ---- Events ----
+
+absl::StatusOr<std::vector<Event>> ServiceCore::ListEvents(const User& caller, int64_t job_id,
+                                                           int64_t after_seq, int limit) {
+  SVBRDF_RETURN_IF_ERROR(OwnedJob(caller, job_id).status());
+  return jobs_->ListEvents(job_id, after_seq, limit);
+}
+
+bool ServiceCore::WaitForEvents(int64_t job_id, int64_t after_seq, int64_t timeout_ms) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
+  std::unique_lock lock(mutex_);
+  while (true) {
+    const uint64_t seen = generation_;
+    if (stopping_) return false;
+    lock.unlock();
+    absl::StatusOr<Job> job = jobs_->GetJob(job_id);
+    lock.lock();
+    if (!job.ok()) return false;
+    if (job->last_event_seq > after_seq) return true;
+    if (!changed_.wait_until(lock, deadline, [&] { return generation_ != seen; })) return false;
+  }
+}
+
+// ---- Artifacts ----
+
+absl::StatusOr<std::vector<Artifact>> ServiceCore::ListArtifacts(const User& caller,
+                                                                 int64_t job_id) {
+  SVBRDF_RETURN_IF_ERROR(OwnedJob(caller, job_id).status());
+  return jobs_->ListArtifacts(job_id);
+}
+
+absl::StatusOr<Artifact> ServiceCore::GetArtifact(const User& caller, int64_t job_id,
+                                                  const std::string& name) {
+  SVBRDF_RETURN_IF_ERROR(OwnedJob(caller, job_id).status());
+  return jobs_->GetArtifact(job_id, name);
+}
+
+absl::StatusOr<std::string> ServiceCore::ReadBlob(const std::string& sha256, int64_t offset,
+                                                  int64_t max_bytes) {
+  return blobs_->Read(sha256, offset, max_bytes);
+}
+
+// ---- Worker side ----
+
+absl::StatusOr<std::optional<Job>> ServiceCore::AcquireLease(const User& caller,
+                                                             const std::string& worker_id,
+                                                             int64_t wait_ms) {
+  SVBRDF_RETURN_IF_ERROR(CheckWorker(caller));
+  if (worker_id.empty() || worker_id.size() > 128) {
+    return absl::InvalidArgumentError("worker_id must be 1-128 characters");
+  }
+  wait_ms = std::clamp<int64_t>(wait_ms, 0, limits_.max_lease_wait_ms);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(wait_ms);
+  std::unique_lock lock(mutex_);
+  while (true) {
+    workers_seen_ms_[worker_id] = clock_();
+    const uint64_t seen = generation_;
+    if (stopping_) return absl::UnavailableError("server shutting down; ask again later");
+    lock.unlock();
+    SVBRDF_ASSIGN_OR_RETURN(std::optional<Job> job,
+                            jobs_->AcquireLease(worker_id, limits_.lease_ms));
+    if (job) {
+      common::GetLogger("server")->info("job {}: leased to {} (attempt {})", job->id, worker_id,
+                                        job->attempt);
+      Notify();
+      return job;
+    }
+    lock.lock();
+    if (!changed_.wait_until(lock, deadline, [&] { return generation_ != seen; })) {
+      return std::optional<Job>();
+    }
+  }
+}
+
+absl::StatusOr<std::vector<Photo>> ServiceCore::LeasedPhotos(const User& caller, int64_t job_id,
+                                                             int attempt) {
+  SVBRDF_RETURN_IF_ERROR(CheckWorker(caller));
+  SVBRDF_ASSIGN_OR_RETURN(Job job, jobs_->GetJob(job_id));
+  SVBRDF_RETURN_IF_ERROR(job_rules::CheckFence(job, attempt, /*allow_cancelled=*/false));
+  return jobs_->ListPhotos(job_id);
+}
+
+absl::StatusOr<Job> ServiceCore::Heartbeat(const User& caller, int64_t job_id, int attempt,
+                                           const std::string& progress_json,
+                                           const std::vector<std::string>& log_lines) {
+  SVBRDF_RETURN_IF_ERROR(CheckWorker(caller));
+  SVBRDF_ASSIGN_OR_RETURN(Job job, jobs_->RenewLease(job_id, attempt, limits_.lease_ms));
+  {
+    std::lock_guard lock(mutex_);
+    workers_seen_ms_[job.worker_id] = clock_();
+  }
+  if (job.state != JobState::kRunning) return job;
+  bool wrote = false;
+  for (const std::string& line : log_lines) {
+    nlohmann::json payload;
+    payload["message"] = line.substr(0, 4096);
+    SVBRDF_RETURN_IF_ERROR(jobs_->AppendEvent(job_id, kEventLog, payload.dump()).status());
+    wrote = true;
+  }
+  if (!progress_json.empty() && progress_json != job.progress_json) {
+    SVBRDF_RETURN_IF_ERROR(jobs_->AppendEvent(job_id, kEventProgress, progress_json).status());
+    wrote = true;
+  }
+  if (wrote) Notify();
+  return job;
+}
+
+absl::StatusOr<ArtifactUpload> ServiceCore::BeginArtifactUpload(const User& caller,
+                                                                const Artifact& artifact) {
+  SVBRDF_RETURN_IF_ERROR(CheckWorker(caller));
+  SVBRDF_RETURN_IF_ERROR(CheckArtifactName(artifact.name));
+  SVBRDF_RETURN_IF_ERROR(CheckSha256(artifact.sha256));
+  if (artifact.size_bytes < 0) return absl::InvalidArgumentError("artifact size must be >= 0");
+  SVBRDF_ASSIGN_OR_RETURN(Job job, jobs_->GetJob(artifact.job_id));
+  SVBRDF_RETURN_IF_ERROR(job_rules::CheckFence(job, artifact.attempt, /*allow_cancelled=*/false));
+  ArtifactUpload upload;
+  upload.artifact = artifact;
+  if (!blobs_->Stat(artifact.sha256).ok()) {
+    SVBRDF_ASSIGN_OR_RETURN(
+        upload.writer,
+        blobs_->OpenUpload(ArtifactUploadId(artifact), artifact.size_bytes, artifact.sha256, 0));
+  }
+  return upload;
+}
+
+absl::StatusOr<Artifact> ServiceCore::FinishArtifactUpload(ArtifactUpload& upload) {
+  if (upload.writer) {
+    absl::StatusOr<BlobInfo> stored = upload.writer->Finish();
+    upload.writer.reset();
+    if (!stored.ok()) {
+      return common::Annotate(stored.status(), absl::StrCat("artifact ", upload.artifact.name));
+    }
+  }
+  SVBRDF_ASSIGN_OR_RETURN(Artifact artifact, jobs_->AddArtifact(upload.artifact));
+  Notify();
+  return artifact;
+}
+
+absl::Status ServiceCore::CompleteJob(const User& caller, int64_t job_id, int attempt) {
+  SVBRDF_RETURN_IF_ERROR(CheckWorker(caller));
+  SVBRDF_RETURN_IF_ERROR(jobs_->CompleteJob(job_id, attempt).status());
+  common::GetLogger("server")->info("job {}: succeeded on attempt {}", job_id, attempt);
+  Notify();
+  return absl::OkStatus();
+}
+
+absl::Status ServiceCore::FailJob(const User& caller, int64_t job_id, int attempt,
+                                  const std::string& reason, bool retryable) {
+  SVBRDF_RETURN_IF_ERROR(CheckWorker(caller));
+  SVBRDF_ASSIGN_OR_RETURN(Job job, jobs_->FailJob(job_id, attempt, reason, retryable));
+  common::GetLogger("server")->warn("job {}: attempt {} failed ({}) -> {}", job_id, attempt, reason,
+                                    JobStateName(job.state));
+  Notify();
+  return absl::OkStatus();
+}
+
+}  // namespace svbrdf::server

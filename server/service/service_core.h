@@ -1,0 +1,173 @@
+// The service's business logic on domain types, shared by the gRPC layer (server/api) and a
+// later HTTP/JSON layer: authentication, ownership (another user's job is NOT_FOUND), quotas
+// (RESOURCE_EXHAUSTED naming the limit), photo uploads into the blob store, event waiting for
+// WatchJob, and the worker side (leases with long poll, heartbeats, artifacts). No gRPC here.
+//
+// Thread-safe. The stores must outlive the core. Errors follow job_store.h / blob_store.h, plus
+// UNAUTHENTICATED (no or bad token) and PERMISSION_DENIED (an admin or worker call without the
+// role).
+#pragma once
+
+#include <condition_variable>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "server/blobs/blob_store.h"
+#include "server/jobs/job_store.h"
+
+namespace svbrdf::server {
+
+struct ServiceLimits {
+  int min_photos_per_job = 1;
+  int max_photos_per_job = 500;
+  int64_t max_photo_bytes = 200ll << 20;  // 200 MiB: a camera RAW fits
+  int64_t max_user_bytes = 50ll << 30;    // 50 GiB of photos per user
+  int max_active_jobs_per_user = 20;      // QUEUED + RUNNING
+  int64_t min_chunk_bytes = 64 << 10;     // 64 KiB (except the chunk that ends a photo)
+  int64_t max_chunk_bytes = 1 << 20;      // 1 MiB
+  int64_t lease_ms = 30'000;              // a worker's lease without heartbeat
+  int retry_cap = 3;                      // leases per (re)queueing before FAILED
+  int64_t max_lease_wait_ms = 60'000;     // AcquireLease long-poll cap
+  // Checks the values; names the bad field.
+  absl::Status Validate() const;
+};
+
+// The pipeline options of a job, as the API accepts them (stored as JSON in the job).
+struct JobOptions {
+  std::string preset;          // "", "default", "fast", "quality"
+  int basis_count = 0;         // 0 = automatic, else 1..8
+  int max_iterations = 0;      // 0 = preset, else 1..100
+  double test_fraction = 0;    // 0 = preset, else (0, 0.5]
+  std::string overrides_json;  // "" or a JSON object (<= 64 KiB)
+  absl::Status Validate() const;
+  std::string ToJson() const;
+  static JobOptions FromJson(const std::string& json);  // lenient: unknown/bad fields ignored
+};
+
+// A photo upload in progress: the gRPC layer feeds chunks, then calls FinishPhotoUpload.
+struct PhotoUpload {
+  Photo photo;                         // as declared; complete when deduplicated
+  bool deduplicated = false;           // the bytes were already stored: send nothing more
+  std::unique_ptr<BlobWriter> writer;  // null when deduplicated
+};
+
+struct ArtifactUpload {
+  Artifact artifact;
+  std::unique_ptr<BlobWriter> writer;
+};
+
+struct ServiceStats {
+  QueueStats queue;
+  int workers = 0;  // distinct worker ids seen in the last minute
+};
+
+class ServiceCore {
+ public:
+  ServiceCore(JobStore* jobs, BlobStore* blobs, ServiceLimits limits,
+              JobStore::Clock clock = &JobStore::SystemClockMs);
+  ~ServiceCore();
+
+  const ServiceLimits& limits() const { return limits_; }
+
+  // Starts the maintenance thread (expires leases every `period_ms`). Stop() ends it and wakes
+  // every waiter (WaitForEvents, AcquireLease) so that streams can end.
+  void Start(int64_t period_ms = 1000);
+  void Stop();
+  bool stopping() const;
+
+  // ---- Users and tokens ----
+  // `authorization` is the metadata value "Bearer <token>".
+  absl::StatusOr<User> Authenticate(const std::string& authorization);
+  // Creates a token for `user_name` and returns the secret (only its hash is stored).
+  absl::StatusOr<std::pair<std::string, TokenInfo>> CreateToken(const User& caller,
+                                                                const std::string& user_name,
+                                                                const std::string& label);
+  // As CreateToken without the admin check, for the server's own start-up (admin, local workers).
+  absl::StatusOr<std::string> IssueToken(int64_t user_id, const std::string& label);
+  absl::StatusOr<User> CreateUser(const User& caller, const std::string& name, Role role);
+  absl::StatusOr<std::vector<User>> ListUsers(const User& caller);
+  absl::Status RevokeToken(const User& caller, int64_t token_id);
+
+  // ---- Jobs (caller must own the job, or be admin) ----
+  absl::StatusOr<Job> CreateJob(const User& caller, const std::string& name,
+                                const JobOptions& options, int priority);
+  absl::StatusOr<Job> GetJob(const User& caller, int64_t job_id);
+  absl::StatusOr<std::vector<Photo>> ListPhotos(const User& caller, int64_t job_id);
+  absl::StatusOr<JobPage> ListJobs(const User& caller, JobQuery query, bool all_users);
+  absl::StatusOr<Job> CommitJob(const User& caller, int64_t job_id);
+  absl::StatusOr<Job> CancelJob(const User& caller, int64_t job_id);
+  absl::StatusOr<Job> RetryJob(const User& caller, int64_t job_id);
+  absl::Status DeleteJob(const User& caller, int64_t job_id);
+  absl::StatusOr<ServiceStats> Stats();
+
+  // ---- Photo uploads ----
+  absl::StatusOr<PhotoUpload> BeginPhotoUpload(const User& caller, int64_t job_id,
+                                               const std::string& name, int64_t size_bytes,
+                                               const std::string& sha256, int64_t write_offset);
+  // Checks one chunk's size against the limits (the last chunk of a photo may be shorter).
+  absl::Status CheckChunk(const PhotoUpload& upload, size_t chunk_bytes) const;
+  // After the last byte: verifies and stores the bytes, marks the photo complete.
+  absl::StatusOr<Photo> FinishPhotoUpload(PhotoUpload& upload);
+  // The photo with committed_bytes from the blob store for an unfinished upload.
+  absl::StatusOr<Photo> QueryUpload(const User& caller, int64_t job_id, const std::string& name);
+
+  // ---- Events ----
+  absl::StatusOr<std::vector<Event>> ListEvents(const User& caller, int64_t job_id,
+                                                int64_t after_seq, int limit);
+  // Blocks until the job has an event after `after_seq`, `timeout_ms` passes or Stop(); true
+  // when there is one. Does not check ownership (call ListEvents first).
+  bool WaitForEvents(int64_t job_id, int64_t after_seq, int64_t timeout_ms);
+
+  // ---- Artifacts ----
+  absl::StatusOr<std::vector<Artifact>> ListArtifacts(const User& caller, int64_t job_id);
+  absl::StatusOr<Artifact> GetArtifact(const User& caller, int64_t job_id, const std::string& name);
+  absl::StatusOr<std::string> ReadBlob(const std::string& sha256, int64_t offset,
+                                       int64_t max_bytes);
+
+  // ---- Worker side (caller has the worker or admin role) ----
+  // Waits up to `wait_ms` for a queued job; nullopt when none came.
+  absl::StatusOr<std::optional<Job>> AcquireLease(const User& caller, const std::string& worker_id,
+                                                  int64_t wait_ms);
+  absl::StatusOr<std::vector<Photo>> LeasedPhotos(const User& caller, int64_t job_id, int attempt);
+  // Renews the lease; records progress (when it changed) and log lines as events. Returns the job
+  // (state CANCELLED = stop).
+  absl::StatusOr<Job> Heartbeat(const User& caller, int64_t job_id, int attempt,
+                                const std::string& progress_json,
+                                const std::vector<std::string>& log_lines);
+  absl::StatusOr<ArtifactUpload> BeginArtifactUpload(const User& caller, const Artifact& artifact);
+  absl::StatusOr<Artifact> FinishArtifactUpload(ArtifactUpload& upload);
+  absl::Status CompleteJob(const User& caller, int64_t job_id, int attempt);
+  absl::Status FailJob(const User& caller, int64_t job_id, int attempt, const std::string& reason,
+                       bool retryable);
+
+ private:
+  absl::StatusOr<Job> OwnedJob(const User& caller, int64_t job_id);
+  absl::Status CheckWorker(const User& caller) const;
+  absl::Status CheckAdmin(const User& caller) const;
+  void Notify();
+  void MaintenanceLoop(int64_t period_ms);
+
+  JobStore* jobs_;
+  BlobStore* blobs_;
+  ServiceLimits limits_;
+  JobStore::Clock clock_;
+
+  mutable std::mutex mutex_;
+  std::condition_variable changed_;
+  uint64_t generation_ = 0;  // bumped by every write that may interest a waiter
+  bool stopping_ = false;
+  std::map<std::string, int64_t> workers_seen_ms_;
+  std::thread maintenance_;
+};
+
+// Photo names: 1-255 characters, no '/', '\\' or control characters, not "." or "..".
+absl::Status CheckPhotoName(const std::string& name);
+// Artifact names: relative '/'-separated paths without empty, "." or ".." parts, <= 255 chars.
+absl::Status CheckArtifactName(const std::string& name);
+
+}  // namespace svbrdf::server

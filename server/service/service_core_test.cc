@@ -1,0 +1,199 @@
+// ServiceCore on the in-memory stores: ownership, auth, quotas, uploads, events, worker side.
+#include "server/service/service_core.h"
+
+#include <gtest/gtest.h>
+
+#include <thread>
+
+#include "common/hash/sha256.h"
+#include "server/blobs/memory_blob_store.h"
+#include "server/jobs/memory_job_store.h"
+
+namespace svbrdf::server {
+namespace {
+
+class ServiceCoreTest : public testing::Test {
+ protected:
+  void SetUp() override {
+    limits_.min_chunk_bytes = 4;
+    limits_.max_chunk_bytes = 1 << 20;
+    limits_.max_photos_per_job = 3;
+    limits_.max_photo_bytes = 1000;
+    limits_.max_user_bytes = 2500;
+    limits_.max_active_jobs_per_user = 1;
+    core_ = std::make_unique<ServiceCore>(&jobs_, &blobs_, limits_);
+    admin_ = jobs_.CreateUser("admin", Role::kAdmin).value();
+    alice_ = jobs_.CreateUser("alice", Role::kUser).value();
+    bob_ = jobs_.CreateUser("bob", Role::kUser).value();
+    worker_ = jobs_.CreateUser("worker", Role::kWorker).value();
+  }
+
+  absl::StatusOr<Photo> Upload(const User& user, int64_t job_id, const std::string& name,
+                               const std::string& data, std::string sha = "") {
+    if (sha.empty()) sha = common::Sha256Hex(data);
+    auto upload = core_->BeginPhotoUpload(user, job_id, name, data.size(), sha, 0);
+    if (!upload.ok()) return upload.status();
+    if (!upload->deduplicated) {
+      absl::Status s = upload->writer->Append(data);
+      if (!s.ok()) return s;
+    }
+    return core_->FinishPhotoUpload(*upload);
+  }
+
+  ServiceLimits limits_;
+  MemoryJobStore jobs_;
+  MemoryBlobStore blobs_;
+  std::unique_ptr<ServiceCore> core_;
+  User admin_, alice_, bob_, worker_;
+};
+
+TEST_F(ServiceCoreTest, BearerTokens) {
+  const std::string token = core_->IssueToken(alice_.id, "t").value();
+  EXPECT_EQ(core_->Authenticate("Bearer " + token).value().name, "alice");
+  EXPECT_EQ(core_->Authenticate("").status().code(), absl::StatusCode::kUnauthenticated);
+  EXPECT_EQ(core_->Authenticate(token).status().code(), absl::StatusCode::kUnauthenticated);
+  EXPECT_EQ(core_->Authenticate("Bearer nope").status().code(), absl::StatusCode::kUnauthenticated);
+  EXPECT_EQ(core_->CreateToken(alice_, "bob", "").status().code(),
+            absl::StatusCode::kPermissionDenied);
+  auto [bob_token, info] = core_->CreateToken(admin_, "bob", "laptop").value();
+  EXPECT_EQ(core_->Authenticate("Bearer " + bob_token).value().name, "bob");
+  ASSERT_TRUE(core_->RevokeToken(admin_, info.id).ok());
+  EXPECT_EQ(core_->Authenticate("Bearer " + bob_token).status().code(),
+            absl::StatusCode::kUnauthenticated);
+}
+
+TEST_F(ServiceCoreTest, AnotherUsersJobIsNotFound) {
+  const Job job = core_->CreateJob(alice_, "cup", {}, 0).value();
+  EXPECT_EQ(core_->GetJob(bob_, job.id).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(core_->CancelJob(bob_, job.id).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(core_->DeleteJob(bob_, job.id).code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(core_->ListEvents(bob_, job.id, 0, 10).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(core_->ListArtifacts(bob_, job.id).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(Upload(bob_, job.id, "a.jpg", "data").status().code(), absl::StatusCode::kNotFound);
+  EXPECT_TRUE(core_->ListJobs(bob_, JobQuery{}, false).value().jobs.empty());
+  EXPECT_EQ(core_->ListJobs(bob_, JobQuery{}, true).status().code(),
+            absl::StatusCode::kPermissionDenied);
+  EXPECT_TRUE(core_->GetJob(admin_, job.id).ok());
+  EXPECT_EQ(core_->ListJobs(alice_, JobQuery{}, false).value().jobs.size(), 1u);
+}
+
+TEST_F(ServiceCoreTest, UploadVerifyDedupAndQuotas) {
+  const Job job = core_->CreateJob(alice_, "cup", {}, 0).value();
+  EXPECT_EQ(
+      Upload(alice_, job.id, "bad.jpg", "abcdefgh", common::Sha256Hex("other")).status().code(),
+      absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(core_->QueryUpload(alice_, job.id, "bad.jpg").value().committed_bytes, 0);
+  EXPECT_TRUE(Upload(alice_, job.id, "a.jpg", std::string(900, 'a')).value().complete());
+  // The same bytes in another job (or name) are not transferred again.
+  const Job job2 = core_->CreateJob(alice_, "cup2", {}, 0).value();
+  auto dedup = core_->BeginPhotoUpload(alice_, job2.id, "a.jpg", 900,
+                                       common::Sha256Hex(std::string(900, 'a')), 0);
+  ASSERT_TRUE(dedup.ok());
+  EXPECT_TRUE(dedup->deduplicated);
+  EXPECT_TRUE(dedup->photo.complete());
+  // Limits name themselves.
+  auto too_big = Upload(alice_, job.id, "big.jpg", std::string(1001, 'b'));
+  EXPECT_EQ(too_big.status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(too_big.status().message().find("max_photo_bytes"), std::string::npos);
+  // 900 (job) + 900 (job2) + "bad.jpg" 8 declared; 900 more exceeds 2500.
+  auto over_user = Upload(alice_, job.id, "c.jpg", std::string(900, 'c'));
+  EXPECT_EQ(over_user.status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(over_user.status().message().find("max_user_bytes"), std::string::npos);
+  EXPECT_EQ(Upload(alice_, job.id, "", "x").status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(Upload(alice_, job.id, "../x.jpg", "x").status().code(),
+            absl::StatusCode::kInvalidArgument);
+  // bad.jpg is incomplete: the commit says so. Replace it with good bytes, then commit.
+  EXPECT_EQ(core_->CommitJob(alice_, job.id).status().code(),
+            absl::StatusCode::kFailedPrecondition);
+  ASSERT_TRUE(Upload(alice_, job.id, "bad.jpg", "abcdefgh").ok());
+  ASSERT_TRUE(core_->CommitJob(alice_, job.id).ok());
+  // Only one active job per user in this configuration.
+  ASSERT_TRUE(core_->FinishPhotoUpload(*dedup).ok());
+  auto second = core_->CommitJob(alice_, job2.id);
+  EXPECT_EQ(second.status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(second.status().message().find("max_active_jobs_per_user"), std::string::npos);
+}
+
+TEST_F(ServiceCoreTest, ChunkLimits) {
+  const Job job = core_->CreateJob(alice_, "cup", {}, 0).value();
+  auto upload =
+      core_->BeginPhotoUpload(alice_, job.id, "a.jpg", 10, common::Sha256Hex("0123456789"), 0)
+          .value();
+  EXPECT_EQ(core_->CheckChunk(upload, 2).code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_TRUE(core_->CheckChunk(upload, 4).ok());
+  ASSERT_TRUE(upload.writer->Append("01234567").ok());
+  EXPECT_TRUE(core_->CheckChunk(upload, 2).ok());  // the last chunk may be short
+}
+
+TEST_F(ServiceCoreTest, WorkerLifecycleWithEventsAndArtifacts) {
+  const Job job = core_->CreateJob(alice_, "cup", {}, 0).value();
+  ASSERT_TRUE(Upload(alice_, job.id, "a.jpg", "photo-bytes").ok());
+  EXPECT_EQ(core_->AcquireLease(alice_, "w", 0).status().code(),
+            absl::StatusCode::kPermissionDenied);
+  EXPECT_FALSE(core_->AcquireLease(worker_, "w", 0).value().has_value());
+
+  // A long poll wakes up when the job is committed.
+  std::optional<Job> leased;
+  std::thread poller([&] { leased = core_->AcquireLease(worker_, "w", 5000).value(); });
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  ASSERT_TRUE(core_->CommitJob(alice_, job.id).ok());
+  poller.join();
+  ASSERT_TRUE(leased.has_value());
+  EXPECT_EQ(leased->attempt, 1);
+  EXPECT_EQ(core_->Stats().value().workers, 1);
+  EXPECT_EQ(core_->LeasedPhotos(worker_, job.id, 1).value().size(), 1u);
+
+  const int64_t seq = core_->GetJob(alice_, job.id).value().last_event_seq;
+  EXPECT_FALSE(core_->WaitForEvents(job.id, seq, 10));
+  ASSERT_TRUE(
+      core_->Heartbeat(worker_, job.id, 1, R"({"stage":"sfm","fraction":0.5})", {"hello"}).ok());
+  EXPECT_TRUE(core_->WaitForEvents(job.id, seq, 10));
+  const std::vector<Event> events = core_->ListEvents(alice_, job.id, seq, 10).value();
+  ASSERT_EQ(events.size(), 2u);
+  EXPECT_EQ(events[0].kind, "log");
+  EXPECT_EQ(events[1].kind, "progress");
+
+  const std::string glb = "glTF-bytes";
+  Artifact artifact{job.id,
+                    1,
+                    "model.glb",
+                    "model/gltf-binary",
+                    static_cast<int64_t>(glb.size()),
+                    common::Sha256Hex(glb)};
+  auto upload = core_->BeginArtifactUpload(worker_, artifact).value();
+  ASSERT_TRUE(upload.writer->Append(glb).ok());
+  ASSERT_TRUE(core_->FinishArtifactUpload(upload).ok());
+  artifact.name = "../escape";
+  EXPECT_EQ(core_->BeginArtifactUpload(worker_, artifact).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  ASSERT_TRUE(core_->CompleteJob(worker_, job.id, 1).ok());
+  EXPECT_EQ(core_->GetJob(alice_, job.id).value().state, JobState::kSucceeded);
+  const Artifact got = core_->GetArtifact(alice_, job.id, "model.glb").value();
+  EXPECT_EQ(core_->ReadBlob(got.sha256, 0, 100).value(), glb);
+  // Delete frees the blobs nobody else references.
+  ASSERT_TRUE(core_->DeleteJob(alice_, job.id).ok());
+  EXPECT_EQ(blobs_.Stat(got.sha256).status().code(), absl::StatusCode::kNotFound);
+}
+
+TEST_F(ServiceCoreTest, OptionsValidation) {
+  JobOptions options;
+  options.preset = "turbo";
+  EXPECT_EQ(core_->CreateJob(alice_, "x", options, 0).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  options.preset = "fast";
+  options.overrides_json = "[1]";
+  EXPECT_EQ(core_->CreateJob(alice_, "x", options, 0).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  options.overrides_json = R"({"sfm":{"matcher":"sequential"}})";
+  options.basis_count = 3;
+  const Job job = core_->CreateJob(alice_, "x", options, 0).value();
+  const JobOptions back = JobOptions::FromJson(job.options_json);
+  EXPECT_EQ(back.preset, "fast");
+  EXPECT_EQ(back.basis_count, 3);
+  EXPECT_EQ(back.overrides_json, R"({"sfm":{"matcher":"sequential"}})");
+  EXPECT_EQ(core_->CreateJob(alice_, "x", {}, 101).status().code(),
+            absl::StatusCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace svbrdf::server
