@@ -1,0 +1,180 @@
+#include "worker/pipeline/options.h"
+
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "common/status/status_macros.h"
+
+namespace svbrdf::worker {
+namespace {
+
+using json = nlohmann::json;
+
+#ifdef SVBRDF_HAVE_MVS
+// MvsOptions has no VisitFields member (worker/mvs is another module); its fields, with the help
+// of worker/mvs/mvs.h. A field added there and not here is simply not configurable.
+template <typename F>
+void VisitMvsFields(MvsOptions& o, F&& f) {
+  f("max_image_size_px", o.max_image_size_px, "longer side of the images PatchMatch uses (px)");
+  f("black_level", o.black_level, "grey level (sRGB 0-1) below which a pixel is background");
+  f("mask_erode_px", o.mask_erode_px, "foreground mask erosion (px of the reduced image)");
+  f("num_neighbours", o.num_neighbours, "source views per reference view");
+  f("min_triangulation_angle_deg", o.min_triangulation_angle_deg,
+    "shared points below this triangulation angle do not count (degrees)");
+  f("max_view_angle_deg", o.max_view_angle_deg, "views further apart are never neighbours (deg)");
+  f("patch_radius_px", o.patch_radius_px, "NCC window half size (px)");
+  f("patch_step_px", o.patch_step_px, "sampling step inside the NCC window (px)");
+  f("iterations", o.iterations, "PatchMatch red-black sweeps");
+  f("num_best_views", o.num_best_views, "cost = mean over the best this many source views");
+  f("refinement_steps", o.refinement_steps, "random perturbations per pixel and sweep");
+  f("depth_margin", o.depth_margin, "depth range margin around the sparse points (fraction)");
+  f("seed", o.seed, "random seed of PatchMatch");
+  f("max_cost", o.max_cost, "pixels with cost 1 - NCC above this are dropped");
+  f("min_consistent_views", o.min_consistent_views, "views that must agree for fusion");
+  f("max_reprojection_px", o.max_reprojection_px, "forward-backward reprojection error (px)");
+  f("max_relative_depth", o.max_relative_depth, "relative depth difference allowed");
+  f("max_normal_angle_deg", o.max_normal_angle_deg, "normal difference allowed (degrees)");
+  f("fusion_voxel_px", o.fusion_voxel_px, "fusion voxel in pixel footprints");
+  f("min_points", o.min_points, "fewer fused points than this is an error");
+  f("poisson_depth", o.poisson_depth, "screened Poisson octree depth");
+  f("poisson_trim", o.poisson_trim, "poisson_mesher density trim (0 = none)");
+  f("max_face_distance_voxels", o.max_face_distance_voxels,
+    "faces farther than this from every point are removed (fusion voxels; 0 keeps all)");
+  f("target_vertices", o.target_vertices, "vertex count after remeshing (0 keeps Poisson's)");
+  f("poisson_timeout_s", o.poisson_timeout_s, "poisson_mesher time limit (s)");
+  f("use_colmap_cuda", o.use_colmap_cuda, "COLMAP's CUDA dense stereo: auto, on or off");
+  f("colmap", o.colmap, "COLMAP executable for the mvs stage");
+}
+#endif
+
+}  // namespace
+
+absl::Status PipelineOptions::Check() const {
+  SVBRDF_RETURN_IF_ERROR(ingest.Check());
+  SVBRDF_RETURN_IF_ERROR(sfm.Check());
+#ifdef SVBRDF_HAVE_MVS
+  SVBRDF_RETURN_IF_ERROR(mvs.Check());
+#endif
+  return absl::OkStatus();
+}
+
+std::string OptionField::DefaultText() const {
+  return std::visit(
+      [](auto* value) -> std::string {
+        using T = std::remove_pointer_t<decltype(value)>;
+        if constexpr (std::is_same_v<T, bool>) {
+          return *value ? "true" : "false";
+        } else if constexpr (std::is_same_v<T, std::string>) {
+          return *value;
+        } else {
+          return absl::StrCat(*value);
+        }
+      },
+      field);
+}
+
+std::vector<OptionField> ListOptions(PipelineOptions* options) {
+  std::vector<OptionField> fields;
+  internal::CollectFields("ingest", options->ingest, &fields);
+  internal::CollectFields("sfm", options->sfm, &fields);
+#ifdef SVBRDF_HAVE_MVS
+  internal::FieldCollector collector{"mvs", &fields};
+  VisitMvsFields(options->mvs, collector);
+#endif
+  return fields;
+}
+
+absl::Status ApplyConfigJson(const std::string& text, const std::string& source,
+                             PipelineOptions* options) {
+  json config;
+  try {
+    config = json::parse(text);
+  } catch (const json::parse_error& e) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(source, ": not valid JSON (", e.what(), "); fix the syntax"));
+  }
+  if (!config.is_object()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(source, ": must be a JSON object like {\"ingest\": {...}, \"sfm\": {...}}"));
+  }
+  std::vector<OptionField> fields = ListOptions(options);
+  std::map<std::string, OptionField*> by_key;
+  std::vector<std::string> sections;
+  for (OptionField& f : fields) {
+    by_key[f.key] = &f;
+    const std::string section = f.key.substr(0, f.key.find('.'));
+    if (sections.empty() || sections.back() != section) sections.push_back(section);
+  }
+  for (const auto& [section, values] : config.items()) {
+    if (!values.is_object()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(source, ": \"", section, "\" must be an object of options"));
+    }
+    for (const auto& [name, value] : values.items()) {
+      const std::string key = absl::StrCat(section, ".", name);
+      auto it = by_key.find(key);
+      if (it == by_key.end()) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            source, ": unknown option \"", key, "\"; sections are ", absl::StrJoin(sections, ", "),
+            " (svbrdf-worker run --help lists every option)"));
+      }
+      const std::string wrong_type = absl::StrCat(source, ": \"", key, "\" must be ");
+      absl::Status status = std::visit(
+          [&](auto* field) -> absl::Status {
+            using T = std::remove_pointer_t<decltype(field)>;
+            if constexpr (std::is_same_v<T, bool>) {
+              if (!value.is_boolean()) return absl::InvalidArgumentError(wrong_type + "true/false");
+              *field = value.get<bool>();
+            } else if constexpr (std::is_same_v<T, int>) {
+              if (!value.is_number_integer()) {
+                return absl::InvalidArgumentError(wrong_type + "an integer");
+              }
+              *field = value.get<int>();
+            } else if constexpr (std::is_same_v<T, uint64_t>) {
+              if (!value.is_number_unsigned()) {
+                return absl::InvalidArgumentError(wrong_type + "a non-negative integer");
+              }
+              *field = value.get<uint64_t>();
+            } else if constexpr (std::is_same_v<T, double>) {
+              if (!value.is_number()) return absl::InvalidArgumentError(wrong_type + "a number");
+              *field = value.get<double>();
+            } else {
+              if (!value.is_string()) return absl::InvalidArgumentError(wrong_type + "a string");
+              *field = value.get<std::string>();
+            }
+            return absl::OkStatus();
+          },
+          it->second->field);
+      SVBRDF_RETURN_IF_ERROR(status);
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ApplyConfigFile(const std::string& path, PipelineOptions* options) {
+  std::ifstream in(path);
+  if (!in) {
+    return absl::NotFoundError(
+        absl::StrCat("config file ", path, " cannot be read; check the path"));
+  }
+  std::stringstream text;
+  text << in.rdbuf();
+  return ApplyConfigJson(text.str(), path, options);
+}
+
+std::string OptionsToJson(const PipelineOptions& options) {
+  PipelineOptions copy = options;
+  json config = json::object();
+  for (const OptionField& f : ListOptions(&copy)) {
+    const std::string section = f.key.substr(0, f.key.find('.'));
+    const std::string name = f.key.substr(f.key.find('.') + 1);
+    std::visit([&](auto* value) { config[section][name] = *value; }, f.field);
+  }
+  return config.dump(2);
+}
+
+}  // namespace svbrdf::worker

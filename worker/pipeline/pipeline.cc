@@ -1,0 +1,296 @@
+#include "worker/pipeline/pipeline.h"
+
+#include <filesystem>
+#include <system_error>
+
+#include "absl/strings/str_cat.h"
+#include "common/formats/native_model.h"
+#include "common/logging/logging.h"
+#include "common/mesh/ply.h"
+#include "common/status/status_macros.h"
+
+namespace svbrdf::worker {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Runs the stages and keeps the report current. Each Run* returns the stage's status; the caller
+// stops at the first error.
+class Driver {
+ public:
+  Driver(const PipelineOptions& options, const PipelineInputs& inputs,
+         const common::Progress& progress, const common::CancelToken& cancel)
+      : options_(options),
+        inputs_(inputs),
+        progress_(progress),
+        cancel_(cancel),
+        out_(inputs.out_dir),
+        report_path_((out_ / "report.json").string()),
+        log_(common::GetLogger("pipeline")) {
+    report_.stop_after = StageName(inputs.stop_after);
+  }
+
+  absl::Status Run() {
+    SVBRDF_RETURN_IF_ERROR(Prepare());
+    SVBRDF_RETURN_IF_ERROR(Timed("ingest", [&] { return RunIngestStage(); }));
+    if (inputs_.stop_after == Stage::kIngest) return Done();
+    SVBRDF_RETURN_IF_ERROR(Timed("sfm", [&] { return RunSfmStage(); }));
+    // A given mesh is an input, not a stage: init/ gets it even when stopping after sfm.
+    if (!inputs_.mesh_path.empty()) {
+      SVBRDF_RETURN_IF_ERROR(Timed("mvs", [&] { return UseGivenMesh(); }));
+    } else if (inputs_.stop_after != Stage::kSfm) {
+      SVBRDF_RETURN_IF_ERROR(Timed("mvs", [&] { return RunMvsStage(); }));
+    }
+    if (inputs_.stop_after == Stage::kSvbrdf) {
+      report_.warnings.push_back(
+          "the svbrdf stage (materials) is not part of this build yet: stopped after mvs; "
+          "OUT/init holds the cameras and the initial mesh");
+    }
+    return Done();
+  }
+
+  // Records a failure of `stage` (or of the set-up when empty) and writes the report.
+  absl::Status Fail(const std::string& stage, const absl::Status& status) {
+    report_.status = status.code() == absl::StatusCode::kCancelled ? "cancelled" : "failed";
+    report_.failed_stage = stage;
+    const absl::Status annotated = stage.empty() ? status : common::Annotate(status, stage);
+    report_.error = std::string(annotated.message());
+    log_->error("{}", report_.error);
+    WriteReportLogged();
+    return annotated;
+  }
+
+  const Report& report() const { return report_; }
+
+ private:
+  absl::Status Prepare() {
+    if (inputs_.photos_dir.empty() || inputs_.out_dir.empty()) {
+      return absl::InvalidArgumentError("both --photos and --out are required");
+    }
+    std::error_code error;
+    fs::create_directories(out_ / "sfm", error);
+    if (error) {
+      return absl::PermissionDeniedError(
+          absl::StrCat("cannot create the output folder ", out_.string(), ": ", error.message()));
+    }
+    fs::remove_all(out_ / "init", error);
+    fs::remove(report_path_, error);
+    SVBRDF_RETURN_IF_ERROR(options_.Check());
+    if (!inputs_.mesh_path.empty() && !fs::is_regular_file(inputs_.mesh_path)) {
+      return absl::NotFoundError(
+          absl::StrCat("--mesh ", inputs_.mesh_path, ": no such file; pass a PLY mesh"));
+    }
+    if (!inputs_.cameras_dir.empty() && !fs::is_directory(inputs_.cameras_dir)) {
+      return absl::NotFoundError(absl::StrCat("--cameras ", inputs_.cameras_dir,
+                                              ": no such folder; pass a COLMAP text model folder "
+                                              "(cameras.txt, images.txt, points3D.txt)"));
+    }
+    return absl::OkStatus();
+  }
+
+  // Runs `body` as stage `name`: times it, records status and memory, writes the report.
+  template <typename Body>
+  absl::Status Timed(const std::string& name, Body body) {
+    if (absl::Status cancelled = cancel_.Check(name); !cancelled.ok()) {
+      return Fail(name, cancelled);
+    }
+    log_->info("stage {} starting", name);
+    StageMeter meter;
+    absl::Status status = body();
+    StageReport& stage = report_.Stage(name);
+    stage.seconds = meter.Seconds();
+    stage.peak_rss_mb = meter.PeakRssMb();
+    if (stage.status.empty() || status.ok() == false) stage.status = status.ok() ? "ok" : "failed";
+    if (!status.ok()) {
+      if (status.code() == absl::StatusCode::kUnimplemented) stage.status = "not_built";
+      stage.error = std::string(status.message());
+      return Fail(name, status);
+    }
+    log_->info("stage {} done in {:.1f} s, peak {:.0f} MB", name, stage.seconds, stage.peak_rss_mb);
+    WriteReportLogged();
+    return absl::OkStatus();
+  }
+
+  absl::Status RunIngestStage() {
+    IngestResult partial;
+    absl::StatusOr<IngestResult> result =
+        RunIngest(options_.ingest, inputs_.photos_dir, (out_ / "sfm" / "images").string(),
+                  progress_, cancel_, &partial);
+    const IngestResult& seen = result.ok() ? *result : partial;
+    report_.files_seen = seen.files_seen;
+    report_.photos = seen.photos;
+    report_.cameras = seen.groups;
+    report_.rejected = seen.rejected;
+    AddWarnings(seen.warnings);
+    StageReport& stage = report_.Stage("ingest");
+    stage.figures["accepted"] = static_cast<double>(seen.photos.size());
+    stage.figures["rejected"] = static_cast<double>(seen.rejected.size());
+    if (!result.ok()) return result.status();
+    ingest_ = *std::move(result);
+    return absl::OkStatus();
+  }
+
+  absl::Status RunSfmStage() {
+    SfmResult partial;
+    absl::StatusOr<SfmResult> result;
+    StageReport& stage = report_.Stage("sfm");
+    if (!inputs_.cameras_dir.empty()) {
+      stage.source = "given";
+      stage.status = "given";
+      result = LoadKnownCameras(inputs_.cameras_dir, ingest_, (out_ / "sfm").string());
+    } else {
+      stage.source = "colmap";
+      result = RunSfm(options_.sfm, ingest_, (out_ / "sfm").string(), progress_, cancel_, &partial);
+    }
+    const SfmResult& seen = result.ok() ? *result : partial;
+    StageReport& s = report_.Stage("sfm");  // (re-fetched: the vector may have grown)
+    s.figures["registered"] = seen.registered;
+    s.figures["total"] = seen.total > 0 ? seen.total : static_cast<double>(ingest_.photos.size());
+    s.figures["reproj_err_px"] = seen.reproj_err_px;
+    s.figures["points"] = seen.points;
+    s.figures["models"] = seen.num_models;
+    if (stage.source == "colmap") {
+      s.figures["feature_seconds"] = seen.feature_seconds;
+      s.figures["matching_seconds"] = seen.matching_seconds;
+      s.figures["mapper_seconds"] = seen.mapper_seconds;
+    }
+    s.unregistered = seen.unregistered;
+    AddWarnings(seen.warnings);
+    if (!result.ok()) return result.status();
+    sfm_ = *std::move(result);
+    common::NativeModel init;
+    init.cameras = sfm_.model;
+    SVBRDF_RETURN_IF_ERROR(common::Annotate(
+        common::WriteNativeModel((out_ / "init").string(), init), "writing OUT/init"));
+    return absl::OkStatus();
+  }
+
+  absl::Status UseGivenMesh() {
+    report_.Stage("mvs").status = "given";
+    absl::StatusOr<common::Mesh> read = common::ReadPly(inputs_.mesh_path);
+    if (!read.ok()) return common::Annotate(read.status(), "--mesh");
+    // init/ has no materials yet: keep geometry and normals, drop other vertex properties
+    // (e.g. the blending weights of a ground-truth model).
+    common::Mesh mesh;
+    mesh.positions = std::move(read->positions);
+    mesh.triangles = std::move(read->triangles);
+    mesh.normals = read->normals.empty() ? common::ComputeVertexNormals(mesh) : read->normals;
+    return WriteMesh(mesh, "given");
+  }
+
+  absl::Status RunMvsStage() {
+#ifdef SVBRDF_HAVE_MVS
+    MvsInput input;
+    input.model = &sfm_.model;
+    for (const auto& [id, image] : sfm_.model.images) {
+      if (const IngestedPhoto* photo = ingest_.Find(image.name)) {
+        input.image_paths[image.name] = photo->sfm_path;
+      }
+    }
+    absl::StatusOr<MvsResult> result =
+        RunMvs(options_.mvs, input, (out_ / "mvs").string(), progress_, cancel_);
+    if (!result.ok()) return result.status();
+    StageReport& stage = report_.Stage("mvs");
+    stage.figures["points"] = result->points;
+    stage.figures["depth_maps"] = result->depth_maps;
+    stage.figures["seconds_per_depth_map"] = result->seconds_per_depth_map;
+    AddWarnings(result->warnings);
+    return WriteMesh(result->mesh, "mvs");
+#else
+    return absl::UnimplementedError(
+        "mvs stage not built yet: this build has no dense initial geometry; pass --mesh PLY "
+        "(an initial mesh) or --stop-after sfm");
+#endif
+  }
+
+  absl::Status WriteMesh(const common::Mesh& mesh, const std::string& source) {
+    SVBRDF_RETURN_IF_ERROR(mesh.Validate());
+    if (mesh.NumTriangles() == 0) {
+      return absl::FailedPreconditionError(
+          "the initial mesh has no triangles; the photos did not give enough dense geometry");
+    }
+    common::NativeModel init;
+    init.cameras = sfm_.model;
+    init.mesh = mesh;
+    SVBRDF_RETURN_IF_ERROR(common::Annotate(
+        common::WriteNativeModel((out_ / "init").string(), init), "writing OUT/init"));
+    StageReport& m = report_.Stage("mesh");
+    m.source = source;
+    m.figures["vertices"] = static_cast<double>(mesh.NumVertices());
+    m.figures["triangles"] = static_cast<double>(mesh.NumTriangles());
+    return absl::OkStatus();
+  }
+
+  absl::Status Done() {
+    report_.status = "ok";
+    WriteReportLogged();
+    progress_.Report("pipeline", 1.0, absl::StrCat("done; report in ", report_path_));
+    return absl::OkStatus();
+  }
+
+  void AddWarnings(const std::vector<std::string>& warnings) {
+    report_.warnings.insert(report_.warnings.end(), warnings.begin(), warnings.end());
+  }
+
+  void WriteReportLogged() {
+    if (absl::Status written = WriteReport(report_path_, report_); !written.ok()) {
+      log_->error("cannot write the report: {}", std::string(written.message()));
+    }
+  }
+
+  const PipelineOptions& options_;
+  const PipelineInputs& inputs_;
+  const common::Progress& progress_;
+  const common::CancelToken& cancel_;
+  const fs::path out_;
+  const std::string report_path_;
+  std::shared_ptr<spdlog::logger> log_;
+  Report report_;
+  IngestResult ingest_;
+  SfmResult sfm_;
+};
+
+}  // namespace
+
+std::string StageName(Stage stage) {
+  switch (stage) {
+    case Stage::kIngest:
+      return "ingest";
+    case Stage::kSfm:
+      return "sfm";
+    case Stage::kMvs:
+      return "mvs";
+    case Stage::kSvbrdf:
+      return "svbrdf";
+  }
+  return "?";
+}
+
+absl::StatusOr<Stage> StageFromName(const std::string& name) {
+  for (Stage stage : {Stage::kIngest, Stage::kSfm, Stage::kMvs, Stage::kSvbrdf}) {
+    if (StageName(stage) == name) return stage;
+  }
+  return absl::InvalidArgumentError(
+      absl::StrCat("unknown stage \"", name, "\"; use one of ingest, sfm, mvs, svbrdf"));
+}
+
+bool HaveMvsStage() {
+#ifdef SVBRDF_HAVE_MVS
+  return true;
+#else
+  return false;
+#endif
+}
+
+absl::Status RunPipeline(const PipelineOptions& options, const PipelineInputs& inputs,
+                         const common::Progress& progress, const common::CancelToken& cancel,
+                         Report* report) {
+  Driver driver(options, inputs, progress, cancel);
+  absl::Status status = driver.Run();
+  // Set-up failures (before any stage) still leave a report when the folder exists.
+  if (!status.ok() && driver.report().status == "running") status = driver.Fail("", status);
+  if (report != nullptr) *report = driver.report();
+  return status;
+}
+
+}  // namespace svbrdf::worker

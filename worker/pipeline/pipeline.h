@@ -1,0 +1,49 @@
+// The pipeline driver: ingest -> sfm -> mvs (-> svbrdf, a later issue), as `svbrdf-worker run`
+// and the worker agent run it.
+//
+// Output directory layout:
+//   OUT/sfm/          COLMAP workspace: images/ (ingest's 8-bit upright copies, same names),
+//                     database.db, sparse/ (mapper output), model/ (the kept model, text),
+//                     image_lists/, *.log (one per COLMAP step)
+//   OUT/mvs/          the mvs stage's workspace (depth maps, fused points, Poisson mesh)
+//   OUT/init/         native model directory: sparse/ (cameras as COLMAP text) and, once there is
+//                     a mesh (mvs or --mesh), mesh.ply; no materials yet
+//   OUT/report.json   see report.h; written after every stage and on failure
+// Earlier init/ and report.json in OUT are removed when a run starts.
+#pragma once
+
+#include <string>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "common/progress/progress.h"
+#include "worker/pipeline/options.h"
+#include "worker/pipeline/report.h"
+
+namespace svbrdf::worker {
+
+enum class Stage { kIngest, kSfm, kMvs, kSvbrdf };
+std::string StageName(Stage stage);                            // "ingest", "sfm", "mvs", "svbrdf"
+absl::StatusOr<Stage> StageFromName(const std::string& name);  // error lists the names
+
+struct PipelineInputs {
+  std::string photos_dir;             // the photo folder (required)
+  std::string out_dir;                // created if missing (required)
+  std::string cameras_dir;            // optional: a COLMAP model to use instead of SfM (--cameras)
+  std::string mesh_path;              // optional: a PLY mesh to use instead of MVS (--mesh)
+  Stage stop_after = Stage::kSvbrdf;  // last stage to run
+};
+
+// Whether this build has the mvs stage (worker/mvs; SVBRDF_HAVE_MVS).
+bool HaveMvsStage();
+
+// Runs the stages up to inputs.stop_after. Returns the first failing stage's status (annotated
+// with the stage name: "sfm: only 4 of 40 photos could be matched: ..."), after writing the
+// report with status "failed" (or "cancelled"). `report` (if not null) receives the report in
+// either case. Without the mvs stage in the build, a run that needs it (no --mesh, stop after
+// mvs or later) fails with Unimplemented after sfm, its results kept.
+absl::Status RunPipeline(const PipelineOptions& options, const PipelineInputs& inputs,
+                         const common::Progress& progress, const common::CancelToken& cancel,
+                         Report* report = nullptr);
+
+}  // namespace svbrdf::worker
