@@ -384,6 +384,11 @@ absl::StatusOr<ServiceStats> ServiceCore::Stats() {
   return stats;
 }
 
+std::string ServiceCore::UserName(int64_t user_id) {
+  absl::StatusOr<User> user = jobs_->GetUser(user_id);
+  return user.ok() ? user->name : std::string();
+}
+
 // ---- Photo uploads ----
 
 absl::StatusOr<PhotoUpload> ServiceCore::BeginPhotoUpload(const User& caller, int64_t job_id,

@@ -104,6 +104,8 @@ class ServiceCore {
   absl::StatusOr<Job> RetryJob(const User& caller, int64_t job_id);
   absl::Status DeleteJob(const User& caller, int64_t job_id);
   absl::StatusOr<ServiceStats> Stats();
+  // The user's name for display (e.g. a job's owner); "" when unknown.
+  std::string UserName(int64_t user_id);
 
   // ---- Photo uploads ----
   absl::StatusOr<PhotoUpload> BeginPhotoUpload(const User& caller, int64_t job_id,

@@ -1,0 +1,11 @@
+# The thin gRPC layer: the only server code that links svbrdf_proto.
+find_package(Protobuf REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
+svbrdf_library(NAME svbrdf_server_api
+               SOURCES grpc_status.cc convert.cc grpc_services.cc grpc_server.cc
+               DEPS svbrdf_server_service gRPC::grpc++
+               PRIVATE_DEPS svbrdf_proto gRPC::grpc++_reflection svbrdf_logging
+                            nlohmann_json::nlohmann_json)
+target_compile_definitions(svbrdf_server_api PRIVATE SVBRDF_VERSION="${PROJECT_VERSION}")
+svbrdf_test(NAME grpc_api_test SOURCES grpc_api_test.cc
+            LIBS svbrdf_server_api svbrdf_proto svbrdf_hash)

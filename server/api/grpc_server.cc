@@ -1,0 +1,54 @@
+#include "server/api/grpc_server.h"
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <grpcpp/impl/service_type.h>
+
+#include "absl/strings/str_cat.h"
+#include "common/logging/logging.h"
+#include "server/api/grpc_services.h"
+
+namespace svbrdf::server {
+
+absl::StatusOr<std::unique_ptr<GrpcServer>> GrpcServer::Start(ServiceCore* core,
+                                                              const std::string& address) {
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  std::unique_ptr<GrpcServer> server(new GrpcServer());
+  server->core_ = core;
+  server->services_ = MakeGrpcServices(core);
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort(address, grpc::InsecureServerCredentials(), &server->port_);
+  for (auto& service : server->services_) builder.RegisterService(service.get());
+  // A chunk is at most 1 MiB; leave room for the other fields.
+  builder.SetMaxReceiveMessageSize(2 << 20);
+  server->server_ = builder.BuildAndStart();
+  if (!server->server_ || server->port_ == 0) {
+    return absl::UnavailableError(absl::StrCat(
+        "cannot listen on ", address, "; is another server running there? pick another port"));
+  }
+  server->server_->GetHealthCheckService()->SetServingStatus(true);
+  common::GetLogger("api")->info("gRPC listening on {} (port {})", address, server->port_);
+  return server;
+}
+
+GrpcServer::~GrpcServer() { Shutdown(std::chrono::milliseconds(0)); }
+
+void GrpcServer::Shutdown(std::chrono::milliseconds drain) {
+  {
+    std::lock_guard lock(mutex_);
+    if (shut_down_) return;
+    shut_down_ = true;
+  }
+  common::GetLogger("api")->info("shutting down: NOT_SERVING, draining for up to {} ms",
+                                 drain.count());
+  server_->GetHealthCheckService()->SetServingStatus(false);
+  core_->Stop();
+  server_->Shutdown(std::chrono::system_clock::now() + drain);
+  server_->Wait();
+}
+
+void GrpcServer::Wait() { server_->Wait(); }
+
+}  // namespace svbrdf::server

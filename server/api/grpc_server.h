@@ -1,0 +1,49 @@
+// The gRPC server of svbrdf-server: the svbrdf.v1 services, grpc.health.v1 (SERVING while up)
+// and server reflection, on one listening address. No generated headers here: svbrdf-server's
+// main and tests include this without paying for them.
+#pragma once
+
+#include <chrono>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "server/service/service_core.h"
+
+namespace grpc {
+class Server;
+class Service;
+}  // namespace grpc
+
+namespace svbrdf::server {
+
+class GrpcServer {
+ public:
+  // Listens on `address` ("127.0.0.1:50051"; port 0 picks a free port, see port()). Insecure
+  // credentials (TLS options are a later addition). `core` must outlive the server.
+  static absl::StatusOr<std::unique_ptr<GrpcServer>> Start(ServiceCore* core,
+                                                           const std::string& address);
+  ~GrpcServer();
+
+  int port() const { return port_; }
+
+  // Graceful shutdown: health goes NOT_SERVING, the core stops (watch streams and long polls end
+  // with UNAVAILABLE, telling clients to reconnect), in-flight RPCs get `drain` to finish, then
+  // the rest are cancelled.
+  void Shutdown(std::chrono::milliseconds drain);
+  // Blocks until Shutdown() has completed.
+  void Wait();
+
+ private:
+  GrpcServer() = default;
+  ServiceCore* core_ = nullptr;
+  std::vector<std::unique_ptr<grpc::Service>> services_;
+  std::unique_ptr<grpc::Server> server_;
+  int port_ = 0;
+  std::mutex mutex_;
+  bool shut_down_ = false;
+};
+
+}  // namespace svbrdf::server

@@ -1,0 +1,486 @@
+// The thin gRPC layer (STYLE.md "Thin service layer"): each RPC authenticates, validates and
+// converts the request, calls ServiceCore, converts the result and maps the status with
+// ToGrpcStatus. No business logic here.
+#include "server/api/grpc_services.h"
+
+#include <grpcpp/grpcpp.h>
+
+#include "absl/strings/str_cat.h"
+#include "common/status/status_macros.h"
+#include "server/api/convert.h"
+#include "server/api/grpc_status.h"
+#include "svbrdf/v1/reconstruction.grpc.pb.h"
+#include "svbrdf/v1/worker.grpc.pb.h"
+
+#ifndef SVBRDF_VERSION
+#define SVBRDF_VERSION "0.0.0"
+#endif
+
+namespace svbrdf::server {
+namespace {
+
+constexpr int64_t kMaxDownloadChunk = 1 << 20;
+
+// The caller of an RPC from its `authorization` metadata.
+absl::StatusOr<User> Caller(ServiceCore& core, const grpc::ServerContext* context) {
+  const auto& metadata = context->client_metadata();
+  auto it = metadata.find("authorization");
+  std::string value;
+  if (it != metadata.end()) value.assign(it->second.data(), it->second.size());
+  return core.Authenticate(value);
+}
+
+// Runs a handler body that returns absl::Status and maps the result: the one exit of every RPC.
+// Exceptions (from a library, never ours) do not cross into gRPC: they become INTERNAL.
+template <typename Body>
+grpc::Status Handle(Body&& body) {
+  try {
+    return ToGrpcStatus(body());
+  } catch (const std::exception& e) {
+    return ToGrpcStatus(absl::InternalError(absl::StrCat("unexpected exception: ", e.what())));
+  }
+}
+
+class ReconstructionService final : public v1::Reconstruction::Service {
+ public:
+  explicit ReconstructionService(ServiceCore* core) : core_(*core) {}
+
+  grpc::Status CreateJob(grpc::ServerContext* context, const v1::CreateJobRequest* request,
+                         v1::Job* response) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(
+          Job job, core_.CreateJob(caller, request->name(), FromProto(request->options()),
+                                   request->priority()));
+      *response = ToProto(job, caller.name);
+      return absl::OkStatus();
+    });
+  }
+
+  grpc::Status UploadPhoto(grpc::ServerContext* context,
+                           grpc::ServerReader<v1::UploadPhotoRequest>* reader,
+                           v1::UploadPhotoResponse* response) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      v1::UploadPhotoRequest message;
+      if (!reader->Read(&message) || !message.has_header()) {
+        return absl::InvalidArgumentError(
+            "the first UploadPhoto message must be the header (job_id, name, size_bytes, sha256)");
+      }
+      const v1::PhotoHeader header = message.header();  // a copy: `message` is reused
+      SVBRDF_ASSIGN_OR_RETURN(int64_t job_id, ParseId(header.job_id(), "job_id"));
+      SVBRDF_ASSIGN_OR_RETURN(
+          PhotoUpload upload,
+          core_.BeginPhotoUpload(caller, job_id, header.name(), header.size_bytes(),
+                                 header.sha256(), header.write_offset()));
+      if (!upload.deduplicated) {
+        while (reader->Read(&message)) {
+          if (!message.has_chunk()) {
+            return absl::InvalidArgumentError("only chunks may follow the header");
+          }
+          SVBRDF_RETURN_IF_ERROR(core_.CheckChunk(upload, message.chunk().size()));
+          SVBRDF_RETURN_IF_ERROR(common::Annotate(upload.writer->Append(message.chunk()),
+                                                  absl::StrCat("photo ", header.name())));
+        }
+        if (context->IsCancelled()) {
+          return absl::CancelledError("upload cancelled; resume from QueryUpload's offset");
+        }
+        if (upload.writer->committed_bytes() == header.size_bytes()) {
+          SVBRDF_ASSIGN_OR_RETURN(upload.photo, core_.FinishPhotoUpload(upload));
+        } else {
+          upload.photo.committed_bytes = upload.writer->committed_bytes();
+        }
+      }
+      *response->mutable_photo() = ToProto(upload.photo);
+      response->set_deduplicated(upload.deduplicated);
+      return absl::OkStatus();
+    });
+  }
+
+  grpc::Status QueryUpload(grpc::ServerContext* context, const v1::QueryUploadRequest* request,
+                           v1::QueryUploadResponse* response) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(int64_t job_id, ParseId(request->job_id(), "job_id"));
+      SVBRDF_ASSIGN_OR_RETURN(Photo photo, core_.QueryUpload(caller, job_id, request->name()));
+      *response->mutable_photo() = ToProto(photo);
+      return absl::OkStatus();
+    });
+  }
+
+  grpc::Status CommitJob(grpc::ServerContext* context, const v1::CommitJobRequest* request,
+                         v1::Job* response) override {
+    return JobCall(context, request->job_id(), response,
+                   [&](const User& caller, int64_t id) { return core_.CommitJob(caller, id); });
+  }
+
+  grpc::Status GetJob(grpc::ServerContext* context, const v1::GetJobRequest* request,
+                      v1::GetJobResponse* response) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(int64_t job_id, ParseId(request->job_id(), "job_id"));
+      SVBRDF_ASSIGN_OR_RETURN(Job job, core_.GetJob(caller, job_id));
+      *response->mutable_job() = ToProto(job, core_.UserName(job.owner_id));
+      if (request->include_photos()) {
+        SVBRDF_ASSIGN_OR_RETURN(std::vector<Photo> photos, core_.ListPhotos(caller, job_id));
+        for (const Photo& photo : photos) *response->add_photos() = ToProto(photo);
+      }
+      return absl::OkStatus();
+    });
+  }
+
+  grpc::Status ListJobs(grpc::ServerContext* context, const v1::ListJobsRequest* request,
+                        v1::ListJobsResponse* response) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      JobQuery query;
+      query.limit = request->page_size() == 0 ? 50 : static_cast<int>(request->page_size());
+      if (request->page_size() > 1000) {
+        return absl::InvalidArgumentError("page_size must be 0..1000");
+      }
+      if (!request->page_token().empty()) {
+        SVBRDF_ASSIGN_OR_RETURN(query.before_id, ParseId(request->page_token(), "page_token"));
+      }
+      for (int state : request->states()) {
+        SVBRDF_ASSIGN_OR_RETURN(JobState s, FromProto(static_cast<v1::JobState>(state)));
+        query.states.push_back(s);
+      }
+      SVBRDF_ASSIGN_OR_RETURN(JobPage page, core_.ListJobs(caller, query, request->all_users()));
+      for (const Job& job : page.jobs) {
+        *response->add_jobs() = ToProto(job, core_.UserName(job.owner_id));
+      }
+      if (page.next_before_id != 0)
+        response->set_next_page_token(absl::StrCat(page.next_before_id));
+      return absl::OkStatus();
+    });
+  }
+
+  grpc::Status WatchJob(grpc::ServerContext* context, const v1::WatchJobRequest* request,
+                        grpc::ServerWriter<v1::JobEvent>* writer) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(int64_t job_id, ParseId(request->job_id(), "job_id"));
+      int64_t after = std::max<int64_t>(0, request->after_seq());
+      constexpr int kBatch = 200;
+      while (true) {
+        if (context->IsCancelled()) return absl::CancelledError("watch cancelled by the client");
+        SVBRDF_ASSIGN_OR_RETURN(std::vector<Event> events,
+                                core_.ListEvents(caller, job_id, after, kBatch));
+        for (const Event& event : events) {
+          if (!writer->Write(ToProto(event))) {
+            return absl::CancelledError("the client went away");
+          }
+          after = event.seq;
+        }
+        if (static_cast<int>(events.size()) == kBatch) continue;
+        if (request->until_terminal()) {
+          SVBRDF_ASSIGN_OR_RETURN(Job job, core_.GetJob(caller, job_id));
+          if (IsTerminal(job.state) && job.last_event_seq <= after) return absl::OkStatus();
+        }
+        if (core_.stopping()) {
+          return absl::UnavailableError(
+              absl::StrCat("server shutting down; reconnect and watch with after_seq=", after));
+        }
+        core_.WaitForEvents(job_id, after, 1000);
+      }
+    });
+  }
+
+  grpc::Status CancelJob(grpc::ServerContext* context, const v1::CancelJobRequest* request,
+                         v1::Job* response) override {
+    return JobCall(context, request->job_id(), response,
+                   [&](const User& caller, int64_t id) { return core_.CancelJob(caller, id); });
+  }
+
+  grpc::Status RetryJob(grpc::ServerContext* context, const v1::RetryJobRequest* request,
+                        v1::Job* response) override {
+    return JobCall(context, request->job_id(), response,
+                   [&](const User& caller, int64_t id) { return core_.RetryJob(caller, id); });
+  }
+
+  grpc::Status DeleteJob(grpc::ServerContext* context, const v1::DeleteJobRequest* request,
+                         v1::DeleteJobResponse*) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(int64_t job_id, ParseId(request->job_id(), "job_id"));
+      return core_.DeleteJob(caller, job_id);
+    });
+  }
+
+  grpc::Status ListArtifacts(grpc::ServerContext* context, const v1::ListArtifactsRequest* request,
+                             v1::ListArtifactsResponse* response) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(int64_t job_id, ParseId(request->job_id(), "job_id"));
+      SVBRDF_ASSIGN_OR_RETURN(std::vector<Artifact> artifacts, core_.ListArtifacts(caller, job_id));
+      for (const Artifact& artifact : artifacts) *response->add_artifacts() = ToProto(artifact);
+      return absl::OkStatus();
+    });
+  }
+
+  grpc::Status DownloadArtifact(grpc::ServerContext* context,
+                                const v1::DownloadArtifactRequest* request,
+                                grpc::ServerWriter<v1::DownloadArtifactResponse>* writer) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(int64_t job_id, ParseId(request->job_id(), "job_id"));
+      SVBRDF_ASSIGN_OR_RETURN(Artifact artifact,
+                              core_.GetArtifact(caller, job_id, request->name()));
+      int64_t offset = request->offset();
+      if (offset < 0 || offset > artifact.size_bytes) {
+        return absl::OutOfRangeError(absl::StrCat("offset ", offset, " is outside artifact ",
+                                                  artifact.name, " (", artifact.size_bytes,
+                                                  " bytes)"));
+      }
+      bool first = true;
+      do {
+        if (context->IsCancelled()) return absl::CancelledError("download cancelled");
+        SVBRDF_ASSIGN_OR_RETURN(std::string data,
+                                core_.ReadBlob(artifact.sha256, offset, kMaxDownloadChunk));
+        v1::DownloadArtifactResponse message;
+        if (first) *message.mutable_artifact() = ToProto(artifact);
+        first = false;
+        message.set_offset(offset);
+        offset += static_cast<int64_t>(data.size());
+        message.set_data(std::move(data));
+        if (!writer->Write(message)) return absl::CancelledError("the client went away");
+      } while (offset < artifact.size_bytes);
+      return absl::OkStatus();
+    });
+  }
+
+  grpc::Status ServerInfo(grpc::ServerContext* context, const v1::ServerInfoRequest*,
+                          v1::ServerInfoResponse* response) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(ServiceStats stats, core_.Stats());
+      const ServiceLimits& limits = core_.limits();
+      response->set_version(SVBRDF_VERSION);
+      v1::ServerLimits* out = response->mutable_limits();
+      out->set_min_photos_per_job(static_cast<uint32_t>(limits.min_photos_per_job));
+      out->set_max_photos_per_job(static_cast<uint32_t>(limits.max_photos_per_job));
+      out->set_max_photo_bytes(limits.max_photo_bytes);
+      out->set_max_user_bytes(limits.max_user_bytes);
+      out->set_max_active_jobs_per_user(static_cast<uint32_t>(limits.max_active_jobs_per_user));
+      out->set_min_chunk_bytes(limits.min_chunk_bytes);
+      out->set_max_chunk_bytes(limits.max_chunk_bytes);
+      response->set_queued_jobs(static_cast<uint32_t>(stats.queue.queued));
+      response->set_running_jobs(static_cast<uint32_t>(stats.queue.running));
+      response->set_workers(static_cast<uint32_t>(stats.workers));
+      response->set_user(caller.name);
+      response->set_admin(caller.role == Role::kAdmin);
+      return absl::OkStatus();
+    });
+  }
+
+ private:
+  template <typename Fn>
+  grpc::Status JobCall(grpc::ServerContext* context, const std::string& id, v1::Job* response,
+                       Fn&& fn) {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(int64_t job_id, ParseId(id, "job_id"));
+      SVBRDF_ASSIGN_OR_RETURN(Job job, fn(caller, job_id));
+      *response = ToProto(job, core_.UserName(job.owner_id));
+      return absl::OkStatus();
+    });
+  }
+
+  ServiceCore& core_;
+};
+
+class AdminService final : public v1::Admin::Service {
+ public:
+  explicit AdminService(ServiceCore* core) : core_(*core) {}
+
+  grpc::Status CreateUser(grpc::ServerContext* context, const v1::CreateUserRequest* request,
+                          v1::User* response) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(
+          User user, core_.CreateUser(caller, request->name(), FromProto(request->role())));
+      *response = ToProto(user);
+      return absl::OkStatus();
+    });
+  }
+
+  grpc::Status ListUsers(grpc::ServerContext* context, const v1::ListUsersRequest*,
+                         v1::ListUsersResponse* response) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(std::vector<User> users, core_.ListUsers(caller));
+      for (const User& user : users) *response->add_users() = ToProto(user);
+      return absl::OkStatus();
+    });
+  }
+
+  grpc::Status CreateToken(grpc::ServerContext* context, const v1::CreateTokenRequest* request,
+                           v1::CreateTokenResponse* response) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(auto token,
+                              core_.CreateToken(caller, request->user(), request->label()));
+      response->set_token(token.first);
+      response->set_token_id(absl::StrCat(token.second.id));
+      return absl::OkStatus();
+    });
+  }
+
+  grpc::Status RevokeToken(grpc::ServerContext* context, const v1::RevokeTokenRequest* request,
+                           v1::RevokeTokenResponse*) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(int64_t token_id, ParseId(request->token_id(), "token_id"));
+      return core_.RevokeToken(caller, token_id);
+    });
+  }
+
+ private:
+  ServiceCore& core_;
+};
+
+class WorkerService final : public v1::WorkerService::Service {
+ public:
+  explicit WorkerService(ServiceCore* core) : core_(*core) {}
+
+  grpc::Status AcquireLease(grpc::ServerContext* context, const v1::AcquireLeaseRequest* request,
+                            v1::AcquireLeaseResponse* response) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(std::optional<Job> job,
+                              core_.AcquireLease(caller, request->worker_id(), request->wait_ms()));
+      if (!job) return absl::OkStatus();
+      v1::Lease* lease = response->mutable_lease();
+      lease->set_job_id(absl::StrCat(job->id));
+      lease->set_attempt(static_cast<uint32_t>(job->attempt));
+      lease->set_expire_time_unix_ms(job->lease_expiry_ms);
+      lease->set_heartbeat_interval_ms(static_cast<uint32_t>(core_.limits().lease_ms / 3));
+      *lease->mutable_options() = OptionsToProto(JobOptions::FromJson(job->options_json));
+      lease->set_job_name(job->name);
+      SVBRDF_ASSIGN_OR_RETURN(std::vector<Photo> photos,
+                              core_.LeasedPhotos(caller, job->id, job->attempt));
+      for (const Photo& photo : photos) *lease->add_photos() = ToProto(photo);
+      return absl::OkStatus();
+    });
+  }
+
+  grpc::Status FetchPhoto(grpc::ServerContext* context, const v1::FetchPhotoRequest* request,
+                          grpc::ServerWriter<v1::FetchPhotoResponse>* writer) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(int64_t job_id, ParseId(request->job_id(), "job_id"));
+      SVBRDF_ASSIGN_OR_RETURN(
+          std::vector<Photo> photos,
+          core_.LeasedPhotos(caller, job_id, static_cast<int>(request->attempt())));
+      const Photo* photo = nullptr;
+      for (const Photo& p : photos) {
+        if (p.name == request->name()) photo = &p;
+      }
+      if (photo == nullptr) {
+        return absl::NotFoundError(
+            absl::StrCat("photo ", request->name(), " of job ", job_id, " not found"));
+      }
+      int64_t offset = request->offset();
+      if (offset < 0 || offset > photo->size_bytes) {
+        return absl::OutOfRangeError("offset outside the photo");
+      }
+      do {
+        if (context->IsCancelled()) return absl::CancelledError("fetch cancelled");
+        SVBRDF_ASSIGN_OR_RETURN(std::string data,
+                                core_.ReadBlob(photo->sha256, offset, kMaxDownloadChunk));
+        v1::FetchPhotoResponse message;
+        message.set_offset(offset);
+        offset += static_cast<int64_t>(data.size());
+        message.set_data(std::move(data));
+        if (!writer->Write(message)) return absl::CancelledError("the worker went away");
+      } while (offset < photo->size_bytes);
+      return absl::OkStatus();
+    });
+  }
+
+  grpc::Status Heartbeat(grpc::ServerContext* context, const v1::HeartbeatRequest* request,
+                         v1::HeartbeatResponse* response) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(int64_t job_id, ParseId(request->job_id(), "job_id"));
+      const std::string progress =
+          request->has_progress() ? ProgressToJson(request->progress()) : std::string();
+      std::vector<std::string> lines(request->log_lines().begin(), request->log_lines().end());
+      SVBRDF_ASSIGN_OR_RETURN(
+          Job job,
+          core_.Heartbeat(caller, job_id, static_cast<int>(request->attempt()), progress, lines));
+      response->set_cancel(job.state == JobState::kCancelled);
+      response->set_expire_time_unix_ms(job.lease_expiry_ms);
+      return absl::OkStatus();
+    });
+  }
+
+  grpc::Status UploadArtifact(grpc::ServerContext* context,
+                              grpc::ServerReader<v1::UploadArtifactRequest>* reader,
+                              v1::UploadArtifactResponse* response) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      v1::UploadArtifactRequest message;
+      if (!reader->Read(&message) || !message.has_header()) {
+        return absl::InvalidArgumentError("the first UploadArtifact message must be the header");
+      }
+      const v1::ArtifactHeader header = message.header();  // a copy: `message` is reused
+      SVBRDF_ASSIGN_OR_RETURN(int64_t job_id, ParseId(header.job_id(), "job_id"));
+      Artifact artifact{job_id,
+                        static_cast<int>(header.attempt()),
+                        header.artifact().name(),
+                        header.artifact().media_type(),
+                        header.artifact().size_bytes(),
+                        header.artifact().sha256()};
+      SVBRDF_ASSIGN_OR_RETURN(ArtifactUpload upload, core_.BeginArtifactUpload(caller, artifact));
+      while (reader->Read(&message)) {
+        if (!message.has_chunk()) return absl::InvalidArgumentError("only chunks may follow");
+        if (static_cast<int64_t>(message.chunk().size()) > core_.limits().max_chunk_bytes) {
+          return absl::InvalidArgumentError("artifact chunk over the maximum chunk size");
+        }
+        if (upload.writer) SVBRDF_RETURN_IF_ERROR(upload.writer->Append(message.chunk()));
+      }
+      if (context->IsCancelled()) return absl::CancelledError("upload cancelled");
+      SVBRDF_ASSIGN_OR_RETURN(Artifact stored, core_.FinishArtifactUpload(upload));
+      *response->mutable_artifact() = ToProto(stored);
+      return absl::OkStatus();
+    });
+  }
+
+  grpc::Status CompleteJob(grpc::ServerContext* context, const v1::CompleteJobRequest* request,
+                           v1::CompleteJobResponse*) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(int64_t job_id, ParseId(request->job_id(), "job_id"));
+      return core_.CompleteJob(caller, job_id, static_cast<int>(request->attempt()));
+    });
+  }
+
+  grpc::Status FailJob(grpc::ServerContext* context, const v1::FailJobRequest* request,
+                       v1::FailJobResponse*) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(int64_t job_id, ParseId(request->job_id(), "job_id"));
+      if (request->reason().empty()) {
+        return absl::InvalidArgumentError("FailJob needs a reason the user can act on");
+      }
+      return core_.FailJob(caller, job_id, static_cast<int>(request->attempt()), request->reason(),
+                           request->retryable());
+    });
+  }
+
+ private:
+  ServiceCore& core_;
+};
+
+}  // namespace
+
+std::vector<std::unique_ptr<grpc::Service>> MakeGrpcServices(ServiceCore* core) {
+  std::vector<std::unique_ptr<grpc::Service>> services;
+  services.push_back(std::make_unique<ReconstructionService>(core));
+  services.push_back(std::make_unique<AdminService>(core));
+  services.push_back(std::make_unique<WorkerService>(core));
+  return services;
+}
+
+}  // namespace svbrdf::server

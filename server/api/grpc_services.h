@@ -1,0 +1,18 @@
+// The gRPC services svbrdf.v1.Reconstruction, svbrdf.v1.Admin and svbrdf.v1.WorkerService over
+// one ServiceCore (which must outlive them).
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "server/service/service_core.h"
+
+namespace grpc {
+class Service;
+}
+
+namespace svbrdf::server {
+
+std::vector<std::unique_ptr<grpc::Service>> MakeGrpcServices(ServiceCore* core);
+
+}  // namespace svbrdf::server
