@@ -1,0 +1,170 @@
+// svbrdf-server: the reconstruction service (ARCHITECTURE.md section 2).
+//   svbrdf-server --data-dir D [--grpc-listen 127.0.0.1:50051] [--local-workers N] [limits...]
+// On first start it creates the users "admin" and "local-worker" and writes their tokens to
+// D/admin.token and D/worker.token (mode 0600). SIGINT/SIGTERM shut it down gracefully.
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+
+#include "absl/strings/str_cat.h"
+#include "common/logging/logging.h"
+#include "common/status/status_macros.h"
+#include "server/api/grpc_server.h"
+#include "server/blobs/disk_blob_store.h"
+#include "server/jobs/sqlite_job_store.h"
+#include "server/service/service_core.h"
+
+namespace svbrdf::server {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Writes `content` to `path` readable only by its owner (0600), durably.
+absl::Status WriteSecretFile(const std::string& path, const std::string& content) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
+  if (fd < 0)
+    return absl::InternalError(absl::StrCat("cannot write ", path, ": ", strerror(errno)));
+  ::fchmod(fd, 0600);
+  const std::string line = content + "\n";
+  const bool ok = ::write(fd, line.data(), line.size()) == static_cast<ssize_t>(line.size()) &&
+                  ::fsync(fd) == 0;
+  ::close(fd);
+  if (!ok) return absl::InternalError(absl::StrCat("cannot write ", path, ": ", strerror(errno)));
+  return absl::OkStatus();
+}
+
+// First start: an admin and a worker identity for the local worker pool, tokens on disk.
+absl::Status Bootstrap(JobStore& jobs, ServiceCore& core, const std::string& data_dir) {
+  SVBRDF_ASSIGN_OR_RETURN(std::vector<User> users, jobs.ListUsers());
+  if (!users.empty()) return absl::OkStatus();
+  auto log = common::GetLogger("server");
+  SVBRDF_ASSIGN_OR_RETURN(User admin, jobs.CreateUser("admin", Role::kAdmin));
+  SVBRDF_ASSIGN_OR_RETURN(std::string admin_token, core.IssueToken(admin.id, "first start"));
+  SVBRDF_RETURN_IF_ERROR(WriteSecretFile(data_dir + "/admin.token", admin_token));
+  SVBRDF_ASSIGN_OR_RETURN(User worker, jobs.CreateUser("local-worker", Role::kWorker));
+  SVBRDF_ASSIGN_OR_RETURN(std::string worker_token, core.IssueToken(worker.id, "local workers"));
+  SVBRDF_RETURN_IF_ERROR(WriteSecretFile(data_dir + "/worker.token", worker_token));
+  log->info(
+      "first start: created users 'admin' and 'local-worker'; tokens in {}/admin.token and "
+      "{}/worker.token (mode 0600)",
+      data_dir, data_dir);
+  return absl::OkStatus();
+}
+
+int Run(int argc, char** argv) {
+  CLI::App app{"svbrdf-server: reconstruction service (gRPC svbrdf.v1)"};
+  std::string data_dir;
+  std::string listen = "127.0.0.1:50051";
+  int local_workers = 1;
+  std::string port_file;
+  std::string log_level = "info";
+  double drain_s = 10;
+  ServiceLimits limits;
+  double max_photo_mb = static_cast<double>(limits.max_photo_bytes) / (1 << 20);
+  double max_user_gb = static_cast<double>(limits.max_user_bytes) / (1ll << 30);
+  double lease_s = static_cast<double>(limits.lease_ms) / 1000;
+  app.add_option("--data-dir", data_dir, "directory for jobs.db, blobs/ and the tokens")
+      ->required();
+  app.add_option("--grpc-listen", listen, "host:port to serve gRPC on (port 0 = any free port)")
+      ->capture_default_str();
+  app.add_option("--local-workers", local_workers, "svbrdf-worker processes to run on this host")
+      ->capture_default_str();
+  app.add_option("--port-file", port_file, "write the chosen port here once listening");
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error")
+      ->capture_default_str();
+  app.add_option("--drain-seconds", drain_s, "graceful shutdown: time for RPCs in flight")
+      ->capture_default_str();
+  app.add_option("--max-photos-per-job", limits.max_photos_per_job)->capture_default_str();
+  app.add_option("--min-photos-per-job", limits.min_photos_per_job)->capture_default_str();
+  app.add_option("--max-photo-mb", max_photo_mb, "largest photo, MiB")->capture_default_str();
+  app.add_option("--max-user-gb", max_user_gb, "photo bytes per user, GiB")->capture_default_str();
+  app.add_option("--max-active-jobs-per-user", limits.max_active_jobs_per_user)
+      ->capture_default_str();
+  app.add_option("--lease-seconds", lease_s, "a worker's lease without heartbeat")
+      ->capture_default_str();
+  app.add_option("--retry-cap", limits.retry_cap, "leases per job before it FAILS")
+      ->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  common::SetLogLevel(log_level);
+  auto log = common::GetLogger("server");
+  limits.max_photo_bytes = static_cast<int64_t>(max_photo_mb * (1 << 20));
+  limits.max_user_bytes = static_cast<int64_t>(max_user_gb * (1ll << 30));
+  limits.lease_ms = static_cast<int64_t>(lease_s * 1000);
+  if (absl::Status valid = limits.Validate(); !valid.ok()) {
+    std::cerr << "svbrdf-server: " << valid.message() << "\n";
+    return 2;
+  }
+
+  std::error_code ec;
+  fs::create_directories(data_dir, ec);
+  if (ec) {
+    std::cerr << "svbrdf-server: cannot create --data-dir " << data_dir << ": " << ec.message()
+              << "\n";
+    return 1;
+  }
+  data_dir = fs::absolute(data_dir).string();
+
+  // Signals are taken by sigwait() below, in this thread only.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  auto jobs = SqliteJobStore::Open(data_dir + "/jobs.db");
+  if (!jobs.ok()) {
+    std::cerr << "svbrdf-server: " << jobs.status().message() << "\n";
+    return 1;
+  }
+  auto blobs = DiskBlobStore::Open(data_dir + "/blobs");
+  if (!blobs.ok()) {
+    std::cerr << "svbrdf-server: " << blobs.status().message() << "\n";
+    return 1;
+  }
+  ServiceCore core(jobs->get(), blobs->get(), limits);
+  if (absl::Status boot = Bootstrap(**jobs, core, data_dir); !boot.ok()) {
+    std::cerr << "svbrdf-server: " << boot.message() << "\n";
+    return 1;
+  }
+  core.Start();
+  auto server = GrpcServer::Start(&core, listen);
+  if (!server.ok()) {
+    std::cerr << "svbrdf-server: " << server.status().message() << "\n";
+    return 1;
+  }
+  if (!port_file.empty()) {
+    const std::string tmp = port_file + ".tmp";
+    std::ofstream(tmp) << (*server)->port() << "\n";
+    fs::rename(tmp, port_file, ec);
+  }
+  if (local_workers > 0) {
+    // TODO(issue 5, next session): spawn and supervise `svbrdf-worker serve` processes with
+    // data_dir/worker.token, restarted with backoff.
+    log->warn(
+        "--local-workers {}: spawning local workers is not implemented yet; jobs wait for "
+        "workers that connect with {}/worker.token",
+        local_workers, data_dir);
+  }
+  log->info("svbrdf-server {} serving on port {} with data in {}", SVBRDF_VERSION,
+            (*server)->port(), data_dir);
+
+  int signal_number = 0;
+  sigwait(&signals, &signal_number);
+  log->info("received {}; shutting down", strsignal(signal_number));
+  (*server)->Shutdown(std::chrono::milliseconds(static_cast<int64_t>(drain_s * 1000)));
+  log->info("stopped");
+  return 0;
+}
+
+}  // namespace
+}  // namespace svbrdf::server
+
+int main(int argc, char** argv) { return svbrdf::server::Run(argc, argv); }
