@@ -320,8 +320,16 @@ absl::StatusOr<SfmResult> RunSfm(const SfmOptions& options, const IngestResult& 
             {{"registered", static_cast<double>(count)}}});
       }
     };
-    SVBRDF_ASSIGN_OR_RETURN(const double seconds, RunColmap(options, step, workspace_dir, cancel));
-    result.mapper_seconds += seconds;
+    absl::StatusOr<double> seconds = RunColmap(options, step, workspace_dir, cancel);
+    if (seconds.status().code() == absl::StatusCode::kInternal) {
+      // The mapper exits with an error when nothing can be reconstructed ("No images with
+      // matches found in the database", "failed to create sparse model"): that is the photos'
+      // fault, reported below as too few registered photos; the log keeps COLMAP's words.
+      log->warn("{}", std::string(seconds.status().message()));
+      break;
+    }
+    if (!seconds.ok()) return seconds.status();
+    result.mapper_seconds += *seconds;
 
     // Keep the largest model of this attempt if it beats the best so far.
     int models = 0;

@@ -59,11 +59,15 @@ case $step in
   mapper) echo "Registering image #3 (3)"; cp -r "$FAKE_MODELS"/. "$out"/ 2>/dev/null;;
 esac
 [ -n "$FAKE_SLEEP" ] && sleep "$FAKE_SLEEP"
+if [ "$step" = mapper ] && [ -n "$FAKE_MAPPER_FAIL" ]; then
+  echo "WARNING: No images with matches found in the database."; exit 1
+fi
 exit 0
 )SH";
     fs::permissions(fake_, fs::perms::owner_all);
     setenv("FAKE_MODELS", (root_ / "models").c_str(), 1);
     unsetenv("FAKE_SLEEP");
+    unsetenv("FAKE_MAPPER_FAIL");
     photos_.images_dir = (root_ / "images").string();
     photos_.groups.push_back({"Make", "Model", 320, 240, 300.0, {}});
     for (int i = 0; i < 10; ++i) {
@@ -122,6 +126,17 @@ TEST_F(SfmTest, NoModelFailsWithThePhotographerMessage) {
   }
   EXPECT_TRUE(saw_features);
   EXPECT_TRUE(saw_registering);
+}
+
+TEST_F(SfmTest, MapperErrorWithoutMatchesIsTheSameMessage) {
+  setenv("FAKE_MAPPER_FAIL", "1", 1);
+  SfmResult partial;
+  absl::StatusOr<SfmResult> result =
+      RunSfm(options_, photos_, (root_ / "ws").string(), {}, {}, &partial);
+  EXPECT_EQ(result.status().code(), absl::StatusCode::kFailedPrecondition) << result.status();
+  EXPECT_NE(result.status().message().find("only 0 of 10 photos could be matched"),
+            std::string::npos);
+  EXPECT_EQ(partial.unregistered.size(), 10u);
 }
 
 TEST_F(SfmTest, KeepsTheLargestModelAndListsTheRest) {
