@@ -1,0 +1,24 @@
+# Tests of svbrdf-worker that span processes (simulator -> worker with the real COLMAP ->
+# evaluator). Each writes under build/test-work/<name>. Seconds are on 2 shared cores.
+set(_pipe ${CMAKE_CURRENT_SOURCE_DIR})
+set(_work ${CMAKE_BINARY_DIR}/test-work)
+
+# All 30 photos of `small` registered, camera_center_err_rel <= 0.005 (~70 s).
+add_test(NAME pipeline_sfm_small
+         COMMAND ${_pipe}/sfm_small.sh $<TARGET_FILE:svbrdf-synth> $<TARGET_FILE:svbrdf-worker>
+                 $<TARGET_FILE:svbrdf-eval> ${_work}/pipeline_sfm_small)
+set_tests_properties(pipeline_sfm_small PROPERTIES LABELS "integration" TIMEOUT 900)
+
+# Bad input, one test each (label integration: they run the real COLMAP).
+add_test(NAME pipeline_bad_files
+         COMMAND ${_pipe}/bad_files.sh $<TARGET_FILE:svbrdf-synth> $<TARGET_FILE:svbrdf-worker>
+                 ${_work}/pipeline_bad_files)
+set_tests_properties(pipeline_bad_files PROPERTIES LABELS "integration" TIMEOUT 900)
+add_test(NAME pipeline_textureless
+         COMMAND ${_pipe}/textureless.sh $<TARGET_FILE:svbrdf-synth> $<TARGET_FILE:svbrdf-worker>
+                 ${_pipe}/textureless_sphere.json ${_work}/pipeline_textureless)
+set_tests_properties(pipeline_textureless PROPERTIES LABELS "integration" TIMEOUT 300)
+add_test(NAME pipeline_two_objects
+         COMMAND ${_pipe}/two_objects.sh $<TARGET_FILE:svbrdf-synth> $<TARGET_FILE:svbrdf-worker>
+                 ${_pipe}/second_object.json ${_work}/pipeline_two_objects)
+set_tests_properties(pipeline_two_objects PROPERTIES LABELS "integration" TIMEOUT 900)
