@@ -27,6 +27,14 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// SIGINT/SIGTERM -> one byte on a pipe the main thread waits on (works whichever thread the
+// kernel delivers the signal to; gRPC's threads do not keep our signal mask).
+int g_signal_pipe[2] = {-1, -1};
+void OnSignal(int signal_number) {
+  const char byte = static_cast<char>(signal_number);
+  [[maybe_unused]] ssize_t n = ::write(g_signal_pipe[1], &byte, 1);
+}
+
 // Writes `content` to `path` readable only by its owner (0600), durably.
 absl::Status WriteSecretFile(const std::string& path, const std::string& content) {
   const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
@@ -112,12 +120,15 @@ int Run(int argc, char** argv) {
   }
   data_dir = fs::absolute(data_dir).string();
 
-  // Signals are taken by sigwait() below, in this thread only.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGINT);
-  sigaddset(&signals, SIGTERM);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  if (::pipe2(g_signal_pipe, O_CLOEXEC) != 0) {
+    std::cerr << "svbrdf-server: pipe: " << strerror(errno) << "\n";
+    return 1;
+  }
+  struct sigaction action {};
+  action.sa_handler = OnSignal;
+  sigemptyset(&action.sa_mask);
+  ::sigaction(SIGINT, &action, nullptr);
+  ::sigaction(SIGTERM, &action, nullptr);
 
   auto jobs = SqliteJobStore::Open(data_dir + "/jobs.db");
   if (!jobs.ok()) {
@@ -156,9 +167,10 @@ int Run(int argc, char** argv) {
   log->info("svbrdf-server {} serving on port {} with data in {}", SVBRDF_VERSION,
             (*server)->port(), data_dir);
 
-  int signal_number = 0;
-  sigwait(&signals, &signal_number);
-  log->info("received {}; shutting down", strsignal(signal_number));
+  char signal_byte = 0;
+  while (::read(g_signal_pipe[0], &signal_byte, 1) < 0 && errno == EINTR) {
+  }
+  log->info("received {}; shutting down", strsignal(signal_byte));
   (*server)->Shutdown(std::chrono::milliseconds(static_cast<int64_t>(drain_s * 1000)));
   log->info("stopped");
   return 0;
