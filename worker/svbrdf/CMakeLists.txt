@@ -1,9 +1,11 @@
 # svbrdf_svbrdf: the alternating SVBRDF optimisation of issue 4: observations (visibility with
 # Embree, radiometric normalisation), the basis and weight fits, and their solvers.
-svbrdf_library(NAME svbrdf_svbrdf SOURCES solvers.cc observations.cc fit.cc normals.cc
+svbrdf_library(NAME svbrdf_svbrdf SOURCES solvers.cc observations.cc fit.cc normals.cc svbrdf_stage.cc
                DEPS Eigen3::Eigen svbrdf_status svbrdf_brdf svbrdf_camera svbrdf_image
                     svbrdf_mesh svbrdf_progress svbrdf_render
                PRIVATE_DEPS svbrdf_raytrace TBB::tbb)
 svbrdf_test(NAME svbrdf_solvers_test SOURCES solvers_test.cc LIBS svbrdf_svbrdf)
 svbrdf_test(NAME svbrdf_fit_test SOURCES fit_test.cc observations_test.cc normals_test.cc
             LIBS svbrdf_svbrdf svbrdf_shapes)
+# The stage end to end on the simulator's tiny truth (exact renders, true cameras): ~3 s.
+svbrdf_test(NAME svbrdf_stage_test SOURCES svbrdf_stage_test.cc LIBS svbrdf_svbrdf svbrdf_synth)

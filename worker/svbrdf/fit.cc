@@ -38,6 +38,7 @@ absl::Status CheckSizes(const Observations& obs, const std::vector<Eigen::Vector
 
 absl::Status BasisFitOptions::Check() const {
   if (!(ridge >= 0)) return absl::InvalidArgumentError("ridge must be >= 0");
+  if (!(lobe_ridge >= 0)) return absl::InvalidArgumentError("lobe_ridge must be >= 0");
   return absl::OkStatus();
 }
 
@@ -111,6 +112,10 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
     total.q += a.q;
     total.c += a.c;
   });
+  const double mean_diag = std::max(1e-300, total.q.diagonal().mean());
+  for (int i = nb; i < dim; ++i) total.q(i, i) += options.lobe_ridge * mean_diag;
+  // The lobe ends at 0 in its last bin (T is 0 beyond theta_max): delta_{N-1} is decoupled with
+  // no right-hand side, so NNLS never frees it and the table reaches 0 continuously.
   // z = M u with u = [rho, delta]: T_k = sum_{j >= k} delta_j (upper-triangular ones per basis).
   Eigen::MatrixXd m = Eigen::MatrixXd::Zero(dim, dim);
   for (int b = 0; b < nb; ++b) m(b, b) = 1;
@@ -120,7 +125,14 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
     }
   }
   Eigen::MatrixXd qu = m.transpose() * total.q * m;
-  const Eigen::Matrix<double, Eigen::Dynamic, 3> cu = m.transpose() * total.c;
+  Eigen::Matrix<double, Eigen::Dynamic, 3> cu = m.transpose() * total.c;
+  for (int b = 0; b < nb; ++b) {
+    const int last = nb + b * n + n - 1;
+    qu.row(last).setZero();
+    qu.col(last).setZero();
+    qu(last, last) = mean_diag;
+    cu.row(last).setZero();
+  }
   qu.diagonal().array() += options.ridge * std::max(1e-300, qu.diagonal().maxCoeff());
 
   common::Materials materials;

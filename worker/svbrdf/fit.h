@@ -22,6 +22,12 @@ struct BasisFitOptions {
   // Ridge added to the normal equations, relative to their largest diagonal entry; keeps bins
   // that no sample sees at zero instead of undetermined.
   double ridge = 1e-9;
+  // Under a co-located flash a Lambertian term is indistinguishable from a lobe
+  // T(theta_h) = (4 rho / pi) cos^2(theta_h): every photo samples the BRDF along theta_h only.
+  // A small ridge on the table values (relative to the mean diagonal of the normal equations)
+  // picks, among fits that explain the data equally, the one with the least lobe energy, i.e.
+  // the largest albedo that keeps every table entry non-negative.
+  double lobe_ridge = 1e-6;
   absl::Status Check() const;
 };
 

@@ -1,0 +1,292 @@
+#include "worker/svbrdf/svbrdf_stage.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numbers>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "common/status/status_macros.h"
+
+namespace svbrdf::worker {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+// Splits samples by photo into training and held-out sets, each grouped by vertex.
+void SplitObservations(const Observations& all, const std::vector<uint8_t>& is_test,
+                       Observations* train, Observations* test) {
+  for (const Observation& s : all.samples) (is_test[s.photo] ? test : train)->samples.push_back(s);
+  train->Index(all.NumVertices());
+  test->Index(all.NumVertices());
+}
+
+// Weights of hole vertices from their neighbours, a few rounds of averaging.
+void FillWeightHoles(const std::vector<std::vector<int>>& neighbours, std::vector<uint8_t> hole,
+                     Weights* weights) {
+  for (int round = 0; round < 50; ++round) {
+    bool any = false;
+    std::vector<uint8_t> next = hole;
+    for (size_t v = 0; v < hole.size(); ++v) {
+      if (!hole[v]) continue;
+      std::vector<float> sum((*weights)[v].size(), 0.f);
+      int count = 0;
+      for (int j : neighbours[v]) {
+        if (hole[j]) continue;
+        for (size_t b = 0; b < sum.size(); ++b) sum[b] += (*weights)[j][b];
+        ++count;
+      }
+      if (count == 0) {
+        any = true;
+        continue;
+      }
+      for (size_t b = 0; b < sum.size(); ++b) (*weights)[v][b] = sum[b] / count;
+      next[v] = 0;
+    }
+    hole = std::move(next);
+    if (!any) break;
+  }
+}
+
+struct FitState {
+  common::Materials materials;
+  Weights weights;
+  std::vector<Eigen::Vector3d> normals;
+  std::vector<SvbrdfIteration> history;
+  int best_iteration = 0;
+  double best_test_rmse = 1e300;
+  int weight_holes = 0, normal_holes = 0;
+};
+
+// Alternates bases -> weights -> normals for up to `iterations` rounds, keeping the round with
+// the lowest held-out RMSE and stopping as soon as it rises.
+absl::StatusOr<FitState> Alternate(const SvbrdfOptions& options, int num_bases, int iterations,
+                                   const common::Mesh& mesh,
+                                   const std::vector<std::vector<int>>& neighbours,
+                                   const Observations& train, const Observations& test,
+                                   const std::vector<Eigen::Vector3d>& geometric,
+                                   const std::vector<Eigen::Vector3d>& initial_normals,
+                                   const common::Progress& progress,
+                                   const common::CancelToken& cancel) {
+  FitState state, best;
+  state.normals = initial_normals;
+  state.weights = InitialClustering(train, geometric, num_bases);
+  for (int it = 1; it <= iterations; ++it) {
+    SVBRDF_RETURN_IF_ERROR(cancel.Check("svbrdf"));
+    SVBRDF_ASSIGN_OR_RETURN(state.materials,
+                            FitBases(options.basis_fit, options.lobe_model, num_bases, train,
+                                     state.normals, state.weights));
+    SVBRDF_ASSIGN_OR_RETURN(WeightFitResult w, FitWeights(options.weight_fit, state.materials,
+                                                          train, state.normals, state.weights));
+    FillWeightHoles(neighbours, w.hole, &w.weights);
+    state.weights = std::move(w.weights);
+    state.weight_holes = w.holes;
+    if (options.refine_normals) {
+      SVBRDF_ASSIGN_OR_RETURN(
+          NormalFitResult n, FitNormals(options.normal_fit, state.materials, train, mesh, geometric,
+                                        state.normals, state.weights));
+      state.normals = std::move(n.normals);
+      state.normal_holes = n.holes;
+    }
+    SvbrdfIteration record;
+    record.iteration = it;
+    record.train_rmse = ModelRmse(state.materials, train, state.normals, state.weights);
+    record.test_rmse = ModelRmse(state.materials, test, state.normals, state.weights);
+    state.history.push_back(record);
+    progress.Report({"svbrdf",
+                     static_cast<double>(it) / iterations,
+                     absl::StrFormat("B=%d [%d/%d] train RMSE %.5f, test RMSE %.5f", num_bases, it,
+                                     iterations, record.train_rmse, record.test_rmse),
+                     {{"train_rmse", record.train_rmse}, {"test_rmse", record.test_rmse}}});
+    if (record.test_rmse < state.best_test_rmse) {
+      state.best_test_rmse = record.test_rmse;
+      state.best_iteration = it;
+      best = state;
+    } else {
+      break;  // held-out error rose: the previous iteration is kept
+    }
+  }
+  best.history = state.history;
+  return best;
+}
+
+}  // namespace
+
+absl::Status SvbrdfOptions::Check() const {
+  if (num_bases < 0 || num_bases > 8) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("num_bases must be 0 (choose) or 1..8, got ", num_bases));
+  }
+  if (max_bases < 1 || max_bases > 8) {
+    return absl::InvalidArgumentError(absl::StrCat("max_bases must be in 1..8, got ", max_bases));
+  }
+  if (iterations_per_trial < 1 || max_iterations < 1) {
+    return absl::InvalidArgumentError("iterations_per_trial and max_iterations must be >= 1");
+  }
+  if (!(test_fraction > 0 && test_fraction < 0.5)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("test_fraction must be in (0, 0.5), got ", test_fraction));
+  }
+  SVBRDF_RETURN_IF_ERROR(common::Annotate(lobe_model.Validate(), "lobe_model"));
+  SVBRDF_RETURN_IF_ERROR(common::Annotate(observations.Check(), "observations"));
+  SVBRDF_RETURN_IF_ERROR(common::Annotate(basis_fit.Check(), "basis_fit"));
+  SVBRDF_RETURN_IF_ERROR(common::Annotate(weight_fit.Check(), "weight_fit"));
+  return common::Annotate(normal_fit.Check(), "normal_fit");
+}
+
+void SplitPhotos(const std::vector<std::string>& names, double test_fraction,
+                 std::vector<std::string>* train, std::vector<std::string>* test) {
+  std::vector<std::string> sorted = names;
+  std::sort(sorted.begin(), sorted.end());
+  train->clear();
+  test->clear();
+  const int period = std::max(2, static_cast<int>(std::lround(1.0 / test_fraction)));
+  for (size_t i = 0; i < sorted.size(); ++i) {
+    const bool held_out = sorted.size() >= 4 && static_cast<int>(i % period) == period / 2;
+    (held_out ? test : train)->push_back(sorted[i]);
+  }
+}
+
+Weights InitialClustering(const Observations& observations,
+                          const std::vector<Eigen::Vector3d>& normals, int num_bases) {
+  const size_t nv = observations.NumVertices();
+  // Per-vertex diffuse estimate: the per-channel median of L' pi / cos_i (robust to highlights).
+  std::vector<Eigen::Vector3d> estimate(nv, Eigen::Vector3d::Constant(-1));
+  std::vector<double> channel;
+  for (size_t v = 0; v < nv; ++v) {
+    const auto samples = observations.OfVertex(v);
+    if (samples.empty()) continue;
+    for (int c = 0; c < 3; ++c) {
+      channel.clear();
+      for (const Observation& s : samples) {
+        const double cos_i = std::max(0.05, normals[v].dot(s.to_light.cast<double>()));
+        channel.push_back(s.radiance[c] * kPi / cos_i);
+      }
+      std::nth_element(channel.begin(), channel.begin() + channel.size() / 2, channel.end());
+      estimate[v][c] = channel[channel.size() / 2];
+    }
+  }
+  std::vector<Eigen::Vector3d> points;
+  for (const auto& e : estimate) {
+    if (e.x() >= 0) points.push_back(e);
+  }
+  Weights weights(nv, std::vector<float>(num_bases, 0.f));
+  if (points.empty()) {
+    for (auto& w : weights) w[0] = 1.f;
+    return weights;
+  }
+  // Deterministic farthest-point seeding from the mean, then Lloyd iterations.
+  std::vector<Eigen::Vector3d> centres;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& p : points) mean += p;
+  mean /= points.size();
+  centres.push_back(mean);
+  while (static_cast<int>(centres.size()) < num_bases) {
+    double far = -1;
+    Eigen::Vector3d pick = mean;
+    for (const auto& p : points) {
+      double d = 1e300;
+      for (const auto& c : centres) d = std::min(d, (p - c).squaredNorm());
+      if (d > far) {
+        far = d;
+        pick = p;
+      }
+    }
+    centres.push_back(pick);
+  }
+  const auto nearest = [&](const Eigen::Vector3d& p) {
+    int best = 0;
+    for (int k = 1; k < num_bases; ++k) {
+      if ((p - centres[k]).squaredNorm() < (p - centres[best]).squaredNorm()) best = k;
+    }
+    return best;
+  };
+  for (int round = 0; round < 30; ++round) {
+    std::vector<Eigen::Vector3d> sum(num_bases, Eigen::Vector3d::Zero());
+    std::vector<int> count(num_bases, 0);
+    for (const auto& p : points) {
+      const int k = nearest(p);
+      sum[k] += p;
+      ++count[k];
+    }
+    for (int k = 0; k < num_bases; ++k) {
+      if (count[k] > 0) centres[k] = sum[k] / count[k];
+    }
+  }
+  std::vector<int> population(num_bases, 0);
+  for (const auto& p : points) ++population[nearest(p)];
+  const int common_cluster =
+      static_cast<int>(std::max_element(population.begin(), population.end()) - population.begin());
+  for (size_t v = 0; v < nv; ++v) {
+    weights[v][estimate[v].x() >= 0 ? nearest(estimate[v]) : common_cluster] = 1.f;
+  }
+  return weights;
+}
+
+absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const common::Mesh& mesh,
+                                       std::span<const PhotoView> views, const common::Flash& flash,
+                                       const PhotoLoader& load, const common::Progress& progress,
+                                       const common::CancelToken& cancel) {
+  SVBRDF_RETURN_IF_ERROR(options.Check());
+  if (views.size() < 4) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("the svbrdf stage needs at least 4 registered photos to hold some out, got ",
+                     views.size()));
+  }
+  SVBRDF_ASSIGN_OR_RETURN(Observations all, CollectObservations(options.observations, mesh, views,
+                                                                flash, load, progress, cancel));
+  SvbrdfResult result;
+  std::vector<std::string> names;
+  for (const PhotoView& v : views) names.push_back(v.name);
+  SplitPhotos(names, options.test_fraction, &result.train, &result.test);
+  std::vector<uint8_t> is_test(views.size(), 0);
+  for (size_t k = 0; k < views.size(); ++k) {
+    is_test[k] =
+        std::find(result.test.begin(), result.test.end(), views[k].name) != result.test.end();
+  }
+  Observations train, test;
+  SplitObservations(all, is_test, &train, &test);
+  result.train_samples = train.samples.size();
+  result.test_samples = test.samples.size();
+  if (train.samples.empty() || test.samples.empty()) {
+    return absl::FailedPreconditionError(
+        "no usable samples on the mesh: check that the cameras see the mesh and photos are "
+        "exposed");
+  }
+  const std::vector<Eigen::Vector3d> geometric = common::ComputeVertexNormals(mesh);
+  const std::vector<Eigen::Vector3d> initial =
+      mesh.normals.size() == mesh.NumVertices() ? mesh.normals : geometric;
+  const auto neighbours = VertexNeighbours(mesh);
+
+  int num_bases = options.num_bases;
+  if (num_bases == 0) {
+    double best = 1e300;
+    for (int b = 1; b <= options.max_bases; ++b) {
+      SVBRDF_ASSIGN_OR_RETURN(FitState trial,
+                              Alternate(options, b, options.iterations_per_trial, mesh, neighbours,
+                                        train, test, geometric, initial, progress, cancel));
+      result.bases_trials.emplace_back(b, trial.best_test_rmse);
+      best = std::min(best, trial.best_test_rmse);
+    }
+    for (const auto& [b, rmse] : result.bases_trials) {
+      if (rmse <= best * (1 + options.bases_tolerance)) {
+        num_bases = b;
+        break;
+      }
+    }
+  }
+  SVBRDF_ASSIGN_OR_RETURN(
+      FitState fit, Alternate(options, num_bases, options.max_iterations, mesh, neighbours, train,
+                              test, geometric, initial, progress, cancel));
+  result.materials = std::move(fit.materials);
+  result.weights = std::move(fit.weights);
+  result.normals = std::move(fit.normals);
+  result.history = std::move(fit.history);
+  result.best_iteration = fit.best_iteration;
+  result.weight_holes = fit.weight_holes;
+  result.normal_holes = fit.normal_holes;
+  return result;
+}
+
+}  // namespace svbrdf::worker

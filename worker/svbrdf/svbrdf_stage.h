@@ -1,0 +1,80 @@
+// Stage `svbrdf` (Nam et al. 2018, section 4): from calibrated photos and a mesh, the alternating
+// optimisation of basis BRDFs, per-vertex blending weights and shading normals, on the training
+// photos, with the held-out photos deciding when to stop (and how many bases to use).
+// Geometry refinement (screened Poisson from the refined normals) wraps around this stage.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "common/brdf/brdf.h"
+#include "common/mesh/mesh.h"
+#include "common/progress/progress.h"
+#include "common/render/render.h"
+#include "worker/svbrdf/fit.h"
+#include "worker/svbrdf/normals.h"
+#include "worker/svbrdf/observations.h"
+
+namespace svbrdf::worker {
+
+struct SvbrdfOptions {
+  // Number of bases B; 0 chooses it: the smallest B in 1..max_bases whose held-out RMSE is
+  // within `bases_tolerance` (relative) of the best.
+  int num_bases = 0;
+  int max_bases = 4;
+  double bases_tolerance = 0.03;
+  int iterations_per_trial = 3;  // alternations when trying each B
+  int max_iterations = 12;  // alternations of the final fit; stops earlier when test RMSE rises
+  // Fraction of photos held out (deterministic, spread over the capture); never used to fit.
+  double test_fraction = 0.1;
+  bool refine_normals = true;
+  // The fitted lobes end at theta_max (60 deg by default, the last bin pinned to 0). Under a
+  // co-located flash a diffuse term and a broad lobe explain the same photos; a lobe that must
+  // reach 0 lets the samples beyond theta_max fix the albedo. See BasisFitOptions::lobe_ridge.
+  common::LobeModel lobe_model = [] {
+    common::LobeModel m;
+    m.theta_max_rad = 60.0 * 3.14159265358979323846 / 180.0;
+    return m;
+  }();
+  ObservationOptions observations;
+  BasisFitOptions basis_fit;
+  WeightFitOptions weight_fit;
+  NormalFitOptions normal_fit;
+  absl::Status Check() const;  // names the bad field
+};
+
+struct SvbrdfIteration {
+  int iteration = 0;
+  double train_rmse = 0;  // over training samples, L' units
+  double test_rmse = 0;   // over held-out samples
+};
+
+struct SvbrdfResult {
+  common::Materials materials;
+  Weights weights;                       // V x B
+  std::vector<Eigen::Vector3d> normals;  // shading normals, unit
+  std::vector<SvbrdfIteration> history;  // of the final fit
+  int best_iteration = 0;                // the one kept (1-based; 0 = the initial clustering)
+  std::vector<std::pair<int, double>> bases_trials;  // (B, held-out RMSE) when B was chosen
+  std::vector<std::string> train, test;              // photo names
+  int weight_holes = 0, normal_holes = 0;
+  size_t train_samples = 0, test_samples = 0;
+};
+
+// Deterministic split: every round(1/fraction)-th photo in name order, starting half a period
+// in, is held out (at least one when there are >= 4 photos).
+void SplitPhotos(const std::vector<std::string>& names, double test_fraction,
+                 std::vector<std::string>* train, std::vector<std::string>* test);
+
+// Initial weights: k-means (deterministic seeding) of per-vertex diffuse estimates into B
+// clusters, one-hot. Vertices without samples get the most common cluster.
+Weights InitialClustering(const Observations& observations,
+                          const std::vector<Eigen::Vector3d>& normals, int num_bases);
+
+absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const common::Mesh& mesh,
+                                       std::span<const PhotoView> views, const common::Flash& flash,
+                                       const PhotoLoader& load, const common::Progress& progress,
+                                       const common::CancelToken& cancel);
+
+}  // namespace svbrdf::worker

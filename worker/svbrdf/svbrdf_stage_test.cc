@@ -1,0 +1,97 @@
+#include "worker/svbrdf/svbrdf_stage.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "tests/synth/synth.h"
+
+namespace svbrdf::worker {
+namespace {
+
+TEST(SplitPhotosTest, DeterministicAndSpread) {
+  std::vector<std::string> names;
+  for (int i = 40; i >= 1; --i) names.push_back("IMG_" + std::to_string(1000 + i) + ".jpg");
+  std::vector<std::string> train, test;
+  SplitPhotos(names, 0.1, &train, &test);
+  ASSERT_EQ(test.size(), 4u);
+  EXPECT_EQ(train.size(), 36u);
+  EXPECT_EQ(test[0], "IMG_1006.jpg");
+  EXPECT_EQ(test[3], "IMG_1036.jpg");  // every 10th: spread over the capture
+  std::vector<std::string> train2, test2;
+  SplitPhotos(names, 0.1, &train2, &test2);
+  EXPECT_EQ(test, test2);
+}
+
+// End to end on the simulator's tiny truth, with exact (noise-free) renders as photos and the
+// true cameras, mesh and flash: the stage must find B = 2 and the bases' albedos. Tolerance:
+// 0.1 in albedo for now (measured: within 0.08), because at this resolution a pixel covers about
+// one vertex spacing and the speckle of the weights blurs between neighbours; the issue-4
+// accuracy targets are measured on `demo` by the integration test, not here.
+TEST(RunSvbrdfTest, RecoversTheTinyScene) {
+  auto scene = synth::PresetScene("tiny");
+  ASSERT_TRUE(scene.ok());
+  auto truth = synth::BuildTruth(*scene);
+  ASSERT_TRUE(truth.ok()) << truth.status();
+  auto renderer = common::Renderer::Create(*truth->mesh, *truth->materials);
+  ASSERT_TRUE(renderer.ok());
+  std::vector<PhotoView> views;
+  for (const auto& [id, image] : truth->cameras->images) {
+    PhotoView v;
+    v.name = image.name;
+    v.camera = truth->cameras->cameras.at(image.camera_id);
+    v.cam_from_world = image.cam_from_world;
+    v.exposure_scale = 1.0 / 60 / 4;  // base exposure of the preset: 1/60 s, f/2, ISO 100
+    views.push_back(v);
+  }
+  common::RenderOptions render;
+  render.supersampling = 2;
+  const PhotoLoader load = [&](size_t k) -> absl::StatusOr<common::FloatImage> {
+    common::FloatImage image =
+        (*renderer)
+            ->RenderPointLight(views[k].camera, views[k].cam_from_world,
+                               common::FlashLight(*truth->flash, views[k].cam_from_world), render)
+            .radiance;
+    for (float& p : image.pixels)
+      p = std::min(1.0f, p * static_cast<float>(views[k].exposure_scale));
+    return image;
+  };
+  common::Mesh mesh = *truth->mesh;
+  mesh.vertex_properties.clear();
+  mesh.normals.clear();  // start from the geometric normals
+  SvbrdfOptions options;
+  options.max_bases = 3;
+  options.max_iterations = 6;
+  auto result = RunSvbrdf(options, mesh, views, *truth->flash, load, {}, {});
+  ASSERT_TRUE(result.ok()) << result.status();
+  for (const auto& [b, rmse] : result->bases_trials)
+    std::printf("B=%d held-out RMSE %.5f\n", b, rmse);
+  for (const auto& h : result->history) {
+    std::printf("iteration %d: train %.5f test %.5f\n", h.iteration, h.train_rmse, h.test_rmse);
+  }
+  EXPECT_EQ(result->test.size(), 1u);
+  ASSERT_EQ(result->materials.bases.size(), 2u);
+  // Match the two bases by albedo and compare.
+  const auto& t = truth->materials->bases;
+  const auto& r = result->materials.bases;
+  const bool swap =
+      (r[0].diffuse - t[0].diffuse).abs().sum() > (r[0].diffuse - t[1].diffuse).abs().sum();
+  for (int b = 0; b < 2; ++b) {
+    const auto& fitted = r[swap ? 1 - b : b];
+    for (int c = 0; c < 3; ++c) {
+      std::printf("basis %d channel %d: albedo %.3f, truth %.3f\n", b, c, fitted.diffuse[c],
+                  t[b].diffuse[c]);
+      EXPECT_NEAR(fitted.diffuse[c], t[b].diffuse[c], 0.1) << "basis " << b << " channel " << c;
+    }
+  }
+  ASSERT_GE(result->history.size(), 2u);
+  EXPECT_LT(result->history[1].train_rmse, result->history[0].train_rmse);
+  EXPECT_LE(result->history[result->best_iteration - 1].test_rmse, result->history[0].test_rmse);
+  // B = 1 cannot explain two materials: its held-out error is clearly worse.
+  ASSERT_EQ(result->bases_trials.size(), 3u);
+  EXPECT_GT(result->bases_trials[0].second, 1.5 * result->bases_trials[1].second);
+}
+
+}  // namespace
+}  // namespace svbrdf::worker
