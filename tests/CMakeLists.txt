@@ -1,5 +1,6 @@
 # Cross-process tests and the capture simulator.
 add_subdirectory(synth)
+add_subdirectory(service)  # svbrdf-server + svbrdf CLI on loopback
 add_subdirectory(pipeline)  # svbrdf-worker: simulator -> worker (real COLMAP) -> evaluator
 
 # COLMAP registers every photo of the simulator's small and demo captures.

@@ -79,7 +79,23 @@ absl::StatusOr<UploadResult> Client::UploadPhoto(
     const std::string& job_id, const std::string& path,
     const std::function<void(int64_t, int64_t)>& on_bytes, int64_t chunk_bytes) {
   SVBRDF_ASSIGN_OR_RETURN(auto hashed, HashFile(path));
-  const auto& [sha256, size] = hashed;
+  // ABORTED: the server still holds an earlier, broken stream of this photo; UNAVAILABLE: the
+  // connection dropped. Both resume from the committed offset after a pause.
+  absl::StatusOr<UploadResult> result;
+  for (int attempt = 0; attempt < 6; ++attempt) {
+    if (attempt > 0) std::this_thread::sleep_for(std::chrono::milliseconds(200 << attempt));
+    result = UploadPhotoOnce(job_id, path, hashed.first, hashed.second, on_bytes, chunk_bytes);
+    if (result.ok() || (result.status().code() != absl::StatusCode::kAborted &&
+                        result.status().code() != absl::StatusCode::kUnavailable)) {
+      break;
+    }
+  }
+  return result;
+}
+
+absl::StatusOr<UploadResult> Client::UploadPhotoOnce(
+    const std::string& job_id, const std::string& path, const std::string& sha256, int64_t size,
+    const std::function<void(int64_t, int64_t)>& on_bytes, int64_t chunk_bytes) {
   const std::string name = fs::path(path).filename().string();
   UploadResult result;
 

@@ -63,6 +63,9 @@ class Client {
 
  private:
   std::unique_ptr<grpc::ClientContext> Context(int64_t timeout_s = 60) const;
+  absl::StatusOr<UploadResult> UploadPhotoOnce(
+      const std::string& job_id, const std::string& path, const std::string& sha256, int64_t size,
+      const std::function<void(int64_t, int64_t)>& on_bytes, int64_t chunk_bytes);
 
   std::string token_;
   std::shared_ptr<grpc::Channel> channel_;
