@@ -13,6 +13,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <thread>
 
 #include "client/lib/client.h"
@@ -69,7 +70,7 @@ class ServerProcess {
                                      "--port-file",
                                      port_file,
                                      "--log-level",
-                                     "warn",
+                                     "info",
                                      "--local-workers",
                                      "0"};
     args.insert(args.end(), extra_.begin(), extra_.end());
@@ -244,7 +245,14 @@ TEST_F(ServiceIntegrationTest, FirstStartWritesAnAdminTokenReadableOnlyByItsOwne
   EXPECT_EQ(info->user(), "admin");
   // A restart keeps the same admin token (no second bootstrap).
   const std::string token = server_->admin_token();
+  const auto t0 = std::chrono::steady_clock::now();
   EXPECT_TRUE(WIFEXITED(server_->Kill(SIGTERM)));  // graceful: exits by itself
+  const double shutdown_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // An idle client connection answers the server's GOAWAY ping only when its backup poller runs
+  // (every 5 s in gRPC 1.51), so a graceful stop with an idle client takes up to ~5 s.
+  std::cerr << "graceful shutdown took " << shutdown_s << " s\n";
+  EXPECT_LT(shutdown_s, 10);
   StartServer();
   EXPECT_EQ(server_->admin_token(), token);
   EXPECT_TRUE(client::Client(server_->address(), token).ServerInfo().ok());
