@@ -10,12 +10,14 @@
 #include <unistd.h>
 
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <thread>
 
+#include "absl/strings/str_cat.h"
 #include "client/lib/client.h"
 #include "common/hash/sha256.h"
 #include "svbrdf/v1/reconstruction.grpc.pb.h"
@@ -415,6 +417,65 @@ TEST_F(ServiceIntegrationTest, LostWorkerLeaseRequeuesAndRunsAsAttempt2) {
   std::ifstream in(dir_ / "result" / "model.glb", std::ios::binary);
   const std::string got((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   EXPECT_EQ(got, glb);
+}
+
+TEST_F(ServiceIntegrationTest, TwentyClientsUploadAndWatchAtOnce) {
+  StartServer();
+  constexpr int kClients = 20;
+  std::vector<std::string> tokens;
+  for (int u = 0; u < 4; ++u) tokens.push_back(NewUser("user" + std::to_string(u)));
+  std::atomic<int> errors{0}, succeeded{0}, done_jobs{0};
+  std::vector<std::string> first_errors(kClients);
+
+  // Two fake workers finish whatever is queued.
+  std::vector<std::thread> workers;
+  for (int w = 0; w < 2; ++w) {
+    workers.emplace_back([&] {
+      FakeWorker worker(server_->address(), server_->worker_token());
+      while (done_jobs.load() < kClients) {
+        std::optional<v1::Lease> lease = worker.Acquire(300);
+        if (!lease) continue;
+        if (!worker.Heartbeat(*lease, 0.5).ok() ||
+            !worker.Artifact(*lease, "model.glb", Bytes(100'000, 1)).ok() ||
+            !worker.Complete(*lease).ok()) {
+          ++errors;
+        }
+        ++done_jobs;
+      }
+    });
+  }
+  std::vector<std::thread> clients;
+  for (int c = 0; c < kClients; ++c) {
+    clients.emplace_back([&, c] {
+      client::Client client(server_->address(), tokens[c % tokens.size()]);
+      auto fail = [&](const absl::Status& s) {
+        ++errors;
+        first_errors[c] = s.ToString();
+      };
+      auto job = client.CreateJob("load-" + std::to_string(c), {});
+      if (!job.ok()) return fail(job.status());
+      for (int p = 0; p < 3; ++p) {
+        const std::string path =
+            WriteFile(dir_ / absl::StrCat("c", c, "_", p, ".jpg"), Bytes(200'000, 1000 * c + p));
+        auto uploaded = client.UploadPhoto(job->job_id(), path);
+        if (!uploaded.ok()) return fail(uploaded.status());
+      }
+      auto committed = client.CommitJob(job->job_id());
+      if (!committed.ok()) return fail(committed.status());
+      v1::JobState final_state = v1::JOB_STATE_UNSPECIFIED;
+      auto watched = client.Watch(job->job_id(), 0, [&](const v1::JobEvent& e) {
+        if (e.has_state_change()) final_state = e.state_change().to();
+        return true;
+      });
+      if (!watched.ok()) return fail(watched.status());
+      if (final_state == v1::SUCCEEDED) ++succeeded;
+    });
+  }
+  for (auto& t : clients) t.join();
+  for (auto& t : workers) t.join();
+  for (const std::string& e : first_errors) EXPECT_TRUE(e.empty()) << e;
+  EXPECT_EQ(errors.load(), 0);
+  EXPECT_EQ(succeeded.load(), kClients);
 }
 
 // Runs the CLI; returns its exit code and stdout.
