@@ -24,7 +24,8 @@ class Sha256 {
   std::string FinalHex();
 
  private:
-  void Block(const uint8_t* block);
+  // Compresses `count` consecutive 64-byte blocks (SHA-NI instructions when the CPU has them).
+  void Blocks(const uint8_t* blocks, size_t count);
 
   std::array<uint32_t, 8> state_;
   std::array<uint8_t, 64> buffer_;
@@ -34,6 +35,11 @@ class Sha256 {
 
 // 64 lowercase hex digits of the SHA-256 of `data`.
 std::string Sha256Hex(std::string_view data);
+
+// True when this CPU's SHA extensions (SHA-NI) are used.
+bool Sha256UsesShaNi();
+// Tests only (not thread-safe): false forces the portable code, true restores SHA-NI if present.
+void Sha256UseShaNiForTesting(bool enabled);
 
 // Lowercase hex of `digest`.
 std::string ToHex(const Sha256::Digest& digest);

@@ -47,6 +47,22 @@ TEST(Sha256Test, IncrementalEqualsOneShotForEverySplit) {
   }
 }
 
+// The SHA-NI path (when the CPU has it) and the portable path agree on messages of every
+// length around the block boundaries and on a long one.
+TEST(Sha256Test, ShaNiAndPortablePathsAgree) {
+  if (!Sha256UsesShaNi()) GTEST_SKIP() << "this CPU has no SHA extensions";
+  std::string data;
+  for (int i = 0; i < 5000; ++i) data.push_back(static_cast<char>((i * 131) ^ (i >> 3)));
+  for (size_t n : {0, 1, 55, 56, 63, 64, 65, 127, 128, 129, 1000, 5000}) {
+    const std::string_view part = std::string_view(data).substr(0, n);
+    const std::string fast = Sha256Hex(part);
+    Sha256UseShaNiForTesting(false);
+    const std::string portable = Sha256Hex(part);
+    Sha256UseShaNiForTesting(true);
+    EXPECT_EQ(fast, portable) << "length " << n;
+  }
+}
+
 TEST(Sha256Test, IsSha256Hex) {
   EXPECT_TRUE(IsSha256Hex(Sha256Hex("x")));
   EXPECT_FALSE(IsSha256Hex("abc"));

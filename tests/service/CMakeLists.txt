@@ -7,3 +7,25 @@ target_compile_definitions(service_integration_test PRIVATE
                            SVBRDF_SERVER_BIN="$<TARGET_FILE:svbrdf-server>"
                            SVBRDF_CLI_BIN="$<TARGET_FILE:svbrdf>")
 add_dependencies(service_integration_test svbrdf-server svbrdf)
+
+# upload_benchmark: UploadPhoto throughput vs a raw gRPC stream of the same bytes (not a test;
+# run build/bin/upload_benchmark).
+set(_bench_gen ${CMAKE_CURRENT_BINARY_DIR}/gen)
+file(MAKE_DIRECTORY ${_bench_gen}/svbrdf/bench)
+find_program(SVBRDF_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
+set(_bench_out ${_bench_gen}/svbrdf/bench/bench_sink.pb.cc ${_bench_gen}/svbrdf/bench/bench_sink.pb.h
+               ${_bench_gen}/svbrdf/bench/bench_sink.grpc.pb.cc
+               ${_bench_gen}/svbrdf/bench/bench_sink.grpc.pb.h)
+add_custom_command(
+  OUTPUT ${_bench_out}
+  COMMAND protobuf::protoc ARGS --proto_path=${CMAKE_CURRENT_SOURCE_DIR}
+          --cpp_out=${_bench_gen}/svbrdf/bench --grpc_out=${_bench_gen}/svbrdf/bench
+          --plugin=protoc-gen-grpc=${SVBRDF_GRPC_CPP_PLUGIN} bench_sink.proto
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_sink.proto
+  COMMENT "protoc bench_sink.proto"
+  VERBATIM)
+add_executable(upload_benchmark upload_benchmark.cc ${_bench_out})
+set_source_files_properties(${_bench_out} PROPERTIES COMPILE_OPTIONS "-w")
+target_include_directories(upload_benchmark SYSTEM PRIVATE ${_bench_gen})
+target_link_libraries(upload_benchmark PRIVATE svbrdf_server_api svbrdf_server_jobs
+                                               svbrdf_server_blobs svbrdf_proto svbrdf_hash)
