@@ -274,6 +274,8 @@ absl::Status MvsOptions::Check() const {
     return bad("max_face_distance_voxels", ">= 0", max_face_distance_voxels);
   if (target_vertices != 0 && target_vertices < 100)
     return bad("target_vertices", "0 or >= 100", target_vertices);
+  if (poisson_num_threads < 1 && poisson_num_threads != -1)
+    return bad("poisson_num_threads", ">= 1 or -1 (all cores)", poisson_num_threads);
   if (!(poisson_timeout_s > 0)) return bad("poisson_timeout_s", "> 0", poisson_timeout_s);
   if (use_colmap_cuda != "auto" && use_colmap_cuda != "on" && use_colmap_cuda != "off")
     return bad("use_colmap_cuda", "\"auto\", \"on\" or \"off\"", "\"" + use_colmap_cuda + "\"");

@@ -47,8 +47,9 @@ struct MvsOptions {
   int mask_erode_px = 1;
 
   // --- Neighbour selection ---
-  // Source views per reference view, the best by co-visibility. Default 8.
-  int num_neighbours = 8;
+  // Source views per reference view, the best by co-visibility. Default 5 (on `small`, 8 gave
+  // geo_mean_dist_rel 0.0038 instead of 0.0041 at 1.6x the time).
+  int num_neighbours = 5;
   // Shared points (or view-angle pairs without points) below this triangulation angle do not
   // count, degrees. Default 2.
   double min_triangulation_angle_deg = 2.0;
@@ -60,12 +61,13 @@ struct MvsOptions {
   int patch_radius_px = 5;
   // Sampling step inside the window, pixels. Default 2 (6x6 samples for radius 5).
   int patch_step_px = 2;
-  // Red-black sweeps (propagation + refinement). Default 6.
-  int iterations = 6;
+  // Red-black sweeps (propagation + refinement). Default 4.
+  int iterations = 4;
   // Aggregated cost: mean over the best this many source views. Default 3.
   int num_best_views = 3;
-  // Random perturbations per pixel and sweep. Default 4.
-  int refinement_steps = 4;
+  // Random perturbation rounds per pixel and sweep (the first tries depth, normal and both; the
+  // others both), each half the size of the previous. Default 3.
+  int refinement_steps = 3;
   // Depth range margin around the sparse points' depths (fraction of the range). Default 0.3.
   double depth_margin = 0.3;
   // Random seed (same seed, same depth maps). Default 1.
@@ -98,6 +100,9 @@ struct MvsOptions {
   double max_face_distance_voxels = 10.0;
   // Vertex count of the final mesh (isotropic remeshing); 0 keeps Poisson's mesh. Default 30000.
   int target_vertices = 30000;
+  // poisson_mesher threads (--PoissonMeshing.num_threads). Its OpenMP threads spin while they
+  // wait: on a shared 2-core box one thread took 5 s of CPU where "all cores" took 43 s. Default 1.
+  int poisson_num_threads = 1;
   // poisson_mesher wall-clock limit, seconds. Default 600.
   double poisson_timeout_s = 600;
 

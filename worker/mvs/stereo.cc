@@ -60,18 +60,6 @@ uint64_t MixSeed(uint64_t a, uint64_t b, uint64_t c, uint64_t d) {
   return rng.Next();
 }
 
-// Bilinear grey sample at continuous pixel coordinates; false outside the pixel-centre hull.
-inline bool SampleGrey(const StereoView& view, double u, double v, double* out) {
-  const double fx = u - 0.5, fy = v - 0.5;
-  if (!(fx >= 0 && fy >= 0 && fx < view.width - 1 && fy < view.height - 1)) return false;
-  const int x0 = static_cast<int>(fx), y0 = static_cast<int>(fy);
-  const double ax = fx - x0, ay = fy - y0;
-  const float* row0 = view.grey.data() + static_cast<size_t>(y0) * view.width + x0;
-  const float* row1 = row0 + view.width;
-  *out = (1 - ay) * ((1 - ax) * row0[0] + ax * row0[1]) + ay * ((1 - ax) * row1[0] + ax * row1[1]);
-  return true;
-}
-
 // Per-reference precomputation of the plane-sweep cost against each source.
 class CostEvaluator {
  public:
@@ -88,10 +76,7 @@ class CostEvaluator {
       rel.Kst = s->K * rel.t;
       rels_.push_back(rel);
     }
-    for (int dy = -params.patch_radius_px; dy <= params.patch_radius_px; dy += params.patch_step_px)
-      for (int dx = -params.patch_radius_px; dx <= params.patch_radius_px;
-           dx += params.patch_step_px)
-        offsets_.push_back({dx, dy});
+    side_ = 2 * params.patch_radius_px / params.patch_step_px + 1;
   }
 
   // Mean of the best num_best per-source costs of plane (depth, normal) at pixel (x, y).
@@ -100,14 +85,25 @@ class CostEvaluator {
     const Eigen::Vector3d point = depth * ray;
     const double dist = normal.dot(point);
     if (!(dist < 0)) return 2.0f;  // plane must face the camera
-    // Reference window values (gathered once, compared against every source).
-    double ref_values[256];
-    const int n = static_cast<int>(offsets_.size());
-    for (int k = 0; k < n; ++k) {
-      const int xx = std::clamp(x + offsets_[k][0], 0, ref_.width - 1);
-      const int yy = std::clamp(y + offsets_[k][1], 0, ref_.height - 1);
-      ref_values[k] = ref_.Grey(xx, yy);
+    // Reference window values (gathered once, compared against every source); a window without
+    // texture matches anything, so it gets the worst cost.
+    float ref_values[31 * 31];
+    const int side = side_;
+    const int n = side * side;
+    const int r = params_.patch_radius_px, st = params_.patch_step_px;
+    float sa = 0, saa = 0;
+    for (int j = 0, k = 0; j < side; ++j) {
+      const int yy = std::clamp(y - r + j * st, 0, ref_.height - 1);
+      for (int i = 0; i < side; ++i, ++k) {
+        const int xx = std::clamp(x - r + i * st, 0, ref_.width - 1);
+        ref_values[k] = ref_.Grey(xx, yy);
+        sa += ref_values[k];
+        saa += ref_values[k] * ref_values[k];
+      }
     }
+    const float mean_a = sa / n;
+    const float var_a = saa / n - mean_a * mean_a;
+    if (var_a < 1e-6f) return 2.0f;
     float costs[64];
     int num_costs = 0;
     const Eigen::Vector3d to_ref = -point;
@@ -120,21 +116,55 @@ class CostEvaluator {
         costs[num_costs++] = 2.0f;
         continue;
       }
-      // H = K_s (R + t n^T / dist) K_r^-1.
-      const Eigen::Matrix3d H = rel.KsR + rel.Kst * (normal.transpose() * ref_.K_inv) / dist;
-      NccAccumulator acc;
+      // H = K_s (R + t n^T / dist) K_r^-1, stepped incrementally over the window.
+      const Eigen::Matrix3f H =
+          (rel.KsR + rel.Kst * (normal.transpose() * ref_.K_inv) / dist).cast<float>();
+      const Eigen::Vector3f q0 = H * Eigen::Vector3f(x + 0.5f - r, y + 0.5f - r, 1.0f);
+      const Eigen::Vector3f dqx = H.col(0) * static_cast<float>(st);
+      const Eigen::Vector3f dqy = H.col(1) * static_cast<float>(st);
+      const StereoView& src = *sources_[s];
+      const float max_x = src.width - 1.0f, max_y = src.height - 1.0f;
+      float sb = 0, sbb = 0, sab = 0;
       bool valid = true;
-      for (int k = 0; k < n; ++k) {
-        const Eigen::Vector3d q =
-            H * Eigen::Vector3d(x + 0.5 + offsets_[k][0], y + 0.5 + offsets_[k][1], 1.0);
-        double value;
-        if (q.z() <= 0 || !SampleGrey(*sources_[s], q.x() / q.z(), q.y() / q.z(), &value)) {
-          valid = false;
-          break;
+      for (int j = 0, k = 0; j < side && valid; ++j) {
+        float qx = q0.x() + j * dqy.x(), qy = q0.y() + j * dqy.y(), qz = q0.z() + j * dqy.z();
+        for (int i = 0; i < side; ++i, ++k) {
+          if (qz <= 0) {
+            valid = false;
+            break;
+          }
+          const float inv = 1.0f / qz;
+          const float fx = qx * inv - 0.5f, fy = qy * inv - 0.5f;
+          if (!(fx >= 0 && fy >= 0 && fx < max_x && fy < max_y)) {
+            valid = false;
+            break;
+          }
+          const int x0 = static_cast<int>(fx), y0 = static_cast<int>(fy);
+          const float ax = fx - x0, ay = fy - y0;
+          const float* row0 = src.grey.data() + static_cast<size_t>(y0) * src.width + x0;
+          const float* row1 = row0 + src.width;
+          const float b = (1 - ay) * ((1 - ax) * row0[0] + ax * row0[1]) +
+                          ay * ((1 - ax) * row1[0] + ax * row1[1]);
+          sb += b;
+          sbb += b * b;
+          sab += ref_values[k] * b;
+          qx += dqx.x();
+          qy += dqx.y();
+          qz += dqx.z();
         }
-        acc.Add(ref_values[k], value);
       }
-      costs[num_costs++] = valid ? static_cast<float>(1.0 - acc.Ncc()) : 2.0f;
+      if (!valid) {
+        costs[num_costs++] = 2.0f;
+        continue;
+      }
+      const float mean_b = sb / n;
+      const float var_b = sbb / n - mean_b * mean_b;
+      if (var_b < 1e-6f) {
+        costs[num_costs++] = 2.0f;
+        continue;
+      }
+      const float ncc = (sab / n - mean_a * mean_b) / std::sqrt(var_a * var_b);
+      costs[num_costs++] = 1.0f - std::clamp(ncc, -1.0f, 1.0f);
     }
     if (num_costs == 0) return 2.0f;
     const int k = std::min(params_.num_best, num_costs);
@@ -158,7 +188,7 @@ class CostEvaluator {
   const std::vector<const StereoView*>& sources_;
   const PatchMatchParams& params_;
   std::vector<Rel> rels_;
-  std::vector<std::array<int, 2>> offsets_;
+  int side_ = 1;  // window samples per axis
   double cos_min_angle_ = 1;
 };
 
@@ -286,10 +316,10 @@ absl::StatusOr<DepthMap> RunPatchMatch(const StereoView& ref,
                                                    " is empty or not positive"));
   }
   if (params.patch_radius_px < 1 || params.patch_step_px < 1 ||
-      (2 * params.patch_radius_px / params.patch_step_px + 1) > 15) {
+      (2 * params.patch_radius_px / params.patch_step_px + 1) > 31) {
     return absl::InvalidArgumentError(
         "PatchMatch window: need radius >= 1, step >= 1 and at most "
-        "15 samples per side");
+        "31 samples per side");
   }
   const CostEvaluator evaluator(ref, sources, params);
   DepthMap map;
@@ -370,9 +400,11 @@ absl::StatusOr<DepthMap> RunPatchMatch(const StereoView& ref,
             const double inv = 1.0 / best_depth + depth_scale * rng.Symmetric();
             if (inv > 0) {
               const double depth = 1.0 / inv;
-              consider(depth, best_normal);
-              consider(best_depth, PerturbNormal(rng, best_normal, ray, angle));
-              if (step == 0) consider(depth, PerturbNormal(rng, best_normal, ray, angle));
+              if (step == 0) {
+                consider(depth, best_normal);
+                consider(best_depth, PerturbNormal(rng, best_normal, ray, angle));
+              }
+              consider(depth, PerturbNormal(rng, best_normal, ray, angle));
             }
             depth_scale *= 0.5;
             angle *= 0.5;

@@ -85,9 +85,9 @@ struct PatchMatchParams {
   double max_depth = 0;
   int patch_radius_px = 5;   // NCC window half size, pixels
   int patch_step_px = 2;     // sample every this many pixels inside the window
-  int iterations = 5;        // red-black sweeps (each: propagation + refinement)
+  int iterations = 4;        // red-black sweeps (each: propagation + refinement)
   int num_best = 3;          // cost = mean of the best num_best source views' costs
-  int refinement_steps = 4;  // random perturbations per pixel per sweep (scale halves each time)
+  int refinement_steps = 3;  // perturbation rounds per pixel per sweep (scale halves each time)
   double min_triangulation_angle_deg = 1.0;  // a source sampling a point at a smaller angle counts
                                              // as invalid for that point
   uint64_t seed = 1;                         // random initialisation and refinement
