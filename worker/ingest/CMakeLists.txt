@@ -1,6 +1,5 @@
 # svbrdf_ingest: checks, orients and groups the uploaded photos; writes COLMAP's 8-bit copies.
-find_package(OpenSSL REQUIRED)  # SHA-256 of the photo bytes (duplicates); libssl-dev comes with gRPC
 svbrdf_library(NAME svbrdf_ingest SOURCES ingest.cc
                DEPS svbrdf_image svbrdf_progress svbrdf_status absl::status absl::statusor
-               PRIVATE_DEPS svbrdf_logging OpenSSL::Crypto absl::strings absl::str_format)
+               PRIVATE_DEPS svbrdf_hash svbrdf_logging absl::strings absl::str_format)
 svbrdf_test(NAME ingest_test SOURCES ingest_test.cc LIBS svbrdf_ingest svbrdf_image)

@@ -1,7 +1,5 @@
 #include "worker/ingest/ingest.h"
 
-#include <openssl/evp.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -16,6 +14,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "common/hash/sha256.h"
 #include "common/logging/logging.h"
 #include "common/status/status_macros.h"
 
@@ -24,28 +23,19 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Hex SHA-256 of the file's bytes, read in 1 MiB chunks.
+// Hex SHA-256 of the file's bytes, read in 1 MiB chunks (the same digest the server's blob store
+// uses for photos).
 absl::StatusOr<std::string> Sha256File(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return absl::NotFoundError(absl::StrCat(path, ": cannot be opened for reading"));
-  EVP_MD_CTX* ctx = EVP_MD_CTX_new();
-  if (ctx == nullptr || EVP_DigestInit_ex(ctx, EVP_sha256(), nullptr) != 1) {
-    EVP_MD_CTX_free(ctx);
-    return absl::InternalError("OpenSSL SHA-256 is unavailable");
-  }
+  common::Sha256 hasher;
   std::vector<char> buffer(1 << 20);
   while (in) {
     in.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
     const std::streamsize got = in.gcount();
-    if (got > 0) EVP_DigestUpdate(ctx, buffer.data(), static_cast<size_t>(got));
+    if (got > 0) hasher.Update(buffer.data(), static_cast<size_t>(got));
   }
-  unsigned char digest[EVP_MAX_MD_SIZE];
-  unsigned int length = 0;
-  EVP_DigestFinal_ex(ctx, digest, &length);
-  EVP_MD_CTX_free(ctx);
-  std::string hex;
-  for (unsigned int i = 0; i < length; ++i) absl::StrAppendFormat(&hex, "%02x", digest[i]);
-  return hex;
+  return hasher.FinalHex();
 }
 
 // Width and height as a PNG's IHDR or a JPEG's SOF marker claims them, read from the first bytes

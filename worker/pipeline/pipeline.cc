@@ -73,7 +73,9 @@ class Driver {
       return absl::PermissionDeniedError(
           absl::StrCat("cannot create the output folder ", out_.string(), ": ", error.message()));
     }
+    // Results of an earlier run in the same folder would mix with this one's.
     fs::remove_all(out_ / "init", error);
+    fs::remove_all(out_ / "sfm" / "images", error);
     fs::remove(report_path_, error);
     SVBRDF_RETURN_IF_ERROR(options_.Check());
     if (!inputs_.mesh_path.empty() && !fs::is_regular_file(inputs_.mesh_path)) {
@@ -100,7 +102,7 @@ class Driver {
     StageReport& stage = report_.Stage(name);
     stage.seconds = meter.Seconds();
     stage.peak_rss_mb = meter.PeakRssMb();
-    if (stage.status.empty() || status.ok() == false) stage.status = status.ok() ? "ok" : "failed";
+    if (stage.status.empty() || !status.ok()) stage.status = status.ok() ? "ok" : "failed";
     if (!status.ok()) {
       if (status.code() == absl::StatusCode::kUnimplemented) stage.status = "not_built";
       stage.error = std::string(status.message());

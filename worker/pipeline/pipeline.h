@@ -9,7 +9,7 @@
 //   OUT/init/         native model directory: sparse/ (cameras as COLMAP text) and, once there is
 //                     a mesh (mvs or --mesh), mesh.ply; no materials yet
 //   OUT/report.json   see report.h; written after every stage and on failure
-// Earlier init/ and report.json in OUT are removed when a run starts.
+// Earlier init/, sfm/images/ and report.json in OUT are removed when a run starts.
 #pragma once
 
 #include <string>
