@@ -21,6 +21,7 @@
 #include "server/blobs/disk_blob_store.h"
 #include "server/jobs/sqlite_job_store.h"
 #include "server/service/service_core.h"
+#include "server/workers/local_worker_pool.h"
 
 namespace svbrdf::server {
 namespace {
@@ -73,6 +74,7 @@ int Run(int argc, char** argv) {
   std::string listen = "127.0.0.1:50051";
   int local_workers = 1;
   std::string port_file;
+  std::string worker_bin;
   std::string log_level = "info";
   double drain_s = 10;
   ServiceLimits limits;
@@ -85,6 +87,8 @@ int Run(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--local-workers", local_workers, "svbrdf-worker processes to run on this host")
       ->capture_default_str();
+  app.add_option("--worker-bin", worker_bin,
+                 "svbrdf-worker for --local-workers (default: next to svbrdf-server)");
   app.add_option("--port-file", port_file, "write the chosen port here once listening");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")
       ->capture_default_str();
@@ -156,13 +160,30 @@ int Run(int argc, char** argv) {
     std::ofstream(tmp) << (*server)->port() << "\n";
     fs::rename(tmp, port_file, ec);
   }
+  // Local workers: `svbrdf-worker serve --server 127.0.0.1:PORT --token-file D/worker.token
+  // --worker-id local-I`, supervised (restarted with backoff), stopped before the server.
+  std::unique_ptr<LocalWorkerPool> pool;
   if (local_workers > 0) {
-    // TODO(issue 5, next session): spawn and supervise `svbrdf-worker serve` processes with
-    // data_dir/worker.token, restarted with backoff.
-    log->warn(
-        "--local-workers {}: spawning local workers is not implemented yet; jobs wait for "
-        "workers that connect with {}/worker.token",
-        local_workers, data_dir);
+    if (worker_bin.empty()) {
+      worker_bin =
+          (fs::read_symlink("/proc/self/exe", ec).parent_path() / "svbrdf-worker").string();
+    }
+    if (!fs::exists(worker_bin)) {
+      log->warn(
+          "--local-workers {}: {} not found; jobs wait for workers that connect with {}/"
+          "worker.token",
+          local_workers, worker_bin, data_dir);
+    } else {
+      LocalWorkerPoolOptions pool_options;
+      pool_options.count = local_workers;
+      pool_options.argv = {worker_bin,     "serve",
+                           "--server",     absl::StrCat("127.0.0.1:", (*server)->port()),
+                           "--token-file", data_dir + "/worker.token",
+                           "--worker-id",  "local-{index}"};
+      pool = std::make_unique<LocalWorkerPool>(pool_options);
+      pool->Start();
+      log->info("started {} local workers ({})", local_workers, worker_bin);
+    }
   }
   log->info("svbrdf-server {} serving on port {} with data in {}", SVBRDF_VERSION,
             (*server)->port(), data_dir);
@@ -171,6 +192,7 @@ int Run(int argc, char** argv) {
   while (::read(g_signal_pipe[0], &signal_byte, 1) < 0 && errno == EINTR) {
   }
   log->info("received {}; shutting down", strsignal(signal_byte));
+  if (pool) pool->Stop();  // workers drain while the server still answers them
   (*server)->Shutdown(std::chrono::milliseconds(static_cast<int64_t>(drain_s * 1000)));
   log->info("stopped");
   return 0;
