@@ -420,6 +420,55 @@ TEST_F(GrpcApiTest, FakeWorkerRunsTheJobAndWatchersSeeEveryEventOnce) {
   EXPECT_DOUBLE_EQ(final_job.job().progress().fraction(), 1.0);
 }
 
+TEST_F(GrpcApiTest, CancelReachesTheWorkerOnItsNextHeartbeat) {
+  const v1::Job job = CreateJob(alice_token_);
+  ASSERT_TRUE(UploadAll(alice_token_, job.job_id(), "a.jpg", Bytes(70'000, 8)).ok());
+  v1::CommitJobRequest commit;
+  commit.set_job_id(job.job_id());
+  v1::Job committed;
+  auto c0 = Ctx(alice_token_);
+  ASSERT_TRUE(api_->CommitJob(c0.get(), commit, &committed).ok());
+  v1::AcquireLeaseRequest lease_request;
+  lease_request.set_worker_id("w");
+  v1::AcquireLeaseResponse lease;
+  auto c1 = Ctx(worker_token_);
+  ASSERT_TRUE(workers_->AcquireLease(c1.get(), lease_request, &lease).ok());
+  ASSERT_TRUE(lease.has_lease());
+
+  v1::CancelJobRequest cancel;
+  cancel.set_job_id(job.job_id());
+  v1::Job cancelled;
+  auto c2 = Ctx(alice_token_);
+  ASSERT_TRUE(api_->CancelJob(c2.get(), cancel, &cancelled).ok());
+  EXPECT_EQ(cancelled.state(), v1::CANCELLED);
+  EXPECT_EQ(cancelled.failure_reason(), "cancelled by alice");
+
+  v1::HeartbeatRequest beat;
+  beat.set_job_id(job.job_id());
+  beat.set_attempt(lease.lease().attempt());
+  v1::HeartbeatResponse reply;
+  auto c3 = Ctx(worker_token_);
+  ASSERT_TRUE(workers_->Heartbeat(c3.get(), beat, &reply).ok());
+  EXPECT_TRUE(reply.cancel());
+  v1::CompleteJobRequest complete;
+  complete.set_job_id(job.job_id());
+  complete.set_attempt(lease.lease().attempt());
+  v1::CompleteJobResponse completed;
+  auto c4 = Ctx(worker_token_);
+  EXPECT_EQ(workers_->CompleteJob(c4.get(), complete, &completed).error_code(),
+            grpc::StatusCode::ABORTED);
+  // Retry queues it again with attempt 2 next.
+  v1::RetryJobRequest retry;
+  retry.set_job_id(job.job_id());
+  v1::Job retried;
+  auto c5 = Ctx(alice_token_);
+  ASSERT_TRUE(api_->RetryJob(c5.get(), retry, &retried).ok());
+  EXPECT_EQ(retried.state(), v1::QUEUED);
+  auto c6 = Ctx(worker_token_);
+  ASSERT_TRUE(workers_->AcquireLease(c6.get(), lease_request, &lease).ok());
+  EXPECT_EQ(lease.lease().attempt(), 2u);
+}
+
 TEST_F(GrpcApiTest, ShutdownEndsWatchersWithUnavailable) {
   const v1::Job job = CreateJob(alice_token_);
   grpc::Status status;
