@@ -22,3 +22,16 @@ add_test(NAME pipeline_two_objects
          COMMAND ${_pipe}/two_objects.sh $<TARGET_FILE:svbrdf-synth> $<TARGET_FILE:svbrdf-worker>
                  ${_pipe}/second_object.json ${_work}/pipeline_two_objects)
 set_tests_properties(pipeline_two_objects PROPERTIES LABELS "integration" TIMEOUT 900)
+
+# The command line: --help, exit codes, config file vs flags, SIGTERM cancels (stand-in colmap;
+# ~10 s).
+add_test(NAME pipeline_cli
+         COMMAND ${_pipe}/cli.sh $<TARGET_FILE:svbrdf-synth> $<TARGET_FILE:svbrdf-worker>
+                 ${_work}/pipeline_cli)
+set_tests_properties(pipeline_cli PROPERTIES LABELS "unit" TIMEOUT 120)
+
+# ingest -> sfm -> mvs on `small`, OUT/init scored against the truth (~10 min).
+add_test(NAME pipeline_mvs_small
+         COMMAND ${_pipe}/mvs_small.sh $<TARGET_FILE:svbrdf-synth> $<TARGET_FILE:svbrdf-worker>
+                 $<TARGET_FILE:svbrdf-eval> ${_work}/pipeline_mvs_small)
+set_tests_properties(pipeline_mvs_small PROPERTIES LABELS "integration;slow" TIMEOUT 2400)
