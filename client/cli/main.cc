@@ -1,7 +1,9 @@
 // svbrdf: command-line client of svbrdf-server.
 //   svbrdf [--server H:P] [--token T | SVBRDF_TOKEN | --token-file F] [--json] COMMAND ...
 //   submit PHOTOS... [--name N] [--wait] [--download DIR]   jobs   status ID   watch ID
-//   cancel ID   retry ID   rm ID   download ID DIR   info
+//   logs ID   cancel ID   retry ID   rm ID   download ID DIR   info
+//   user add NAME [--role user|admin|worker]   user ls   token create USER [--label L]
+//   token revoke TOKEN_ID                                       (admin commands)
 // Exit codes: 0 success; 2 usage; 3 the job FAILED; 4 the job was CANCELLED; 10 + the gRPC code
 // for an RPC error (e.g. 15 NOT_FOUND, 26 UNAUTHENTICATED, 18 RESOURCE_EXHAUSTED).
 #include <unistd.h>
@@ -152,6 +154,27 @@ int Run(int argc, char** argv) {
   download->add_option("job_id", job_id)->required();
   download->add_option("dir", download_dir)->required();
   auto* info = app.add_subcommand("info", "server version, limits, queue");
+  auto* logs = app.add_subcommand("logs", "a job's log lines and state changes, until it ends");
+  logs->add_option("job_id", job_id)->required();
+  auto* user = app.add_subcommand("user", "manage users (admin)");
+  user->require_subcommand(1);
+  std::string user_name;
+  std::string role_name = "user";
+  auto* user_add = user->add_subcommand("add", "create a user");
+  user_add->add_option("name", user_name)->required();
+  user_add->add_option("--role", role_name)
+      ->check(CLI::IsMember({"user", "admin", "worker"}))
+      ->capture_default_str();
+  auto* user_ls = user->add_subcommand("ls", "list users");
+  auto* token_cmd = app.add_subcommand("token", "manage tokens (admin)");
+  token_cmd->require_subcommand(1);
+  std::string label;
+  std::string token_id;
+  auto* token_create = token_cmd->add_subcommand("create", "issue a token (printed once)");
+  token_create->add_option("user", user_name)->required();
+  token_create->add_option("--label", label, "a note, e.g. whose laptop");
+  auto* token_revoke = token_cmd->add_subcommand("revoke", "revoke a token by its id");
+  token_revoke->add_option("token_id", token_id)->required();
 
   try {
     app.parse(argc, argv);
@@ -249,6 +272,50 @@ int Run(int argc, char** argv) {
     return 0;
   }
   if (*watch) return WatchToEnd(client, job_id, json, false);
+  if (*logs) {
+    absl::StatusOr<int64_t> last = client.Watch(job_id, 0, [&](const v1::JobEvent& event) {
+      if (event.has_progress() || event.has_artifact()) return true;
+      std::cout << (json ? EventJson(event).dump() : EventLine(event)) << "\n" << std::flush;
+      return true;
+    });
+    if (!last.ok()) return ExitFor(last.status());
+    return 0;
+  }
+  if (*user_add) {
+    const v1::Role role = role_name == "admin"    ? v1::ADMIN
+                          : role_name == "worker" ? v1::WORKER
+                                                  : v1::USER;
+    auto created = client.CreateUser(user_name, role);
+    if (!created.ok()) return ExitFor(created.status());
+    std::cout << created->name() << "\n";
+    return 0;
+  }
+  if (*user_ls) {
+    auto users = client.ListUsers();
+    if (!users.ok()) return ExitFor(users.status());
+    for (const v1::User& u : *users) {
+      std::cout << u.name() << "\t" << v1::Role_Name(u.role()) << "\n";
+    }
+    return 0;
+  }
+  if (*token_create) {
+    auto issued = client.CreateToken(user_name, label);
+    if (!issued.ok()) return ExitFor(issued.status());
+    if (json) {
+      std::cout
+          << nlohmann::json{{"token", issued->token()}, {"token_id", issued->token_id()}}.dump()
+          << "\n";
+    } else {
+      std::cerr << "token id " << issued->token_id() << " (the token is shown only once)\n";
+      std::cout << issued->token() << "\n";
+    }
+    return 0;
+  }
+  if (*token_revoke) {
+    absl::Status revoked = client.RevokeToken(token_id);
+    if (!revoked.ok()) return ExitFor(revoked);
+    return 0;
+  }
   if (*cancel || *retry) {
     auto job = *cancel ? client.CancelJob(job_id) : client.RetryJob(job_id);
     if (!job.ok()) return ExitFor(job.status());

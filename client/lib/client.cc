@@ -45,6 +45,7 @@ Client::Client(const std::string& address, const std::string& token) : token_(to
   args.SetMaxReceiveMessageSize(4 << 20);
   channel_ = grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args);
   stub_ = v1::Reconstruction::NewStub(channel_);
+  admin_ = v1::Admin::NewStub(channel_);
 }
 
 std::unique_ptr<grpc::ClientContext> Client::Context(int64_t timeout_s) const {
@@ -309,6 +310,42 @@ absl::StatusOr<int> Client::DownloadAll(const std::string& job_id, const std::st
         DownloadArtifact(job_id, artifact, (fs::path(dir) / artifact.name()).string()));
   }
   return static_cast<int>(artifacts.size());
+}
+
+absl::StatusOr<v1::User> Client::CreateUser(const std::string& name, v1::Role role) {
+  v1::CreateUserRequest request;
+  request.set_name(name);
+  request.set_role(role);
+  v1::User user;
+  auto context = Context();
+  SVBRDF_RETURN_IF_ERROR(FromGrpc(admin_->CreateUser(context.get(), request, &user)));
+  return user;
+}
+
+absl::StatusOr<std::vector<v1::User>> Client::ListUsers() {
+  v1::ListUsersResponse response;
+  auto context = Context();
+  SVBRDF_RETURN_IF_ERROR(FromGrpc(admin_->ListUsers(context.get(), {}, &response)));
+  return std::vector<v1::User>(response.users().begin(), response.users().end());
+}
+
+absl::StatusOr<v1::CreateTokenResponse> Client::CreateToken(const std::string& user,
+                                                            const std::string& label) {
+  v1::CreateTokenRequest request;
+  request.set_user(user);
+  request.set_label(label);
+  v1::CreateTokenResponse response;
+  auto context = Context();
+  SVBRDF_RETURN_IF_ERROR(FromGrpc(admin_->CreateToken(context.get(), request, &response)));
+  return response;
+}
+
+absl::Status Client::RevokeToken(const std::string& token_id) {
+  v1::RevokeTokenRequest request;
+  request.set_token_id(token_id);
+  v1::RevokeTokenResponse response;
+  auto context = Context();
+  return FromGrpc(admin_->RevokeToken(context.get(), request, &response));
 }
 
 }  // namespace svbrdf::client

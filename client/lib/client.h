@@ -61,6 +61,13 @@ class Client {
   // Every artifact into `dir` (names are relative paths). Returns how many.
   absl::StatusOr<int> DownloadAll(const std::string& job_id, const std::string& dir);
 
+  // ---- Admin (the caller needs the admin role) ----
+  absl::StatusOr<v1::User> CreateUser(const std::string& name, v1::Role role);
+  absl::StatusOr<std::vector<v1::User>> ListUsers();
+  absl::StatusOr<v1::CreateTokenResponse> CreateToken(const std::string& user,
+                                                      const std::string& label);
+  absl::Status RevokeToken(const std::string& token_id);
+
  private:
   std::unique_ptr<grpc::ClientContext> Context(int64_t timeout_s = 60) const;
   absl::StatusOr<UploadResult> UploadPhotoOnce(
@@ -70,6 +77,7 @@ class Client {
   std::string token_;
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<v1::Reconstruction::Stub> stub_;
+  std::unique_ptr<v1::Admin::Stub> admin_;
 };
 
 // SHA-256 of a file's contents (hex) and its size.

@@ -517,6 +517,17 @@ TEST_F(ServiceIntegrationTest, CliSubmitStatusAndExitCodes) {
   EXPECT_EQ(RunCli({"--server", server_->address(), "--token", alice, "rm", job_id}, &out), 0);
   EXPECT_EQ(RunCli({"--server", server_->address(), "--token", alice, "jobs"}, &out), 0);
   EXPECT_TRUE(out.empty()) << out;
+  // Admin commands: a user and a token from the CLI work; non-admins are refused.
+  const std::string admin = server_->admin_token();
+  EXPECT_EQ(
+      RunCli({"--server", server_->address(), "--token", admin, "user", "add", "carol"}, &out), 0);
+  ASSERT_EQ(
+      RunCli({"--server", server_->address(), "--token", admin, "token", "create", "carol"}, &out),
+      0);
+  const std::string carol = out.substr(0, out.find('\n'));
+  EXPECT_EQ(RunCli({"--server", server_->address(), "--token", carol, "jobs"}, &out), 0);
+  EXPECT_EQ(RunCli({"--server", server_->address(), "--token", carol, "user", "ls"}, &out),
+            10 + 7);  // PERMISSION_DENIED
 }
 
 }  // namespace
