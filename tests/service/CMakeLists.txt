@@ -29,3 +29,11 @@ set_source_files_properties(${_bench_out} PROPERTIES COMPILE_OPTIONS "-w")
 target_include_directories(upload_benchmark SYSTEM PRIVATE ${_bench_gen})
 target_link_libraries(upload_benchmark PRIVATE svbrdf_server_api svbrdf_server_jobs
                                                svbrdf_server_blobs svbrdf_proto svbrdf_hash)
+
+# Interop: a Python client built only from the .proto files (needs Debian's python3-grpcio and
+# python3-protobuf; skipped, exit 77, when they are missing).
+add_test(NAME python_client_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python_client_test.py
+                 $<TARGET_FILE:svbrdf-server> ${PROJECT_SOURCE_DIR}/proto)
+set_tests_properties(python_client_test PROPERTIES LABELS "integration" TIMEOUT 120
+                                                   SKIP_RETURN_CODE 77)
