@@ -13,7 +13,7 @@ for tool in colmap sqlite3; do
   command -v "$tool" >/dev/null || { echo "FAIL: $tool is not on PATH (run deploy/install-deps.sh)"; exit 1; }
 done
 rm -rf "$work" && mkdir -p "$work/known" "$work/tri" "$work/sparse_tri"
-"$synth" --preset "$preset" --out "$work/capture" --log-level warn > "$work/synth.log"
+"$synth" --preset "$preset" --out "$work/capture" --log-level warn > "$work/synth.log" 2>&1
 cap=$work/capture
 
 # SIFT features and matches of the photos (CPU), then triangulation with the true poses.
