@@ -121,6 +121,10 @@ int Run(int argc, char** argv) {
   std::string token;
   std::string token_file;
   bool json = false;
+  std::string tls_ca;
+  app.add_option("--tls-ca", tls_ca,
+                 "PEM root certificates: connect with TLS (e.g. the server's "
+                 "self-signed --tls-cert)");
   app.add_option("--server", server, "host:port of svbrdf-server")->capture_default_str();
   app.add_option("--token", token, "bearer token (default: $SVBRDF_TOKEN)");
   app.add_option("--token-file", token_file, "file holding the token, e.g. DATA_DIR/admin.token");
@@ -196,7 +200,16 @@ int Run(int argc, char** argv) {
     std::cerr << "svbrdf: --download needs --wait\n";
     return kExitUsage;
   }
-  Client client(server, token);
+  std::string tls_ca_pem;
+  if (!tls_ca.empty()) {
+    std::ifstream in(tls_ca);
+    if (!in) {
+      std::cerr << "svbrdf: cannot read --tls-ca " << tls_ca << "\n";
+      return kExitUsage;
+    }
+    tls_ca_pem.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  Client client(server, token, tls_ca_pem);
   const bool tty = !json && isatty(STDERR_FILENO);
 
   if (*submit) {

@@ -40,10 +40,17 @@ absl::StatusOr<std::pair<std::string, int64_t>> HashFile(const std::string& path
   return std::make_pair(hasher.FinalHex(), size);
 }
 
-Client::Client(const std::string& address, const std::string& token) : token_(token) {
+Client::Client(const std::string& address, const std::string& token, const std::string& tls_ca_pem)
+    : token_(token) {
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(4 << 20);
-  channel_ = grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args);
+  std::shared_ptr<grpc::ChannelCredentials> credentials = grpc::InsecureChannelCredentials();
+  if (!tls_ca_pem.empty()) {
+    grpc::SslCredentialsOptions ssl;
+    ssl.pem_root_certs = tls_ca_pem;
+    credentials = grpc::SslCredentials(ssl);
+  }
+  channel_ = grpc::CreateCustomChannel(address, credentials, args);
   stub_ = v1::Reconstruction::NewStub(channel_);
   admin_ = v1::Admin::NewStub(channel_);
 }

@@ -28,8 +28,9 @@ struct UploadResult {
 
 class Client {
  public:
-  // `address` is host:port; `token` the bearer token.
-  Client(const std::string& address, const std::string& token);
+  // `address` is host:port; `token` the bearer token. With `tls_ca_pem` (PEM root certificates,
+  // e.g. the server's self-signed certificate) the channel uses TLS, else plaintext.
+  Client(const std::string& address, const std::string& token, const std::string& tls_ca_pem = "");
 
   absl::StatusOr<v1::ServerInfoResponse> ServerInfo();
   absl::StatusOr<v1::Job> CreateJob(const std::string& name, const v1::PipelineOptions& options,

@@ -5,21 +5,51 @@
 #include <grpcpp/health_check_service_interface.h>
 #include <grpcpp/impl/service_type.h>
 
+#include <fstream>
+#include <sstream>
+
 #include "absl/strings/str_cat.h"
 #include "common/logging/logging.h"
+#include "common/status/status_macros.h"
 #include "server/api/grpc_services.h"
 
 namespace svbrdf::server {
 
+namespace {
+
+absl::StatusOr<std::string> ReadPem(const std::string& path, const char* what) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    return absl::InvalidArgumentError(absl::StrCat("cannot read the TLS ", what, " file ", path));
+  }
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+}  // namespace
+
 absl::StatusOr<std::unique_ptr<GrpcServer>> GrpcServer::Start(ServiceCore* core,
-                                                              const std::string& address) {
+                                                              const GrpcServerOptions& options) {
+  const std::string& address = options.address;
+  std::shared_ptr<grpc::ServerCredentials> credentials = grpc::InsecureServerCredentials();
+  if (!options.tls_cert_file.empty() || !options.tls_key_file.empty()) {
+    if (options.tls_cert_file.empty() || options.tls_key_file.empty()) {
+      return absl::InvalidArgumentError("TLS needs both a certificate and a key file");
+    }
+    SVBRDF_ASSIGN_OR_RETURN(std::string cert, ReadPem(options.tls_cert_file, "certificate"));
+    SVBRDF_ASSIGN_OR_RETURN(std::string key, ReadPem(options.tls_key_file, "key"));
+    grpc::SslServerCredentialsOptions ssl;
+    ssl.pem_key_cert_pairs.push_back({key, cert});
+    credentials = grpc::SslServerCredentials(ssl);
+  }
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   std::unique_ptr<GrpcServer> server(new GrpcServer());
   server->core_ = core;
   server->services_ = MakeGrpcServices(core);
   grpc::ServerBuilder builder;
-  builder.AddListeningPort(address, grpc::InsecureServerCredentials(), &server->port_);
+  builder.AddListeningPort(address, credentials, &server->port_);
   for (auto& service : server->services_) builder.RegisterService(service.get());
   // A chunk is at most 1 MiB; leave room for the other fields.
   builder.SetMaxReceiveMessageSize(2 << 20);

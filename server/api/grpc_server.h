@@ -19,12 +19,27 @@ class Service;
 
 namespace svbrdf::server {
 
+struct GrpcServerOptions {
+  std::string address = "127.0.0.1:50051";  // port 0 picks a free port, see port()
+  // TLS: PEM certificate chain and private key files; both empty = plaintext (loopback, or behind
+  // a TLS-terminating proxy).
+  std::string tls_cert_file;
+  std::string tls_key_file;
+};
+
 class GrpcServer {
  public:
-  // Listens on `address` ("127.0.0.1:50051"; port 0 picks a free port, see port()). Insecure
-  // credentials (TLS options are a later addition). `core` must outlive the server.
+  // `core` must outlive the server. INVALID_ARGUMENT for unreadable TLS files, UNAVAILABLE when
+  // the address cannot be bound.
   static absl::StatusOr<std::unique_ptr<GrpcServer>> Start(ServiceCore* core,
-                                                           const std::string& address);
+                                                           const GrpcServerOptions& options);
+  // Plaintext on `address`.
+  static absl::StatusOr<std::unique_ptr<GrpcServer>> Start(ServiceCore* core,
+                                                           const std::string& address) {
+    GrpcServerOptions options;
+    options.address = address;
+    return Start(core, options);
+  }
   ~GrpcServer();
 
   int port() const { return port_; }

@@ -75,6 +75,7 @@ int Run(int argc, char** argv) {
   int local_workers = 1;
   std::string port_file;
   std::string worker_bin;
+  GrpcServerOptions grpc_options;
   std::string log_level = "info";
   double drain_s = 10;
   ServiceLimits limits;
@@ -87,6 +88,8 @@ int Run(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--local-workers", local_workers, "svbrdf-worker processes to run on this host")
       ->capture_default_str();
+  app.add_option("--tls-cert", grpc_options.tls_cert_file, "PEM certificate chain: serve TLS");
+  app.add_option("--tls-key", grpc_options.tls_key_file, "PEM private key of --tls-cert");
   app.add_option("--worker-bin", worker_bin,
                  "svbrdf-worker for --local-workers (default: next to svbrdf-server)");
   app.add_option("--port-file", port_file, "write the chosen port here once listening");
@@ -150,7 +153,8 @@ int Run(int argc, char** argv) {
     return 1;
   }
   core.Start();
-  auto server = GrpcServer::Start(&core, listen);
+  grpc_options.address = listen;
+  auto server = GrpcServer::Start(&core, grpc_options);
   if (!server.ok()) {
     std::cerr << "svbrdf-server: " << server.status().message() << "\n";
     return 1;

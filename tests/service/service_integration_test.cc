@@ -478,6 +478,25 @@ TEST_F(ServiceIntegrationTest, TwentyClientsUploadAndWatchAtOnce) {
   EXPECT_EQ(succeeded.load(), kClients);
 }
 
+TEST_F(ServiceIntegrationTest, TlsWithASelfSignedCertificate) {
+  const std::string cert = (dir_ / "cert.pem").string();
+  const std::string key = (dir_ / "key.pem").string();
+  const std::string command =
+      "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost "
+      "-addext subjectAltName=IP:127.0.0.1 -keyout " +
+      key + " -out " + cert + " 2>/dev/null";
+  if (std::system(command.c_str()) != 0) GTEST_SKIP() << "openssl cannot make a certificate";
+  StartServer({"--tls-cert", cert, "--tls-key", key});
+  std::ifstream in(cert);
+  const std::string pem((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  client::Client secure(server_->address(), server_->admin_token(), pem);
+  auto info = secure.ServerInfo();
+  ASSERT_TRUE(info.ok()) << info.status();
+  EXPECT_TRUE(info->admin());
+  client::Client plaintext(server_->address(), server_->admin_token());
+  EXPECT_EQ(plaintext.ServerInfo().status().code(), absl::StatusCode::kUnavailable);
+}
+
 // Runs the CLI; returns its exit code and stdout.
 int RunCli(const std::vector<std::string>& args, std::string* out) {
   std::string command = SVBRDF_CLI_BIN;
