@@ -15,6 +15,8 @@ packages=(
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libsqlite3-dev sqlite3
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev python3 python3-numpy
+  # a client in another language (the API interop test): Debian's gRPC for /usr/bin/python3
+  python3-grpcio python3-protobuf
 )
 
 missing=()
