@@ -207,6 +207,12 @@ absl::StatusOr<IngestResult> RunIngest(const IngestOptions& options, const std::
       result.rejected.push_back({name, reason});
     };
 
+    if (name.find_first_of(" \t\r\n") != std::string::npos) {
+      reject(
+          "the file name contains whitespace, which COLMAP's model files cannot hold; rename "
+          "the photo (e.g. replace spaces by _) and upload it again");
+      continue;
+    }
     const uintmax_t bytes = fs::file_size(files[i], error);
     if (error) {
       reject(absl::StrCat("cannot be read (", error.message(), "); upload it again"));

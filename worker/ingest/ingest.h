@@ -3,10 +3,11 @@
 //
 // For every regular file in the photo folder (sorted by name; subfolders and hidden files are
 // ignored) it:
-//   1. rejects 0-byte files, files whose header no image reader accepts (text named .jpg, ...),
-//      headers that claim more than `max_pixels` (decompression bombs: checked with
-//      common::ReadImageHeader BEFORE any pixel is decoded), images smaller than `min_size_px`
-//      on their short side, and exact byte duplicates of an earlier file (SHA-256);
+//   1. rejects names with whitespace (COLMAP's text models cannot hold them), 0-byte files,
+//      headers that claim more than `max_megapixels` (decompression bombs: checked from the
+//      PNG/JPEG header bytes and common::ReadImageHeader BEFORE any pixel is decoded), files
+//      whose header no image reader accepts (text named .jpg, ...), images smaller than
+//      `min_size_px` on their short side, and exact byte duplicates of an earlier file (SHA-256);
 //   2. decodes the pixels (one photo at a time: at most one full-resolution float image is held,
 //      so 100 photos of 12 MP need ~150 MB, not 15 GB), applies the EXIF orientation, measures
 //      the saturated fraction, and rejects files whose pixels cannot be decoded (truncated);

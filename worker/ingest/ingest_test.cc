@@ -91,16 +91,18 @@ TEST_F(IngestTest, RejectsBadFilesWithReasonsAndKeepsGoodOnes) {
   WriteJpeg("tiny.jpg", 150, 150, 100);
   fs::copy_file(Photo("good_3.jpg"), Photo("good_3_copy.jpg"));
   std::ofstream(Photo(".hidden.jpg")) << "ignored";
+  WriteJpeg("with space.jpg", 320, 240, 200);
 
   IngestOptions options;
   absl::StatusOr<IngestResult> result =
       RunIngest(options, (root_ / "photos").string(), Images(), {}, {});
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_EQ(result->photos.size(), 8u);
-  EXPECT_EQ(result->files_seen, 13);
+  EXPECT_EQ(result->files_seen, 14);
   std::map<std::string, std::string> reasons;
   for (const RejectedPhoto& r : result->rejected) reasons[r.name] = r.reason;
-  ASSERT_EQ(reasons.size(), 5u);
+  ASSERT_EQ(reasons.size(), 6u);
+  EXPECT_NE(reasons["with space.jpg"].find("whitespace"), std::string::npos);
   EXPECT_NE(reasons["empty.jpg"].find("0 bytes"), std::string::npos) << reasons["empty.jpg"];
   EXPECT_NE(reasons["notes.jpg"].find("not a readable image"), std::string::npos)
       << reasons["notes.jpg"];
