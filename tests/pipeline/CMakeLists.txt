@@ -3,11 +3,16 @@
 set(_pipe ${CMAKE_CURRENT_SOURCE_DIR})
 set(_work ${CMAKE_BINARY_DIR}/test-work)
 
-# All 30 photos of `small` registered, camera_center_err_rel <= 0.005 (~70 s).
-add_test(NAME pipeline_sfm_small
-         COMMAND ${_pipe}/sfm_small.sh $<TARGET_FILE:svbrdf-synth> $<TARGET_FILE:svbrdf-worker>
-                 $<TARGET_FILE:svbrdf-eval> ${_work}/pipeline_sfm_small)
+# All photos registered, camera_center_err_rel <= 0.005: small (30 photos, ~70 s) and demo (40
+# photos at 640x480, ~4 min idle, ~10 min on a loaded machine).
+foreach(_preset small demo)
+  add_test(NAME pipeline_sfm_${_preset}
+           COMMAND ${_pipe}/sfm_registers_all.sh $<TARGET_FILE:svbrdf-synth>
+                   $<TARGET_FILE:svbrdf-worker> $<TARGET_FILE:svbrdf-eval> ${_preset}
+                   ${_work}/pipeline_sfm_${_preset})
+endforeach()
 set_tests_properties(pipeline_sfm_small PROPERTIES LABELS "integration" TIMEOUT 900)
+set_tests_properties(pipeline_sfm_demo PROPERTIES LABELS "integration;slow" TIMEOUT 2400)
 
 # Bad input, one test each (label integration: they run the real COLMAP).
 add_test(NAME pipeline_bad_files
