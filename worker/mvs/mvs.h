@@ -84,8 +84,9 @@ struct MvsOptions {
   double max_relative_depth = 0.01;
   // Normal angle difference allowed for agreement, degrees. Default 30.
   double max_normal_angle_deg = 30.0;
-  // Fusion voxel, in multiples of the median pixel footprint (depth / focal). Default 1.
-  double fusion_voxel_px = 1.0;
+  // Fusion voxel, in multiples of the median pixel footprint (depth / focal). Default 2: on
+  // `small`, 1 gave 3.4x the points and twice the Poisson time for the same geo_mean_dist_rel.
+  double fusion_voxel_px = 2.0;
   // Fewer fused points than this is an error ("not enough texture/overlap"). Default 500.
   int min_points = 500;
 

@@ -60,6 +60,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--min-consistent", options.min_consistent_views, "agreeing views for fusion")
       ->capture_default_str();
+  app.add_option("--fusion-voxel", options.fusion_voxel_px, "fusion voxel, pixel footprints")
+      ->capture_default_str();
   app.add_option("--max-cost", options.max_cost, "max 1 - NCC")->capture_default_str();
   app.add_option("--use-colmap-cuda", options.use_colmap_cuda, "auto, on or off")
       ->capture_default_str();
