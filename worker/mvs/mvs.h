@@ -4,9 +4,11 @@
 //
 //   1. per registered photo, an undistorted grey view at reduced resolution with a foreground mask
 //      (flash photos have a near-black background, which carries no texture);
-//   2. per reference view, neighbour views from SfM co-visibility (shared 3D points, preferring
-//      triangulation angles of 5-30 degrees), or from the camera layout when the model has no
-//      points (known poses, `--cameras`);
+//   2. per reference view, neighbour views from SfM co-visibility (shared 3D points, each weighted
+//      by its triangulation angle: 0 below min_triangulation_angle_deg, rising to full weight at
+//      10 degrees), with a small camera-layout term (peak at 15 degrees around the aim point)
+//      that ranks views sharing no points, e.g. known poses without points (`--cameras`);
+//      depth ranges from the points seen in the view, else from the silhouettes;
 //   3. PatchMatch stereo (random init in the view's depth range, red-black propagation of planes,
 //      random refinement of depth and normal; NCC over a window, mean of the best K neighbours);
 //   4. geometric consistency filtering across views and fusion into an oriented point cloud,
@@ -140,7 +142,12 @@ struct MvsResult {
 // "[i/n] depth map of IMG_0012.jpg", then fusion and meshing. Errors: InvalidArgument for bad
 // options or input (no model, fewer than 2 usable images, size mismatch), FailedPrecondition with
 // what to do when the photos give too few consistent points or Poisson yields an empty mesh,
-// Cancelled on cancel, Internal/Unavailable when colmap cannot run.
+// Cancelled on cancel, DeadlineExceeded on the Poisson timeout, Internal when colmap fails (with
+// its last output lines), RunSubprocess's error when colmap cannot be started.
+//
+// Measured (2 shared cores, true cameras): `small` (30 photos, 320x240) geo_mean_dist_rel 0.0041
+// vs 0.0082 for MeshFromSparsePoints, ~2.3 s per depth map; `demo` (40 photos, 640x480 shrunk
+// to 480x360) 0.0032 vs 0.0074, ~4 s per depth map, 116k fused points.
 absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& input,
                                  const std::string& workspace_dir, const common::Progress& progress,
                                  const common::CancelToken& cancel);
