@@ -12,3 +12,4 @@ add_test(NAME colmap_registers_demo
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sfm/colmap_registers_all.sh $<TARGET_FILE:svbrdf-synth>
                  demo ${CMAKE_BINARY_DIR}/test-work/colmap_demo)
 set_tests_properties(colmap_registers_demo PROPERTIES LABELS "integration;slow" TIMEOUT 1800)
+add_subdirectory(mvs)  # the mvs stage on small with the true cameras
