@@ -12,23 +12,14 @@
 #include "server/api/grpc_server.h"
 #include "server/blobs/memory_blob_store.h"
 #include "server/jobs/memory_job_store.h"
+#include "server/testing/random_bytes.h"
 #include "svbrdf/v1/reconstruction.grpc.pb.h"
 #include "svbrdf/v1/worker.grpc.pb.h"
 
 namespace svbrdf::server {
 namespace {
 
-std::string Bytes(size_t n, int seed) {
-  std::string data(n, '\0');
-  uint32_t x = 2463534242u + static_cast<uint32_t>(seed);
-  for (char& c : data) {
-    x ^= x << 13;
-    x ^= x >> 17;
-    x ^= x << 5;
-    c = static_cast<char>(x);
-  }
-  return data;
-}
+std::string Bytes(size_t n, int seed) { return server::test_support::RandomBytes(n, seed); }
 
 class GrpcApiTest : public testing::Test {
  protected:

@@ -9,6 +9,7 @@
 #include "common/hash/sha256.h"
 #include "server/blobs/disk_blob_store.h"
 #include "server/blobs/memory_blob_store.h"
+#include "server/testing/random_bytes.h"
 
 namespace svbrdf::server {
 namespace {
@@ -24,17 +25,7 @@ std::string TempRoot() {
   return dir.string();
 }
 
-std::string Bytes(size_t n, int seed) {
-  std::string data(n, '\0');
-  uint32_t x = 2463534242u + static_cast<uint32_t>(seed);
-  for (char& c : data) {
-    x ^= x << 13;
-    x ^= x >> 17;
-    x ^= x << 5;
-    c = static_cast<char>(x);
-  }
-  return data;
-}
+std::string Bytes(size_t n, int seed) { return server::test_support::RandomBytes(n, seed); }
 
 struct MemoryFactory {
   static std::unique_ptr<BlobStore> Make() { return std::make_unique<MemoryBlobStore>(); }

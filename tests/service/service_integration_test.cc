@@ -20,6 +20,7 @@
 #include "absl/strings/str_cat.h"
 #include "client/lib/client.h"
 #include "common/hash/sha256.h"
+#include "server/testing/random_bytes.h"
 #include "svbrdf/v1/reconstruction.grpc.pb.h"
 #include "svbrdf/v1/worker.grpc.pb.h"
 
@@ -36,17 +37,7 @@ std::string ReadFirstLine(const std::string& path) {
   return line;
 }
 
-std::string Bytes(size_t n, int seed) {
-  std::string data(n, '\0');
-  uint32_t x = 2463534242u + static_cast<uint32_t>(seed);
-  for (char& c : data) {
-    x ^= x << 13;
-    x ^= x >> 17;
-    x ^= x << 5;
-    c = static_cast<char>(x);
-  }
-  return data;
-}
+std::string Bytes(size_t n, int seed) { return server::test_support::RandomBytes(n, seed); }
 
 std::string WriteFile(const fs::path& path, const std::string& data) {
   std::ofstream(path, std::ios::binary) << data;
