@@ -300,11 +300,12 @@ absl::StatusOr<common::Mesh> MeshPointCloud(
                   absl::StrCat("screened Poisson on ", points.size(), " points (depth ",
                                options.poisson_depth, ", trim ", options.poisson_trim, ")"));
   common::SubprocessOptions sub;
-  sub.argv = {options.colmap,           "poisson_mesher",
-              "--input_path",           ply_path,
-              "--output_path",          meshed,
+  sub.argv = {options.colmap, "poisson_mesher", "--input_path", ply_path, "--output_path", meshed,
               "--PoissonMeshing.depth", std::to_string(options.poisson_depth),
-              "--PoissonMeshing.trim",  absl::StrFormat("%g", options.poisson_trim)};
+              "--PoissonMeshing.trim", absl::StrFormat("%g", options.poisson_trim),
+              // Unset, colmap takes every core and its spinning OpenMP threads starve on a
+              // shared box: a CI run with another test busy timed out at 600 s.
+              "--PoissonMeshing.num_threads", std::to_string(options.poisson_num_threads)};
   sub.timeout_s = options.poisson_timeout_s;
   sub.cancel = cancel;
   sub.log_path = (std::filesystem::path(workspace_dir) / "poisson.log").string();

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 
 namespace svbrdf::worker {
 namespace {
@@ -33,6 +35,38 @@ TEST(MeshPointCloudTest, AnEmptyCloudIsAnErrorAndNeverReachesColmap) {
   EXPECT_EQ(mesh.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_NE(mesh.status().message().find("no points"), std::string::npos);
   EXPECT_FALSE(std::filesystem::exists(dir + "/fused.ply"));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(MeshPointCloudTest, PassesThreadsDepthAndTrimToColmap) {
+  // Without --PoissonMeshing.num_threads colmap takes every core, and its spinning OpenMP threads
+  // starved on a busy 2-core box (600 s timeout). A fake colmap records its arguments.
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / "mvs_test_poisson_args";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const std::string fake = (dir / "colmap").string();
+  {
+    std::ofstream script(fake);
+    script << "#!/bin/sh\necho \"$@\" > " << (dir / "args.txt").string() << "\nexit 3\n";
+  }
+  std::filesystem::permissions(fake, std::filesystem::perms::owner_all);
+  MvsOptions options;
+  options.colmap = fake;
+  options.poisson_num_threads = 1;
+  options.poisson_depth = 7;
+  std::vector<FusedPoint> points(1);
+  absl::StatusOr<common::Mesh> mesh =
+      MeshPointCloud(options, points, 0.01, (dir / "fused.ply").string(), dir.string(),
+                     common::Progress(), nullptr, nullptr);
+  EXPECT_EQ(mesh.status().code(), absl::StatusCode::kInternal);
+  EXPECT_NE(mesh.status().message().find("exit 3"), std::string::npos) << mesh.status();
+  std::ifstream in(dir / "args.txt");
+  std::stringstream args;
+  args << in.rdbuf();
+  EXPECT_NE(args.str().find("--PoissonMeshing.num_threads 1"), std::string::npos) << args.str();
+  EXPECT_NE(args.str().find("--PoissonMeshing.depth 7"), std::string::npos) << args.str();
+  EXPECT_NE(args.str().find("--PoissonMeshing.trim 5"), std::string::npos) << args.str();
   std::filesystem::remove_all(dir);
 }
 
