@@ -1,7 +1,7 @@
 // svbrdf-worker: the reconstruction pipeline's worker process.
 //
 //   svbrdf-worker run --photos DIR --out DIR [--config FILE] [--cameras COLMAP_TEXT_DIR]
-//                     [--mesh PLY] [--stop-after ingest|sfm|mvs|svbrdf] [--<stage>.<option> V]
+//                     [--mesh PLY] [--flash FLASH_JSON] [--stop-after ingest|sfm|mvs|svbrdf] [--<stage>.<option> V]
 //
 // `run` runs the pipeline standalone on a photo folder (worker/pipeline/pipeline.h describes
 // OUT). Every stage option can be set in the JSON config file or on the command line (the
@@ -136,6 +136,9 @@ int main(int argc, char** argv) {
   run->add_option("--cameras", inputs.cameras_dir,
                   "COLMAP text model of known cameras: skips SfM (image names = photo names)");
   run->add_option("--mesh", inputs.mesh_path, "PLY mesh to use as the initial geometry: skips mvs");
+  run->add_option("--flash", inputs.flash_path,
+                  "flash.json calibration (position in the camera frame, intensity); without it "
+                  "the flash is at the lens with unit intensity");
   run->add_option("--stop-after", stop_after, "last stage to run: ingest, sfm, mvs or svbrdf")
       ->capture_default_str();
   run->add_option("--log-level", log_level, "trace, debug, info, warn, error or off")
