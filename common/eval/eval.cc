@@ -17,6 +17,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "common/eval/geometry.h"
+#include "common/raytrace/raytrace.h"
 #include "common/render/render.h"
 #include "common/status/status_macros.h"
 
@@ -78,6 +79,41 @@ double Quantile(std::vector<double>* values, double q) {
 double Mean(const std::vector<double>& v) {
   if (v.empty()) return 0;
   return std::accumulate(v.begin(), v.end(), 0.0) / v.size();
+}
+
+// 1 where at least `min_views` of `views` see the sample point: inside the image, in front of
+// the camera, facing it at a cosine above `min_cos` (interpolated shading normal) and with an
+// unoccluded segment to the camera centre.
+absl::StatusOr<std::vector<uint8_t>> SeenSamples(const Mesh& mesh,
+                                                 const std::vector<SurfaceSample>& samples,
+                                                 const std::vector<View>& views, int min_views,
+                                                 double min_cos) {
+  SVBRDF_ASSIGN_OR_RETURN(std::unique_ptr<RayScene> scene, RayScene::Create({&mesh}));
+  const float epsilon = scene->OffsetEpsilon();
+  std::vector<uint8_t> seen(samples.size(), 0);
+  tbb::parallel_for(size_t{0}, samples.size(), [&](size_t i) {
+    const SurfaceSample& at = samples[i];
+    const Eigen::Vector3d normal = InterpolateNormal(mesh, mesh.normals, at);
+    int count = 0;
+    for (const View& view : views) {
+      const Eigen::Vector3d center = view.CenterInWorld();
+      const Eigen::Vector3d to_camera = center - at.point;
+      if (normal.dot(to_camera.normalized()) <= min_cos) continue;
+      const Eigen::Vector3d in_cam = view.cam_from_world * at.point;
+      if (in_cam.z() <= 0) continue;
+      const Eigen::Vector2d pixel = view.camera.ImageFromCam(in_cam);
+      if (!(pixel.x() >= 0 && pixel.y() >= 0 && pixel.x() < view.camera.width &&
+            pixel.y() < view.camera.height)) {
+        continue;
+      }
+      const Ray ray =
+          SegmentRay(at.point.cast<float>(), normal.cast<float>(), center.cast<float>(), epsilon);
+      if (scene->Occluded(ray)) continue;
+      if (++count >= min_views) break;
+    }
+    seen[i] = count >= min_views;
+  });
+  return seen;
 }
 
 // Albedo sum_b w_b rho_d,b at a surface sample.
@@ -256,6 +292,9 @@ absl::Status EvalOptions::Check() const {
         absl::StrCat("EvalOptions.", field, " must be ", need, ", got ", got));
   };
   if (samples < 100) return bad("samples", ">= 100", samples);
+  if (min_seen_views < 1) return bad("min_seen_views", ">= 1", min_seen_views);
+  if (!(min_seen_cos >= 0 && min_seen_cos < 1))
+    return bad("min_seen_cos", "in [0, 1)", min_seen_cos);
   if (max_views < 1) return bad("max_views", ">= 1", max_views);
   if (env_views < 0) return bad("env_views", ">= 0", env_views);
   if (supersampling < 1 || supersampling > 8)
@@ -409,7 +448,19 @@ absl::StatusOr<EvalReport> Evaluate(const NativeModel& truth, const NativeModel&
     });
     std::vector<double> distances;
     distances.reserve(nt + nr);
-    std::vector<double> angles_deg;
+    // Materials and shading normals only count where the truth's photos saw the surface.
+    SVBRDF_ASSIGN_OR_RETURN(const std::vector<uint8_t> seen,
+                            SeenSamples(*truth_mesh, truth_samples, truth_views,
+                                        options.min_seen_views, options.min_seen_cos));
+    const size_t num_seen = std::count(seen.begin(), seen.end(), uint8_t{1});
+    report.seen_fraction = static_cast<double>(num_seen) / std::max<size_t>(1, nt);
+    if (num_seen == 0) {
+      report.warnings.push_back(
+          "no truth sample is seen by enough truth cameras: material and normal figures use "
+          "every sample");
+    }
+    const auto counts = [&](size_t i) { return num_seen == 0 || seen[i]; };
+    std::vector<double> angles_deg, angles_deg_all;
     angles_deg.reserve(nt);
     for (size_t i = 0; i < nt; ++i) {
       distances.push_back(truth_to_result[i].distance);
@@ -418,7 +469,9 @@ absl::StatusOr<EvalReport> Evaluate(const NativeModel& truth, const NativeModel&
       const Eigen::Vector3d n_r =
           InterpolateNormal(*result_mesh, result_mesh->normals, truth_to_result[i].sample);
       // atan2 keeps precision for tiny angles (acos of a dot near 1 does not).
-      angles_deg.push_back(std::atan2(n_t.cross(n_r).norm(), n_t.dot(n_r)) * kDegPerRad);
+      const double angle = std::atan2(n_t.cross(n_r).norm(), n_t.dot(n_r)) * kDegPerRad;
+      angles_deg_all.push_back(angle);
+      if (counts(i)) angles_deg.push_back(angle);
       report.closest_point_uncertified += !truth_to_result[i].certified;
     }
     for (size_t i = 0; i < nr; ++i) {
@@ -429,6 +482,7 @@ absl::StatusOr<EvalReport> Evaluate(const NativeModel& truth, const NativeModel&
     report.geo_p95_dist_rel = Quantile(&distances, 0.95) / diagonal;
     report.normal_err_deg_mean = Mean(angles_deg);
     report.normal_err_deg_median = Quantile(&angles_deg, 0.5);
+    report.normal_err_deg_mean_all = Mean(angles_deg_all);
     if (report.closest_point_uncertified > 0) {
       report.warnings.push_back(
           absl::StrCat(report.closest_point_uncertified,
@@ -447,6 +501,7 @@ absl::StatusOr<EvalReport> Evaluate(const NativeModel& truth, const NativeModel&
       for (size_t i = 0; i < nt; ++i) {
         albedo_t[i] = AlbedoAt(*truth_mesh, wt, mt, truth_samples[i]);
         albedo_r[i] = AlbedoAt(*result_mesh, wr, mr, truth_to_result[i].sample);
+        if (!counts(i)) continue;
         sum_rt += albedo_r[i] * albedo_t[i];
         sum_rr += albedo_r[i] * albedo_r[i];
         sum_sq += (albedo_r[i] - albedo_t[i]).square().sum();
@@ -460,12 +515,16 @@ absl::StatusOr<EvalReport> Evaluate(const NativeModel& truth, const NativeModel&
               absl::StrCat("result albedo is 0 in channel ", c, "; its scale is left at 1"));
         }
       }
-      double sum_sq_scaled = 0;
+      double sum_sq_scaled = 0, sum_sq_scaled_all = 0;
       for (size_t i = 0; i < nt; ++i) {
-        sum_sq_scaled += (scale * albedo_r[i] - albedo_t[i]).square().sum();
+        const double e = (scale * albedo_r[i] - albedo_t[i]).square().sum();
+        sum_sq_scaled_all += e;
+        if (counts(i)) sum_sq_scaled += e;
       }
-      report.albedo_rmse = std::sqrt(sum_sq / (3.0 * nt));
-      report.albedo_rmse_scaled = std::sqrt(sum_sq_scaled / (3.0 * nt));
+      const size_t n_counted = num_seen == 0 ? nt : num_seen;
+      report.albedo_rmse = std::sqrt(sum_sq / (3.0 * n_counted));
+      report.albedo_rmse_scaled = std::sqrt(sum_sq_scaled / (3.0 * n_counted));
+      report.albedo_rmse_scaled_all = std::sqrt(sum_sq_scaled_all / (3.0 * nt));
       report.albedo_scale = scale;
 
       // Lobes: both tables on a common theta_h grid, R's scaled like its albedo.
@@ -717,6 +776,9 @@ std::string ReportToJson(const EvalReport& r) {
   j["closest_point_uncertified"] = r.closest_point_uncertified;
   j["albedo_rmse"] = OptionalJson(r.albedo_rmse);
   j["albedo_rmse_scaled"] = OptionalJson(r.albedo_rmse_scaled);
+  j["albedo_rmse_scaled_all"] = OptionalJson(r.albedo_rmse_scaled_all);
+  j["normal_err_deg_mean_all"] = OptionalJson(r.normal_err_deg_mean_all);
+  j["seen_fraction"] = OptionalJson(r.seen_fraction);
   j["albedo_scale"] =
       r.albedo_scale
           ? json::array({(*r.albedo_scale)[0], (*r.albedo_scale)[1], (*r.albedo_scale)[2]})
@@ -755,12 +817,15 @@ std::string ReportToTable(const EvalReport& r) {
   row("geo_p95_dist_rel", g(r.geo_p95_dist_rel, 4));
   row("normal_err_deg_mean", g(r.normal_err_deg_mean, 4), "degrees");
   row("normal_err_deg_median", g(r.normal_err_deg_median, 4), "degrees");
+  row("normal_err_deg_mean_all", g(r.normal_err_deg_mean_all, 4), "degrees, unseen parts too");
+  row("seen_fraction", g(r.seen_fraction, 4), "of the truth surface, by the truth cameras");
   absl::StrAppend(&out, "Materials\n");
   row("albedo_rmse", g(r.albedo_rmse, 4), "linear");
   row("albedo_rmse_scaled", g(r.albedo_rmse_scaled, 4),
       r.albedo_scale ? absl::StrFormat("after RGB scale (%.4g, %.4g, %.4g)", (*r.albedo_scale)[0],
                                        (*r.albedo_scale)[1], (*r.albedo_scale)[2])
                      : "");
+  row("albedo_rmse_scaled_all", g(r.albedo_rmse_scaled_all, 4), "unseen parts too");
   row("bases truth / result",
       absl::StrCat(r.bases_truth, " / ", r.bases_result ? absl::StrCat(*r.bases_result) : "n/a"));
   row("lobe_err_rel", g(r.lobe_err_rel, 4), "theta_h in the compared range");

@@ -8,7 +8,8 @@
 //   geometry    symmetric point-to-surface distances between area-uniform samples and the other
 //               mesh, and shading-normal angles, relative to T's bounding-box diagonal.
 //   materials   albedo sum_b w_b rho_d,b at sample points, raw and after the best per-channel
-//               scale (the flash calibration kappa is unknown up to an RGB constant, section 6);
+//               scale (the flash calibration kappa is unknown up to an RGB constant, section 6),
+//               where T's cameras saw the surface (seen_fraction; *_all figures everywhere);
 //               bases matched one to one and their specular tables compared over theta_h.
 //   relighting  PSNR of renders of T and of aligned R from T's cameras: co-located flash on
 //               held-out photos, a point light off the camera, and a procedural sky.
@@ -54,6 +55,12 @@ struct EvalOptions {
   int closest_point_max_candidates = 256;
   // PSNR reported when the MSE is 0 (identical renders), and the cap on any PSNR, dB.
   double psnr_cap_db = 100.0;
+  // Materials and shading normals are scored only where the truth's photos saw the surface: a
+  // sample point counts when at least `min_seen_views` truth cameras see it in their frame, in
+  // front, unoccluded (Embree), at a cosine above `min_seen_cos` (what no photo saw cannot be
+  // recovered). The *_all figures score every sample point.
+  int min_seen_views = 3;
+  double min_seen_cos = 0.15;
   // Minimum number of images present in both models (by name) for the alignment.
   int min_matched_images = 3;
 
@@ -82,15 +89,21 @@ struct EvalReport {
   std::optional<double> geo_p95_dist_rel;
   // Angle (degrees) between T's shading normal at samples on T and R's interpolated shading normal
   // at the closest point on R.
+  // Over the seen samples (see EvalOptions::min_seen_views); *_all over every sample.
   std::optional<double> normal_err_deg_mean;
   std::optional<double> normal_err_deg_median;
+  std::optional<double> normal_err_deg_mean_all;
+  // Fraction of T's samples that count as seen.
+  std::optional<double> seen_fraction;
   // Closest-point queries that could not be certified exact (see MeshClosestPoint).
   int closest_point_uncertified = 0;
 
   // Materials (null when either lacks a mesh or materials). RMSE over T's samples and 3 channels
-  // of the albedo sum_b w_b rho_d,b, raw and with R scaled per channel by albedo_scale.
+  // of the albedo sum_b w_b rho_d,b, raw and with R scaled per channel by albedo_scale, over the
+  // seen samples; *_all over every sample (the scale is fitted on the seen ones).
   std::optional<double> albedo_rmse;
   std::optional<double> albedo_rmse_scaled;
+  std::optional<double> albedo_rmse_scaled_all;
   std::optional<Rgb> albedo_scale;  // s_c = sum aR aT / sum aR^2
   int bases_truth = 0;
   std::optional<int> bases_result;

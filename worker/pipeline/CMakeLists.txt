@@ -1,13 +1,13 @@
 # svbrdf_pipeline: options (+ JSON config), the run report and the driver (ingest -> sfm -> mvs).
 # The mvs stage (worker/mvs) is optional until it lands: SVBRDF_HAVE_MVS is defined when its
 # target exists (worker/CMakeLists.txt adds mvs before pipeline).
-set(SVBRDF_PIPELINE_DEPS svbrdf_ingest svbrdf_sfm svbrdf_progress svbrdf_status)
+set(SVBRDF_PIPELINE_DEPS svbrdf_ingest svbrdf_sfm svbrdf_svbrdf svbrdf_progress svbrdf_status)
 if(TARGET svbrdf_mvs)
   list(APPEND SVBRDF_PIPELINE_DEPS svbrdf_mvs)
 endif()
 svbrdf_library(NAME svbrdf_pipeline SOURCES options.cc report.cc pipeline.cc
                DEPS ${SVBRDF_PIPELINE_DEPS}
-               PRIVATE_DEPS svbrdf_formats svbrdf_mesh svbrdf_logging nlohmann_json::nlohmann_json
+               PRIVATE_DEPS svbrdf_formats svbrdf_image svbrdf_mesh svbrdf_logging nlohmann_json::nlohmann_json
                             absl::strings)
 if(TARGET svbrdf_mvs)
   target_compile_definitions(svbrdf_pipeline PUBLIC SVBRDF_HAVE_MVS=1)

@@ -59,7 +59,7 @@ absl::Status PipelineOptions::Check() const {
 #ifdef SVBRDF_HAVE_MVS
   SVBRDF_RETURN_IF_ERROR(mvs.Check());
 #endif
-  return absl::OkStatus();
+  return common::Annotate(svbrdf.Check(), "svbrdf");
 }
 
 std::string OptionField::DefaultText() const {
@@ -85,6 +85,7 @@ std::vector<OptionField> ListOptions(PipelineOptions* options) {
   internal::FieldCollector collector{"mvs", &fields};
   VisitMvsFields(options->mvs, collector);
 #endif
+  internal::CollectFields("svbrdf", options->svbrdf, &fields);
   return fields;
 }
 

@@ -15,6 +15,7 @@
 #include "absl/status/status.h"
 #include "worker/ingest/ingest.h"
 #include "worker/sfm/sfm.h"
+#include "worker/svbrdf/svbrdf_stage.h"
 #ifdef SVBRDF_HAVE_MVS
 #include "worker/mvs/mvs.h"
 #endif
@@ -27,6 +28,7 @@ struct PipelineOptions {
 #ifdef SVBRDF_HAVE_MVS
   MvsOptions mvs;
 #endif
+  SvbrdfOptions svbrdf;
 
   // Every stage's Check(): OK or InvalidArgument naming the field ("sfm.num_threads ...").
   absl::Status Check() const;

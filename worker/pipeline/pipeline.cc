@@ -1,10 +1,13 @@
 #include "worker/pipeline/pipeline.h"
 
 #include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
 #include <system_error>
 
 #include "absl/strings/str_cat.h"
 #include "common/formats/native_model.h"
+#include "common/image/image_io.h"
 #include "common/logging/logging.h"
 #include "common/mesh/ply.h"
 #include "common/status/status_macros.h"
@@ -42,9 +45,7 @@ class Driver {
       SVBRDF_RETURN_IF_ERROR(Timed("mvs", [&] { return RunMvsStage(); }));
     }
     if (inputs_.stop_after == Stage::kSvbrdf) {
-      report_.warnings.push_back(
-          "the svbrdf stage (materials) is not part of this build yet: stopped after mvs; "
-          "OUT/init holds the cameras and the initial mesh");
+      SVBRDF_RETURN_IF_ERROR(Timed("svbrdf", [&] { return RunSvbrdfStage(); }));
     }
     return Done();
   }
@@ -75,6 +76,7 @@ class Driver {
     }
     // Results of an earlier run in the same folder would mix with this one's.
     fs::remove_all(out_ / "init", error);
+    fs::remove_all(out_ / "result", error);
     fs::remove_all(out_ / "sfm" / "images", error);
     fs::remove(report_path_, error);
     SVBRDF_RETURN_IF_ERROR(options_.Check());
@@ -205,6 +207,98 @@ class Driver {
 #endif
   }
 
+  // The photos of the registered images as the svbrdf stage sees them: upright linear RGB at the
+  // cameras' size, one at a time.
+  absl::Status RunSvbrdfStage() {
+    std::vector<PhotoView> views;
+    std::vector<std::string> paths;
+    for (const auto& [id, image] : sfm_.model.images) {
+      const IngestedPhoto* photo = ingest_.Find(image.name);
+      if (photo == nullptr) continue;  // a given camera without a photo
+      PhotoView view;
+      view.name = image.name;
+      view.camera = sfm_.model.cameras.at(image.camera_id);
+      view.cam_from_world = image.cam_from_world;
+      view.exposure_scale = photo->exposure_scale;
+      views.push_back(view);
+      paths.push_back(photo->source_path);
+    }
+    const PhotoLoader load = [&](size_t k) -> absl::StatusOr<common::FloatImage> {
+      common::ReadImageOptions read;
+      read.apply_exif_orientation = true;  // the cameras are of the upright copies
+      SVBRDF_ASSIGN_OR_RETURN(common::FloatImage image, common::ReadImage(paths[k], nullptr, read));
+      if (image.width != views[k].camera.width || image.height != views[k].camera.height) {
+        return absl::FailedPreconditionError(absl::StrCat(
+            views[k].name, " is ", image.width, "x", image.height, " but its camera is ",
+            views[k].camera.width, "x", views[k].camera.height, "; the photo changed since SfM"));
+      }
+      return image;
+    };
+    common::Flash flash;  // at the lens, unit intensity: albedo is known up to the flash's kappa
+    if (!inputs_.flash_path.empty()) {
+      absl::StatusOr<common::Flash> given = common::ReadFlashJson(inputs_.flash_path);
+      if (!given.ok()) return common::Annotate(given.status(), "--flash");
+      flash = *given;
+    } else {
+      report_.warnings.push_back(
+          "no flash calibration (--flash): the flash is taken at the lens with unit intensity, "
+          "so albedos are known up to one RGB scale (the flash's intensity)");
+    }
+    absl::StatusOr<SvbrdfResult> fit =
+        RunSvbrdf(options_.svbrdf, mesh_, views, flash, load, progress_, cancel_);
+    if (!fit.ok()) return fit.status();
+
+    common::Mesh mesh = mesh_;
+    mesh.normals = fit->normals;
+    mesh.vertex_properties.clear();
+    const int num_bases = static_cast<int>(fit->materials.bases.size());
+    for (int b = 0; b < num_bases; ++b) {
+      common::VertexProperty w{absl::StrCat("w", b), std::vector<float>(mesh.NumVertices())};
+      for (size_t v = 0; v < mesh.NumVertices(); ++v) w.values[v] = fit->weights[v][b];
+      mesh.vertex_properties.push_back(std::move(w));
+    }
+    common::NativeModel result;
+    result.mesh = std::move(mesh);
+    result.materials = fit->materials;
+    result.cameras = sfm_.model;
+    result.flash = flash;
+    const fs::path result_dir = out_ / "result";
+    SVBRDF_RETURN_IF_ERROR(common::Annotate(common::WriteNativeModel(result_dir.string(), result),
+                                            "writing OUT/result"));
+    {
+      std::ofstream split(result_dir / "split.json");
+      split << nlohmann::json{{"train", fit->train}, {"test", fit->test}}.dump(2) << "\n";
+      if (!split) return absl::InternalError("cannot write OUT/result/split.json");
+    }
+
+    StageReport& stage = report_.Stage("svbrdf");
+    stage.figures["bases"] = num_bases;
+    stage.figures["best_iteration"] = fit->best_iteration;
+    stage.figures["train_photos"] = static_cast<double>(fit->train.size());
+    stage.figures["test_photos"] = static_cast<double>(fit->test.size());
+    stage.figures["train_samples"] = static_cast<double>(fit->train_samples);
+    stage.figures["test_samples"] = static_cast<double>(fit->test_samples);
+    stage.figures["weight_holes"] = fit->weight_holes;
+    stage.figures["normal_holes"] = fit->normal_holes;
+    auto& iterations = stage.tables["iterations"];
+    for (const SvbrdfIteration& it : fit->history) {
+      iterations.push_back({{"iteration", it.iteration},
+                            {"train_rmse", it.train_rmse},
+                            {"test_rmse", it.test_rmse}});
+    }
+    auto& trials = stage.tables["bases_trials"];
+    for (const auto& [b, rmse] : fit->bases_trials) {
+      trials.push_back({{"bases", b}, {"test_rmse", rmse}});
+    }
+    if (fit->weight_holes > 0) {
+      report_.warnings.push_back(
+          absl::StrCat(fit->weight_holes,
+                       " vertices had too few observations (coverage holes): their "
+                       "materials come from their neighbours"));
+    }
+    return absl::OkStatus();
+  }
+
   absl::Status WriteMesh(const common::Mesh& mesh, const std::string& source) {
     SVBRDF_RETURN_IF_ERROR(mesh.Validate());
     if (mesh.NumTriangles() == 0) {
@@ -214,6 +308,7 @@ class Driver {
     common::NativeModel init;
     init.cameras = sfm_.model;
     init.mesh = mesh;
+    mesh_ = mesh;
     SVBRDF_RETURN_IF_ERROR(common::Annotate(
         common::WriteNativeModel((out_ / "init").string(), init), "writing OUT/init"));
     StageReport& m = report_.Stage("mesh");
@@ -250,6 +345,7 @@ class Driver {
   Report report_;
   IngestResult ingest_;
   SfmResult sfm_;
+  common::Mesh mesh_;  // the initial mesh, once written to init/
 };
 
 }  // namespace

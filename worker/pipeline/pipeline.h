@@ -1,5 +1,5 @@
-// The pipeline driver: ingest -> sfm -> mvs (-> svbrdf, a later issue), as `svbrdf-worker run`
-// and the worker agent run it.
+// The pipeline driver: ingest -> sfm -> mvs -> svbrdf, as `svbrdf-worker run` and the worker
+// agent run it.
 //
 // Output directory layout:
 //   OUT/sfm/          COLMAP workspace: images/ (ingest's 8-bit upright copies, same names),
@@ -8,6 +8,9 @@
 //   OUT/mvs/          the mvs stage's workspace (depth maps, fused points, Poisson mesh)
 //   OUT/init/         native model directory: sparse/ (cameras as COLMAP text) and, once there is
 //                     a mesh (mvs or --mesh), mesh.ply; no materials yet
+//   OUT/result/       the svbrdf stage's native model: mesh.ply (shading normals, weights w0..),
+//                     materials.json, sparse/, flash.json, split.json ({"train": [..], "test":
+//                     [..]})
 //   OUT/report.json   see report.h; written after every stage and on failure
 // Earlier init/, sfm/images/ and report.json in OUT are removed when a run starts.
 #pragma once
@@ -31,6 +34,7 @@ struct PipelineInputs {
   std::string out_dir;                // created if missing (required)
   std::string cameras_dir;            // optional: a COLMAP model to use instead of SfM (--cameras)
   std::string mesh_path;              // optional: a PLY mesh to use instead of MVS (--mesh)
+  std::string flash_path;             // optional: flash.json calibration (--flash)
   Stage stop_after = Stage::kSvbrdf;  // last stage to run
 };
 

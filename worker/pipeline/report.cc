@@ -97,6 +97,11 @@ std::string Report::ToJson() const {
         s[key] = value;
       }
     }
+    for (const auto& [key, rows] : stage.tables) {
+      json list = json::array();
+      for (const auto& row : rows) list.push_back(json(row));
+      s[key] = list;
+    }
     if (name == "sfm") s["unregistered"] = stage.unregistered;
     if (name == "ingest") {
       s["files"] = files_seen;

@@ -11,6 +11,10 @@
 //    "mvs":    {"status", "seconds", "peak_rss_mb", "points", "depth_maps",
 //               "seconds_per_depth_map"},
 //    "mesh":   {"vertices", "triangles", "source": "mvs" | "given"},
+//    "svbrdf": {"status", "seconds", "peak_rss_mb", "bases", "best_iteration", "train_photos",
+//               "test_photos", "train_samples", "test_samples", "weight_holes", "normal_holes",
+//               "iterations": [{"iteration", "train_rmse", "test_rmse"}],
+//               "bases_trials": [{"bases", "test_rmse"}]},
 //    "photos": [{"name", "exposure_scale", "exposure_from_exif", "camera", "saturated_fraction"}],
 //    "rejected": [{"name", "reason"}], "warnings": [...]}
 // Stage status: "ok", "failed", "given" (replaced by --cameras / --mesh), "not_built".
@@ -34,6 +38,8 @@ struct StageReport {
   double peak_rss_mb = 0;
   std::string error;                      // when failed
   std::map<std::string, double> figures;  // "registered", "points", ...
+  // Lists of rows, e.g. svbrdf's "iterations": [{"iteration": 1, "train_rmse": ..}, ...].
+  std::map<std::string, std::vector<std::map<std::string, double>>> tables;
   std::vector<std::string> unregistered;  // sfm only
   std::string source;                     // sfm/mesh: "colmap", "given", "mvs"
 };

@@ -9,3 +9,6 @@ svbrdf_test(NAME svbrdf_fit_test SOURCES fit_test.cc observations_test.cc normal
             LIBS svbrdf_svbrdf svbrdf_shapes)
 # The stage end to end on the simulator's tiny truth (exact renders, true cameras): ~3 s.
 svbrdf_test(NAME svbrdf_stage_test SOURCES svbrdf_stage_test.cc LIBS svbrdf_svbrdf svbrdf_synth)
+# Noise floor and fits from the true start on a simulator capture (a measurement tool).
+add_executable(svbrdf_fit_check fit_check.cc)
+target_link_libraries(svbrdf_fit_check PRIVATE svbrdf_svbrdf svbrdf_formats svbrdf_image CLI11::CLI11)

@@ -74,9 +74,8 @@ absl::StatusOr<FitState> Alternate(const SvbrdfOptions& options, int num_bases, 
   state.weights = InitialClustering(train, geometric, num_bases);
   for (int it = 1; it <= iterations; ++it) {
     SVBRDF_RETURN_IF_ERROR(cancel.Check("svbrdf"));
-    SVBRDF_ASSIGN_OR_RETURN(state.materials,
-                            FitBases(options.basis_fit, options.lobe_model, num_bases, train,
-                                     state.normals, state.weights));
+    SVBRDF_ASSIGN_OR_RETURN(state.materials, FitBases(options.basis_fit, options.Lobe(), num_bases,
+                                                      train, state.normals, state.weights));
     SVBRDF_ASSIGN_OR_RETURN(WeightFitResult w, FitWeights(options.weight_fit, state.materials,
                                                           train, state.normals, state.weights));
     FillWeightHoles(neighbours, w.hole, &w.weights);
@@ -128,11 +127,21 @@ absl::Status SvbrdfOptions::Check() const {
     return absl::InvalidArgumentError(
         absl::StrCat("test_fraction must be in (0, 0.5), got ", test_fraction));
   }
-  SVBRDF_RETURN_IF_ERROR(common::Annotate(lobe_model.Validate(), "lobe_model"));
+  if (!(lobe_theta_max_deg > 5 && lobe_theta_max_deg <= 90)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("lobe_theta_max_deg must be in (5, 90], got ", lobe_theta_max_deg));
+  }
+  SVBRDF_RETURN_IF_ERROR(common::Annotate(Lobe().Validate(), "lobe_model"));
   SVBRDF_RETURN_IF_ERROR(common::Annotate(observations.Check(), "observations"));
   SVBRDF_RETURN_IF_ERROR(common::Annotate(basis_fit.Check(), "basis_fit"));
   SVBRDF_RETURN_IF_ERROR(common::Annotate(weight_fit.Check(), "weight_fit"));
   return common::Annotate(normal_fit.Check(), "normal_fit");
+}
+
+common::LobeModel SvbrdfOptions::Lobe() const {
+  common::LobeModel model = lobe_model;
+  model.theta_max_rad = lobe_theta_max_deg * kPi / 180.0;
+  return model;
 }
 
 void SplitPhotos(const std::vector<std::string>& names, double test_fraction,

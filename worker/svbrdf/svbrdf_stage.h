@@ -29,19 +29,41 @@ struct SvbrdfOptions {
   // Fraction of photos held out (deterministic, spread over the capture); never used to fit.
   double test_fraction = 0.1;
   bool refine_normals = true;
-  // The fitted lobes end at theta_max (60 deg by default, the last bin pinned to 0). Under a
-  // co-located flash a diffuse term and a broad lobe explain the same photos; a lobe that must
+  // The fitted lobes end at lobe_theta_max_deg (60 by default, the last bin pinned to 0). Under
+  // a co-located flash a diffuse term and a broad lobe explain the same photos; a lobe that must
   // reach 0 lets the samples beyond theta_max fix the albedo. See BasisFitOptions::lobe_ridge.
-  common::LobeModel lobe_model = [] {
-    common::LobeModel m;
-    m.theta_max_rad = 60.0 * 3.14159265358979323846 / 180.0;
-    return m;
-  }();
+  // lobe_model.theta_max_rad is ignored: Lobe() sets it from the degrees.
+  common::LobeModel lobe_model;
+  double lobe_theta_max_deg = 60.0;
+  common::LobeModel Lobe() const;
   ObservationOptions observations;
   BasisFitOptions basis_fit;
   WeightFitOptions weight_fit;
   NormalFitOptions normal_fit;
   absl::Status Check() const;  // names the bad field
+
+  // Calls f(name, field, help) for the fields a config file and the command line set.
+  template <typename F>
+  void VisitFields(F&& f) {
+    f("num_bases", num_bases, "number of basis BRDFs; 0 chooses it by held-out error");
+    f("max_bases", max_bases, "largest B tried when num_bases is 0");
+    f("bases_tolerance", bases_tolerance,
+      "the smallest B within this relative held-out error of the best is chosen");
+    f("iterations_per_trial", iterations_per_trial, "alternations when trying each B");
+    f("max_iterations", max_iterations,
+      "alternations of the final fit (stops when test RMSE rises)");
+    f("test_fraction", test_fraction, "fraction of photos held out, never fitted");
+    f("refine_normals", refine_normals, "fit per-vertex shading normals");
+    f("lobe_bins", lobe_model.num_bins, "entries of each basis' specular table");
+    f("lobe_theta_max_deg", lobe_theta_max_deg, "theta_h where the tables end (degrees)");
+    f("min_cos", observations.min_cos, "samples more grazing than this cosine are dropped");
+    f("saturation", observations.saturation, "linear value at which a sample is saturated");
+    f("normal_geometric_weight", normal_fit.geometric_weight,
+      "pull of shading normals toward the geometric normal");
+    f("normal_smoothness_weight", normal_fit.smoothness_weight,
+      "pull of shading normals toward their neighbours");
+    f("min_samples", weight_fit.min_samples, "vertices with fewer samples are coverage holes");
+  }
 };
 
 struct SvbrdfIteration {

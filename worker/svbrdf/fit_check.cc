@@ -1,0 +1,122 @@
+// svbrdf_fit_check: separates what the data allow from what the optimisation finds, on a
+// simulator capture (photos + truth). It collects the observations with the TRUE cameras, mesh
+// and flash, then prints the RMSE of the true model on them (the noise floor: photo noise and
+// 8-bit quantisation), and of three fits: bases with the true weights and normals, weights with
+// the true bases and normals, and the whole stage from its own start.
+//
+//   svbrdf_fit_check --truth CAPTURE/truth --photos CAPTURE/photos [--stage]
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <filesystem>
+
+#include "common/formats/native_model.h"
+#include "common/image/image_io.h"
+#include "worker/svbrdf/fit.h"
+#include "worker/svbrdf/svbrdf_stage.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using namespace svbrdf;
+
+void PrintBases(const char* title, const common::Materials& materials) {
+  for (size_t b = 0; b < materials.bases.size(); ++b) {
+    const auto& basis = materials.bases[b];
+    std::printf("  %s basis %zu: albedo %.4f %.4f %.4f, T(0) %.4f, T(mid) %.4f\n", title, b,
+                basis.diffuse[0], basis.diffuse[1], basis.diffuse[2], basis.specular.front()[1],
+                basis.specular[basis.specular.size() / 4][1]);
+  }
+}
+
+int Fail(const absl::Status& status) {
+  std::fprintf(stderr, "svbrdf_fit_check: %s\n", std::string(status.message()).c_str());
+  return 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Noise floor and fits from the true start on a simulator capture."};
+  std::string truth_dir, photos_dir;
+  bool run_stage = false;
+  app.add_option("--truth", truth_dir, "the capture's truth/ model directory")->required();
+  app.add_option("--photos", photos_dir, "the capture's photos/")->required();
+  app.add_flag("--stage", run_stage, "also run the whole stage (RunSvbrdf) from its own start");
+  CLI11_PARSE(app, argc, argv);
+
+  absl::StatusOr<common::NativeModel> truth = common::ReadNativeModel(truth_dir);
+  if (!truth.ok()) return Fail(truth.status());
+  if (!truth->mesh || !truth->materials || !truth->cameras || !truth->flash) {
+    return Fail(absl::InvalidArgumentError("the truth needs mesh, materials, sparse and flash"));
+  }
+  std::vector<worker::PhotoView> views;
+  std::vector<std::string> paths;
+  for (const auto& [id, image] : truth->cameras->images) {
+    const std::string path = (fs::path(photos_dir) / image.name).string();
+    absl::StatusOr<common::ExifData> exif = common::ReadExif(path);
+    if (!exif.ok()) return Fail(exif.status());
+    worker::PhotoView view;
+    view.name = image.name;
+    view.camera = truth->cameras->cameras.at(image.camera_id);
+    view.cam_from_world = image.cam_from_world;
+    view.exposure_scale = exif->exposure_time_s.value_or(1.0 / 60) * exif->iso.value_or(100) /
+                          100 / std::pow(exif->f_number.value_or(2.0), 2);
+    views.push_back(view);
+    paths.push_back(path);
+  }
+  const worker::PhotoLoader load = [&](size_t k) { return common::ReadImage(paths[k]); };
+  const common::Mesh& mesh = *truth->mesh;
+  const common::Materials& materials = *truth->materials;
+  const int num_bases = static_cast<int>(materials.bases.size());
+  absl::StatusOr<worker::Observations> obs = worker::CollectObservations(
+      {}, mesh, views, *truth->flash, load, common::Progress(), common::CancelToken());
+  if (!obs.ok()) return Fail(obs.status());
+
+  const auto columns = common::MeshWeights(mesh, num_bases);
+  worker::Weights weights(mesh.NumVertices(), std::vector<float>(num_bases));
+  for (size_t v = 0; v < mesh.NumVertices(); ++v) {
+    for (int b = 0; b < num_bases; ++b) weights[v][b] = columns[b][v];
+  }
+  const std::vector<Eigen::Vector3d> normals =
+      mesh.normals.empty() ? common::ComputeVertexNormals(mesh) : mesh.normals;
+  std::printf("%zu samples on %zu vertices from %zu photos\n", obs->samples.size(),
+              mesh.NumVertices(), views.size());
+  std::printf("true model RMSE (noise floor): %.5f\n",
+              worker::ModelRmse(materials, *obs, normals, weights));
+  PrintBases("truth", materials);
+
+  worker::SvbrdfOptions options;
+  absl::StatusOr<common::Materials> bases = worker::FitBases(options.basis_fit, options.Lobe(),
+                                                             num_bases, *obs, normals, weights);
+  if (!bases.ok()) return Fail(bases.status());
+  std::printf("bases fitted with true weights+normals: RMSE %.5f\n",
+              worker::ModelRmse(*bases, *obs, normals, weights));
+  PrintBases("fit", *bases);
+  absl::StatusOr<worker::WeightFitResult> fitted_weights =
+      worker::FitWeights(options.weight_fit, materials, *obs, normals, weights);
+  if (!fitted_weights.ok()) return Fail(fitted_weights.status());
+  double weight_err = 0;
+  for (size_t v = 0; v < mesh.NumVertices(); ++v) {
+    for (int b = 0; b < num_bases; ++b) {
+      weight_err += std::pow(fitted_weights->weights[v][b] - weights[v][b], 2);
+    }
+  }
+  std::printf("weights fitted with true bases+normals: RMSE %.5f, weight RMS error %.4f, holes %d\n",
+              worker::ModelRmse(materials, *obs, normals, fitted_weights->weights),
+              std::sqrt(weight_err / (mesh.NumVertices() * num_bases)), fitted_weights->holes);
+
+  if (run_stage) {
+    common::Mesh bare = mesh;
+    bare.vertex_properties.clear();
+    bare.normals.clear();
+    absl::StatusOr<worker::SvbrdfResult> result = worker::RunSvbrdf(
+        options, bare, views, *truth->flash, load, common::Progress(), common::CancelToken());
+    if (!result.ok()) return Fail(result.status());
+    std::printf("stage: B=%zu, best iteration %d, train %.5f test %.5f\n",
+                result->materials.bases.size(), result->best_iteration,
+                result->history[result->best_iteration - 1].train_rmse,
+                result->history[result->best_iteration - 1].test_rmse);
+    PrintBases("stage", result->materials);
+  }
+  return 0;
+}
