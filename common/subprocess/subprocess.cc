@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -36,12 +37,17 @@ absl::StatusOr<SubprocessResult> RunSubprocess(const SubprocessOptions& options)
   for (const std::string& a : options.argv) argv.push_back(const_cast<char*>(a.c_str()));
   argv.push_back(nullptr);
   const auto start = std::chrono::steady_clock::now();
+  const pid_t parent = getpid();
   const pid_t pid = fork();
   if (pid < 0) {
     return absl::ResourceExhaustedError(absl::StrCat("fork failed: ", std::strerror(errno)));
   }
   if (pid == 0) {
     setpgid(0, 0);  // own process group, so that cancel reaches the program's children too
+    // A parent killed with SIGKILL cannot end the group: the kernel does (the forking thread
+    // waits for the child, so it outlives it). Checked again in case the parent died already.
+    prctl(PR_SET_PDEATHSIG, SIGKILL);
+    if (getppid() != parent) _exit(127);
     dup2(fds[1], STDOUT_FILENO);
     dup2(fds[1], STDERR_FILENO);
     if (!options.working_dir.empty() && chdir(options.working_dir.c_str()) != 0) {

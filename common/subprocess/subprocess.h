@@ -1,6 +1,8 @@
 // Runs an external program (COLMAP) as a child process group: streams its output line by line,
 // enforces a timeout, and on cancel or timeout ends the whole group (SIGTERM, then SIGKILL after
-// a grace period) so that no helper process outlives the job.
+// a grace period) so that no helper process outlives the job. If the calling process is killed
+// outright (SIGKILL), the kernel kills the child too (PR_SET_PDEATHSIG; the child's own children
+// are not covered).
 #pragma once
 
 #include <functional>
