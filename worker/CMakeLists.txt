@@ -1,9 +1,10 @@
 # Worker: pipeline stages (one folder, one library each), the pipeline driver and svbrdf-worker.
-# Dependencies point one way: common <- stages (ingest, sfm, mvs, svbrdf) <- pipeline <- main
-# (and agent). mvs must come before pipeline: pipeline links it when the target exists.
+# Dependencies point one way: common <- stages (ingest, sfm, mvs, svbrdf) <- pipeline <- agent
+# <- main. mvs must come before pipeline: pipeline links it when the target exists.
 add_subdirectory(ingest)
 add_subdirectory(sfm)
 add_subdirectory(mvs)
 add_subdirectory(svbrdf)
 add_subdirectory(pipeline)
+add_subdirectory(agent)  # svbrdf-worker serve: WorkerService client (links svbrdf_proto)
 add_subdirectory(main)

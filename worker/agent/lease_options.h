@@ -1,0 +1,86 @@
+// What the worker agent decides without talking to the server (pure C++, no gRPC, unit-tested
+// on its own): how a job's PipelineOptions (reconstruction.proto) become the pipeline's options,
+// which pipeline failures are worth another attempt, and which files of a result directory are
+// uploaded under which media type.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "worker/pipeline/options.h"
+#include "worker/pipeline/pipeline.h"
+
+namespace svbrdf::worker {
+
+// svbrdf.v1.PipelineOptions as plain C++ (the agent copies the lease's fields into it).
+struct JobSpec {
+  std::string preset;          // "", "default", "fast" or "quality"
+  int basis_count = 0;         // 0 = the pipeline chooses
+  int max_iterations = 0;      // 0 = the preset's value
+  double test_fraction = 0;    // 0 = the preset's value
+  std::string overrides_json;  // "" or a JSON object, see ApplyJobSpec
+};
+
+// The pipeline's configuration for one job.
+struct JobConfig {
+  PipelineOptions options;
+  Stage stop_after = Stage::kSvbrdf;
+  // Lines for the job's log: settings that this build cannot apply (e.g. basis_count while the
+  // svbrdf stage is not wired into the pipeline), the preset used.
+  std::vector<std::string> notes;
+};
+
+// Applies `spec` on top of `base` (the worker's own --config and flags), in this order:
+//  1. the preset: "default" (or "") changes nothing; "fast" halves the image sizes SIFT and
+//     PatchMatch work on (sfm.max_image_size_px 1600, sfm.max_num_features 4096,
+//     mvs.max_image_size_px 320, mvs.poisson_depth 7); "quality" raises them
+//     (mvs.max_image_size_px 800, mvs.poisson_depth 9);
+//  2. overrides_json: the same JSON object as `svbrdf-worker run --config` ({"sfm": {...},
+//     "mvs": {...}}), plus one agent section {"pipeline": {"stop_after": "mvs"}} (ingest, sfm,
+//     mvs or svbrdf; the proto has no field for it), which `run` takes as --stop-after;
+//  3. basis_count, max_iterations, test_fraction (when not 0): the svbrdf stage's options
+//     svbrdf.num_bases, svbrdf.max_iterations, svbrdf.test_fraction; a build whose pipeline
+//     lacks them runs without and a note says so.
+// Then the options' Check().
+// Errors are InvalidArgument naming the field ("overrides_json: unknown option \"sfm.x\" ..."):
+// bad input, the job fails without a retry.
+absl::StatusOr<JobConfig> ApplyJobSpec(const JobSpec& spec, const PipelineOptions& base);
+
+// Whether a pipeline failure with this code may succeed on another attempt (another machine, or
+// later): machine faults (INTERNAL, RESOURCE_EXHAUSTED = disk or memory, UNAVAILABLE, UNKNOWN,
+// DATA_LOSS, DEADLINE_EXCEEDED, ABORTED, PERMISSION_DENIED on the scratch dir) are; faults of
+// the input or of the request (INVALID_ARGUMENT, FAILED_PRECONDITION, NOT_FOUND, OUT_OF_RANGE,
+// UNIMPLEMENTED, ALREADY_EXISTS) are not. OK and CANCELLED are not failures: false.
+bool IsRetryable(absl::StatusCode code);
+
+// A photo name as the server sends it must be a plain file name (1-255 characters, no "/" or
+// "\", not "." or ".."): it becomes a path in the scratch dir. InvalidArgument otherwise.
+absl::Status CheckPhotoName(const std::string& name);
+
+// One file of a result directory to upload.
+struct ResultFile {
+  std::string name;        // relative "/"-separated path: "init/mesh.ply", "report.json"
+  std::string path;        // absolute path on disk
+  std::string media_type;  // see MediaTypeFor
+  int64_t size_bytes = 0;
+};
+
+// The files under `out_dir` to upload as artifacts: every regular file except those below the
+// top-level folders named in `skip_dirs` (the pipeline's working folders, e.g. "sfm", "mvs":
+// COLMAP's database, image copies and depth maps are not results). Sorted by name, with
+// "report.json" last so that a client that sees the report knows the rest is there. Symlinks and
+// files with names the API refuses (see server CheckArtifactName: empty, ".", ".." parts,
+// over 255 characters) are skipped. NotFound when out_dir does not exist.
+absl::StatusOr<std::vector<ResultFile>> ListResultFiles(const std::string& out_dir,
+                                                        const std::vector<std::string>& skip_dirs);
+
+// Media type from the extension (lower-cased): .json application/json, .glb model/gltf-binary,
+// .gltf model/gltf+json, .obj model/obj, .mtl model/mtl, .ply application/x-ply, .png image/png,
+// .jpg/.jpeg image/jpeg, .exr image/x-exr, .tif/.tiff image/tiff, .txt/.log text/plain,
+// .csv text/csv, .html text/html, .db application/vnd.sqlite3; else application/octet-stream.
+std::string MediaTypeFor(const std::string& name);
+
+}  // namespace svbrdf::worker

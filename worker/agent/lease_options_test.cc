@@ -1,0 +1,148 @@
+#include "worker/agent/lease_options.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+
+namespace svbrdf::worker {
+namespace {
+
+namespace fs = std::filesystem;
+
+TEST(ApplyJobSpecTest, EmptySpecKeepsTheWorkersOptions) {
+  PipelineOptions base;
+  base.sfm.num_threads = 1;
+  absl::StatusOr<JobConfig> config = ApplyJobSpec({}, base);
+  ASSERT_TRUE(config.ok()) << config.status();
+  EXPECT_EQ(config->options.sfm.num_threads, 1);
+  EXPECT_EQ(config->stop_after, Stage::kSvbrdf);
+  EXPECT_TRUE(config->notes.empty());
+}
+
+TEST(ApplyJobSpecTest, OverridesApplyAfterThePresetAndStopAfterIsTakenOut) {
+  JobSpec spec;
+  spec.preset = "fast";
+  spec.overrides_json =
+      R"({"sfm": {"max_image_size_px": 1000}, "pipeline": {"stop_after": "sfm"}})";
+  absl::StatusOr<JobConfig> config = ApplyJobSpec(spec, PipelineOptions{});
+  ASSERT_TRUE(config.ok()) << config.status();
+  EXPECT_EQ(config->options.sfm.max_image_size_px, 1000);  // override beats preset
+  EXPECT_EQ(config->options.sfm.max_num_features, 4096);   // from the preset
+  EXPECT_EQ(config->stop_after, Stage::kSfm);
+#ifdef SVBRDF_HAVE_MVS
+  EXPECT_EQ(config->options.mvs.max_image_size_px, 320);
+#endif
+}
+
+#ifdef SVBRDF_HAVE_MVS
+TEST(ApplyJobSpecTest, MvsOverridesReachTheMvsStage) {
+  JobSpec spec;
+  spec.overrides_json = R"({"mvs": {"max_image_size_px": 200}})";
+  absl::StatusOr<JobConfig> config = ApplyJobSpec(spec, PipelineOptions{});
+  ASSERT_TRUE(config.ok()) << config.status();
+  EXPECT_EQ(config->options.mvs.max_image_size_px, 200);
+}
+#endif
+
+TEST(ApplyJobSpecTest, BadInputNamesTheProblem) {
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {R"({"sfm": )", "not valid JSON"},
+      {R"([1, 2])", "must be a JSON object"},
+      {R"({"sfm": {"no_such_option": 1}})", "sfm.no_such_option"},
+      {R"({"sfm": {"num_threads": "two"}})", "must be an integer"},
+      {R"({"pipeline": {"stop_after": "export"}})", "unknown stage"},
+      {R"({"pipeline": {"resume": true}})", "pipeline.resume"},
+      {R"({"sfm": {"num_threads": 0}})", "num_threads"},  // the stage's Check()
+  };
+  for (const auto& [overrides, expected] : cases) {
+    JobSpec spec;
+    spec.overrides_json = overrides;
+    absl::StatusOr<JobConfig> config = ApplyJobSpec(spec, PipelineOptions{});
+    ASSERT_FALSE(config.ok()) << overrides;
+    EXPECT_EQ(config.status().code(), absl::StatusCode::kInvalidArgument) << overrides;
+    EXPECT_NE(config.status().message().find(expected), std::string::npos)
+        << overrides << " -> " << config.status().message();
+  }
+  JobSpec preset;
+  preset.preset = "turbo";
+  EXPECT_EQ(ApplyJobSpec(preset, PipelineOptions{}).status().code(),
+            absl::StatusCode::kInvalidArgument);
+}
+
+TEST(ApplyJobSpecTest, SvbrdfSettingsReachTheSvbrdfStageOrGiveANote) {
+  JobSpec spec;
+  spec.basis_count = 3;
+  spec.max_iterations = 7;
+  spec.test_fraction = 0.2;
+  absl::StatusOr<JobConfig> config = ApplyJobSpec(spec, PipelineOptions{});
+  ASSERT_TRUE(config.ok()) << config.status();
+  std::map<std::string, std::string> values;
+  for (const OptionField& f : ListOptions(&config->options)) values[f.key] = f.DefaultText();
+  if (values.count("svbrdf.num_bases")) {
+    EXPECT_EQ(values["svbrdf.num_bases"], "3");
+    EXPECT_EQ(values["svbrdf.max_iterations"], "7");
+    EXPECT_EQ(values["svbrdf.test_fraction"], "0.2");
+    EXPECT_TRUE(config->notes.empty());
+  } else {
+    ASSERT_EQ(config->notes.size(), 3u);
+    EXPECT_NE(config->notes[0].find("basis_count=3"), std::string::npos);
+  }
+}
+
+TEST(IsRetryableTest, MachineFaultsAreRetriedBadInputIsNot) {
+  EXPECT_TRUE(IsRetryable(absl::StatusCode::kInternal));
+  EXPECT_TRUE(IsRetryable(absl::StatusCode::kResourceExhausted));
+  EXPECT_TRUE(IsRetryable(absl::StatusCode::kUnavailable));
+  EXPECT_TRUE(IsRetryable(absl::StatusCode::kDeadlineExceeded));
+  EXPECT_FALSE(IsRetryable(absl::StatusCode::kInvalidArgument));
+  EXPECT_FALSE(IsRetryable(absl::StatusCode::kFailedPrecondition));
+  EXPECT_FALSE(IsRetryable(absl::StatusCode::kNotFound));
+  EXPECT_FALSE(IsRetryable(absl::StatusCode::kUnimplemented));
+  EXPECT_FALSE(IsRetryable(absl::StatusCode::kOk));
+  EXPECT_FALSE(IsRetryable(absl::StatusCode::kCancelled));
+}
+
+TEST(CheckPhotoNameTest, OnlyPlainFileNames) {
+  EXPECT_TRUE(CheckPhotoName("IMG_0001.jpg").ok());
+  for (const std::string bad : {"", ".", "..", "../x.jpg", "a/b.jpg", "a\\b.jpg"}) {
+    EXPECT_EQ(CheckPhotoName(bad).code(), absl::StatusCode::kInvalidArgument) << bad;
+  }
+}
+
+TEST(ListResultFilesTest, SkipsWorkFoldersAndPutsTheReportLast) {
+  const fs::path out = fs::path(testing::TempDir()) / "list_result_files";
+  fs::remove_all(out);
+  for (const char* dir : {"init/sparse", "sfm/images", "mvs", "renders"}) {
+    fs::create_directories(out / dir);
+  }
+  for (const char* file :
+       {"report.json", "init/mesh.ply", "init/sparse/cameras.txt", "sfm/database.db",
+        "sfm/images/a.jpg", "mvs/fused.ply", "renders/novel_000.png", "model.glb"}) {
+    std::ofstream(out / file) << "x";
+  }
+  fs::create_symlink(out / "model.glb", out / "link.glb");
+  absl::StatusOr<std::vector<ResultFile>> files = ListResultFiles(out.string(), {"sfm", "mvs"});
+  ASSERT_TRUE(files.ok()) << files.status();
+  std::vector<std::string> names;
+  for (const ResultFile& f : *files) names.push_back(f.name);
+  EXPECT_EQ(names, (std::vector<std::string>{"init/mesh.ply", "init/sparse/cameras.txt",
+                                             "model.glb", "renders/novel_000.png", "report.json"}));
+  EXPECT_EQ((*files)[0].media_type, "application/x-ply");
+  EXPECT_EQ((*files)[0].size_bytes, 1);
+  EXPECT_EQ(files->back().media_type, "application/json");
+  EXPECT_EQ(ListResultFiles((out / "missing").string(), {}).status().code(),
+            absl::StatusCode::kNotFound);
+}
+
+TEST(MediaTypeForTest, ByExtension) {
+  EXPECT_EQ(MediaTypeFor("model.glb"), "model/gltf-binary");
+  EXPECT_EQ(MediaTypeFor("obj/model.OBJ"), "model/obj");
+  EXPECT_EQ(MediaTypeFor("renders/a.PNG"), "image/png");
+  EXPECT_EQ(MediaTypeFor("init/sparse/cameras.txt"), "text/plain");
+  EXPECT_EQ(MediaTypeFor("blob"), "application/octet-stream");
+}
+
+}  // namespace
+}  // namespace svbrdf::worker
