@@ -1,6 +1,7 @@
 // svbrdf: command-line client of svbrdf-server.
 //   svbrdf [--server H:P] [--token T | SVBRDF_TOKEN | --token-file F] [--json] COMMAND ...
-//   submit PHOTOS... [--name N] [--wait] [--download DIR]   jobs   status ID   watch ID
+//   submit PHOTOS... [--name N] [--preset P] [--overrides JSON | --overrides-file F] [--wait]
+//          [--download DIR]   jobs   status ID   watch ID
 //   logs ID   cancel ID   retry ID   rm ID   download ID DIR   info
 //   user add NAME [--role user|admin|worker]   user ls   token create USER [--label L]
 //   token revoke TOKEN_ID                                       (admin commands)
@@ -139,6 +140,14 @@ int Run(int argc, char** argv) {
   submit->add_option("photos", photos, "photo files")->required()->check(CLI::ExistingFile);
   submit->add_option("--name", name, "job name");
   submit->add_option("--preset", preset, "pipeline preset: default, fast, quality");
+  std::string overrides;
+  std::string overrides_file;
+  submit->add_option("--overrides", overrides,
+                     "stage options as a JSON object, as svbrdf-worker run --config reads "
+                     "them, e.g. '{\"mvs\": {\"max_image_size_px\": 200}}'; also "
+                     "{\"pipeline\": {\"stop_after\": \"mvs\"}}");
+  submit->add_option("--overrides-file", overrides_file, "--overrides from a JSON file")
+      ->check(CLI::ExistingFile);
   submit->add_flag("--wait", wait, "watch the job until it ends");
   submit->add_option("--download", download_dir, "with --wait: download the result here");
 
@@ -215,6 +224,11 @@ int Run(int argc, char** argv) {
   if (*submit) {
     v1::PipelineOptions options;
     options.set_preset(preset);
+    if (!overrides_file.empty()) {
+      std::ifstream in(overrides_file);
+      overrides.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    }
+    options.set_overrides_json(overrides);
     auto job = client.CreateJob(name, options);
     if (!job.ok()) return ExitFor(job.status());
     const std::string id = job->job_id();
