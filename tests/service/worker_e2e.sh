@@ -1,0 +1,197 @@
+#!/usr/bin/env bash
+# End-to-end tests of the service with real processes on loopback: svbrdf-server with one local
+# worker (`svbrdf-worker serve`, the real pipeline and COLMAP), the simulator's `small` capture
+# (30 photos), the `svbrdf` CLI, and svbrdf-eval on the downloaded result.
+#   submit  submit --wait --download; report.json says ok, 30 photos registered, an initial mesh;
+#           camera_center_err_rel <= 0.0075 (the pipeline's small threshold, see
+#           tests/pipeline/CMakeLists.txt: measured 0.0044-0.0052). MVS shrunk to 200 px.
+#   kill9   kill -9 of the worker while COLMAP runs: its COLMAP dies with it, the lease (4 s)
+#           expires, the restarted worker runs the job as attempt 2 and it SUCCEEDS.
+#   cancel  `svbrdf cancel` while COLMAP runs: within 5 s no colmap process of the job is left,
+#           the job is CANCELLED, the worker survives; then the server stops gracefully.
+#   drain   SIGTERM to the server while COLMAP runs: the worker hands the job back (FailJob,
+#           retryable) and exits, the server exits 0 well before the pool's 10 s SIGKILL, no
+#           COLMAP is left; restarted, the server runs the job again as attempt 2.
+# usage: worker_e2e.sh MODE SERVER CLI SYNTH EVAL WORK
+set -euo pipefail
+mode=$1 server_bin=$2 cli_bin=$3 synth=$4 eval=$5 work=$6
+fail() { echo "FAIL: $*"; [ -f "$work/server.log" ] && tail -30 "$work/server.log"; exit 1; }
+json() { python3 -c "import json,sys; r=json.load(open(sys.argv[1])); print($2)" "$1"; }
+now() { date +%s.%N; }
+since() { python3 -c "import sys; print(f'{float(sys.argv[2]) - float(sys.argv[1]):.1f}')" "$1" "$(now)"; }
+command -v colmap > /dev/null || fail "colmap is not on PATH (run deploy/install-deps.sh)"
+
+rm -rf "$work" && mkdir -p "$work/tmp" "$work/data"
+server_pid=
+stop_server() {
+  [ -n "$server_pid" ] || return 0
+  kill -TERM "$server_pid" 2> /dev/null || true
+  for _ in $(seq 300); do kill -0 "$server_pid" 2> /dev/null || break; sleep 0.1; done
+  kill -KILL "$server_pid" 2> /dev/null || true
+  wait "$server_pid" 2> /dev/null || true
+  server_pid=
+}
+trap stop_server EXIT
+
+# COLMAP processes working under $work (the worker's scratch dir is in $work/tmp).
+colmap_pids() {
+  local pid
+  for pid in $(pgrep -x colmap || true); do
+    tr '\0' ' ' < "/proc/$pid/cmdline" 2> /dev/null | grep -q -- "$work" && echo "$pid"
+  done
+  return 0
+}
+worker_pid() { pgrep -P "$server_pid" -f "svbrdf-worker serve" | head -1 || true; }
+job_field() { "$cli_bin" --server "$addr" --token-file "$work/data/admin.token" --json status "$1" \
+                > "$work/status.json" && json "$work/status.json" "$2"; }
+# wait_for SECONDS WHAT 'CONDITION': evaluates the shell CONDITION every 0.2 s until it holds.
+wait_for() {
+  local limit=$1 what=$2 condition=$3
+  local end=$(( $(date +%s) + limit ))
+  until eval "$condition"; do
+    [ "$(date +%s)" -lt "$end" ] || fail "timed out after ${limit}s waiting for $what"
+    sleep 0.2
+  done
+}
+
+start_server() {
+  rm -f "$work/data/port"
+  # TMPDIR: the local worker's scratch dir goes under $work, so its COLMAP processes are ours.
+  TMPDIR="$work/tmp" "$server_bin" --data-dir "$work/data" --grpc-listen 127.0.0.1:0 \
+    --port-file "$work/data/port" --local-workers 1 "$@" 2>> "$work/server.log" &
+  server_pid=$!
+  wait_for 20 "the server's port file" '[ -s "$work/data/port" ]'
+  addr=127.0.0.1:$(cat "$work/data/port")
+}
+cli() { "$cli_bin" --server "$addr" --token-file "$work/data/admin.token" "$@"; }
+
+t0=$(now)
+"$synth" --preset small --out "$work/capture" --log-level warn > /dev/null 2>&1 \
+  || fail "svbrdf-synth failed"
+photos=("$work"/capture/photos/*)
+echo "capture: ${#photos[@]} photos in $(since "$t0") s"
+
+case "$mode" in
+submit)
+  start_server
+  overrides='{"mvs": {"max_image_size_px": 200}, "pipeline": {"stop_after": "mvs"}}'
+  t0=$(now)
+  cli submit "${photos[@]}" --name small --overrides "$overrides" --wait \
+    --download "$work/download" > "$work/submit.out" 2> "$work/submit.err" \
+    || { cat "$work/submit.err"; fail "svbrdf submit --wait --download failed"; }
+  echo "submit -> SUCCEEDED -> downloaded in $(since "$t0") s"
+  id=$(head -1 "$work/submit.out")
+  [ "$(job_field "$id" 'r["state"]')" = SUCCEEDED ] || fail "job $id is not SUCCEEDED"
+  [ "$(job_field "$id" 'r["attempt"]')" = 1 ] || fail "job $id took more than one attempt"
+  grep -q "RUNNING -> SUCCEEDED" "$work/submit.out" || fail "the watch did not see SUCCEEDED"
+  grep -q " sfm " "$work/submit.out" || fail "no sfm progress event reached the client"
+  report=$work/download/report.json
+  [ -f "$report" ] || fail "report.json not downloaded"
+  [ "$(json "$report" 'r["status"]')" = ok ] || fail "report status $(json "$report" 'r["status"]')"
+  [ "$(json "$report" 'r["sfm"]["registered"]')" = 30 ] || fail "expected 30 registered photos"
+  [ -f "$work/download/init/mesh.ply" ] || fail "init/mesh.ply not downloaded"
+  [ "$(json "$report" 'r["mesh"]["vertices"]')" -gt 1000 ] || fail "initial mesh too small"
+  [ ! -e "$work/download/sfm" ] || fail "the sfm/ work folder should not be uploaded"
+  for stage in ingest sfm mvs; do
+    echo "$stage: seconds=$(json "$report" "r['$stage']['seconds']")"
+  done
+  "$eval" --truth "$work/capture/truth" --result "$work/download/init" --json > "$work/eval.json" \
+    || fail "svbrdf-eval failed: $(cat "$work/eval.json")"
+  cam=$(json "$work/eval.json" 'r["camera_center_err_rel"]')
+  geo=$(json "$work/eval.json" 'r.get("geo_mean_dist_rel", "n/a")')
+  echo "camera_center_err_rel=$cam geo_mean_dist_rel=$geo"
+  python3 -c "import sys; sys.exit(0 if $cam <= 0.0075 else 1)" \
+    || fail "camera_center_err_rel $cam > 0.0075"
+  ;;
+kill9)
+  start_server --lease-seconds 4
+  id=$(cli submit "${photos[@]}" --name kill9 --overrides '{"pipeline": {"stop_after": "sfm"}}' \
+         2> "$work/submit.err") || fail "submit failed: $(cat "$work/submit.err")"
+  wait_for 180 "COLMAP to start" '[ -n "$(colmap_pids)" ]'
+  first=$(worker_pid)
+  [ -n "$first" ] || fail "no svbrdf-worker serve child of the server"
+  scratch="$work/tmp/svbrdf-worker.local-0.$first"
+  [ -d "$scratch" ] || fail "the worker's scratch dir $scratch is missing"
+  kill -KILL "$first"
+  t0=$(now)
+  echo "killed worker $first during COLMAP"
+  # Its COLMAP dies with it (no orphan keeps the cores busy).
+  orphans() { for pid in $(colmap_pids); do tr '\0' ' ' < "/proc/$pid/cmdline" 2> /dev/null \
+                | grep -q -- "$scratch" && echo "$pid"; done; return 0; }
+  wait_for 5 "the killed worker's COLMAP to end" '[ -z "$(orphans)" ]'
+  wait_for 30 "the job to be leased again (attempt 2)" \
+    '[ "$(job_field "$id" "r[\"attempt\"]")" = 2 ]'
+  echo "attempt 2 started $(since "$t0") s after the kill"
+  [ "$(worker_pid)" != "$first" ] || fail "the worker was not restarted"
+  cli watch "$id" > "$work/watch.out" || fail "the job did not succeed: $(tail -5 "$work/watch.out")"
+  echo "attempt 2 SUCCEEDED $(since "$t0") s after the kill"
+  grep -q "lease expired on attempt 1" "$work/watch.out" || fail "no lease-expiry event"
+  [ "$(job_field "$id" 'r["state"]')" = SUCCEEDED ] || fail "job $id is not SUCCEEDED"
+  [ "$(job_field "$id" 'r["attempt"]')" = 2 ] || fail "expected attempt 2"
+  cli download "$id" "$work/download" 2> /dev/null || fail "download failed"
+  [ "$(json "$work/download/report.json" 'r["sfm"]["registered"]')" = 30 ] \
+    || fail "attempt 2's report does not register 30 photos"
+  ;;
+cancel)
+  start_server
+  id=$(cli submit "${photos[@]}" --name cancel 2> "$work/submit.err") \
+    || fail "submit failed: $(cat "$work/submit.err")"
+  wait_for 180 "COLMAP to start" '[ -n "$(colmap_pids)" ]'
+  worker=$(worker_pid)
+  echo "COLMAP running: $(colmap_pids | tr '\n' ' ')"
+  t0=$(now)
+  cli cancel "$id" > /dev/null || fail "svbrdf cancel failed"
+  wait_for 5 "every colmap process of the job to end" '[ -z "$(colmap_pids)" ]'
+  echo "no colmap process left $(since "$t0") s after the cancel"
+  [ "$(job_field "$id" 'r["state"]')" = CANCELLED ] || fail "job $id is not CANCELLED"
+  sleep 1
+  [ "$(worker_pid)" = "$worker" ] || fail "the worker did not survive the cancel"
+  [ -z "$(ls "$work/tmp/svbrdf-worker.local-0.$worker")" ] \
+    || fail "the cancelled job's scratch folder was not removed"
+  cli download "$id" "$work/download" > /dev/null 2>&1 || true
+  [ -z "$(ls -A "$work/download" 2> /dev/null)" ] || fail "a cancelled job got artifacts"
+  t0=$(now)
+  kill -TERM "$server_pid"
+  code=0
+  wait "$server_pid" || code=$?
+  server_pid=
+  echo "server stopped in $(since "$t0") s (exit $code)"
+  [ "$code" = 0 ] || fail "svbrdf-server exited $code on SIGTERM"
+  [ -z "$(pgrep -f "svbrdf-worker serve.*$work" || true)" ] || fail "a worker outlived the server"
+  ;;
+drain)
+  start_server
+  id=$(cli submit "${photos[@]}" --name drain --overrides '{"pipeline": {"stop_after": "sfm"}}' \
+         2> "$work/submit.err") || fail "submit failed: $(cat "$work/submit.err")"
+  wait_for 180 "COLMAP to start" '[ -n "$(colmap_pids)" ]'
+  # SIGTERM to the server: the pool sends SIGTERM to the worker, which hands the job back.
+  t0=$(now)
+  kill -TERM "$server_pid"
+  code=0
+  wait "$server_pid" || code=$?
+  server_pid=
+  stop_s=$(since "$t0")
+  echo "server with a running job stopped in $stop_s s (exit $code)"
+  [ "$code" = 0 ] || fail "svbrdf-server exited $code on SIGTERM"
+  python3 -c "import sys; sys.exit(0 if $stop_s < 9 else 1)" \
+    || fail "the drain took $stop_s s: the worker was SIGKILLed instead of draining"
+  [ -z "$(colmap_pids)" ] || fail "COLMAP outlived the drained worker"
+  grep -q "worker local-0 stopping: 1 leases, 0 completed, 1 failed" "$work/server.log" \
+    || fail "the worker did not hand the job back"
+  # Restarted, the server gives the job to a new worker as attempt 2 at once (no lease expiry).
+  start_server
+  [ "$(job_field "$id" 'r["attempt"]')" = 1 ] || fail "expected attempt 1 before the restart"
+  wait_for 30 "attempt 2 to start" '[ "$(job_field "$id" "r[\"attempt\"]")" = 2 ]'
+  cli logs "$id" > "$work/logs.out" &
+  logs_pid=$!
+  sleep 1
+  kill "$logs_pid" 2> /dev/null || true
+  grep -q "stopped (drain)" "$work/logs.out" || fail "the job's log lacks the drain reason"
+  grep -q "RUNNING -> QUEUED" "$work/logs.out" || fail "the drained job was not re-queued"
+  cli cancel "$id" > /dev/null
+  ;;
+*)
+  fail "unknown mode $mode"
+  ;;
+esac
+echo "PASS"
