@@ -132,6 +132,9 @@ absl::Status SfmOptions::Check() const {
   if (!(init_min_tri_angle_deg > 0 && init_min_tri_angle_deg < 90)) {
     return bad("init_min_tri_angle_deg", "in (0, 90)", absl::StrCat(init_min_tri_angle_deg));
   }
+  if (!(max_reproj_error_px > 0) || !std::isfinite(max_reproj_error_px)) {
+    return bad("max_reproj_error_px", "> 0", absl::StrCat(max_reproj_error_px));
+  }
   for (const auto& [field, value] : {std::pair{"feature_timeout_s", feature_timeout_s},
                                      {"matching_timeout_s", matching_timeout_s},
                                      {"mapper_timeout_s", mapper_timeout_s}}) {
@@ -305,7 +308,11 @@ absl::StatusOr<SfmResult> RunSfm(const SfmOptions& options, const IngestResult& 
                  "--Mapper.abs_pose_min_num_inliers",
                  absl::StrCat(attempts[a].abs_pose_min_inliers),
                  "--Mapper.min_model_size",
-                 absl::StrCat(std::min(10, std::max(3, total / 2)))};
+                 absl::StrCat(std::min(10, std::max(3, total / 2))),
+                 "--Mapper.filter_max_reproj_error",
+                 absl::StrCat(options.max_reproj_error_px),
+                 "--Mapper.ba_refine_extra_params",
+                 options.refine_distortion ? "1" : "0"};
     step.timeout_s = options.mapper_timeout_s;
     static const std::regex kRegistering(R"(Registering image #(\d+) \((\d+)\))");
     step.on_line = [&](const std::string& line) {

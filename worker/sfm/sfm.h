@@ -12,9 +12,10 @@
 //   2. `colmap exhaustive_matcher` for up to `exhaustive_max_photos` photos, else
 //      `colmap sequential_matcher` (photos in name order, which is capture order for cameras and
 //      phones; no vocabulary tree is shipped, so no loop detection).
-//   3. `colmap mapper`; when it leaves photos unregistered it is re-run with looser initialisation
-//      and registration thresholds (`retry_unregistered`), keeping the attempt that registers
-//      the most photos.
+//   3. `colmap mapper` (radial distortion held at 0 unless `refine_distortion`, observations
+//      beyond `max_reproj_error_px` filtered); when it leaves photos unregistered it is re-run
+//      with looser initialisation and registration thresholds (`retry_unregistered`), keeping
+//      the attempt that registers the most photos.
 // If COLMAP builds several models (photos of unrelated scenes, a capture broken in two), the one
 // with the most registered images is kept and the others' photos are reported as unregistered.
 // The kept model is also written as a text model to `workspace_dir`/model/.
@@ -42,6 +43,15 @@ struct SfmOptions {
   int max_num_features = 8192;
   // Pass the EXIF focal length (ingest's focal_px) to COLMAP as a prior.
   bool use_exif_focal_prior = true;
+  // Let COLMAP estimate the radial distortion k of its SIMPLE_RADIAL cameras. Off (the default),
+  // k stays 0: a pinhole camera with one focal length and the principal point at the image
+  // centre. Phones correct lens distortion before writing JPEG/HEIC, and around a small object
+  // the features sit near the image centre, where k and the focal length cannot be told apart:
+  // on the simulator's `small` capture (pinhole) refining k gave k = 0.04-0.06 and a focal 3-5%
+  // short (camera_center_err_rel 0.0028-0.0045, and an object too small by as much for mvs),
+  // against a focal within 0.5-1% with k held at 0. Turn it on for uncorrected lenses (camera
+  // RAW, wide-angle lenses).
+  bool refine_distortion = false;
   // Exhaustive matching up to this many photos (~0.18 s per pair on 2 cores), sequential above.
   int exhaustive_max_photos = 60;
   // Sequential matching: each photo is matched with this many following photos (and, by
@@ -51,6 +61,12 @@ struct SfmOptions {
   // 16 degrees apart; 30 photos around an object are 12 degrees apart, and that default failed
   // on the simulator's small capture.
   double init_min_tri_angle_deg = 8.0;
+  // COLMAP's Mapper.filter_max_reproj_error, pixels: observations with a larger reprojection
+  // error are dropped after each bundle adjustment. COLMAP's default (4) keeps matches that
+  // flash highlights and JPEG blocks shift by 1-4 px; SIFT on the simulator's photos is
+  // accurate to ~0.15 px (median epipolar error with the true poses). 1.5 took `small` from
+  // camera_center_err_rel 0.0045 to 0.0028 (SIMPLE_RADIAL) and 0.0030 to 0.0018 (k held at 0).
+  double max_reproj_error_px = 1.5;
   // Re-run the mapper once with looser thresholds (init angle / 2, fewer pose inliers) when photos
   // stay unregistered; the better attempt is kept.
   bool retry_unregistered = true;
@@ -74,11 +90,15 @@ struct SfmOptions {
     f("max_image_size_px", max_image_size_px, "SIFT downscales images to this longer side (px)");
     f("max_num_features", max_num_features, "most SIFT features per image");
     f("use_exif_focal_prior", use_exif_focal_prior, "give COLMAP the EXIF focal length as a prior");
+    f("refine_distortion", refine_distortion,
+      "estimate radial distortion k (off: k = 0, pinhole; on for uncorrected lenses)");
     f("exhaustive_max_photos", exhaustive_max_photos,
       "exhaustive matching up to this many photos, sequential above");
     f("sequential_overlap", sequential_overlap, "sequential matching: neighbours per photo");
     f("init_min_tri_angle_deg", init_min_tri_angle_deg,
       "COLMAP Mapper.init_min_tri_angle (degrees)");
+    f("max_reproj_error_px", max_reproj_error_px,
+      "COLMAP Mapper.filter_max_reproj_error: observations beyond it are dropped (px)");
     f("retry_unregistered", retry_unregistered,
       "re-run the mapper with looser thresholds when photos stay unregistered");
     f("feature_timeout_s", feature_timeout_s, "time limit of feature extraction (s, 0 = none)");
