@@ -579,6 +579,7 @@ absl::StatusOr<EvalReport> Evaluate(const NativeModel& truth, const NativeModel&
         for (size_t i = 0; i < rows; ++i) {
           const size_t t = truth_rows ? i : assign[i], r = truth_rows ? assign[i] : i;
           report.basis_match[t] = static_cast<int>(r);
+          report.lobe_err_per_basis.push_back(lobe_err(t, r));
           sum += lobe_err(t, r);
         }
         report.lobe_err_rel = sum / rows;
@@ -786,6 +787,7 @@ std::string ReportToJson(const EvalReport& r) {
   j["bases_truth"] = r.bases_truth;
   j["bases_result"] = r.bases_result ? json(*r.bases_result) : json(nullptr);
   j["lobe_err_rel"] = OptionalJson(r.lobe_err_rel);
+  j["lobe_err_per_basis"] = r.lobe_err_per_basis;
   j["basis_match"] = r.basis_match;
   j["heldout_psnr_db"] = OptionalJson(r.heldout_psnr_db);
   j["heldout_views"] = r.heldout_views;

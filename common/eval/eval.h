@@ -109,6 +109,7 @@ struct EvalReport {
   std::optional<int> bases_result;
   // Mean over matched basis pairs of ||s T_R - T_T|| / ||T_T|| over theta_h in the compared range.
   std::optional<double> lobe_err_rel;
+  std::vector<double> lobe_err_per_basis;  // lobe error of each matched pair
   // basis_match[b] = R's basis matched to T's basis b, or -1 (when R has fewer bases).
   std::vector<int> basis_match;
 

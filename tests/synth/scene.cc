@@ -89,6 +89,7 @@ absl::Status ParseMaterials(const json& j, MaterialSpec* m) {
   SVBRDF_RETURN_IF_ERROR(Get(j, "feature_size_m", p, &m->feature_size_m));
   SVBRDF_RETURN_IF_ERROR(Get(j, "detail_size_m", p, &m->detail_size_m));
   SVBRDF_RETURN_IF_ERROR(Get(j, "detail_strength", p, &m->detail_strength));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "detail_octaves", p, &m->detail_octaves));
   SVBRDF_RETURN_IF_ERROR(Get(j, "sharpness", p, &m->sharpness));
   if (j.contains("model")) {
     const json& jm = j["model"];
@@ -243,6 +244,7 @@ absl::Status ValidateScene(const SceneSpec& s) {
   SVBRDF_RETURN_IF_ERROR(Positive(m.feature_size_m, "materials.feature_size_m"));
   SVBRDF_RETURN_IF_ERROR(Positive(m.detail_size_m, "materials.detail_size_m"));
   SVBRDF_RETURN_IF_ERROR(InRange(m.detail_strength, 0, 10, "materials.detail_strength"));
+  SVBRDF_RETURN_IF_ERROR(InRange(m.detail_octaves, 1, 4, "materials.detail_octaves"));
   SVBRDF_RETURN_IF_ERROR(InRange(m.sharpness, 0.1, 100, "materials.sharpness"));
 
   const CaptureSpec& c = s.capture;
@@ -413,6 +415,7 @@ std::string SceneToJson(const SceneSpec& s) {
         {"feature_size_m", s.materials.feature_size_m},
         {"detail_size_m", s.materials.detail_size_m},
         {"detail_strength", s.materials.detail_strength},
+        {"detail_octaves", s.materials.detail_octaves},
         {"sharpness", s.materials.sharpness}}},
       {"capture",
        {{"photos", c.photos},

@@ -51,6 +51,7 @@ struct MaterialSpec {
   double feature_size_m = 0.04;
   double detail_size_m = 0.004;
   double detail_strength = 0.6;
+  int detail_octaves = 2;  // fBm octaves of the detail (each halves the size)
   double sharpness = 6;
 };
 

@@ -139,7 +139,7 @@ void AssignWeights(const MaterialSpec& spec, unsigned seed, Mesh* mesh) {
     for (size_t b = 0; b < nb; ++b) {
       const uint64_t salt = seed * 1000003ULL + b * 7919ULL;
       field[b] = Fbm(p / spec.feature_size_m, salt, 3) +
-                 spec.detail_strength * Fbm(p / spec.detail_size_m, salt + 17, 2);
+                 spec.detail_strength * Fbm(p / spec.detail_size_m, salt + 17, spec.detail_octaves);
       max_field = std::max(max_field, field[b]);
     }
     double sum = 0;

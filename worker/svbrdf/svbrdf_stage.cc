@@ -71,11 +71,19 @@ absl::StatusOr<FitState> Alternate(const SvbrdfOptions& options, int num_bases, 
                                    const common::CancelToken& cancel) {
   FitState state, best;
   state.normals = initial_normals;
-  state.weights = InitialClustering(train, geometric, num_bases);
+  std::vector<uint8_t> core;
+  state.weights = InitialClustering(train, geometric, num_bases, &core);
+  // The first bases come from the clusters' cores only (see InitialClustering).
+  Observations core_train;
+  for (const Observation& s : train.samples) {
+    if (core[s.vertex]) core_train.samples.push_back(s);
+  }
+  core_train.Index(train.NumVertices());
   for (int it = 1; it <= iterations; ++it) {
     SVBRDF_RETURN_IF_ERROR(cancel.Check("svbrdf"));
+    const Observations& fit_on = it == 1 && !core_train.samples.empty() ? core_train : train;
     SVBRDF_ASSIGN_OR_RETURN(state.materials, FitBases(options.basis_fit, options.Lobe(), num_bases,
-                                                      train, state.normals, state.weights));
+                                                      fit_on, state.normals, state.weights));
     SVBRDF_ASSIGN_OR_RETURN(WeightFitResult w, FitWeights(options.weight_fit, state.materials,
                                                           train, state.normals, state.weights));
     FillWeightHoles(neighbours, w.hole, &w.weights);
@@ -158,7 +166,8 @@ void SplitPhotos(const std::vector<std::string>& names, double test_fraction,
 }
 
 Weights InitialClustering(const Observations& observations,
-                          const std::vector<Eigen::Vector3d>& normals, int num_bases) {
+                          const std::vector<Eigen::Vector3d>& normals, int num_bases,
+                          std::vector<uint8_t>* core) {
   const size_t nv = observations.NumVertices();
   // Per-vertex diffuse estimate: the per-channel median of L' pi / cos_i (robust to highlights).
   std::vector<Eigen::Vector3d> estimate(nv, Eigen::Vector3d::Constant(-1));
@@ -229,6 +238,24 @@ Weights InitialClustering(const Observations& observations,
       static_cast<int>(std::max_element(population.begin(), population.end()) - population.begin());
   for (size_t v = 0; v < nv; ++v) {
     weights[v][estimate[v].x() >= 0 ? nearest(estimate[v]) : common_cluster] = 1.f;
+  }
+  if (core != nullptr) {
+    core->assign(nv, 0);
+    std::vector<std::vector<std::pair<double, size_t>>> margins(num_bases);
+    for (size_t v = 0; v < nv; ++v) {
+      if (estimate[v].x() < 0) continue;
+      const int own = nearest(estimate[v]);
+      double other = 1e300;  // stays so with one cluster: all of it is core
+      for (int k = 0; k < num_bases; ++k) {
+        if (k != own) other = std::min(other, (estimate[v] - centres[k]).norm());
+      }
+      margins[own].emplace_back(other - (estimate[v] - centres[own]).norm(), v);
+    }
+    for (auto& cluster : margins) {
+      std::sort(cluster.begin(), cluster.end());
+      const size_t first = num_bases == 1 ? 0 : cluster.size() / 2;
+      for (size_t i = first; i < cluster.size(); ++i) (*core)[cluster[i].second] = 1;
+    }
   }
   return weights;
 }

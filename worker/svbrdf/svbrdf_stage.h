@@ -56,6 +56,8 @@ struct SvbrdfOptions {
     f("refine_normals", refine_normals, "fit per-vertex shading normals");
     f("lobe_bins", lobe_model.num_bins, "entries of each basis' specular table");
     f("lobe_theta_max_deg", lobe_theta_max_deg, "theta_h where the tables end (degrees)");
+    f("lobe_ridge", basis_fit.lobe_ridge,
+      "preference for less lobe energy among equally good fits (diffuse/specular ambiguity)");
     f("min_cos", observations.min_cos, "samples more grazing than this cosine are dropped");
     f("saturation", observations.saturation, "linear value at which a sample is saturated");
     f("normal_geometric_weight", normal_fit.geometric_weight,
@@ -90,9 +92,13 @@ void SplitPhotos(const std::vector<std::string>& names, double test_fraction,
                  std::vector<std::string>* train, std::vector<std::string>* test);
 
 // Initial weights: k-means (deterministic seeding) of per-vertex diffuse estimates into B
-// clusters, one-hot. Vertices without samples get the most common cluster.
+// clusters, one-hot. Vertices without samples get the most common cluster. If `core` is not
+// null it marks, per cluster, the half of its vertices farthest from the other clusters (by the
+// margin d(other centre) - d(own centre)): blurred texture makes vertices near material edges
+// mixtures, and bases first fitted on them alone converge much more slowly.
 Weights InitialClustering(const Observations& observations,
-                          const std::vector<Eigen::Vector3d>& normals, int num_bases);
+                          const std::vector<Eigen::Vector3d>& normals, int num_bases,
+                          std::vector<uint8_t>* core = nullptr);
 
 absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const common::Mesh& mesh,
                                        std::span<const PhotoView> views, const common::Flash& flash,
