@@ -41,13 +41,14 @@ set_tests_properties(python_client_test PROPERTIES LABELS "integration" TIMEOUT 
 # End to end with the real worker agent, pipeline and COLMAP (worker_e2e.sh says what each
 # asserts). Seconds measured on 2 shared cores.
 set(_e2e ${CMAKE_CURRENT_SOURCE_DIR}/worker_e2e.sh)
-foreach(_mode submit kill9 cancel drain)
+foreach(_mode submit kill9 server_kill9 cancel drain)
   add_test(NAME service_worker_e2e_${_mode}
            COMMAND ${_e2e} ${_mode} $<TARGET_FILE:svbrdf-server> $<TARGET_FILE:svbrdf>
                    $<TARGET_FILE:svbrdf-synth> $<TARGET_FILE:svbrdf-eval>
                    ${CMAKE_BINARY_DIR}/test-work/service_worker_e2e_${_mode})
 endforeach()
 set_tests_properties(service_worker_e2e_submit PROPERTIES LABELS "integration;slow" TIMEOUT 1800)
-set_tests_properties(service_worker_e2e_kill9 PROPERTIES LABELS "integration;slow" TIMEOUT 1200)
+set_tests_properties(service_worker_e2e_kill9 service_worker_e2e_server_kill9
+                     PROPERTIES LABELS "integration;slow" TIMEOUT 1200)
 set_tests_properties(service_worker_e2e_cancel PROPERTIES LABELS "integration" TIMEOUT 600)
 set_tests_properties(service_worker_e2e_drain PROPERTIES LABELS "integration" TIMEOUT 600)

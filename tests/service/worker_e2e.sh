@@ -9,6 +9,9 @@
 #           expires, the restarted worker runs the job as attempt 2 and it SUCCEEDS.
 #   cancel  `svbrdf cancel` while COLMAP runs: within 5 s no colmap process of the job is left,
 #           the job is CANCELLED, the worker survives; then the server stops gracefully.
+#   server_kill9  kill -9 of the server while COLMAP runs: its worker and COLMAP die with it;
+#           restarted on the same data dir, the server loses nothing: the lease expires, attempt 2
+#           SUCCEEDS.
 #   drain   SIGTERM to the server while COLMAP runs: the worker hands the job back (FailJob,
 #           retryable) and exits, the server exits 0 well before the pool's 10 s SIGKILL, no
 #           COLMAP is left; restarted, the server runs the job again as attempt 2.
@@ -158,6 +161,31 @@ cancel)
   echo "server stopped in $(since "$t0") s (exit $code)"
   [ "$code" = 0 ] || fail "svbrdf-server exited $code on SIGTERM"
   [ -z "$(pgrep -f "svbrdf-worker serve.*$work" || true)" ] || fail "a worker outlived the server"
+  ;;
+server_kill9)
+  start_server --lease-seconds 4
+  id=$(cli submit "${photos[@]}" --name server-kill9 \
+         --overrides '{"pipeline": {"stop_after": "sfm"}}' 2> "$work/submit.err") \
+    || fail "submit failed: $(cat "$work/submit.err")"
+  wait_for 180 "COLMAP to start" '[ -n "$(colmap_pids)" ]'
+  kill -KILL "$server_pid"
+  wait "$server_pid" 2> /dev/null || true
+  server_pid=
+  t0=$(now)
+  echo "killed the server during COLMAP"
+  # Its local worker and that worker's COLMAP die with it.
+  wait_for 5 "the worker and its COLMAP to end" \
+    '[ -z "$(colmap_pids)" ] && [ -z "$(pgrep -f "svbrdf-worker serve.*$work" || true)" ]'
+  start_server --lease-seconds 4
+  [ "$(job_field "$id" 'r["state"]')" = RUNNING ] || fail "after the restart the job should be RUNNING"
+  wait_for 30 "the expired lease to give attempt 2" '[ "$(job_field "$id" "r[\"attempt\"]")" = 2 ]'
+  echo "attempt 2 started $(since "$t0") s after the kill"
+  cli watch "$id" > "$work/watch.out" || fail "the job did not succeed: $(tail -5 "$work/watch.out")"
+  echo "attempt 2 SUCCEEDED $(since "$t0") s after the kill"
+  [ "$(job_field "$id" 'r["photo_count"]')" = 30 ] || fail "photos lost in the restart"
+  cli download "$id" "$work/download" 2> /dev/null || fail "download failed"
+  [ "$(json "$work/download/report.json" 'r["sfm"]["registered"]')" = 30 ] \
+    || fail "attempt 2's report does not register 30 photos"
   ;;
 drain)
   start_server
