@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Integration test: simulate the tiny capture, export its truth with svbrdf-export (held-out
+# panels for two photos named in a split.json), then run the Khronos glTF validator (npm
+# gltf-validator, installed into tests/export/validator by `npm ci`) on model.glb and require
+# 0 errors. Skips (exit 77) only when node is not installed.
+# Usage: export_validate_test.sh SVBRDF_EXPORT SVBRDF_SYNTH WORK_DIR
+set -euo pipefail
+export_bin=$1 synth_bin=$2 work=$3
+here=$(cd "$(dirname "$0")" && pwd)
+
+if ! command -v node >/dev/null 2>&1; then
+  echo "SKIP: node is not installed (apt-get install nodejs npm); the glTF validator needs it"
+  exit 77
+fi
+if [ ! -d "$here/validator/node_modules/gltf-validator" ]; then
+  echo "installing gltf-validator into $here/validator (npm ci)"
+  (cd "$here/validator" && npm ci --no-audit --no-fund >/dev/null)
+fi
+
+rm -rf "$work" && mkdir -p "$work"
+"$synth_bin" --preset tiny --out "$work/capture" >"$work/synth.log" 2>&1
+cat >"$work/split.json" <<'JSON'
+{"train": ["IMG_0001.jpg"], "test": ["IMG_0003.jpg", "IMG_0008.jpg"]}
+JSON
+start=$(date +%s%N)
+"$export_bin" --model "$work/capture/truth" --out "$work/out" --photos "$work/capture/photos" \
+  --split "$work/split.json" --atlas-size 512 --render-width 160 --light-frames 4 \
+  --env-samples 16 >"$work/summary.json" 2>"$work/export.log"
+end=$(date +%s%N)
+echo "svbrdf-export took $(( (end - start) / 1000000 )) ms"
+
+for f in model.glb obj/model.obj obj/model.mtl obj/base_color.png obj/metallic_roughness.png \
+         obj/normal.png renders/heldout_IMG_0003.png renders/heldout_IMG_0008.png \
+         renders/light_00.png renders/light_03.png renders/sky.png; do
+  [ -s "$work/out/$f" ] || { echo "FAIL: $f missing or empty"; exit 1; }
+done
+
+node "$here/validator/validate.js" "$work/out/model.glb" --json "$work/validator.json" \
+  | tee "$work/validator.txt"
+echo "validator: $(tail -n 1 "$work/validator.txt")"

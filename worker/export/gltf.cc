@@ -1,0 +1,191 @@
+#include "worker/export/gltf.h"
+
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "absl/strings/str_cat.h"
+#include "nlohmann/json.hpp"
+
+namespace svbrdf::worker {
+namespace {
+
+using nlohmann::json;
+
+constexpr int kFloat = 5126;
+constexpr int kUnsignedInt = 5125;
+constexpr int kArrayBuffer = 34962;
+constexpr int kElementArrayBuffer = 34963;
+
+void Pad4(std::string* bytes, char fill) {
+  while (bytes->size() % 4 != 0) bytes->push_back(fill);
+}
+
+void AppendU32(std::string* out, uint32_t v) {
+  char b[4];
+  std::memcpy(b, &v, 4);  // little-endian hosts only (x86-64, arm64)
+  out->append(b, 4);
+}
+
+}  // namespace
+
+absl::StatusOr<std::string> ReadFileBytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return absl::NotFoundError(absl::StrCat(path, ": cannot open for reading"));
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  if (in.bad()) return absl::InternalError(absl::StrCat(path, ": read failed"));
+  return ss.str();
+}
+
+absl::Status WriteGlb(const std::string& path, const ExportMesh& mesh, const TexturePngs& pngs,
+                      const GlbOptions& options) {
+  const size_t nv = mesh.positions.size();
+  if (nv == 0 || mesh.triangles.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat(path, ": the export mesh is empty"));
+  }
+  if (mesh.normals.size() != nv || mesh.tangents.size() != nv || mesh.uvs.size() != nv) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(path, ": positions, normals, tangents and uvs differ in length"));
+  }
+  for (const Eigen::Vector3i& t : mesh.triangles) {
+    for (int k = 0; k < 3; ++k) {
+      if (t[k] < 0 || static_cast<size_t>(t[k]) >= nv) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(path, ": vertex index ", t[k], " out of range (", nv, " vertices)"));
+      }
+    }
+  }
+  if (pngs.base_color.empty() || pngs.metallic_roughness.empty() || pngs.normal.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat(path, ": a texture is empty"));
+  }
+
+  std::string bin;
+  json buffer_views = json::array();
+  auto add_view = [&](const void* data, size_t bytes, int target) {
+    Pad4(&bin, '\0');
+    json view = {{"buffer", 0}, {"byteOffset", bin.size()}, {"byteLength", bytes}};
+    if (target != 0) view["target"] = target;
+    bin.append(static_cast<const char*>(data), bytes);
+    buffer_views.push_back(view);
+    return static_cast<int>(buffer_views.size()) - 1;
+  };
+
+  std::vector<float> pos(nv * 3), nrm(nv * 3), tan(nv * 4), uv(nv * 2);
+  Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = Eigen::Vector3f::Constant(-1e30f);
+  for (size_t v = 0; v < nv; ++v) {
+    const Eigen::Vector3f n = mesh.normals[v].normalized();
+    Eigen::Vector3f t = mesh.tangents[v].head<3>().normalized();
+    for (int k = 0; k < 3; ++k) {
+      pos[3 * v + k] = mesh.positions[v][k];
+      nrm[3 * v + k] = n[k];
+      tan[4 * v + k] = t[k];
+    }
+    tan[4 * v + 3] = mesh.tangents[v].w() < 0 ? -1.f : 1.f;
+    uv[2 * v] = mesh.uvs[v].x();
+    uv[2 * v + 1] = mesh.uvs[v].y();
+    lo = lo.cwiseMin(mesh.positions[v]);
+    hi = hi.cwiseMax(mesh.positions[v]);
+  }
+  std::vector<uint32_t> indices;
+  indices.reserve(mesh.triangles.size() * 3);
+  for (const Eigen::Vector3i& t : mesh.triangles) {
+    for (int k = 0; k < 3; ++k) indices.push_back(static_cast<uint32_t>(t[k]));
+  }
+
+  json accessors = json::array();
+  auto add_accessor = [&](int view, int component, size_t count, const char* type) {
+    accessors.push_back(
+        {{"bufferView", view}, {"componentType", component}, {"count", count}, {"type", type}});
+    return static_cast<int>(accessors.size()) - 1;
+  };
+  const int a_pos =
+      add_accessor(add_view(pos.data(), pos.size() * 4, kArrayBuffer), kFloat, nv, "VEC3");
+  accessors[a_pos]["min"] = {lo.x(), lo.y(), lo.z()};
+  accessors[a_pos]["max"] = {hi.x(), hi.y(), hi.z()};
+  const int a_nrm =
+      add_accessor(add_view(nrm.data(), nrm.size() * 4, kArrayBuffer), kFloat, nv, "VEC3");
+  const int a_tan =
+      add_accessor(add_view(tan.data(), tan.size() * 4, kArrayBuffer), kFloat, nv, "VEC4");
+  const int a_uv =
+      add_accessor(add_view(uv.data(), uv.size() * 4, kArrayBuffer), kFloat, nv, "VEC2");
+  const int a_idx = add_accessor(add_view(indices.data(), indices.size() * 4, kElementArrayBuffer),
+                                 kUnsignedInt, indices.size(), "SCALAR");
+
+  json images = json::array(), textures = json::array();
+  for (const std::string* png : {&pngs.base_color, &pngs.metallic_roughness, &pngs.normal}) {
+    const int view = add_view(png->data(), png->size(), 0);
+    images.push_back({{"bufferView", view}, {"mimeType", "image/png"}});
+    textures.push_back({{"sampler", 0}, {"source", images.size() - 1}});
+  }
+  Pad4(&bin, '\0');
+
+  json node = {{"mesh", 0}, {"name", "object"}};
+  if (options.up_axis == UpAxis::kZ) {
+    // -90 degrees about +x: (x, y, z) -> (x, z, -y), so native +z becomes glTF +y.
+    node["rotation"] = {-0.70710678118654752, 0.0, 0.0, 0.70710678118654752};
+  }
+  json doc = {
+      {"asset", {{"version", "2.0"}, {"generator", options.generator}}},
+      {"scene", 0},
+      {"scenes", {{{"nodes", {0}}}}},
+      {"nodes", {node}},
+      {"meshes",
+       {{{"name", "object"},
+         {"primitives",
+          {{{"attributes",
+             {{"POSITION", a_pos}, {"NORMAL", a_nrm}, {"TANGENT", a_tan}, {"TEXCOORD_0", a_uv}}},
+            {"indices", a_idx},
+            {"material", 0},
+            {"mode", 4}}}}}}},
+      {"materials",
+       {{{"name", options.material_name},
+         {"pbrMetallicRoughness",
+          {{"baseColorTexture", {{"index", 0}}},
+           {"metallicRoughnessTexture", {{"index", 1}}},
+           {"metallicFactor", 1.0},
+           {"roughnessFactor", 1.0}}},
+         {"normalTexture", {{"index", 2}}}}}},
+      {"samplers",
+       {{{"magFilter", 9729}, {"minFilter", 9987}, {"wrapS", 33071}, {"wrapT", 33071}}}},
+      {"textures", textures},
+      {"images", images},
+      {"accessors", accessors},
+      {"bufferViews", buffer_views},
+      {"buffers", {{{"byteLength", bin.size()}}}},
+  };
+  std::string json_chunk = doc.dump();
+  Pad4(&json_chunk, ' ');
+
+  std::string glb;
+  const size_t total = 12 + 8 + json_chunk.size() + 8 + bin.size();
+  if (total > 0xFFFFFFFFull) {
+    return absl::InvalidArgumentError(absl::StrCat(path, ": the model exceeds 4 GiB"));
+  }
+  glb.reserve(total);
+  AppendU32(&glb, 0x46546C67u);  // "glTF"
+  AppendU32(&glb, 2);
+  AppendU32(&glb, static_cast<uint32_t>(total));
+  AppendU32(&glb, static_cast<uint32_t>(json_chunk.size()));
+  AppendU32(&glb, 0x4E4F534Au);  // "JSON"
+  glb += json_chunk;
+  AppendU32(&glb, static_cast<uint32_t>(bin.size()));
+  AppendU32(&glb, 0x004E4942u);  // "BIN\0"
+  glb += bin;
+
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) return absl::InternalError(absl::StrCat(tmp, ": cannot open for writing"));
+    out.write(glb.data(), static_cast<std::streamsize>(glb.size()));
+    if (!out) return absl::InternalError(absl::StrCat(tmp, ": write failed (disk full?)"));
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) return absl::InternalError(absl::StrCat(path, ": cannot rename: ", ec.message()));
+  return absl::OkStatus();
+}
+
+}  // namespace svbrdf::worker
