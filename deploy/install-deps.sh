@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs every Debian 12 package that the build, the tests and the runtime need.
-# Idempotent and non-interactive; downloads nothing but Debian packages.
+# Idempotent and non-interactive; downloads nothing but Debian packages and the npm packages
+# pinned in tests/export/validator/package-lock.json (the Khronos glTF validator).
 set -euo pipefail
 
 packages=(
@@ -17,7 +18,23 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev python3 python3-numpy
   # a client in another language (the API interop test): Debian's gRPC for /usr/bin/python3
   python3-grpcio python3-protobuf
+  # the glTF validator of the export test runs on node
+  nodejs
 )
+
+# Debian's npm, unless an npm is already there (a NodeSource nodejs ships its own and conflicts
+# with the Debian package).
+command -v npm >/dev/null 2>&1 || packages+=(npm)
+
+# The Khronos glTF validator (npm gltf-validator) for tests/export; needs node and npm.
+install_gltf_validator() {
+  local dir
+  dir="$(cd "$(dirname "$0")/.." && pwd)/tests/export/validator"
+  if command -v npm >/dev/null 2>&1 && [ ! -d "$dir/node_modules/gltf-validator" ]; then
+    echo "install-deps: npm ci in $dir"
+    (cd "$dir" && npm ci --no-audit --no-fund --loglevel=error)
+  fi
+}
 
 missing=()
 for p in "${packages[@]}"; do
@@ -26,6 +43,7 @@ done
 
 if [ ${#missing[@]} -eq 0 ]; then
   echo "install-deps: all ${#packages[@]} packages already installed"
+  install_gltf_validator
   exit 0
 fi
 
@@ -35,4 +53,5 @@ echo "install-deps: installing ${#missing[@]} packages: ${missing[*]}"
 export DEBIAN_FRONTEND=noninteractive
 $SUDO apt-get update -qq
 $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+install_gltf_validator
 echo "install-deps: done"
