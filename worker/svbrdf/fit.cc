@@ -39,6 +39,9 @@ absl::Status CheckSizes(const Observations& obs, const std::vector<Eigen::Vector
 absl::Status BasisFitOptions::Check() const {
   if (!(ridge >= 0)) return absl::InvalidArgumentError("ridge must be >= 0");
   if (!(lobe_ridge >= 0)) return absl::InvalidArgumentError("lobe_ridge must be >= 0");
+  if (!(lobe_flat_deg >= 0 && lobe_flat_deg < 30)) {
+    return absl::InvalidArgumentError("lobe_flat_deg must be in [0, 30)");
+  }
   return absl::OkStatus();
 }
 
@@ -126,12 +129,20 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
   }
   Eigen::MatrixXd qu = m.transpose() * total.q * m;
   Eigen::Matrix<double, Eigen::Dynamic, 3> cu = m.transpose() * total.c;
+  // Pinned increments: the last one (the lobe ends at 0) and those inside the flat top
+  // (delta_k = T_k - T_{k+1} with theta_{k+1} <= lobe_flat_deg).
+  std::vector<int> pinned = {n - 1};
+  for (int k = 0; k + 1 < n && model.BinTheta(k + 1) <= options.lobe_flat_deg * kPi / 180; ++k) {
+    pinned.push_back(k);
+  }
   for (int b = 0; b < nb; ++b) {
-    const int last = nb + b * n + n - 1;
-    qu.row(last).setZero();
-    qu.col(last).setZero();
-    qu(last, last) = mean_diag;
-    cu.row(last).setZero();
+    for (int k : pinned) {
+      const int i = nb + b * n + k;
+      qu.row(i).setZero();
+      qu.col(i).setZero();
+      qu(i, i) = mean_diag;
+      cu.row(i).setZero();
+    }
   }
   qu.diagonal().array() += options.ridge * std::max(1e-300, qu.diagonal().maxCoeff());
 

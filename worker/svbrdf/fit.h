@@ -28,6 +28,11 @@ struct BasisFitOptions {
   // picks, among fits that explain the data equally, the one with the least lobe energy, i.e.
   // the largest albedo that keeps every table entry non-negative.
   double lobe_ridge = 1e-6;
+  // The table is flat for theta_h below this (degrees): its increments there are pinned to 0.
+  // Few samples reach theta_h ~ 0 and those that do sit on highlights, where a small weight error
+  // of a shiny neighbour material shows as a spike (0.35 for a true 0.078 on `demo`); physical
+  // lobes of roughness >= 0.05 fall by < 25% within 1 degree. Default 1 degree.
+  double lobe_flat_deg = 1.0;
   absl::Status Check() const;
 };
 

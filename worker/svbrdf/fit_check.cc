@@ -59,8 +59,8 @@ int main(int argc, char** argv) {
     view.name = image.name;
     view.camera = truth->cameras->cameras.at(image.camera_id);
     view.cam_from_world = image.cam_from_world;
-    view.exposure_scale = exif->exposure_time_s.value_or(1.0 / 60) * exif->iso.value_or(100) /
-                          100 / std::pow(exif->f_number.value_or(2.0), 2);
+    view.exposure_scale = exif->exposure_time_s.value_or(1.0 / 60) * exif->iso.value_or(100) / 100 /
+                          std::pow(exif->f_number.value_or(2.0), 2);
     views.push_back(view);
     paths.push_back(path);
   }
@@ -86,8 +86,8 @@ int main(int argc, char** argv) {
   PrintBases("truth", materials);
 
   worker::SvbrdfOptions options;
-  absl::StatusOr<common::Materials> bases = worker::FitBases(options.basis_fit, options.Lobe(),
-                                                             num_bases, *obs, normals, weights);
+  absl::StatusOr<common::Materials> bases =
+      worker::FitBases(options.basis_fit, options.Lobe(), num_bases, *obs, normals, weights);
   if (!bases.ok()) return Fail(bases.status());
   std::printf("bases fitted with true weights+normals: RMSE %.5f\n",
               worker::ModelRmse(*bases, *obs, normals, weights));
@@ -101,9 +101,10 @@ int main(int argc, char** argv) {
       weight_err += std::pow(fitted_weights->weights[v][b] - weights[v][b], 2);
     }
   }
-  std::printf("weights fitted with true bases+normals: RMSE %.5f, weight RMS error %.4f, holes %d\n",
-              worker::ModelRmse(materials, *obs, normals, fitted_weights->weights),
-              std::sqrt(weight_err / (mesh.NumVertices() * num_bases)), fitted_weights->holes);
+  std::printf(
+      "weights fitted with true bases+normals: RMSE %.5f, weight RMS error %.4f, holes %d\n",
+      worker::ModelRmse(materials, *obs, normals, fitted_weights->weights),
+      std::sqrt(weight_err / (mesh.NumVertices() * num_bases)), fitted_weights->holes);
 
   if (run_stage) {
     common::Mesh bare = mesh;

@@ -128,6 +128,10 @@ absl::Status SvbrdfOptions::Check() const {
   if (max_bases < 1 || max_bases > 8) {
     return absl::InvalidArgumentError(absl::StrCat("max_bases must be in 1..8, got ", max_bases));
   }
+  if (!(bases_min_gain >= 0 && bases_min_gain < 1)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("bases_min_gain must be in [0, 1), got ", bases_min_gain));
+  }
   if (iterations_per_trial < 1 || max_iterations < 1) {
     return absl::InvalidArgumentError("iterations_per_trial and max_iterations must be >= 1");
   }
@@ -297,18 +301,18 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
 
   int num_bases = options.num_bases;
   if (num_bases == 0) {
-    double best = 1e300;
+    num_bases = options.max_bases;
     for (int b = 1; b <= options.max_bases; ++b) {
       SVBRDF_ASSIGN_OR_RETURN(FitState trial,
                               Alternate(options, b, options.iterations_per_trial, mesh, neighbours,
                                         train, test, geometric, initial, progress, cancel));
       result.bases_trials.emplace_back(b, trial.best_test_rmse);
-      best = std::min(best, trial.best_test_rmse);
-    }
-    for (const auto& [b, rmse] : result.bases_trials) {
-      if (rmse <= best * (1 + options.bases_tolerance)) {
-        num_bases = b;
-        break;
+      if (b > 1) {
+        const double previous = result.bases_trials[b - 2].second;
+        if (trial.best_test_rmse > previous * (1 - options.bases_min_gain)) {
+          num_bases = b - 1;
+          break;
+        }
       }
     }
   }

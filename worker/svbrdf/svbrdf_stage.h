@@ -19,11 +19,13 @@
 namespace svbrdf::worker {
 
 struct SvbrdfOptions {
-  // Number of bases B; 0 chooses it: the smallest B in 1..max_bases whose held-out RMSE is
-  // within `bases_tolerance` (relative) of the best.
+  // Number of bases B; 0 chooses it: trials of B = 1, 2, ... stop at the first B whose next
+  // basis lowers the held-out RMSE by less than `bases_min_gain` (relative), or at max_bases.
+  // (Choosing the B nearest the best trial instead picked 4 for 3 materials on `demo`: an extra
+  // basis always soaks up a little of the JPEG and blur mismatch.)
   int num_bases = 0;
-  int max_bases = 4;
-  double bases_tolerance = 0.03;
+  int max_bases = 5;
+  double bases_min_gain = 0.10;
   int iterations_per_trial = 3;  // alternations when trying each B
   int max_iterations = 12;  // alternations of the final fit; stops earlier when test RMSE rises
   // Fraction of photos held out (deterministic, spread over the capture); never used to fit.
@@ -47,8 +49,8 @@ struct SvbrdfOptions {
   void VisitFields(F&& f) {
     f("num_bases", num_bases, "number of basis BRDFs; 0 chooses it by held-out error");
     f("max_bases", max_bases, "largest B tried when num_bases is 0");
-    f("bases_tolerance", bases_tolerance,
-      "the smallest B within this relative held-out error of the best is chosen");
+    f("bases_min_gain", bases_min_gain,
+      "B stops growing when one more basis lowers the held-out RMSE by less than this");
     f("iterations_per_trial", iterations_per_trial, "alternations when trying each B");
     f("max_iterations", max_iterations,
       "alternations of the final fit (stops when test RMSE rises)");
@@ -58,6 +60,7 @@ struct SvbrdfOptions {
     f("lobe_theta_max_deg", lobe_theta_max_deg, "theta_h where the tables end (degrees)");
     f("lobe_ridge", basis_fit.lobe_ridge,
       "preference for less lobe energy among equally good fits (diffuse/specular ambiguity)");
+    f("lobe_flat_deg", basis_fit.lobe_flat_deg, "the lobe tables are flat below this theta_h");
     f("min_cos", observations.min_cos, "samples more grazing than this cosine are dropped");
     f("saturation", observations.saturation, "linear value at which a sample is saturated");
     f("normal_geometric_weight", normal_fit.geometric_weight,
