@@ -3,8 +3,9 @@
 # worker (`svbrdf-worker serve`, the real pipeline and COLMAP), the simulator's `small` capture
 # (30 photos), the `svbrdf` CLI, and svbrdf-eval on the downloaded result.
 #   submit  submit --wait --download; report.json says ok, 30 photos registered, an initial mesh;
-#           camera_center_err_rel <= 0.0075 (the pipeline's small threshold, see
-#           tests/pipeline/CMakeLists.txt: measured 0.0044-0.0052). MVS shrunk to 200 px.
+#           camera_center_err_rel <= 0.0075 and geo_mean_dist_rel <= 0.02 (the pipeline's small
+#           thresholds, tests/pipeline/CMakeLists.txt and mvs_small.sh). MVS shrunk to 200 px and
+#           the job stops after mvs (overrides_json) to keep it short.
 #   kill9   kill -9 of the worker while COLMAP runs: its COLMAP dies with it, the lease (4 s)
 #           expires, the restarted worker runs the job as attempt 2 and it SUCCEEDS.
 #   cancel  `svbrdf cancel` while COLMAP runs: within 5 s no colmap process of the job is left,
@@ -101,10 +102,14 @@ submit)
   "$eval" --truth "$work/capture/truth" --result "$work/download/init" --json > "$work/eval.json" \
     || fail "svbrdf-eval failed: $(cat "$work/eval.json")"
   cam=$(json "$work/eval.json" 'r["camera_center_err_rel"]')
-  geo=$(json "$work/eval.json" 'r.get("geo_mean_dist_rel", "n/a")')
+  geo=$(json "$work/eval.json" 'r["geo_mean_dist_rel"]')
   echo "camera_center_err_rel=$cam geo_mean_dist_rel=$geo"
   python3 -c "import sys; sys.exit(0 if $cam <= 0.0075 else 1)" \
     || fail "camera_center_err_rel $cam > 0.0075"
+  # The mvs stage's small threshold (tests/pipeline/mvs_small.sh: 0.02; 0.0128 measured here at
+  # 200 px).
+  python3 -c "import sys; sys.exit(0 if $geo <= 0.02 else 1)" \
+    || fail "geo_mean_dist_rel $geo > 0.02"
   ;;
 kill9)
   start_server --lease-seconds 4
