@@ -8,9 +8,13 @@
 // folder and the split's test names. Pure C++ (no proto, no globals); the pipeline driver calls
 // ExportModel after the svbrdf stage, `svbrdf-export` runs it on a model directory.
 //
-// Cost (measured on the simulator's tiny truth, 10k triangles, 2 cores shared): see the CLI's
-// summary; atlas + bake ~0.3 s at 512 px, renders dominate (point-light renders ~0.05 s each at
-// 160x120, the sky ~1 s at 64 samples per pixel).
+// Cost, measured on the 2 shared cores of the dev machine:
+// - the simulator's tiny truth (20k triangles), atlas 512 px, 2 held-out photos at 160x120, 4
+//   orbit frames, sky at 16 samples: 1.7 s for the whole svbrdf-export run;
+// - a demo result of the pipeline (327k triangles, 4 bases, 4 held-out photos of 640x480),
+//   defaults (atlas 1024 px, renders 480 px wide at S = 2, 8 orbit frames, sky at 64 samples):
+//   atlas 2.2 s (249 charts, 52% of the atlas used), bake 0.3 s, writing glb/obj 1.9 s, renders
+//   16.7 s; 22.7 s wall, 285 MB peak; model.glb 13 MB, obj/model.obj 37 MB.
 #pragma once
 
 #include <string>
