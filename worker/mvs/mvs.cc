@@ -240,7 +240,7 @@ double SignedVolume(const common::Mesh& mesh) {
 absl::Status MvsOptions::Check() const {
   auto bad = [](const std::string& field, const std::string& need, auto value) {
     return absl::InvalidArgumentError(
-        absl::StrCat("MvsOptions.", field, " must be ", need, ", got ", value));
+        absl::StrCat("mvs.", field, " must be ", need, ", got ", value));
   };
   if (max_image_size_px < 32) return bad("max_image_size_px", ">= 32", max_image_size_px);
   if (!(black_level >= 0 && black_level < 1)) return bad("black_level", "in [0, 1)", black_level);
@@ -323,9 +323,9 @@ absl::StatusOr<common::Mesh> MeshPointCloud(
   absl::StatusOr<common::Mesh> poisson = common::ReadPly(meshed);
   if (!poisson.ok()) return common::Annotate(poisson.status(), "reading colmap's Poisson mesh");
   if (poisson->NumVertices() == 0 || poisson->NumTriangles() == 0) {
-    return absl::FailedPreconditionError(absl::StrCat(
-        "colmap poisson_mesher returned an empty mesh from ", points.size(), " points with trim ",
-        options.poisson_trim, ": lower MvsOptions.poisson_trim"));
+    return absl::FailedPreconditionError(
+        absl::StrCat("colmap poisson_mesher returned an empty mesh from ", points.size(),
+                     " points with trim ", options.poisson_trim, ": lower mvs.poisson_trim"));
   }
   // Cleanup: degenerate triangles, far faces, largest component.
   common::Mesh mesh = RemoveDegenerate(*poisson);
@@ -336,7 +336,7 @@ absl::StatusOr<common::Mesh> MeshPointCloud(
   if (mesh.NumTriangles() == 0) {
     return absl::FailedPreconditionError(
         "the Poisson mesh has no faces near the fused points; raise "
-        "MvsOptions.max_face_distance_voxels or lower poisson_trim");
+        "mvs.max_face_distance_voxels or lower poisson_trim");
   }
   if (SignedVolume(mesh) < 0) {
     for (Eigen::Vector3i& t : mesh.triangles) std::swap(t[1], t[2]);
@@ -444,7 +444,7 @@ absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& inpu
     use_colmap = cuda.ok() && *cuda;
     if (options.use_colmap_cuda == "on" && !use_colmap) {
       return absl::FailedPreconditionError(
-          "MvsOptions.use_colmap_cuda is \"on\" but `colmap -h` does not report CUDA; set it to "
+          "mvs.use_colmap_cuda is \"on\" but `colmap -h` does not report CUDA; set it to "
           "\"auto\" or \"off\" to use the CPU PatchMatch");
     }
   }

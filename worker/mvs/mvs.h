@@ -116,8 +116,45 @@ struct MvsOptions {
   // Program name or path of COLMAP. Default "colmap".
   std::string colmap = "colmap";
 
-  // OK, or InvalidArgument naming the first bad field ("MvsOptions.iterations must be >= 1").
+  // OK, or InvalidArgument naming the first bad field by its config key ("mvs.iterations must be
+  // >= 1, got 0").
   absl::Status Check() const;
+
+  // Calls f(name, field, help) for every field (config files, --help; worker/pipeline/options).
+  template <typename F>
+  void VisitFields(F&& f) {
+    f("max_image_size_px", max_image_size_px, "longer side of the images PatchMatch uses (px)");
+    f("black_level", black_level, "grey level (sRGB 0-1) below which a pixel is background");
+    f("mask_erode_px", mask_erode_px, "foreground mask erosion (px of the reduced image)");
+    f("num_neighbours", num_neighbours, "source views per reference view");
+    f("min_triangulation_angle_deg", min_triangulation_angle_deg,
+      "shared points below this triangulation angle do not count (degrees)");
+    f("max_view_angle_deg", max_view_angle_deg, "views further apart are never neighbours (deg)");
+    f("patch_radius_px", patch_radius_px, "NCC window half size (px)");
+    f("patch_step_px", patch_step_px, "sampling step inside the NCC window (px)");
+    f("iterations", iterations, "PatchMatch red-black sweeps");
+    f("num_best_views", num_best_views, "cost = mean over the best this many source views");
+    f("refinement_steps", refinement_steps, "random perturbations per pixel and sweep");
+    f("depth_margin", depth_margin, "depth range margin around the sparse points (fraction)");
+    f("seed", seed, "random seed of PatchMatch");
+    f("max_cost", max_cost, "pixels with cost 1 - NCC above this are dropped");
+    f("min_consistent_views", min_consistent_views, "views that must agree for fusion");
+    f("max_reprojection_px", max_reprojection_px, "forward-backward reprojection error (px)");
+    f("max_relative_depth", max_relative_depth, "relative depth difference allowed");
+    f("max_normal_angle_deg", max_normal_angle_deg, "normal difference allowed (degrees)");
+    f("fusion_voxel_px", fusion_voxel_px, "fusion voxel in pixel footprints");
+    f("min_points", min_points, "fewer fused points than this is an error");
+    f("poisson_depth", poisson_depth, "screened Poisson octree depth");
+    f("poisson_trim", poisson_trim, "poisson_mesher density trim (0 = none)");
+    f("max_face_distance_voxels", max_face_distance_voxels,
+      "faces farther than this from every point are removed (fusion voxels; 0 keeps all)");
+    f("target_vertices", target_vertices, "vertex count after remeshing (0 keeps Poisson's)");
+    f("poisson_num_threads", poisson_num_threads,
+      "poisson_mesher threads (-1 = all cores; its OpenMP threads spin on a busy box)");
+    f("poisson_timeout_s", poisson_timeout_s, "poisson_mesher time limit (s)");
+    f("use_colmap_cuda", use_colmap_cuda, "COLMAP's CUDA dense stereo: auto, on or off");
+    f("colmap", colmap, "COLMAP executable for the mvs stage");
+  }
 };
 
 struct MvsInput {
@@ -147,7 +184,10 @@ struct MvsResult {
 //
 // Measured (2 shared cores, true cameras): `small` (30 photos, 320x240) geo_mean_dist_rel 0.0041
 // vs 0.0082 for MeshFromSparsePoints, ~2.3 s per depth map; `demo` (40 photos, 640x480 shrunk
-// to 480x360) 0.0032 vs 0.0074, ~4 s per depth map, 116k fused points.
+// to 480x360) 0.0032 vs 0.0074, ~4 s per depth map, 116k fused points. After our SfM
+// (svbrdf-worker run): `small` 0.0041; `demo` 0.0030 vs 0.0064 for the sparse baseline, 117k
+// points, 6 s per depth map on a loaded box. The mesh is only as good as SfM's focal length: a
+// focal 3-5% short (SfM estimating distortion, worker/sfm/sfm.h) gave 0.011-0.013 on `small`.
 absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& input,
                                  const std::string& workspace_dir, const common::Progress& progress,
                                  const common::CancelToken& cancel);

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <type_traits>
 
 namespace svbrdf::worker {
 namespace {
@@ -13,13 +14,30 @@ TEST(MvsOptionsTest, DefaultsAreValidAndBadFieldsAreNamed) {
   EXPECT_TRUE(MvsOptions().Check().ok());
   MvsOptions options;
   options.iterations = 0;
-  EXPECT_NE(options.Check().message().find("MvsOptions.iterations"), std::string::npos);
+  EXPECT_NE(options.Check().message().find("mvs.iterations"), std::string::npos);
   options = MvsOptions();
   options.use_colmap_cuda = "maybe";
   EXPECT_NE(options.Check().message().find("use_colmap_cuda"), std::string::npos);
   options = MvsOptions();
   options.patch_step_px = options.patch_radius_px + 1;
   EXPECT_FALSE(options.Check().ok());
+}
+
+TEST(MvsOptionsTest, VisitFieldsReachesEveryConfigurableField) {
+  MvsOptions options;
+  int count = 0;
+  bool saw_poisson_threads = false;
+  options.VisitFields([&](const char* name, auto& field, const char* help) {
+    ++count;
+    EXPECT_GT(std::string(help).size(), 5u) << name;
+    if (std::string(name) == "poisson_num_threads") {
+      if constexpr (std::is_same_v<std::decay_t<decltype(field)>, int>) field = 2;
+      saw_poisson_threads = true;
+    }
+  });
+  EXPECT_TRUE(saw_poisson_threads);
+  EXPECT_EQ(options.poisson_num_threads, 2);
+  EXPECT_EQ(count, 28);  // every field of MvsOptions: a new field needs a line in VisitFields
 }
 
 TEST(MeshPointCloudTest, AnEmptyCloudIsAnErrorAndNeverReachesColmap) {

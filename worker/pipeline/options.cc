@@ -14,43 +14,6 @@ namespace {
 
 using json = nlohmann::json;
 
-#ifdef SVBRDF_HAVE_MVS
-// MvsOptions has no VisitFields member (worker/mvs is another module); its fields, with the help
-// of worker/mvs/mvs.h. A field added there and not here is simply not configurable.
-template <typename F>
-void VisitMvsFields(MvsOptions& o, F&& f) {
-  f("max_image_size_px", o.max_image_size_px, "longer side of the images PatchMatch uses (px)");
-  f("black_level", o.black_level, "grey level (sRGB 0-1) below which a pixel is background");
-  f("mask_erode_px", o.mask_erode_px, "foreground mask erosion (px of the reduced image)");
-  f("num_neighbours", o.num_neighbours, "source views per reference view");
-  f("min_triangulation_angle_deg", o.min_triangulation_angle_deg,
-    "shared points below this triangulation angle do not count (degrees)");
-  f("max_view_angle_deg", o.max_view_angle_deg, "views further apart are never neighbours (deg)");
-  f("patch_radius_px", o.patch_radius_px, "NCC window half size (px)");
-  f("patch_step_px", o.patch_step_px, "sampling step inside the NCC window (px)");
-  f("iterations", o.iterations, "PatchMatch red-black sweeps");
-  f("num_best_views", o.num_best_views, "cost = mean over the best this many source views");
-  f("refinement_steps", o.refinement_steps, "random perturbations per pixel and sweep");
-  f("depth_margin", o.depth_margin, "depth range margin around the sparse points (fraction)");
-  f("seed", o.seed, "random seed of PatchMatch");
-  f("max_cost", o.max_cost, "pixels with cost 1 - NCC above this are dropped");
-  f("min_consistent_views", o.min_consistent_views, "views that must agree for fusion");
-  f("max_reprojection_px", o.max_reprojection_px, "forward-backward reprojection error (px)");
-  f("max_relative_depth", o.max_relative_depth, "relative depth difference allowed");
-  f("max_normal_angle_deg", o.max_normal_angle_deg, "normal difference allowed (degrees)");
-  f("fusion_voxel_px", o.fusion_voxel_px, "fusion voxel in pixel footprints");
-  f("min_points", o.min_points, "fewer fused points than this is an error");
-  f("poisson_depth", o.poisson_depth, "screened Poisson octree depth");
-  f("poisson_trim", o.poisson_trim, "poisson_mesher density trim (0 = none)");
-  f("max_face_distance_voxels", o.max_face_distance_voxels,
-    "faces farther than this from every point are removed (fusion voxels; 0 keeps all)");
-  f("target_vertices", o.target_vertices, "vertex count after remeshing (0 keeps Poisson's)");
-  f("poisson_timeout_s", o.poisson_timeout_s, "poisson_mesher time limit (s)");
-  f("use_colmap_cuda", o.use_colmap_cuda, "COLMAP's CUDA dense stereo: auto, on or off");
-  f("colmap", o.colmap, "COLMAP executable for the mvs stage");
-}
-#endif
-
 }  // namespace
 
 absl::Status PipelineOptions::Check() const {
@@ -82,8 +45,7 @@ std::vector<OptionField> ListOptions(PipelineOptions* options) {
   internal::CollectFields("ingest", options->ingest, &fields);
   internal::CollectFields("sfm", options->sfm, &fields);
 #ifdef SVBRDF_HAVE_MVS
-  internal::FieldCollector collector{"mvs", &fields};
-  VisitMvsFields(options->mvs, collector);
+  internal::CollectFields("mvs", options->mvs, &fields);
 #endif
   internal::CollectFields("svbrdf", options->svbrdf, &fields);
   return fields;

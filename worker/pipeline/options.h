@@ -43,8 +43,8 @@ struct OptionField {
   std::string DefaultText() const;  // the current value as text ("8", "0.5", "true", "colmap")
 };
 
-// Every field of `options` (whose lifetime must cover the result's), stage by stage: the stages'
-// VisitFields(f) members (ingest, sfm) and, for mvs, the list in options.cc.
+// Every field of `options` (whose lifetime must cover the result's), stage by stage, from the
+// stages' VisitFields(f) members.
 std::vector<OptionField> ListOptions(PipelineOptions* options);
 
 // Applies the JSON config file at `path` to `options` (fields it does not name keep their
