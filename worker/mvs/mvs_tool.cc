@@ -2,6 +2,7 @@
 // measurements (the pipeline driver calls RunMvs directly).
 //
 //   mvs_tool --sparse DIR --images DIR --out DIR [--baseline DIR] [--max-image-size N] ...
+//   mvs_tool --sparse DIR --images DIR --baseline DIR     (the sparse-points baseline alone)
 //
 // Writes OUT/mesh.ply and OUT/sparse/ (the input model as COLMAP text): a native model directory
 // without materials, which svbrdf-eval compares with ground truth. --baseline DIR writes the
@@ -42,7 +43,7 @@ int main(int argc, char** argv) {
   svbrdf::worker::MvsOptions options;
   app.add_option("--sparse", sparse_dir, "COLMAP model (text or binary)")->required();
   app.add_option("--images", images_dir, "folder of the photos named in the model")->required();
-  app.add_option("--out", out_dir, "output model directory (mesh.ply, sparse/)")->required();
+  app.add_option("--out", out_dir, "output model directory of the dense mesh (mesh.ply, sparse/)");
   app.add_option("--baseline", baseline_dir, "also write the sparse-points baseline model here");
   app.add_option("--workspace", workspace, "scratch folder (default OUT/mvs)");
   app.add_option("--max-image-size", options.max_image_size_px, "PatchMatch image size, px")
@@ -68,7 +69,12 @@ int main(int argc, char** argv) {
   bool quiet = false;
   app.add_flag("--quiet", quiet, "no progress lines on stderr");
   CLI11_PARSE(app, argc, argv);
-  if (workspace.empty()) workspace = (fs::path(out_dir) / "mvs").string();
+  if (out_dir.empty() && baseline_dir.empty()) {
+    std::cerr
+        << "mvs_tool: give --out DIR (dense mesh), --baseline DIR (sparse baseline) or both\n";
+    return 2;
+  }
+  if (workspace.empty() && !out_dir.empty()) workspace = (fs::path(out_dir) / "mvs").string();
 
   absl::StatusOr<SparseModel> model = svbrdf::common::ReadColmapModel(sparse_dir);
   if (!model.ok()) {
@@ -85,22 +91,25 @@ int main(int argc, char** argv) {
   });
   svbrdf::common::CancelToken cancel;
   nlohmann::json summary;
-  absl::StatusOr<svbrdf::worker::MvsResult> result =
-      svbrdf::worker::RunMvs(options, input, workspace, progress, cancel);
-  if (!result.ok()) {
-    std::cerr << "mvs_tool: " << result.status().ToString() << "\n";
-    return 1;
+  absl::Status written;
+  if (!out_dir.empty()) {
+    absl::StatusOr<svbrdf::worker::MvsResult> result =
+        svbrdf::worker::RunMvs(options, input, workspace, progress, cancel);
+    if (!result.ok()) {
+      std::cerr << "mvs_tool: " << result.status().ToString() << "\n";
+      return 1;
+    }
+    written = WriteModelDir(out_dir, result->mesh, *model);
+    if (!written.ok()) {
+      std::cerr << "mvs_tool: " << written.message() << "\n";
+      return 1;
+    }
+    summary["points"] = result->points;
+    summary["depth_maps"] = result->depth_maps;
+    summary["seconds_per_depth_map"] = result->seconds_per_depth_map;
+    summary["vertices"] = result->mesh.NumVertices();
+    summary["warnings"] = result->warnings;
   }
-  absl::Status written = WriteModelDir(out_dir, result->mesh, *model);
-  if (!written.ok()) {
-    std::cerr << "mvs_tool: " << written.message() << "\n";
-    return 1;
-  }
-  summary["points"] = result->points;
-  summary["depth_maps"] = result->depth_maps;
-  summary["seconds_per_depth_map"] = result->seconds_per_depth_map;
-  summary["vertices"] = result->mesh.NumVertices();
-  summary["warnings"] = result->warnings;
   if (!baseline_dir.empty()) {
     absl::StatusOr<Mesh> baseline = svbrdf::worker::MeshFromSparsePoints(
         options, *model, (fs::path(baseline_dir) / "mvs").string(), progress, &cancel);
