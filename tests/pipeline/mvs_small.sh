@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Integration (slow, ~10 min on 2 cores): the whole first half, ingest -> sfm -> mvs, on the
-# simulator's small capture; OUT/init scored against the truth. Thresholds: cameras as in
-# sfm_small.sh; geo_mean_dist_rel <= 0.02 (measured 0.0113 with 30 depth maps at 320x240; the
-# issue's 0.01 target is for the demo preset's 640x480 photos).
+# simulator's small capture; OUT/init scored against the truth. Thresholds: issue 3's acceptance,
+# camera_center_err_rel <= 0.005 (as sfm_registers_all.sh) and geo_mean_dist_rel <= 0.01
+# (measured 0.0041, the same as with the true cameras; it was 0.011-0.013 while SfM's focal
+# length came out 3-5% short, which shrinks the mesh against the aligned cameras).
 # usage: mvs_small.sh SYNTH WORKER EVAL WORK
 source "$(dirname "$0")/common.sh"
 synth=$1 worker=$2 eval=$3 work=$4
@@ -23,7 +24,6 @@ echo "mvs.points=$(json "$report" 'r["mvs"]["points"]') mesh.vertices=$(json "$r
 cam=$(json "$work/eval.json" 'r["camera_center_err_rel"]')
 geo=$(json "$work/eval.json" 'r["geo_mean_dist_rel"]')
 echo "camera_center_err_rel=$cam geo_mean_dist_rel=$geo"
-# small's SfM reaches 0.0044-0.0052 (see sfm_registers_all.sh): 0.0075 until that improves.
-python3 -c "import sys; sys.exit(0 if $cam <= 0.0075 else 1)" || fail "camera_center_err_rel $cam > 0.0075"
-python3 -c "import sys; sys.exit(0 if $geo <= 0.02 else 1)" || fail "geo_mean_dist_rel $geo > 0.02"
+python3 -c "import sys; sys.exit(0 if $cam <= 0.005 else 1)" || fail "camera_center_err_rel $cam > 0.005"
+python3 -c "import sys; sys.exit(0 if $geo <= 0.01 else 1)" || fail "geo_mean_dist_rel $geo > 0.01"
 echo "PASS"

@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Integration: svbrdf-worker --stop-after sfm registers every photo of a simulator preset, and the
 # cameras in OUT/init match the truth: camera_center_err_rel <= MAX_ERR after svbrdf-eval's
-# similarity alignment (mean centre error / truth bbox diagonal). Measured: small 0.0044-0.0052
-# over 5 runs (320x240 images with ~700 SIFT features each; COLMAP's mapper is not
-# deterministic), demo 0.00056. The issue's 0.005 holds on demo; small gets 0.0075 until SfM
-# accuracy at 320x240 is improved.
+# similarity alignment (mean centre error / truth bbox diagonal). Measured with radial distortion
+# held at 0 and the 1.5 px observation filter (worker/sfm/sfm.h): small 0.0018-0.0023 over 3 runs
+# (320x240 images with ~700 SIFT features each; COLMAP's mapper is not deterministic; it was
+# 0.0044-0.0060 with COLMAP's distortion estimate and 4 px filter). Limit: issue 3's 0.005.
 # usage: sfm_registers_all.sh SYNTH WORKER EVAL PRESET WORK MAX_ERR
 source "$(dirname "$0")/common.sh"
 synth=$1 worker=$2 eval=$3 preset=$4 work=$5 max_err=${6:-0.005}
