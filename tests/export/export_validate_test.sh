@@ -18,6 +18,14 @@ if [ ! -d "$here/validator/node_modules/gltf-validator" ]; then
 fi
 
 rm -rf "$work" && mkdir -p "$work"
+# A missing model directory: exit code 1 and a message naming it.
+if "$export_bin" --model "$work/no-such-model" --out "$work/x" 2>"$work/missing.err"; then
+  echo "FAIL: svbrdf-export accepted a missing model directory"
+  exit 1
+fi
+grep -q "no-such-model" "$work/missing.err" ||
+  { echo "FAIL: the error does not name the directory:"; cat "$work/missing.err"; exit 1; }
+
 "$synth_bin" --preset tiny --out "$work/capture" >"$work/synth.log" 2>&1
 cat >"$work/split.json" <<'JSON'
 {"train": ["IMG_0001.jpg"], "test": ["IMG_0003.jpg", "IMG_0008.jpg"]}

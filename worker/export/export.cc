@@ -1,5 +1,6 @@
 #include "worker/export/export.h"
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -115,9 +116,11 @@ absl::StatusOr<ExportSummary> ExportModel(const ExportOptions& options,
 
     progress.Report("export", 0.1, "[2/4] texture baking");
     t0 = std::chrono::steady_clock::now();
-    SVBRDF_ASSIGN_OR_RETURN(
-        const BakedTextures textures,
-        BakeTextures(options.bake, atlas, export_mesh, mesh, materials, cancel));
+    // Dilation fills at least the gutters, whatever bake.dilation_px says.
+    BakeOptions bake = options.bake;
+    bake.dilation_px = std::max(bake.dilation_px, options.atlas.gutter_px);
+    SVBRDF_ASSIGN_OR_RETURN(const BakedTextures textures,
+                            BakeTextures(bake, atlas, export_mesh, mesh, materials, cancel));
     summary.bake_seconds = SecondsSince(t0);
     summary.fits = textures.fits;
     summary.texture_filled_fraction = textures.filled_fraction;

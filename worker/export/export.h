@@ -32,7 +32,7 @@ namespace svbrdf::worker {
 
 struct ExportOptions {
   AtlasOptions atlas;        // atlas size (1024 px) and gutters (2 px)
-  BakeOptions bake;          // dilation rounds (2, = the gutter)
+  BakeOptions bake;          // dilation rounds (2; ExportModel uses at least atlas.gutter_px)
   RenderSetOptions renders;  // render size, samples, orbit frames, sky
   // The native model's up axis, mapped onto glTF's +Y by the node transform (the simulator's
   // world is +z up; the sky renders assume +z up too).
