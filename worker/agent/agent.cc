@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <cerrno>
 #include <chrono>
 #include <condition_variable>
@@ -352,7 +353,12 @@ struct Agent::Impl {
     std::thread heartbeats([&] {
       while (job.WaitForNextBeat(interval)) SendHeartbeat(job);
     });
-    const fs::path dir = fs::path(options.scratch_dir) / absl::StrCat(job.id(), "-", job.attempt());
+    // Job ids are opaque: only [A-Za-z0-9_-] of them go into the path.
+    std::string safe_id = job.id().substr(0, 64);
+    for (char& c : safe_id) {
+      if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_') c = '_';
+    }
+    const fs::path dir = fs::path(options.scratch_dir) / absl::StrCat(safe_id, "-", job.attempt());
     const Outcome outcome = Work(job, dir);
     job.Finish();
     heartbeats.join();
