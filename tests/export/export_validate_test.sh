@@ -43,6 +43,16 @@ for f in model.glb obj/model.obj obj/model.mtl obj/base_color.png obj/metallic_r
   [ -s "$work/out/$f" ] || { echo "FAIL: $f missing or empty"; exit 1; }
 done
 
+# The held-out panels: both photos compared, render within the noise of the photo (the unit
+# test Export.TinyCaptureHeldOutRendersMatchThePhotos explains the 0.06 bound).
+node -e '
+  const s = JSON.parse(require("fs").readFileSync(process.argv[1], "utf8"));
+  if (s.held_out.length !== 2) { console.log("FAIL: held-out panels:", s.held_out.length); process.exit(1); }
+  for (const h of s.held_out) {
+    console.log(`held-out ${h.photo}: rmse ${h.rmse.toFixed(4)}, saturated ${h.saturated_fraction.toFixed(3)}`);
+    if (!(h.rmse < 0.06)) { console.log("FAIL: rmse too large"); process.exit(1); }
+  }' "$work/summary.json"
+
 node "$here/validator/validate.js" "$work/out/model.glb" --json "$work/validator.json" \
   | tee "$work/validator.txt"
 echo "validator: $(tail -n 1 "$work/validator.txt")"

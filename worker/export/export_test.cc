@@ -484,6 +484,40 @@ TEST(Export, TinyCaptureHeldOutRendersMatchThePhotos) {
   std::cout << ExportSummaryJson(*summary) << "\n";
 }
 
+TEST(Renders, SideBySideLeavesSaturatedPixelsOutOfTheRmse) {
+  // 20 x 10: photo = render + 0.01 everywhere, except a clipped 4 x 4 block where the render is
+  // far brighter than the photo can record.
+  FloatImage photo = FloatImage::Filled(20, 10, 3, 0.41f);
+  FloatImage render = FloatImage::Filled(20, 10, 3, 0.4f);
+  const FloatImage coverage = FloatImage::Filled(20, 10, 1, 1.f);
+  for (int y = 3; y < 7; ++y) {
+    for (int x = 8; x < 12; ++x) {
+      for (int c = 0; c < 3; ++c) {
+        photo.at(x, y, c) = 1.f;
+        render.at(x, y, c) = 3.f;
+      }
+    }
+  }
+  double rmse = -1, saturated = -1;
+  const FloatImage panel = SideBySide(photo, render, coverage, 4.0, &rmse, &saturated);
+  EXPECT_EQ(panel.width, 60);
+  EXPECT_EQ(panel.height, 10);
+  EXPECT_NEAR(rmse, 0.01, 1e-6);
+  // The block grown by kSaturationMarginPx on each side: 8 x 8 of 200 pixels.
+  const int side = 4 + 2 * kSaturationMarginPx;
+  EXPECT_NEAR(saturated, side * side / 200.0, 1e-12);
+  EXPECT_NEAR(panel.at(40 + 0, 0, 1), 0.04, 1e-6);  // |diff| x 4 outside the block
+  EXPECT_EQ(panel.at(40 + 10, 5, 1), 0.f);          // marked (dim magenta) inside it
+  EXPECT_GT(panel.at(40 + 10, 5, 0), 0.f);
+}
+
+TEST(Renders, ScaledCameraKeepsTheFieldOfView) {
+  const common::Camera full = common::Camera::Pinhole(1, 640, 480, 500);
+  const common::Camera half = ScaledCamera(full, 320, 240);
+  const Vector3d point(0.1, -0.05, 1.0);
+  EXPECT_TRUE(half.ImageFromCam(point).isApprox(full.ImageFromCam(point) / 2, 1e-12));
+}
+
 TEST(Export, CancelledAndInvalidInputs) {
   const common::NativeModel truth = TinyTruth();
   common::CancelToken cancel;
