@@ -12,6 +12,7 @@
 #include <set>
 
 #include "common/image/image_io.h"
+#include "common/shapes/shapes.h"
 #include "nlohmann/json.hpp"
 #include "tests/synth/synth.h"
 #include "worker/export/obj.h"
@@ -213,6 +214,20 @@ TEST(Atlas, FoldedRampIsSplitIntoChartsThatDoNotOverlap) {
   ASSERT_TRUE(atlas.ok()) << atlas.status();
   EXPECT_GE(atlas->num_charts, 2);
   ExpectValidAtlas(*atlas, mesh, options.gutter_px);
+}
+
+TEST(Atlas, ConcaveAndBoxyShapesHaveValidAtlases) {
+  // Deep dimples and a waist (self-shadowing, normals turning through every axis) and a boxy
+  // superellipsoid (large flat faces meeting at rounded edges).
+  for (const Mesh& mesh : {common::MakeConcave(0.1, 6, 0.4, 4),
+                           common::MakeSuperellipsoid(Vector3d(0.1, 0.06, 0.04), 0.3, 4)}) {
+    AtlasOptions options;
+    options.size_px = 512;
+    options.gutter_px = 3;
+    auto atlas = BuildAtlas(options, mesh);
+    ASSERT_TRUE(atlas.ok()) << atlas.status();
+    ExpectValidAtlas(*atlas, mesh, options.gutter_px);
+  }
 }
 
 TEST(Atlas, DegenerateTrianglesGetPositiveUvArea) {
