@@ -17,7 +17,7 @@ TEST(ApplyJobSpecTest, EmptySpecKeepsTheWorkersOptions) {
   absl::StatusOr<JobConfig> config = ApplyJobSpec({}, base);
   ASSERT_TRUE(config.ok()) << config.status();
   EXPECT_EQ(config->options.sfm.num_threads, 1);
-  EXPECT_EQ(config->stop_after, Stage::kSvbrdf);
+  EXPECT_EQ(config->stop_after, PipelineInputs{}.stop_after);
   EXPECT_TRUE(config->notes.empty());
 }
 
@@ -52,7 +52,7 @@ TEST(ApplyJobSpecTest, BadInputNamesTheProblem) {
       {R"([1, 2])", "must be a JSON object"},
       {R"({"sfm": {"no_such_option": 1}})", "sfm.no_such_option"},
       {R"({"sfm": {"num_threads": "two"}})", "must be an integer"},
-      {R"({"pipeline": {"stop_after": "export"}})", "unknown stage"},
+      {R"({"pipeline": {"stop_after": "poisson"}})", "unknown stage"},
       {R"({"pipeline": {"resume": true}})", "pipeline.resume"},
       {R"({"sfm": {"num_threads": 0}})", "num_threads"},  // the stage's Check()
   };

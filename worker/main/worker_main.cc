@@ -1,7 +1,7 @@
 // svbrdf-worker: the reconstruction pipeline's worker process.
 //
 //   svbrdf-worker run --photos DIR --out DIR [--config FILE] [--cameras COLMAP_TEXT_DIR]
-//                     [--mesh PLY] [--flash FLASH_JSON] [--stop-after ingest|sfm|mvs|svbrdf]
+//                     [--mesh PLY] [--flash FLASH_JSON] [--stop-after ingest|sfm|mvs|svbrdf|export]
 //                     [--<stage>.<option> V]
 //
 // `run` runs the pipeline standalone on a photo folder (worker/pipeline/pipeline.h describes
@@ -252,7 +252,7 @@ int main(int argc, char** argv) {
       "Runs the pipeline on a folder of photos: ingest -> sfm -> mvs; writes OUT/sfm/, "
       "OUT/init/ (cameras and initial mesh) and OUT/report.json.");
   svbrdf::worker::PipelineInputs inputs;
-  std::string stop_after = "svbrdf";
+  std::string stop_after = "export";
   std::string config_unused;
   run->add_option("--photos", inputs.photos_dir, "folder of photos (JPEG, PNG, TIFF, EXR, RAW)")
       ->required();
@@ -266,7 +266,8 @@ int main(int argc, char** argv) {
   run->add_option("--flash", inputs.flash_path,
                   "flash.json calibration (position in the camera frame, intensity); without it "
                   "the flash is at the lens with unit intensity");
-  run->add_option("--stop-after", stop_after, "last stage to run: ingest, sfm, mvs or svbrdf")
+  run->add_option("--stop-after", stop_after,
+                  "last stage to run: ingest, sfm, mvs, svbrdf or export")
       ->capture_default_str();
   run->add_option("--log-level", log_level, "trace, debug, info, warn, error or off")
       ->capture_default_str();

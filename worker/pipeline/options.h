@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "absl/status/status.h"
+#include "worker/export/export.h"
 #include "worker/ingest/ingest.h"
 #include "worker/sfm/sfm.h"
 #include "worker/svbrdf/svbrdf_stage.h"
@@ -29,6 +30,7 @@ struct PipelineOptions {
   MvsOptions mvs;
 #endif
   SvbrdfOptions svbrdf;
+  ExportOptions exported;  // not in config files yet (defaults)
 
   // Every stage's Check(): OK or InvalidArgument naming the field ("sfm.num_threads ...").
   absl::Status Check() const;

@@ -11,6 +11,7 @@
 #include "common/logging/logging.h"
 #include "common/mesh/ply.h"
 #include "common/status/status_macros.h"
+#include "worker/export/export.h"
 
 namespace svbrdf::worker {
 namespace {
@@ -44,8 +45,11 @@ class Driver {
     } else if (inputs_.stop_after != Stage::kSfm) {
       SVBRDF_RETURN_IF_ERROR(Timed("mvs", [&] { return RunMvsStage(); }));
     }
-    if (inputs_.stop_after == Stage::kSvbrdf) {
+    if (inputs_.stop_after >= Stage::kSvbrdf) {
       SVBRDF_RETURN_IF_ERROR(Timed("svbrdf", [&] { return RunSvbrdfStage(); }));
+    }
+    if (inputs_.stop_after >= Stage::kExport) {
+      SVBRDF_RETURN_IF_ERROR(Timed("export", [&] { return RunExportStage(); }));
     }
     return Done();
   }
@@ -262,9 +266,12 @@ class Driver {
     result.materials = fit->materials;
     result.cameras = sfm_.model;
     result.flash = flash;
+    result.flash->intensity *= fit->radiance_scale;  // renders the result as the photos look
     const fs::path result_dir = out_ / "result";
     SVBRDF_RETURN_IF_ERROR(common::Annotate(common::WriteNativeModel(result_dir.string(), result),
                                             "writing OUT/result"));
+    result_ = result;
+    result_split_test_ = fit->test;
     {
       std::ofstream split(result_dir / "split.json");
       split << nlohmann::json{{"train", fit->train}, {"test", fit->test}}.dump(2) << "\n";
@@ -280,6 +287,7 @@ class Driver {
     stage.figures["test_samples"] = static_cast<double>(fit->test_samples);
     stage.figures["weight_holes"] = fit->weight_holes;
     stage.figures["normal_holes"] = fit->normal_holes;
+    stage.figures["radiance_scale"] = fit->radiance_scale;
     auto& iterations = stage.tables["iterations"];
     for (const SvbrdfIteration& it : fit->history) {
       iterations.push_back({{"iteration", it.iteration},
@@ -296,6 +304,17 @@ class Driver {
                        " vertices had too few observations (coverage holes): their "
                        "materials come from their neighbours"));
     }
+    return absl::OkStatus();
+  }
+
+  // model.glb, obj/ and renders/ of OUT/result (renders of the held-out photos against the
+  // upright copies in OUT/sfm/images, which match the cameras).
+  absl::Status RunExportStage() {
+    HeldOutPhotos held_out{(out_ / "sfm" / "images").string(), result_split_test_};
+    absl::StatusOr<ExportSummary> summary = ExportModel(
+        options_.exported, result_, held_out, (out_ / "result").string(), progress_, cancel_);
+    if (!summary.ok()) return summary.status();
+    report_.Stage("export").details_json = ExportSummaryJson(*summary);
     return absl::OkStatus();
   }
 
@@ -345,7 +364,9 @@ class Driver {
   Report report_;
   IngestResult ingest_;
   SfmResult sfm_;
-  common::Mesh mesh_;  // the initial mesh, once written to init/
+  common::Mesh mesh_;           // the initial mesh, once written to init/
+  common::NativeModel result_;  // OUT/result, once the svbrdf stage wrote it
+  std::vector<std::string> result_split_test_;
 };
 
 }  // namespace
@@ -360,16 +381,18 @@ std::string StageName(Stage stage) {
       return "mvs";
     case Stage::kSvbrdf:
       return "svbrdf";
+    case Stage::kExport:
+      return "export";
   }
   return "?";
 }
 
 absl::StatusOr<Stage> StageFromName(const std::string& name) {
-  for (Stage stage : {Stage::kIngest, Stage::kSfm, Stage::kMvs, Stage::kSvbrdf}) {
+  for (Stage stage : {Stage::kIngest, Stage::kSfm, Stage::kMvs, Stage::kSvbrdf, Stage::kExport}) {
     if (StageName(stage) == name) return stage;
   }
   return absl::InvalidArgumentError(
-      absl::StrCat("unknown stage \"", name, "\"; use one of ingest, sfm, mvs, svbrdf"));
+      absl::StrCat("unknown stage \"", name, "\"; use one of ingest, sfm, mvs, svbrdf, export"));
 }
 
 bool HaveMvsStage() {

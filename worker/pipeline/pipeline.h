@@ -1,5 +1,5 @@
-// The pipeline driver: ingest -> sfm -> mvs -> svbrdf, as `svbrdf-worker run` and the worker
-// agent run it.
+// The pipeline driver: ingest -> sfm -> mvs -> svbrdf -> export, as `svbrdf-worker run` and the
+// worker agent run it.
 //
 // Output directory layout:
 //   OUT/sfm/          COLMAP workspace: images/ (ingest's 8-bit upright copies, same names),
@@ -9,8 +9,8 @@
 //   OUT/init/         native model directory: sparse/ (cameras as COLMAP text) and, once there is
 //                     a mesh (mvs or --mesh), mesh.ply; no materials yet
 //   OUT/result/       the svbrdf stage's native model: mesh.ply (shading normals, weights w0..),
-//                     materials.json, sparse/, flash.json, split.json ({"train": [..], "test":
-//                     [..]})
+//                     materials.json, sparse/, flash.json, split.json ({"train": [...],
+//                     "test": [...]}) and, from the export stage, model.glb, obj/, renders/
 //   OUT/report.json   see report.h; written after every stage and on failure
 // Earlier init/, sfm/images/ and report.json in OUT are removed when a run starts.
 #pragma once
@@ -25,8 +25,8 @@
 
 namespace svbrdf::worker {
 
-enum class Stage { kIngest, kSfm, kMvs, kSvbrdf };
-std::string StageName(Stage stage);                            // "ingest", "sfm", "mvs", "svbrdf"
+enum class Stage { kIngest, kSfm, kMvs, kSvbrdf, kExport };
+std::string StageName(Stage stage);  // "ingest", "sfm", "mvs", "svbrdf", "export"
 absl::StatusOr<Stage> StageFromName(const std::string& name);  // error lists the names
 
 struct PipelineInputs {
@@ -35,7 +35,7 @@ struct PipelineInputs {
   std::string cameras_dir;            // optional: a COLMAP model to use instead of SfM (--cameras)
   std::string mesh_path;              // optional: a PLY mesh to use instead of MVS (--mesh)
   std::string flash_path;             // optional: flash.json calibration (--flash)
-  Stage stop_after = Stage::kSvbrdf;  // last stage to run
+  Stage stop_after = Stage::kExport;  // last stage to run
 };
 
 // Whether this build has the mvs stage (worker/mvs; SVBRDF_HAVE_MVS).

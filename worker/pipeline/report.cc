@@ -102,6 +102,9 @@ std::string Report::ToJson() const {
       for (const auto& row : rows) list.push_back(json(row));
       s[key] = list;
     }
+    if (!stage.details_json.empty()) {
+      s["details"] = json::parse(stage.details_json, nullptr, /*allow_exceptions=*/false);
+    }
     if (name == "sfm") s["unregistered"] = stage.unregistered;
     if (name == "ingest") {
       s["files"] = files_seen;

@@ -15,6 +15,7 @@
 //               "test_photos", "train_samples", "test_samples", "weight_holes", "normal_holes",
 //               "iterations": [{"iteration", "train_rmse", "test_rmse"}],
 //               "bases_trials": [{"bases", "test_rmse"}]},
+//    "export": {"status", "seconds", "peak_rss_mb", "details": {worker/export's summary}},
 //    "photos": [{"name", "exposure_scale", "exposure_from_exif", "camera", "saturated_fraction"}],
 //    "rejected": [{"name", "reason"}], "warnings": [...]}
 // Stage status: "ok", "failed", "given" (replaced by --cameras / --mesh), "not_built".
@@ -40,6 +41,8 @@ struct StageReport {
   std::map<std::string, double> figures;  // "registered", "points", ...
   // Lists of rows, e.g. svbrdf's "iterations": [{"iteration": 1, "train_rmse": ..}, ...].
   std::map<std::string, std::vector<std::map<std::string, double>>> tables;
+  // A JSON object written under "details" (export: ExportSummaryJson).
+  std::string details_json;
   std::vector<std::string> unregistered;  // sfm only
   std::string source;                     // sfm/mesh: "colmap", "given", "mvs"
 };

@@ -156,6 +156,22 @@ common::LobeModel SvbrdfOptions::Lobe() const {
   return model;
 }
 
+double RadianceScale(const Observations& observations,
+                     const std::vector<Eigen::Vector3d>& normals) {
+  std::vector<double> estimate;
+  estimate.reserve(observations.samples.size());
+  for (const Observation& s : observations.samples) {
+    const double cos_i = normals[s.vertex].dot(s.to_light.cast<double>());
+    if (cos_i > 0.3) estimate.push_back(s.radiance.maxCoeff() * kPi / cos_i);
+  }
+  if (estimate.empty()) return 1;
+  const size_t rank = estimate.size() / 2;
+  std::nth_element(estimate.begin(), estimate.begin() + rank, estimate.end());
+  const double median = estimate[rank];
+  if (!(median > 0)) return 1;
+  return median >= 0.01 && median <= 1 ? 1 : median / 0.4;
+}
+
 void SplitPhotos(const std::vector<std::string>& names, double test_fraction,
                  std::vector<std::string>* train, std::vector<std::string>* test) {
   std::vector<std::string> sorted = names;
@@ -277,6 +293,12 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
   SVBRDF_ASSIGN_OR_RETURN(Observations all, CollectObservations(options.observations, mesh, views,
                                                                 flash, load, progress, cancel));
   SvbrdfResult result;
+  const std::vector<Eigen::Vector3d> geometric = common::ComputeVertexNormals(mesh);
+  result.radiance_scale = RadianceScale(all, geometric);
+  if (result.radiance_scale != 1) {
+    const float inverse = static_cast<float>(1 / result.radiance_scale);
+    for (Observation& s : all.samples) s.radiance *= inverse;
+  }
   std::vector<std::string> names;
   for (const PhotoView& v : views) names.push_back(v.name);
   SplitPhotos(names, options.test_fraction, &result.train, &result.test);
@@ -294,7 +316,6 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
         "no usable samples on the mesh: check that the cameras see the mesh and photos are "
         "exposed");
   }
-  const std::vector<Eigen::Vector3d> geometric = common::ComputeVertexNormals(mesh);
   const std::vector<Eigen::Vector3d> initial =
       mesh.normals.size() == mesh.NumVertices() ? mesh.normals : geometric;
   const auto neighbours = VertexNeighbours(mesh);

@@ -87,7 +87,16 @@ struct SvbrdfResult {
   std::vector<std::string> train, test;              // photo names
   int weight_holes = 0, normal_holes = 0;
   size_t train_samples = 0, test_samples = 0;
+  // The samples were divided by this before fitting (1 when the flash is calibrated): without a
+  // flash calibration and with SfM's arbitrary scale, L' is known only up to a constant, and
+  // albedos must stay <= 1. The flash's intensity times this renders the result as the photos.
+  double radiance_scale = 1;
 };
+
+// The factor RunSvbrdf divides the samples by: 1 when the median per-sample albedo estimate
+// L' pi / cos_i (brightest channel) is in [0.01, 1], i.e. the flash calibration is plausible,
+// else the factor that puts that median at 0.4.
+double RadianceScale(const Observations& observations, const std::vector<Eigen::Vector3d>& normals);
 
 // Deterministic split: every round(1/fraction)-th photo in name order, starting half a period
 // in, is held out (at least one when there are >= 4 photos).

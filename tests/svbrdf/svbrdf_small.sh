@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# Integration: the svbrdf stage through `svbrdf-worker run` on the simulator's `small` capture,
+# then svbrdf-eval of OUT/result against the truth.
+#   MODE=given: true cameras, mesh and flash (--cameras/--mesh/--flash), so only the material fit
+#               is measured (~1 min);
+#   MODE=full:  the whole pipeline from the photos (SfM, MVS, svbrdf; ~5 min, label slow).
+# Thresholds (measured figures in tests/svbrdf/CMakeLists.txt) are looser than issue 4's `demo`
+# targets because small's photos are 320x240: the 4 mm material detail is 4 pixels wide, and
+# even the TRUE bases fitted with true normals leave a weight error of 0.07 RMS
+# (svbrdf_fit_check), which caps the albedo and relighting figures.
+# usage: svbrdf_small.sh SYNTH WORKER EVAL WORK MODE MIN_HELDOUT_DB MIN_NOVEL_DB MAX_ALBEDO
+#        MAX_NORMAL_DEG MAX_LOBE
+set -euo pipefail
+synth=$1 worker=$2 eval=$3 work=$4 mode=$5
+min_heldout=$6 min_novel=$7 max_albedo=$8 max_normal=$9 max_lobe=${10}
+fail() { echo "FAIL: $*"; exit 1; }
+json() { python3 -c "import json,sys; r=json.load(open(sys.argv[1])); print($2)" "$1"; }
+rm -rf "$work" && mkdir -p "$work"
+"$synth" --preset small --out "$work/capture" --log-level warn > /dev/null 2>&1
+truth=$work/capture/truth
+given=()
+if [ "$mode" = given ]; then
+  given=(--cameras "$truth/sparse" --mesh "$truth/mesh.ply" --flash "$truth/flash.json")
+fi
+"$worker" run --photos "$work/capture/photos" --out "$work/out" "${given[@]}" --log-level warn \
+  2> "$work/worker.err" || { tail -20 "$work/worker.err"; fail "svbrdf-worker failed"; }
+report=$work/out/report.json
+for stage in ingest sfm mvs svbrdf; do
+  echo "$stage: seconds=$(json "$report" "r['$stage']['seconds']")" \
+       "peak_rss_mb=$(json "$report" "r['$stage']['peak_rss_mb']")"
+done
+json "$report" '"\n".join("iteration %d: train %.5f test %.5f" % (i["iteration"], i["train_rmse"], i["test_rmse"]) for i in r["svbrdf"]["iterations"])'
+json "$report" '"\n".join("B=%d held-out %.5f" % (t["bases"], t["test_rmse"]) for t in r["svbrdf"]["bases_trials"])'
+for f in mesh.ply materials.json flash.json split.json sparse/images.txt; do
+  [ -f "$work/out/result/$f" ] || fail "OUT/result/$f missing"
+done
+# The held-out error falls over the first iterations, and the kept one is the best.
+json "$report" 'r["svbrdf"]["iterations"][1]["test_rmse"] < r["svbrdf"]["iterations"][0]["test_rmse"]' \
+  | grep -qx True || fail "test RMSE did not fall from iteration 1 to 2"
+json "$report" 'min(i["test_rmse"] for i in r["svbrdf"]["iterations"]) == r["svbrdf"]["iterations"][r["svbrdf"]["best_iteration"]-1]["test_rmse"]' \
+  | grep -qx True || fail "the kept iteration is not the one with the lowest test RMSE"
+"$eval" --truth "$truth" --result "$work/out/result" --json > "$work/eval.json" \
+  || fail "svbrdf-eval failed: $(cat "$work/eval.json")"
+"$eval" --truth "$truth" --result "$work/out/result" 2>/dev/null || true
+check() {  # check KEY OP LIMIT
+  local value
+  value=$(json "$work/eval.json" "r['$1']")
+  python3 -c "import sys; sys.exit(0 if $value $2 $3 else 1)" || fail "$1 = $value, needs $2 $3"
+  echo "ok: $1 = $value ($2 $3)"
+}
+check bases_result == "$(json "$work/eval.json" 'r["bases_truth"]')"
+check heldout_psnr_db '>=' "$min_heldout"
+check novel_light_psnr_db '>=' "$min_novel"
+check albedo_rmse_scaled '<=' "$max_albedo"
+check normal_err_deg_mean '<=' "$max_normal"
+check lobe_err_rel '<=' "$max_lobe"
+echo PASS
