@@ -53,7 +53,7 @@ absl::Status TakePipelineSection(json& overrides, JobConfig* config) {
     }
     if (!value.is_string()) {
       return absl::InvalidArgumentError(
-          "overrides_json: \"pipeline.stop_after\" must be a string: ingest, sfm, mvs or svbrdf");
+          "overrides_json: \"pipeline.stop_after\" must be a stage name such as \"mvs\"");
     }
     absl::StatusOr<Stage> stage = StageFromName(value.get<std::string>());
     if (!stage.ok()) {
@@ -125,7 +125,7 @@ absl::StatusOr<JobConfig> ApplyJobSpec(const JobSpec& spec, const PipelineOption
   set("svbrdf.max_iterations", "max_iterations", spec.max_iterations, true);
   set("svbrdf.test_fraction", "test_fraction", spec.test_fraction, false);
   SVBRDF_RETURN_IF_ERROR(config.options.Check());
-  if (config.stop_after != Stage::kSvbrdf) {
+  if (config.stop_after != PipelineInputs{}.stop_after) {
     config.notes.push_back(absl::StrCat("stopping after stage ", StageName(config.stop_after)));
   }
   return config;

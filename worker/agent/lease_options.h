@@ -27,9 +27,9 @@ struct JobSpec {
 // The pipeline's configuration for one job.
 struct JobConfig {
   PipelineOptions options;
-  Stage stop_after = Stage::kSvbrdf;
-  // Lines for the job's log: settings that this build cannot apply (e.g. basis_count while the
-  // svbrdf stage is not wired into the pipeline), the preset used.
+  Stage stop_after = PipelineInputs{}.stop_after;  // the pipeline's default: every stage
+  // Lines for the job's log: the preset used, an early stop, settings that this build cannot
+  // apply (e.g. basis_count without an svbrdf.num_bases option).
   std::vector<std::string> notes;
 };
 
@@ -39,8 +39,9 @@ struct JobConfig {
 //     mvs.max_image_size_px 320, mvs.poisson_depth 7); "quality" raises them
 //     (mvs.max_image_size_px 800, mvs.poisson_depth 9);
 //  2. overrides_json: the same JSON object as `svbrdf-worker run --config` ({"sfm": {...},
-//     "mvs": {...}}), plus one agent section {"pipeline": {"stop_after": "mvs"}} (ingest, sfm,
-//     mvs or svbrdf; the proto has no field for it), which `run` takes as --stop-after;
+//     "mvs": {...}}), plus one agent section {"pipeline": {"stop_after": "mvs"}} (a stage name
+//     as StageFromName takes it; the proto has no field for it), which `run` takes as
+//     --stop-after;
 //  3. basis_count, max_iterations, test_fraction (when not 0): the svbrdf stage's options
 //     svbrdf.num_bases, svbrdf.max_iterations, svbrdf.test_fraction; a build whose pipeline
 //     lacks them runs without and a note says so.
