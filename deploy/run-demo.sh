@@ -10,6 +10,7 @@
 #   photos/ truth/     the capture and its ground truth (a native model)
 #   report.json        the pipeline's report (per-stage seconds and memory, SfM figures, ...)
 #   init/ result/      the downloaded result: cameras + initial mesh; the fitted SVBRDF model
+#                      (result/model.glb, result/obj/, result/renders/ from the export stage)
 #   eval.json          svbrdf-eval of result/ (or init/ when the job stopped before svbrdf)
 #   server/            the server's data dir (jobs.db, blobs, tokens) and server.log
 set -euo pipefail
