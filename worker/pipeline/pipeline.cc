@@ -252,8 +252,7 @@ class Driver {
         RunSvbrdf(options_.svbrdf, mesh_, views, flash, load, progress_, cancel_);
     if (!fit.ok()) return fit.status();
 
-    common::Mesh mesh = mesh_;
-    mesh.normals = fit->normals;
+    common::Mesh mesh = fit->mesh;  // resampled (vertex sampling), with the shading normals
     mesh.vertex_properties.clear();
     const int num_bases = static_cast<int>(fit->materials.bases.size());
     for (int b = 0; b < num_bases; ++b) {

@@ -128,6 +128,11 @@ absl::Status SvbrdfOptions::Check() const {
   if (max_bases < 1 || max_bases > 8) {
     return absl::InvalidArgumentError(absl::StrCat("max_bases must be in 1..8, got ", max_bases));
   }
+  if (!(vertex_footprint_px > 0) || max_vertices < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("vertex_footprint_px must be > 0 and max_vertices >= 0, got ",
+                     vertex_footprint_px, " and ", max_vertices));
+  }
   if (!(bases_min_gain >= 0 && bases_min_gain < 1)) {
     return absl::InvalidArgumentError(
         absl::StrCat("bases_min_gain must be in [0, 1), got ", bases_min_gain));
@@ -280,7 +285,25 @@ Weights InitialClustering(const Observations& observations,
   return weights;
 }
 
-absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const common::Mesh& mesh,
+double TypicalEdgeLength(const common::Mesh& mesh, std::span<const PhotoView> views,
+                         double footprint_px) {
+  std::vector<double> per_view, depths;
+  for (const PhotoView& view : views) {
+    depths.clear();
+    for (const Eigen::Vector3d& p : mesh.positions) {
+      const double z = (view.cam_from_world * p).z();
+      if (z > 0) depths.push_back(z);
+    }
+    if (depths.empty() || !(view.camera.FocalLength() > 0)) continue;
+    std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
+    per_view.push_back(depths[depths.size() / 2] / view.camera.FocalLength());
+  }
+  if (per_view.empty()) return 0;
+  std::nth_element(per_view.begin(), per_view.begin() + per_view.size() / 2, per_view.end());
+  return footprint_px * per_view[per_view.size() / 2];
+}
+
+absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const common::Mesh& input_mesh,
                                        std::span<const PhotoView> views, const common::Flash& flash,
                                        const PhotoLoader& load, const common::Progress& progress,
                                        const common::CancelToken& cancel) {
@@ -289,6 +312,22 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
     return absl::FailedPreconditionError(
         absl::StrCat("the svbrdf stage needs at least 4 registered photos to hold some out, got ",
                      views.size()));
+  }
+  common::Mesh mesh = input_mesh;
+  if (options.max_vertices > 0) {
+    double edge = TypicalEdgeLength(mesh, views, options.vertex_footprint_px);
+    // An equilateral mesh of edge e has 2 / (sqrt(3) e^2) vertices per unit area.
+    const double area = common::SurfaceArea(mesh);
+    const double budget_edge = std::sqrt(2 * area / (std::sqrt(3.0) * options.max_vertices));
+    edge = std::max(edge, budget_edge);
+    const double current = common::MeanEdgeLength(mesh);
+    if (edge > 0 && std::abs(current - edge) > 0.2 * edge) {
+      progress.Report("svbrdf", 0.0,
+                      absl::StrFormat("vertex sampling: remeshing %zu vertices to edges of %.3g "
+                                      "(was %.3g)",
+                                      mesh.NumVertices(), edge, current));
+      SVBRDF_ASSIGN_OR_RETURN(mesh, common::RemeshToEdgeLength(mesh, edge));
+    }
   }
   SVBRDF_ASSIGN_OR_RETURN(Observations all, CollectObservations(options.observations, mesh, views,
                                                                 flash, load, progress, cancel));
@@ -340,6 +379,8 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
   SVBRDF_ASSIGN_OR_RETURN(
       FitState fit, Alternate(options, num_bases, options.max_iterations, mesh, neighbours, train,
                               test, geometric, initial, progress, cancel));
+  result.mesh = std::move(mesh);
+  result.mesh.normals = fit.normals;
   result.materials = std::move(fit.materials);
   result.weights = std::move(fit.weights);
   result.normals = std::move(fit.normals);

@@ -31,6 +31,12 @@ struct SvbrdfOptions {
   // Fraction of photos held out (deterministic, spread over the capture); never used to fit.
   double test_fraction = 0.1;
   bool refine_normals = true;
+  // Vertex sampling: the mesh is remeshed so that an edge spans about `vertex_footprint_px`
+  // pixels of a typical photo (the median over photos of median depth / focal length), capped
+  // at `max_vertices` (vertices carry the material, so their spacing is its resolution).
+  // Skipped when the mesh is within 20% of that spacing already; max_vertices 0 keeps the mesh.
+  double vertex_footprint_px = 1.5;
+  int max_vertices = 150000;
   // The fitted lobes end at lobe_theta_max_deg (60 by default, the last bin pinned to 0). Under
   // a co-located flash a diffuse term and a broad lobe explain the same photos; a lobe that must
   // reach 0 lets the samples beyond theta_max fix the albedo. See BasisFitOptions::lobe_ridge.
@@ -56,6 +62,9 @@ struct SvbrdfOptions {
       "alternations of the final fit (stops when test RMSE rises)");
     f("test_fraction", test_fraction, "fraction of photos held out, never fitted");
     f("refine_normals", refine_normals, "fit per-vertex shading normals");
+    f("vertex_footprint_px", vertex_footprint_px,
+      "the mesh is remeshed to edges of about this many pixels of a typical photo");
+    f("max_vertices", max_vertices, "vertex budget of that remeshing (0 keeps the mesh as given)");
     f("lobe_bins", lobe_model.num_bins, "entries of each basis' specular table");
     f("lobe_theta_max_deg", lobe_theta_max_deg, "theta_h where the tables end (degrees)");
     f("lobe_ridge", basis_fit.lobe_ridge,
@@ -78,6 +87,7 @@ struct SvbrdfIteration {
 };
 
 struct SvbrdfResult {
+  common::Mesh mesh;  // the mesh the materials live on (after vertex sampling), with its normals
   common::Materials materials;
   Weights weights;                       // V x B
   std::vector<Eigen::Vector3d> normals;  // shading normals, unit
@@ -97,6 +107,12 @@ struct SvbrdfResult {
 // L' pi / cos_i (brightest channel) is in [0.01, 1], i.e. the flash calibration is plausible,
 // else the factor that puts that median at 0.4.
 double RadianceScale(const Observations& observations, const std::vector<Eigen::Vector3d>& normals);
+
+// Edge length (metres) that spans `footprint_px` pixels of a typical view: footprint_px times
+// the median over views of (median depth of the vertices in front of the camera / focal length).
+// 0 when no vertex is in front of any camera.
+double TypicalEdgeLength(const common::Mesh& mesh, std::span<const PhotoView> views,
+                         double footprint_px);
 
 // Deterministic split: every round(1/fraction)-th photo in name order, starting half a period
 // in, is held out (at least one when there are >= 4 photos).
