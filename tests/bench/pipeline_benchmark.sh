@@ -69,8 +69,8 @@ if r.get("status") != "ok":
     print(f"status {r.get('status')}: {r.get('error', '')}")
 e = json.load(open(sys.argv[2]))
 if e:
-    print("eval    camera_center_err_rel {:.5f}  geo_mean_dist_rel {}  geo_p95_dist_rel {}".format(
-        e.get("camera_center_err_rel", float("nan")), e.get("geo_mean_dist_rel"),
-        e.get("geo_p95_dist_rel")))
+    f = lambda key: "null" if e.get(key) is None else "%.5f" % e[key]
+    print("eval    camera_center_err_rel {}  geo_mean_dist_rel {}  geo_p95_dist_rel {}".format(
+        f("camera_center_err_rel"), f("geo_mean_dist_rel"), f("geo_p95_dist_rel")))
 PY
 } | tee "$out/pipeline.txt"

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Benchmarks (not tests): renders the `bench` capture with the simulator, runs the raytrace
 # micro-benchmark and the pipeline's first half on the capture (pipeline_benchmark.sh: per-stage
-# seconds and peak memory, PatchMatch seconds per depth map; ~30-60 min on 2 cores); writes
+# seconds and peak memory, PatchMatch seconds per depth map; ~35 min on 2 loaded cores); writes
 # BUILD/bench/results.txt and prints it. Build first (deploy/run-tests.sh or cmake --build
 # --preset release). Run on a quiet machine: the figures are wall-clock.
 # usage: run_benchmarks.sh [BUILD_DIR]   (default build)
