@@ -12,12 +12,13 @@ add_test(NAME svbrdf_small_given
          COMMAND ${_dir}/svbrdf_small.sh ${_tools} ${_work}/svbrdf_small_given given 31 30 0.05 3 0.4)
 set_tests_properties(svbrdf_small_given PROPERTIES LABELS "integration" TIMEOUT 900)
 
-# The whole pipeline from the photos: SfM, MVS, svbrdf (with vertex sampling: 29.5k -> ~80k
-# vertices), export (~3 min). Measured: cameras 0.0020, geo_mean_dist_rel 0.0042, B 2 = truth,
-# held-out 31.2 dB, novel light 29.7 dB, albedo_rmse_scaled 0.045, normals 3.4 deg,
-# lobe_err_rel 0.25. Lower than `given` because the MVS mesh is smoother than the truth (its
-# normals are off by ~3 deg before the fit) and SfM's cameras are off by ~0.002 of the
-# object's size, about 0.3 px.
+# The whole pipeline from the photos: SfM, MVS, svbrdf (vertex sampling: 29.5k -> ~48k
+# vertices; one geometry round), export (~3 min). Measured: cameras 0.0019, B 2 = truth,
+# held-out 30.6 dB, novel light 29.3 dB, albedo_rmse_scaled 0.046, normals 3.4 deg,
+# lobe_err_rel 0.28; geo_mean_dist_rel 0.0041 (initial MVS mesh) -> 0.0029 after the geometry
+# round (required: <= 0.85 x the initial). Figures are lower than `given` because the MVS mesh
+# is smoother than the truth (normals ~3 deg off before the fit) and SfM's cameras are off by
+# ~0.002 of the object's size, about 0.3 px.
 add_test(NAME svbrdf_small_full
          COMMAND ${_dir}/svbrdf_small.sh ${_tools} ${_work}/svbrdf_small_full full 28 27 0.06 4.5 0.4)
 set_tests_properties(svbrdf_small_full PROPERTIES LABELS "integration;slow" TIMEOUT 1800)

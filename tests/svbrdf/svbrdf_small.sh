@@ -8,6 +8,8 @@
 # targets because small's photos are 320x240: the 4 mm material detail is 4 pixels wide, and
 # even the TRUE bases fitted with true normals leave a weight error of 0.07 RMS
 # (svbrdf_fit_check), which caps the albedo and relighting figures.
+# MODE=full also requires the refined geometry to beat the initial mesh (<= 0.85 x its
+# geo_mean_dist_rel).
 # usage: svbrdf_small.sh SYNTH WORKER EVAL WORK MODE MIN_HELDOUT_DB MIN_NOVEL_DB MAX_ALBEDO
 #        MAX_NORMAL_DEG MAX_LOBE
 set -euo pipefail
@@ -54,4 +56,13 @@ check novel_light_psnr_db '>=' "$min_novel"
 check albedo_rmse_scaled '<=' "$max_albedo"
 check normal_err_deg_mean '<=' "$max_normal"
 check lobe_err_rel '<=' "$max_lobe"
+if [ "$mode" = full ]; then
+  # Geometry refinement (Poisson from the fitted shading normals) beats the initial MVS mesh.
+  "$eval" --truth "$truth" --result "$work/out/init" --json > "$work/eval_init.json" \
+    || fail "svbrdf-eval of OUT/init failed"
+  geo_init=$(json "$work/eval_init.json" 'r["geo_mean_dist_rel"]')
+  echo "initial mesh: geo_mean_dist_rel = $geo_init"
+  json "$report" '"\n".join("geometry round %d: %d vertices, test %.5f" % (g["round"], g["vertices"], g["test_rmse"]) for g in r["svbrdf"]["geometry_rounds"])'
+  check geo_mean_dist_rel '<=' "0.85 * $geo_init"
+fi
 echo PASS

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <span>
 #include <system_error>
 
 #include "absl/strings/str_cat.h"
@@ -251,6 +252,27 @@ class Driver {
     absl::StatusOr<SvbrdfResult> fit =
         RunSvbrdf(options_.svbrdf, mesh_, views, flash, load, progress_, cancel_);
     if (!fit.ok()) return fit.status();
+    std::vector<std::map<std::string, double>> rounds = {
+        {{"round", 0.0},
+         {"vertices", static_cast<double>(fit->mesh.NumVertices())},
+         {"test_rmse", BestTestRmse(*fit)}}};
+    for (int round = 1; round <= options_.svbrdf.geometry_rounds; ++round) {
+      absl::StatusOr<SvbrdfResult> refined = RefineGeometry(*fit, round, views, flash, load);
+      if (!refined.ok()) {
+        if (refined.status().code() == absl::StatusCode::kCancelled) return refined.status();
+        report_.warnings.push_back(
+            absl::StrCat("geometry refinement round ", round,
+                         " failed, the previous mesh is kept: ", refined.status().message()));
+        break;
+      }
+      const bool better = BestTestRmse(*refined) < BestTestRmse(*fit);
+      rounds.push_back({{"round", static_cast<double>(round)},
+                        {"vertices", static_cast<double>(refined->mesh.NumVertices())},
+                        {"test_rmse", BestTestRmse(*refined)},
+                        {"kept", better ? 1.0 : 0.0}});
+      if (!better) break;
+      fit = std::move(refined);
+    }
 
     common::Mesh mesh = fit->mesh;  // resampled (vertex sampling), with the shading normals
     mesh.vertex_properties.clear();
@@ -293,6 +315,7 @@ class Driver {
                             {"train_rmse", it.train_rmse},
                             {"test_rmse", it.test_rmse}});
     }
+    stage.tables["geometry_rounds"] = rounds;
     auto& trials = stage.tables["bases_trials"];
     for (const auto& [b, rmse] : fit->bases_trials) {
       trials.push_back({{"bases", b}, {"test_rmse", rmse}});
@@ -304,6 +327,38 @@ class Driver {
                        "materials come from their neighbours"));
     }
     return absl::OkStatus();
+  }
+
+  static double BestTestRmse(const SvbrdfResult& fit) {
+    return fit.best_iteration > 0 ? fit.history[fit.best_iteration - 1].test_rmse : 1e300;
+  }
+
+  // One geometry round: the fitted vertices with their shading normals as an oriented cloud,
+  // screened Poisson (the mvs stage's MeshPointCloud, in OUT/mvs/refine_<round>), then the fit
+  // again on that mesh with the number of bases fixed.
+  absl::StatusOr<SvbrdfResult> RefineGeometry(const SvbrdfResult& fit, int round,
+                                              std::span<const PhotoView> views,
+                                              const common::Flash& flash, const PhotoLoader& load) {
+    std::vector<FusedPoint> points(fit.mesh.NumVertices());
+    for (size_t v = 0; v < points.size(); ++v) {
+      points[v].position = fit.mesh.positions[v].cast<float>();
+      points[v].normal = fit.normals[v].cast<float>();
+      points[v].rgb = {128, 128, 128};
+    }
+    const fs::path dir = out_ / "mvs" / absl::StrCat("refine_", round);
+    std::error_code error;
+    fs::create_directories(dir, error);
+    MvsOptions mvs = options_.mvs;
+    mvs.target_vertices = 0;  // the svbrdf stage's vertex sampling sets the resolution
+    std::vector<std::string> warnings;
+    SVBRDF_ASSIGN_OR_RETURN(
+        common::Mesh mesh,
+        MeshPointCloud(mvs, points, common::MeanEdgeLength(fit.mesh), (dir / "points.ply").string(),
+                       dir.string(), progress_, &cancel_, &warnings));
+    AddWarnings(warnings);
+    SvbrdfOptions options = options_.svbrdf;
+    options.num_bases = static_cast<int>(fit.materials.bases.size());
+    return RunSvbrdf(options, mesh, views, flash, load, progress_, cancel_);
   }
 
   // model.glb, obj/ and renders/ of OUT/result (renders of the held-out photos against the

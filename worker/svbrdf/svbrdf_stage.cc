@@ -128,6 +128,10 @@ absl::Status SvbrdfOptions::Check() const {
   if (max_bases < 1 || max_bases > 8) {
     return absl::InvalidArgumentError(absl::StrCat("max_bases must be in 1..8, got ", max_bases));
   }
+  if (geometry_rounds < 0 || geometry_rounds > 10) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("geometry_rounds must be in 0..10, got ", geometry_rounds));
+  }
   if (!(vertex_footprint_px > 0) || max_vertices < 0) {
     return absl::InvalidArgumentError(
         absl::StrCat("vertex_footprint_px must be > 0 and max_vertices >= 0, got ",

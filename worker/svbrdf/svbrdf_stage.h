@@ -37,6 +37,10 @@ struct SvbrdfOptions {
   // Skipped when the mesh is within 20% of that spacing already; max_vertices 0 keeps the mesh.
   double vertex_footprint_px = 1.5;
   int max_vertices = 150000;
+  // Geometry refinement rounds (run by the pipeline driver, which has the mvs stage's Poisson):
+  // the fitted vertices with their shading normals -> screened Poisson -> a new fit on the new
+  // mesh with B fixed; a round is kept when its held-out RMSE is lower. 0 = none.
+  int geometry_rounds = 1;
   // The fitted lobes end at lobe_theta_max_deg (60 by default, the last bin pinned to 0). Under
   // a co-located flash a diffuse term and a broad lobe explain the same photos; a lobe that must
   // reach 0 lets the samples beyond theta_max fix the albedo. See BasisFitOptions::lobe_ridge.
@@ -65,6 +69,8 @@ struct SvbrdfOptions {
     f("vertex_footprint_px", vertex_footprint_px,
       "the mesh is remeshed to edges of about this many pixels of a typical photo");
     f("max_vertices", max_vertices, "vertex budget of that remeshing (0 keeps the mesh as given)");
+    f("geometry_rounds", geometry_rounds,
+      "rounds of Poisson from the shading normals and refit (kept while held-out RMSE falls)");
     f("lobe_bins", lobe_model.num_bins, "entries of each basis' specular table");
     f("lobe_theta_max_deg", lobe_theta_max_deg, "theta_h where the tables end (degrees)");
     f("lobe_ridge", basis_fit.lobe_ridge,
