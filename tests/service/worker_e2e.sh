@@ -2,10 +2,12 @@
 # End-to-end tests of the service with real processes on loopback: svbrdf-server with one local
 # worker (`svbrdf-worker serve`, the real pipeline and COLMAP), the simulator's `small` capture
 # (30 photos), the `svbrdf` CLI, and svbrdf-eval on the downloaded result.
-#   submit  submit --wait --download; report.json says ok, 30 photos registered, an initial mesh;
-#           camera_center_err_rel <= 0.0075 and geo_mean_dist_rel <= 0.02 (the pipeline's small
-#           thresholds, tests/pipeline/CMakeLists.txt and mvs_small.sh). MVS shrunk to 200 px and
-#           the job stops after mvs (overrides_json) to keep it short.
+#   submit  submit --wait --download of the whole pipeline (svbrdf and export included);
+#           report.json says ok, 30 photos registered; init/ within the pipeline's small
+#           thresholds (camera_center_err_rel <= 0.005, geo_mean_dist_rel <= 0.01:
+#           tests/pipeline), result/ within svbrdf_small_full's (tests/svbrdf/CMakeLists.txt:
+#           held-out >= 28 dB, albedo_rmse_scaled <= 0.06, B = 2), model.glb downloaded. Measured:
+#           cam 0.0021, geo 0.0042 (init) / 0.0029 (result), held-out 30.7 dB, albedo 0.046.
 #   kill9   kill -9 of the worker while COLMAP runs: its COLMAP dies with it, the lease (4 s)
 #           expires, the restarted worker runs the job as attempt 2 and it SUCCEEDS.
 #   cancel  `svbrdf cancel` while COLMAP runs: within 5 s no colmap process of the job is left,
@@ -78,9 +80,8 @@ echo "capture: ${#photos[@]} photos in $(since "$t0") s"
 case "$mode" in
 submit)
   start_server
-  overrides='{"mvs": {"max_image_size_px": 200}, "pipeline": {"stop_after": "mvs"}}'
   t0=$(now)
-  cli submit "${photos[@]}" --name small --overrides "$overrides" --wait \
+  cli submit "${photos[@]}" --name small --wait \
     --download "$work/download" > "$work/submit.out" 2> "$work/submit.err" \
     || { cat "$work/submit.err"; fail "svbrdf submit --wait --download failed"; }
   echo "submit -> SUCCEEDED -> downloaded in $(since "$t0") s"
@@ -96,7 +97,10 @@ submit)
   [ -f "$work/download/init/mesh.ply" ] || fail "init/mesh.ply not downloaded"
   [ "$(json "$report" 'r["mesh"]["vertices"]')" -gt 1000 ] || fail "initial mesh too small"
   [ ! -e "$work/download/sfm" ] || fail "the sfm/ work folder should not be uploaded"
-  for stage in ingest sfm mvs; do
+  for f in result/model.glb result/materials.json result/split.json; do
+    [ -f "$work/download/$f" ] || fail "$f not downloaded"
+  done
+  for stage in ingest sfm mvs svbrdf export; do
     echo "$stage: seconds=$(json "$report" "r['$stage']['seconds']")"
   done
   "$eval" --truth "$work/capture/truth" --result "$work/download/init" --json > "$work/eval.json" \
@@ -104,12 +108,19 @@ submit)
   cam=$(json "$work/eval.json" 'r["camera_center_err_rel"]')
   geo=$(json "$work/eval.json" 'r["geo_mean_dist_rel"]')
   echo "camera_center_err_rel=$cam geo_mean_dist_rel=$geo"
-  python3 -c "import sys; sys.exit(0 if $cam <= 0.0075 else 1)" \
-    || fail "camera_center_err_rel $cam > 0.0075"
-  # The mvs stage's small threshold (tests/pipeline/mvs_small.sh: 0.02; 0.0128 measured here at
-  # 200 px).
-  python3 -c "import sys; sys.exit(0 if $geo <= 0.02 else 1)" \
-    || fail "geo_mean_dist_rel $geo > 0.02"
+  python3 -c "import sys; sys.exit(0 if $cam <= 0.005 else 1)" \
+    || fail "camera_center_err_rel $cam > 0.005"
+  python3 -c "import sys; sys.exit(0 if $geo <= 0.01 else 1)" \
+    || fail "geo_mean_dist_rel $geo > 0.01"
+  "$eval" --truth "$work/capture/truth" --result "$work/download/result" --json \
+    > "$work/eval_result.json" || fail "svbrdf-eval of result/ failed"
+  heldout=$(json "$work/eval_result.json" 'r["heldout_psnr_db"]')
+  albedo=$(json "$work/eval_result.json" 'r["albedo_rmse_scaled"]')
+  bases=$(json "$work/eval_result.json" 'r["bases_result"]')
+  echo "result: heldout_psnr_db=$heldout albedo_rmse_scaled=$albedo bases=$bases"
+  python3 -c "import sys; sys.exit(0 if $heldout >= 28 else 1)" || fail "heldout_psnr_db $heldout < 28"
+  python3 -c "import sys; sys.exit(0 if $albedo <= 0.06 else 1)" || fail "albedo_rmse_scaled $albedo > 0.06"
+  [ "$bases" = 2 ] || fail "expected 2 bases, got $bases"
   ;;
 kill9)
   start_server --lease-seconds 4

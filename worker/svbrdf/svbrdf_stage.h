@@ -1,7 +1,10 @@
 // Stage `svbrdf` (Nam et al. 2018, section 4): from calibrated photos and a mesh, the alternating
 // optimisation of basis BRDFs, per-vertex blending weights and shading normals, on the training
 // photos, with the held-out photos deciding when to stop (and how many bases to use).
-// Geometry refinement (screened Poisson from the refined normals) wraps around this stage.
+// Steps: vertex sampling (remesh to ~1.5 px edges), observations (Embree visibility), the split,
+// B trials from a k-means start, the alternation. Geometry refinement (screened Poisson from the
+// fitted shading normals, then this stage again with B fixed; SvbrdfOptions::geometry_rounds)
+// is run by the pipeline driver (worker/pipeline), which owns the mvs stage's Poisson.
 #pragma once
 
 #include <string>
