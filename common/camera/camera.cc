@@ -229,6 +229,29 @@ Camera Camera::Pinhole(int camera_id, int width, int height, double focal_px) {
   return camera;
 }
 
+Camera ResizedCamera(const Camera& camera, int width, int height) {
+  Camera out = camera;
+  const double sx = static_cast<double>(width) / camera.width;
+  const double sy = static_cast<double>(height) / camera.height;
+  out.width = width;
+  out.height = height;
+  switch (camera.model) {
+    case CameraModel::kPinhole:
+    case CameraModel::kOpenCV:
+      out.params[0] *= sx;
+      out.params[1] *= sy;
+      out.params[2] *= sx;
+      out.params[3] *= sy;
+      break;
+    case CameraModel::kSimpleRadial:
+      out.params[0] *= 0.5 * (sx + sy);
+      out.params[1] *= sx;
+      out.params[2] *= sy;
+      break;
+  }
+  return out;
+}
+
 Rigid3d Rigid3d::Inverse() const {
   Rigid3d inverse;
   inverse.rotation = rotation.conjugate();

@@ -50,6 +50,13 @@ struct Camera {
   static Camera Pinhole(int camera_id, int width, int height, double focal_px);
 };
 
+// `camera` for the same photo resized to `width` x `height` pixels (same field of view): with
+// sx = width / camera.width and sy = height / camera.height, fx and cx scale by sx, fy and cy by
+// sy, and SIMPLE_RADIAL's single f by (sx + sy) / 2; distortion acts on normalised coordinates
+// and is unchanged. Resizing to the camera's own size returns an identical camera. Sizes must be
+// positive (a programmer invariant: callers derive them from a valid camera).
+Camera ResizedCamera(const Camera& camera, int width, int height);
+
 // Rigid transform b_from_a: x_b = rotation * x_a + translation.
 struct Rigid3d {
   Eigen::Quaterniond rotation = Eigen::Quaterniond::Identity();

@@ -72,6 +72,40 @@ TEST_P(CameraModelTest, OpticalAxisHitsThePrincipalPoint) {
               1e-12);
 }
 
+// Halving the image keeps the field of view: every point projects to half its pixel coordinates
+// (pixel (0,0) is the image corner, so the scale is exact up to rounding, 1e-9 px), and the
+// optical axis still hits the principal point, now at half its coordinates.
+TEST_P(CameraModelTest, ResizedCameraScalesFocalAndPrincipalPointWithTheSize) {
+  const Camera camera = MakeCamera(GetParam());
+  const Camera half = ResizedCamera(camera, 320, 240);
+  EXPECT_EQ(half.width, 320);
+  EXPECT_EQ(half.height, 240);
+  EXPECT_EQ(half.model, camera.model);
+  EXPECT_EQ(half.camera_id, camera.camera_id);
+  EXPECT_NEAR(half.FocalLength(), 0.5 * camera.FocalLength(), 1e-12);
+  EXPECT_NEAR(
+      (half.ImageFromCam(Eigen::Vector3d(0, 0, 5)) - Eigen::Vector2d(0.5 * 321.5, 0.5 * 238.25))
+          .norm(),
+      0, 1e-12);
+  for (const Eigen::Vector3d& point_in_cam :
+       {Eigen::Vector3d(0.3, -0.2, 1.0), Eigen::Vector3d(-0.5, 0.4, 2.0)}) {
+    EXPECT_NEAR((half.ImageFromCam(point_in_cam) - 0.5 * camera.ImageFromCam(point_in_cam)).norm(),
+                0, 1e-9);
+  }
+  // Distortion acts on normalised coordinates: its coefficients are unchanged.
+  const int n = NumCameraParams(camera.model);
+  const int first_distortion = camera.model == CameraModel::kSimpleRadial ? 3 : 4;
+  for (int i = first_distortion; i < n; ++i) EXPECT_EQ(half.params[i], camera.params[i]);
+}
+
+TEST_P(CameraModelTest, ResizedCameraToTheSameSizeIsTheSameCamera) {
+  const Camera camera = MakeCamera(GetParam());
+  const Camera same = ResizedCamera(camera, camera.width, camera.height);
+  EXPECT_EQ(same.width, camera.width);
+  EXPECT_EQ(same.height, camera.height);
+  EXPECT_EQ(same.params, camera.params);  // exactly: every factor is 1
+}
+
 INSTANTIATE_TEST_SUITE_P(AllModels, CameraModelTest,
                          testing::Values(CameraModel::kPinhole, CameraModel::kSimpleRadial,
                                          CameraModel::kOpenCV),
@@ -119,6 +153,15 @@ TEST(CameraTest, PinholeFactoryCentresThePrincipalPointInColmapPixelConvention) 
   EXPECT_NEAR(ray.x() / ray.z(), -0.15, 1e-15);
   EXPECT_NEAR(ray.y() / ray.z(), -0.05, 1e-15);
   EXPECT_DOUBLE_EQ(camera.FocalLength(), 10.0);
+}
+
+// A non-uniform resize scales x quantities by width ratio and y quantities by height ratio;
+// SIMPLE_RADIAL's single focal length takes the mean of the two.
+TEST(CameraTest, ResizedCameraScalesEachAxisByItsOwnRatio) {
+  const Camera pinhole = ResizedCamera(MakeCamera(CameraModel::kPinhole), 160, 360);  // 1/4, 3/4
+  EXPECT_EQ(pinhole.params, (std::vector<double>{130.0, 397.5, 80.375, 178.6875}));
+  const Camera radial = ResizedCamera(MakeCamera(CameraModel::kSimpleRadial), 160, 360);
+  EXPECT_EQ(radial.params, (std::vector<double>{260.0, 80.375, 178.6875, -0.08}));
 }
 
 TEST(CameraTest, FocalLengthIsTheMean) {

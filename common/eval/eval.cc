@@ -126,30 +126,11 @@ Rgb AlbedoAt(const Mesh& mesh, const std::vector<std::vector<float>>& weights,
   return a;
 }
 
-// A camera whose image is `factor` times smaller (same field of view): focal lengths and the
-// principal point scale; distortion acts on normalised coordinates and is unchanged.
+// A camera whose image is `factor` times smaller (same field of view), sizes rounded down.
 Camera Downscaled(const Camera& camera, int factor) {
   if (factor <= 1) return camera;
-  Camera out = camera;
-  out.width = std::max(1, camera.width / factor);
-  out.height = std::max(1, camera.height / factor);
-  const double sx = static_cast<double>(out.width) / camera.width;
-  const double sy = static_cast<double>(out.height) / camera.height;
-  switch (camera.model) {
-    case CameraModel::kPinhole:
-    case CameraModel::kOpenCV:
-      out.params[0] *= sx;
-      out.params[1] *= sy;
-      out.params[2] *= sx;
-      out.params[3] *= sy;
-      break;
-    case CameraModel::kSimpleRadial:
-      out.params[0] *= 0.5 * (sx + sy);
-      out.params[1] *= sx;
-      out.params[2] *= sy;
-      break;
-  }
-  return out;
+  return ResizedCamera(camera, std::max(1, camera.width / factor),
+                       std::max(1, camera.height / factor));
 }
 
 // The procedural sky of the environment PSNR: an equirectangular map (+z up) with a vertical

@@ -526,13 +526,6 @@ TEST(Renders, SideBySideLeavesSaturatedPixelsOutOfTheRmse) {
   EXPECT_GT(panel.at(40 + 10, 5, 0), 0.f);
 }
 
-TEST(Renders, ScaledCameraKeepsTheFieldOfView) {
-  const common::Camera full = common::Camera::Pinhole(1, 640, 480, 500);
-  const common::Camera half = ScaledCamera(full, 320, 240);
-  const Vector3d point(0.1, -0.05, 1.0);
-  EXPECT_TRUE(half.ImageFromCam(point).isApprox(full.ImageFromCam(point) / 2, 1e-12));
-}
-
 TEST(Export, CancelledAndInvalidInputs) {
   const common::NativeModel truth = TinyTruth();
   common::CancelToken cancel;

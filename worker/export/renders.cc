@@ -113,28 +113,6 @@ FloatImage MakeSky(int width, int height) {
   return sky;
 }
 
-Camera ScaledCamera(const Camera& camera, int width, int height) {
-  Camera out = camera;
-  const double sx = double(width) / camera.width, sy = double(height) / camera.height;
-  out.width = width;
-  out.height = height;
-  switch (camera.model) {
-    case common::CameraModel::kPinhole:
-    case common::CameraModel::kOpenCV:
-      out.params[0] *= sx;
-      out.params[1] *= sy;
-      out.params[2] *= sx;
-      out.params[3] *= sy;
-      break;
-    case common::CameraModel::kSimpleRadial:
-      out.params[0] *= 0.5 * (sx + sy);
-      out.params[1] *= sx;
-      out.params[2] *= sy;
-      break;
-  }
-  return out;
-}
-
 FloatImage SideBySide(const FloatImage& photo, const FloatImage& render, const FloatImage& coverage,
                       double diff_scale, double* rmse, double* saturated_fraction) {
   const int w = render.width, h = render.height;
@@ -256,10 +234,10 @@ absl::StatusOr<RenderSetSummary> WriteRenderSet(
     // describes is taken as the same view, scaled).
     const Camera at_photo = (photo->width == full.width && photo->height == full.height)
                                 ? full
-                                : ScaledCamera(full, photo->width, photo->height);
+                                : common::ResizedCamera(full, photo->width, photo->height);
     int w, h;
     RenderSize(at_photo, options.max_width_px, &w, &h);
-    const Camera camera = ScaledCamera(at_photo, w, h);
+    const Camera camera = common::ResizedCamera(at_photo, w, h);
     const FloatImage small =
         (w == photo->width && h == photo->height) ? *photo : common::Resize(*photo, w, h);
     common::RenderOutput out = renderer.RenderPointLight(
@@ -287,7 +265,7 @@ absl::StatusOr<RenderSetSummary> WriteRenderSet(
     const Camera& full = model.cameras->cameras.at(view_image->camera_id);
     int w, h;
     RenderSize(full, options.max_width_px, &w, &h);
-    view_camera = ScaledCamera(full, w, h);
+    view_camera = common::ResizedCamera(full, w, h);
     view_pose = view_image->cam_from_world;
   } else {
     const int w = std::min(320, options.max_width_px), h = std::max(1, w * 3 / 4);

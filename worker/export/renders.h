@@ -51,9 +51,6 @@ struct RenderSetOptions {
 common::FloatImage MakeSky(int width, int height);
 extern const char kSkyDescription[];
 
-// A camera for an image scaled to width x height (same field of view; distortion unchanged).
-common::Camera ScaledCamera(const common::Camera& camera, int width, int height);
-
 // A photo pixel with any channel at or above this linear level is saturated (ARCHITECTURE
 // section 6), and so is every pixel within kSaturationMarginPx of one (JPEG's 4:2:0 chroma and
 // ringing spread a clip: on the tiny capture, channels next to clipped pixels decode to 0.91-0.97
