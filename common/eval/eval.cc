@@ -19,6 +19,7 @@
 #include "common/eval/geometry.h"
 #include "common/raytrace/raytrace.h"
 #include "common/render/render.h"
+#include "common/render/sky.h"
 #include "common/status/status_macros.h"
 
 namespace svbrdf::common {
@@ -131,50 +132,6 @@ Camera Downscaled(const Camera& camera, int factor) {
   if (factor <= 1) return camera;
   return ResizedCamera(camera, std::max(1, camera.width / factor),
                        std::max(1, camera.height / factor));
-}
-
-// The procedural sky of the environment PSNR: an equirectangular map (+z up) with a vertical
-// gradient (pale horizon to blue zenith), a dim ground below the horizon and a small sun.
-constexpr char kSkyDescription[] =
-    "procedural sky, equirectangular, +z up: blue-to-pale gradient above the horizon, dim grey "
-    "ground below, sun of radius 6 deg and radiance (40, 38, 34) at elevation 40 deg, azimuth "
-    "30 deg";
-
-FloatImage MakeSky(int width, int height) {
-  FloatImage sky = FloatImage::Filled(width, height, 3, 0.f);
-  const double sun_elev = 40.0 / kDegPerRad, sun_az = 30.0 / kDegPerRad;
-  const Eigen::Vector3d sun(std::cos(sun_elev) * std::cos(sun_az),
-                            std::cos(sun_elev) * std::sin(sun_az), std::sin(sun_elev));
-  const Rgb zenith(0.25, 0.45, 0.9), horizon(0.9, 0.9, 0.95), ground(0.2, 0.18, 0.16);
-  const Rgb sun_radiance(40, 38, 34);
-  int best_x = 0, best_y = 0;
-  double best_cos = -2;
-  for (int y = 0; y < height; ++y) {
-    const double theta = (y + 0.5) / height * kPi;
-    for (int x = 0; x < width; ++x) {
-      const double phi = -kPi + (x + 0.5) / width * 2 * kPi;
-      const Eigen::Vector3d d(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi),
-                              std::cos(theta));
-      Rgb c;
-      if (d.z() > 0) {
-        const double t = std::sqrt(d.z());
-        c = (1 - t) * horizon + t * zenith;
-      } else {
-        c = ground;
-      }
-      const double cos_sun = d.dot(sun);
-      if (cos_sun > std::cos(6.0 / kDegPerRad)) c = sun_radiance;
-      if (cos_sun > best_cos) {
-        best_cos = cos_sun;
-        best_x = x;
-        best_y = y;
-      }
-      for (int k = 0; k < 3; ++k) sky.at(x, y, k) = static_cast<float>(c[k]);
-    }
-  }
-  // The texel nearest the sun is always lit, whatever the resolution.
-  for (int k = 0; k < 3; ++k) sky.at(best_x, best_y, k) = static_cast<float>(sun_radiance[k]);
-  return sky;
 }
 
 // Accumulates squared errors over pixels whose truth coverage is 1, pooled over views.
@@ -665,9 +622,9 @@ absl::StatusOr<EvalReport> Evaluate(const NativeModel& truth, const NativeModel&
   }
 
   if (options.env_views > 0) {
-    SVBRDF_ASSIGN_OR_RETURN(const EnvironmentMap sky,
-                            EnvironmentMap::Create(MakeSky(options.env_width, options.env_height)));
-    report.environment = kSkyDescription;
+    SVBRDF_ASSIGN_OR_RETURN(const EnvironmentMap sky, EnvironmentMap::Create(MakeProceduralSky(
+                                                          options.env_width, options.env_height)));
+    report.environment = kProceduralSkyDescription;
     // R's albedo is relative to its flash: it was fitted so that I_R f_R = I_T f_T, so its
     // renders under a light that is not its flash carry a factor I_T / I_R too many.
     Rgb env_scale = Rgb::Ones();

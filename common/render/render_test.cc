@@ -5,7 +5,9 @@
 #include <cmath>
 #include <cstdio>
 #include <numbers>
+#include <string>
 
+#include "common/render/sky.h"
 #include "common/shapes/shapes.h"
 
 namespace svbrdf::common {
@@ -191,6 +193,31 @@ TEST(EnvironmentMapTest, SamplingDensityMatchesPdf) {
   const double theta0 = kPi * 2 / 8, theta1 = kPi * 3 / 8;
   const double sun_mass = sun_pdf * (2 * kPi / 16) * (std::cos(theta0) - std::cos(theta1));
   EXPECT_NEAR(static_cast<double>(hits) / n, sun_mass, 0.01);
+}
+
+// The sky the description promises, read back through EnvironmentMap (so the two agree on the
+// +z-up equirectangular convention): the sun's radiance toward elevation 40, azimuth 30 degrees,
+// the ground below the horizon, a near-zenith texel within 1% of the zenith colour (its centre is
+// 1.4 degrees off +z at 128 x 64, where the gradient in sqrt(cos theta) has moved < 0.1%).
+TEST(ProceduralSkyTest, SunGradientAndGroundWhereTheDescriptionSays) {
+  auto env = EnvironmentMap::Create(MakeProceduralSky(128, 64));
+  ASSERT_TRUE(env.ok()) << env.status();
+  const double elev = 40 * kPi / 180, az = 30 * kPi / 180;
+  const Eigen::Vector3d sun(std::cos(elev) * std::cos(az), std::cos(elev) * std::sin(az),
+                            std::sin(elev));
+  EXPECT_TRUE(env->Lookup(sun).isApprox(Rgb(40, 38, 34), 0));
+  EXPECT_TRUE(env->Lookup(Eigen::Vector3d(-1, 0, -0.3).normalized())
+                  .isApprox(Rgb(0.2f, 0.18f, 0.16f), 0));  // float texels
+  EXPECT_LT((env->Lookup(Eigen::Vector3d::UnitZ()) - Rgb(0.25, 0.45, 0.9)).abs().maxCoeff(), 0.01);
+  EXPECT_NE(std::string(kProceduralSkyDescription).find("(40, 38, 34)"), std::string::npos);
+}
+
+// Even a map too coarse for any texel centre to fall inside the 6-degree disc has a sun texel.
+TEST(ProceduralSkyTest, CoarseMapStillHasASun) {
+  const FloatImage sky = MakeProceduralSky(2, 1);
+  int sun_texels = 0;
+  for (int x = 0; x < 2; ++x) sun_texels += sky.at(x, 0, 0) == 40.f;
+  EXPECT_EQ(sun_texels, 1);
 }
 
 TEST(RenderTest, SameSeedSameImage) {

@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "common/image/image_io.h"
+#include "common/render/sky.h"
 #include "common/status/status_macros.h"
 
 namespace svbrdf::worker {
@@ -49,11 +50,6 @@ std::string Stem(const std::string& name) {
 
 }  // namespace
 
-const char kSkyDescription[] =
-    "procedural sky, equirectangular, +z up: blue-to-pale gradient above the horizon, dim grey "
-    "ground below, sun of radius 6 deg and radiance (40, 38, 34) at elevation 40 deg, azimuth "
-    "30 deg";
-
 absl::Status RenderSetOptions::Check() const {
   auto bad = [](const std::string& field, const std::string& range, double v) {
     return absl::InvalidArgumentError(
@@ -75,42 +71,6 @@ absl::Status RenderSetOptions::Check() const {
   if (env_width < 2 || env_width > 8192) return bad("env_width", "in [2, 8192]", env_width);
   if (env_height < 1 || env_height > 4096) return bad("env_height", "in [1, 4096]", env_height);
   return absl::OkStatus();
-}
-
-FloatImage MakeSky(int width, int height) {
-  FloatImage sky = FloatImage::Filled(width, height, 3, 0.f);
-  const double sun_elev = 40.0 * kRadPerDeg, sun_az = 30.0 * kRadPerDeg;
-  const Vector3d sun(std::cos(sun_elev) * std::cos(sun_az), std::cos(sun_elev) * std::sin(sun_az),
-                     std::sin(sun_elev));
-  const Rgb zenith(0.25, 0.45, 0.9), horizon(0.9, 0.9, 0.95), ground(0.2, 0.18, 0.16);
-  const Rgb sun_radiance(40, 38, 34);
-  const double cos_sun_radius = std::cos(6.0 * kRadPerDeg);
-  int best_x = 0, best_y = 0;
-  double best_cos = -2;
-  for (int y = 0; y < height; ++y) {
-    const double theta = (y + 0.5) / height * kPi;
-    for (int x = 0; x < width; ++x) {
-      const double phi = -kPi + (x + 0.5) / width * 2 * kPi;
-      const Vector3d d(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi),
-                       std::cos(theta));
-      Rgb c = ground;
-      if (d.z() > 0) {
-        const double t = std::sqrt(d.z());
-        c = (1 - t) * horizon + t * zenith;
-      }
-      const double cos_sun = d.dot(sun);
-      if (cos_sun > cos_sun_radius) c = sun_radiance;
-      if (cos_sun > best_cos) {
-        best_cos = cos_sun;
-        best_x = x;
-        best_y = y;
-      }
-      for (int k = 0; k < 3; ++k) sky.at(x, y, k) = static_cast<float>(c[k]);
-    }
-  }
-  // The texel nearest the sun is lit whatever the resolution.
-  for (int k = 0; k < 3; ++k) sky.at(best_x, best_y, k) = static_cast<float>(sun_radiance[k]);
-  return sky;
 }
 
 FloatImage SideBySide(const FloatImage& photo, const FloatImage& render, const FloatImage& coverage,
@@ -294,9 +254,9 @@ absl::StatusOr<RenderSetSummary> WriteRenderSet(
   }
   if (options.env_samples > 0) {
     SVBRDF_RETURN_IF_ERROR(cancel.Check("export: renders"));
-    SVBRDF_ASSIGN_OR_RETURN(
-        const common::EnvironmentMap sky,
-        common::EnvironmentMap::Create(MakeSky(options.env_width, options.env_height)));
+    SVBRDF_ASSIGN_OR_RETURN(const common::EnvironmentMap sky,
+                            common::EnvironmentMap::Create(
+                                common::MakeProceduralSky(options.env_width, options.env_height)));
     common::RenderOptions eo = ro;
     eo.env_samples = options.env_samples;
     const common::RenderOutput out = renderer.RenderEnvironment(view_camera, view_pose, sky, eo);

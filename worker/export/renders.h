@@ -44,13 +44,6 @@ struct RenderSetOptions {
   absl::Status Check() const;  // InvalidArgument naming the field
 };
 
-// The procedural sky (equirectangular, +z up, ARCHITECTURE convention of common/render): a
-// pale-horizon-to-blue-zenith gradient above the horizon, dim grey-brown ground below, a sun of
-// radius 6 degrees and radiance (40, 38, 34) at elevation 40 and azimuth 30 degrees (the same
-// look as the evaluator's sky; kept here because that one is private to common/eval).
-common::FloatImage MakeSky(int width, int height);
-extern const char kSkyDescription[];
-
 // A photo pixel with any channel at or above this linear level is saturated (ARCHITECTURE
 // section 6), and so is every pixel within kSaturationMarginPx of one (JPEG's 4:2:0 chroma and
 // ringing spread a clip: on the tiny capture, channels next to clipped pixels decode to 0.91-0.97
