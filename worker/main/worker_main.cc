@@ -249,8 +249,11 @@ int main(int argc, char** argv) {
   // `svbrdf-worker run`: the pipeline on one photo folder, no server.
   CLI::App* run = app.add_subcommand(
       "run",
-      "Runs the pipeline on a folder of photos: ingest -> sfm -> mvs; writes OUT/sfm/, "
-      "OUT/init/ (cameras and initial mesh) and OUT/report.json.");
+      "Runs the pipeline on a folder of photos: ingest -> sfm -> mvs -> svbrdf -> export "
+      "(--stop-after ends it sooner; --cameras skips sfm, --mesh skips mvs). Writes OUT/sfm/ "
+      "and OUT/mvs/ (work folders), OUT/init/ (cameras and initial mesh), OUT/result/ (the "
+      "native model: mesh.ply, materials.json, sparse/, flash.json, split.json; then model.glb, "
+      "obj/ and renders/ from export) and OUT/report.json (after every stage and on failure).");
   svbrdf::worker::PipelineInputs inputs;
   std::string stop_after = "export";
   std::string config_unused;
