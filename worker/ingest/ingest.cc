@@ -84,6 +84,39 @@ std::string NameList(const std::vector<std::string>& names, size_t max_names = 5
   return absl::StrCat(absl::StrJoin(head, ", "), " and ", names.size() - max_names, " more");
 }
 
+// The rejections grouped by identical reason, in the order each reason first occurs; names keep
+// their file order within a group.
+struct ReasonGroup {
+  std::string reason;
+  std::vector<std::string> names;
+};
+std::vector<ReasonGroup> GroupByReason(const std::vector<RejectedPhoto>& rejected) {
+  std::vector<ReasonGroup> groups;
+  std::map<std::string, size_t> index;
+  for (const RejectedPhoto& r : rejected) {
+    auto [it, inserted] = index.emplace(r.reason, groups.size());
+    if (inserted) groups.push_back({r.reason, {}});
+    groups[it->second].names.push_back(r.name);
+  }
+  return groups;
+}
+
+// One line per distinct reason: "IMG_9003.png: rejected: <reason>" for a photo alone, "12 photos
+// rejected: <reason> (a.jpg, b.jpg, c.jpg, d.jpg, e.jpg and 7 more)" for several, instead of one
+// identical line per photo (report.json's `rejected` still lists every photo).
+std::vector<std::string> RejectionLogLines(const std::vector<RejectedPhoto>& rejected) {
+  std::vector<std::string> lines;
+  for (const ReasonGroup& group : GroupByReason(rejected)) {
+    if (group.names.size() == 1) {
+      lines.push_back(absl::StrCat(group.names[0], ": rejected: ", group.reason));
+    } else {
+      lines.push_back(absl::StrCat(group.names.size(), " photos rejected: ", group.reason, " (",
+                                   NameList(group.names), ")"));
+    }
+  }
+  return lines;
+}
+
 bool SameFocal(const std::optional<double>& a, const std::optional<double>& b, double tolerance) {
   if (!a || !b) return !a && !b;
   return std::abs(*a - *b) <= tolerance * std::max(*a, *b);
@@ -202,8 +235,9 @@ absl::StatusOr<IngestResult> RunIngest(const IngestOptions& options, const std::
     const std::string name = files[i].filename().string();
     progress.Report("ingest", static_cast<double>(i) / std::max(1, n),
                     absl::StrCat("[", i + 1, "/", n, "] ", name));
+    // Logged at debug here; the warning lines come after the loop, one per distinct reason.
     auto reject = [&](const std::string& reason) {
-      log->warn("{}: rejected: {}", name, reason);
+      log->debug("{}: rejected: {}", name, reason);
       result.rejected.push_back({name, reason});
     };
 
@@ -338,6 +372,8 @@ absl::StatusOr<IngestResult> RunIngest(const IngestOptions& options, const std::
     result.photos.push_back(std::move(photo));
   }
 
+  for (const std::string& line : RejectionLogLines(result.rejected)) log->warn("{}", line);
+
   // Camera groups: (make, model, upright size, focal within tolerance).
   for (IngestedPhoto& photo : result.photos) {
     const std::string make = photo.exif.make.value_or("");
@@ -405,9 +441,12 @@ absl::StatusOr<IngestResult> RunIngest(const IngestOptions& options, const std::
        {"rejected", static_cast<double>(result.rejected.size())}}});
 
   if (static_cast<int>(result.photos.size()) < options.min_photos) {
-    std::vector<std::string> reasons;
-    for (const RejectedPhoto& r : result.rejected) {
-      reasons.push_back(absl::StrCat(r.name, ": ", r.reason));
+    std::vector<std::string> reasons;  // one per distinct reason, as in the log
+    for (const ReasonGroup& group : GroupByReason(result.rejected)) {
+      reasons.push_back(group.names.size() == 1
+                            ? absl::StrCat(group.names[0], ": ", group.reason)
+                            : absl::StrCat(group.names.size(), " photos (", NameList(group.names),
+                                           "): ", group.reason));
     }
     if (partial_result != nullptr) *partial_result = result;
     return absl::FailedPreconditionError(absl::StrCat(

@@ -23,8 +23,11 @@
 //      size): one group is one set of intrinsics for SfM.
 //
 // A rejected photo does not fail the stage while at least `min_photos` remain; each rejection
-// carries a reason a photographer can act on and is logged. Fewer than `min_photos` accepted
-// photos is FailedPrecondition with a message saying what to do.
+// carries a reason a photographer can act on (IngestResult::rejected lists every photo) and is
+// logged as a warning once per distinct reason: "NAME: rejected: REASON" for a photo alone,
+// "12 photos rejected: REASON (first names and N more)" for several with the same reason (each
+// photo's own line is at debug level). Fewer than `min_photos` accepted photos is
+// FailedPrecondition with a message saying what to do, its rejections grouped the same way.
 #pragma once
 
 #include <optional>

@@ -1,14 +1,20 @@
 #include "worker/ingest/ingest.h"
 
 #include <gtest/gtest.h>
+#include <spdlog/sinks/ostream_sink.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <random>
+#include <sstream>
 #include <string>
 
+#include "absl/strings/str_format.h"
 #include "common/image/image_io.h"
+#include "common/logging/logging.h"
 
 namespace svbrdf::worker {
 namespace {
@@ -143,6 +149,91 @@ TEST_F(IngestTest, TooFewPhotosFailWithTheRejections) {
   EXPECT_NE(result.status().message().find("empty.jpg"), std::string::npos);
   EXPECT_EQ(partial.rejected.size(), 1u);
   EXPECT_EQ(partial.photos.size(), 3u);
+}
+
+// Counts the non-overlapping occurrences of `needle` in `text`.
+int Count(const std::string& text, const std::string& needle) {
+  int count = 0;
+  for (size_t at = text.find(needle); at != std::string::npos; at = text.find(needle, at + 1)) {
+    ++count;
+  }
+  return count;
+}
+
+// The ingest logger's warnings while it lives (spdlog sinks are per logger).
+class IngestLogCapture {
+ public:
+  IngestLogCapture()
+      : logger_(common::GetLogger("ingest")),
+        sink_(std::make_shared<spdlog::sinks::ostream_sink_mt>(stream_)) {
+    sink_->set_level(spdlog::level::warn);
+    logger_->sinks().push_back(sink_);
+  }
+  ~IngestLogCapture() {
+    auto& sinks = logger_->sinks();
+    sinks.erase(std::remove(sinks.begin(), sinks.end(), sink_), sinks.end());
+  }
+  std::string Text() const { return stream_.str(); }
+
+ private:
+  std::ostringstream stream_;
+  std::shared_ptr<spdlog::logger> logger_;
+  std::shared_ptr<spdlog::sinks::ostream_sink_mt> sink_;
+};
+
+// 12 photos too small for the same reason: report.json's list keeps all 12, the log says it once
+// with the count and the first names, and a lone rejection keeps its own line.
+TEST_F(IngestTest, RepeatedRejectionReasonsAreLoggedOnce) {
+  for (int i = 0; i < 8; ++i) WriteJpeg("good_" + std::to_string(i) + ".jpg", 320, 240, i);
+  for (int i = 0; i < 12; ++i) {
+    WriteJpeg(absl::StrFormat("tiny_%02d.jpg", i), 160, 120, 100 + i);
+  }
+  std::ofstream(Photo("empty.jpg")).close();
+  IngestOptions options;
+  options.min_size_px = 200;
+  IngestLogCapture log;
+  absl::StatusOr<IngestResult> result =
+      RunIngest(options, (root_ / "photos").string(), Images(), {}, {});
+  ASSERT_TRUE(result.ok()) << result.status();
+  ASSERT_EQ(result->rejected.size(), 13u);
+  for (const RejectedPhoto& r : result->rejected) {
+    if (r.name == "empty.jpg") continue;
+    EXPECT_NE(r.reason.find("only 160 x 120 pixels"), std::string::npos) << r.name;
+  }
+  const std::string text = log.Text();
+  EXPECT_EQ(Count(text, "only 160 x 120 pixels"), 1) << text;
+  EXPECT_EQ(Count(text, "\n"), 2) << text;  // the tiny photos' line and empty.jpg's
+  EXPECT_NE(text.find("12 photos rejected: only 160 x 120 pixels; photos need at least 200 "
+                      "pixels on the short side"),
+            std::string::npos)
+      << text;
+  EXPECT_NE(text.find("(tiny_00.jpg, tiny_01.jpg, tiny_02.jpg, tiny_03.jpg, tiny_04.jpg and 7 "
+                      "more)"),
+            std::string::npos)
+      << text;
+  EXPECT_NE(text.find("empty.jpg: rejected: file is empty (0 bytes)"), std::string::npos) << text;
+  EXPECT_EQ(text.find("tiny_05.jpg"), std::string::npos) << text;
+}
+
+// The failure message groups its rejections the same way.
+TEST_F(IngestTest, TooFewPhotosMessageGroupsRepeatedReasons) {
+  for (int i = 0; i < 3; ++i) WriteJpeg("good_" + std::to_string(i) + ".jpg", 320, 240, i);
+  for (int i = 0; i < 7; ++i) {
+    WriteJpeg(absl::StrFormat("tiny_%02d.jpg", i), 160, 120, 100 + i);
+  }
+  IngestOptions options;
+  options.min_size_px = 200;
+  IngestResult partial;
+  absl::StatusOr<IngestResult> result =
+      RunIngest(options, (root_ / "photos").string(), Images(), {}, {}, &partial);
+  ASSERT_EQ(result.status().code(), absl::StatusCode::kFailedPrecondition) << result.status();
+  const std::string message(result.status().message());
+  EXPECT_EQ(Count(message, "only 160 x 120 pixels"), 1) << message;
+  EXPECT_NE(message.find("Rejected: 7 photos (tiny_00.jpg, tiny_01.jpg, tiny_02.jpg, tiny_03.jpg, "
+                         "tiny_04.jpg and 2 more): only 160 x 120 pixels"),
+            std::string::npos)
+      << message;
+  EXPECT_EQ(partial.rejected.size(), 7u);
 }
 
 TEST_F(IngestTest, OrientsGroupsAndWarnsAboutMissingExif) {
