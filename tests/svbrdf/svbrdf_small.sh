@@ -31,16 +31,33 @@ for stage in ingest sfm mvs svbrdf; do
   echo "$stage: seconds=$(json "$report" "r['$stage']['seconds']")" \
        "peak_rss_mb=$(json "$report" "r['$stage']['peak_rss_mb']")"
 done
-json "$report" '"\n".join("iteration %d: train %.5f test %.5f" % (i["iteration"], i["train_rmse"], i["test_rmse"]) for i in r["svbrdf"]["iterations"])'
+json "$report" '"\n".join("round %d iteration %d: train %.5f test %.5f%s" % (i["round"], i["iteration"], i["train_rmse"], i["test_rmse"], " (best)" if i["best"] else "") for i in r["svbrdf"]["iterations"])'
 json "$report" '"\n".join("B=%d held-out %.5f" % (t["bases"], t["test_rmse"]) for t in r["svbrdf"]["bases_trials"])'
 for f in mesh.ply materials.json flash.json split.json sparse/images.txt; do
   [ -f "$work/out/result/$f" ] || fail "OUT/result/$f missing"
 done
-# The held-out error falls over the first iterations, and the kept one is the best.
-json "$report" 'r["svbrdf"]["iterations"][1]["test_rmse"] < r["svbrdf"]["iterations"][0]["test_rmse"]' \
-  | grep -qx True || fail "test RMSE did not fall from iteration 1 to 2"
-json "$report" 'min(i["test_rmse"] for i in r["svbrdf"]["iterations"]) == r["svbrdf"]["iterations"][r["svbrdf"]["best_iteration"]-1]["test_rmse"]' \
-  | grep -qx True || fail "the kept iteration is not the one with the lowest test RMSE"
+# The held-out error falls over the first iterations; in every round (outer loop) the flagged
+# best iteration has the lowest test RMSE, and nothing runs after the first rise; the rounds
+# stop at the first that is not better (or at the last allowed).
+python3 - "$report" <<'PY' || fail "the iteration table breaks the stopping rule (see above)"
+import json, sys
+s = json.load(open(sys.argv[1]))["svbrdf"]
+rows, rounds = s["iterations"], s["geometry_rounds"]
+r0 = [i for i in rows if i["round"] == 0]
+assert r0[1]["test_rmse"] < r0[0]["test_rmse"], "test RMSE did not fall from iteration 1 to 2"
+for g in rounds:
+    mine = [i for i in rows if i["round"] == g["round"]]
+    best = [i for i in mine if i["best"]]
+    assert len(best) == 1 and best[0]["test_rmse"] == min(i["test_rmse"] for i in mine), g
+    low = 1e300
+    for k, i in enumerate(mine):
+        if i["test_rmse"] >= low:
+            assert k == len(mine) - 1, f"round {g['round']} went on after its test RMSE rose"
+        low = min(low, i["test_rmse"])
+kept = [g for g in rounds[1:] if g["kept"]]
+assert all(g["kept"] for g in rounds[1:-1]), "a round ran after one that was not better"
+print("rounds:", ", ".join("%d: test %.5f%s" % (g["round"], g["test_rmse"], "" if g["round"] == 0 or g["kept"] else " (not better: stop)") for g in rounds))
+PY
 "$eval" --truth "$truth" --result "$work/out/result" --json > "$work/eval.json" \
   || fail "svbrdf-eval failed: $(cat "$work/eval.json")"
 "$eval" --truth "$truth" --result "$work/out/result" 2>/dev/null || true

@@ -252,10 +252,24 @@ class Driver {
     absl::StatusOr<SvbrdfResult> fit =
         RunSvbrdf(options_.svbrdf, mesh_, views, flash, load, progress_, cancel_);
     if (!fit.ok()) return fit.status();
+    // The outer loop: geometry rounds while the held-out RMSE falls. The report's iterations
+    // table has every alternation of every round (round 0: the B trial's and the final fit's).
     std::vector<std::map<std::string, double>> rounds = {
         {{"round", 0.0},
          {"vertices", static_cast<double>(fit->mesh.NumVertices())},
          {"test_rmse", BestTestRmse(*fit)}}};
+    std::vector<std::map<std::string, double>> iterations;
+    const auto add_iterations = [&](const SvbrdfResult& f, int round) {
+      for (const SvbrdfIteration& it : f.history) {
+        iterations.push_back({{"round", static_cast<double>(round)},
+                              {"iteration", static_cast<double>(it.iteration)},
+                              {"train_rmse", it.train_rmse},
+                              {"test_rmse", it.test_rmse},
+                              {"best", it.iteration == f.best_iteration ? 1.0 : 0.0}});
+      }
+    };
+    add_iterations(*fit, 0);
+    const std::vector<std::pair<int, double>> bases_trials = fit->bases_trials;
     for (int round = 1; round <= options_.svbrdf.geometry_rounds; ++round) {
       absl::StatusOr<SvbrdfResult> refined = RefineGeometry(*fit, round, views, flash, load);
       if (!refined.ok()) {
@@ -270,6 +284,7 @@ class Driver {
                         {"vertices", static_cast<double>(refined->mesh.NumVertices())},
                         {"test_rmse", BestTestRmse(*refined)},
                         {"kept", better ? 1.0 : 0.0}});
+      add_iterations(*refined, round);
       if (!better) break;
       fit = std::move(refined);
     }
@@ -309,15 +324,22 @@ class Driver {
     stage.figures["weight_holes"] = fit->weight_holes;
     stage.figures["normal_holes"] = fit->normal_holes;
     stage.figures["radiance_scale"] = fit->radiance_scale;
-    auto& iterations = stage.tables["iterations"];
-    for (const SvbrdfIteration& it : fit->history) {
-      iterations.push_back({{"iteration", it.iteration},
-                            {"train_rmse", it.train_rmse},
-                            {"test_rmse", it.test_rmse}});
+    stage.figures["visibility_rays"] = static_cast<double>(fit->occlusion_rays);
+    stage.figures["visibility_seconds"] = fit->occlusion_seconds;
+    if (fit->occlusion_seconds > 0) {
+      stage.figures["visibility_rays_per_s"] = fit->occlusion_rays / fit->occlusion_seconds;
     }
+    stage.figures["coverage_min_theta_h_deg_median"] = fit->coverage_min_theta_h_deg;
+    stage.figures["coverage_max_theta_h_deg_median"] = fit->coverage_max_theta_h_deg;
+    stage.figures["coverage_near_peak_fraction"] = fit->coverage_near_peak_fraction;
+    stage.figures["geometry_rounds_kept"] = static_cast<double>(
+        std::count_if(rounds.begin(), rounds.end(), [](const auto& r) {
+          return r.count("kept") && r.at("kept") > 0;
+        }));
+    stage.tables["iterations"] = iterations;
     stage.tables["geometry_rounds"] = rounds;
     auto& trials = stage.tables["bases_trials"];
-    for (const auto& [b, rmse] : fit->bases_trials) {
+    for (const auto& [b, rmse] : bases_trials) {
       trials.push_back({{"bases", b}, {"test_rmse", rmse}});
     }
     if (fit->weight_holes > 0) {
@@ -335,7 +357,7 @@ class Driver {
 
   // One geometry round: the fitted vertices with their shading normals as an oriented cloud,
   // screened Poisson (the mvs stage's MeshPointCloud, in OUT/mvs/refine_<round>), then the fit
-  // again on that mesh with the number of bases fixed.
+  // goes on on that mesh from the previous one's bases, weights and normals (carried over).
   absl::StatusOr<SvbrdfResult> RefineGeometry(const SvbrdfResult& fit, int round,
                                               std::span<const PhotoView> views,
                                               const common::Flash& flash, const PhotoLoader& load) {
@@ -356,9 +378,13 @@ class Driver {
         MeshPointCloud(mvs, points, common::MeanEdgeLength(fit.mesh), (dir / "points.ply").string(),
                        dir.string(), progress_, &cancel_, &warnings));
     AddWarnings(warnings);
-    SvbrdfOptions options = options_.svbrdf;
-    options.num_bases = static_cast<int>(fit.materials.bases.size());
-    return RunSvbrdf(options, mesh, views, flash, load, progress_, cancel_);
+    SvbrdfStart start;  // the fit goes on from its materials, weights and normals
+    start.mesh = &fit.mesh;
+    start.materials = fit.materials;
+    start.weights = fit.weights;
+    start.normals = fit.normals;
+    start.radiance_scale = fit.radiance_scale;
+    return RunSvbrdf(options_.svbrdf, mesh, views, flash, load, progress_, cancel_, &start);
   }
 
   // model.glb, obj/ and renders/ of OUT/result (renders of the held-out photos against the

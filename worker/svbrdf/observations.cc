@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <mutex>
 
@@ -94,7 +95,11 @@ absl::StatusOr<Observations> CollectObservations(
         ray.t_far = 1.f - 1e-4f;
       }
     });
+    const auto traced = std::chrono::steady_clock::now();
     scene->OccludedBatch(rays, occluded);
+    out.occlusion_seconds +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - traced).count();
+    out.occlusion_rays += 2 * static_cast<size_t>(std::count(candidate.begin(), candidate.end(), 1));
     // Pass 2: sample the photo where the vertex is seen and lit.
     std::mutex mutex;
     tbb::parallel_for(tbb::blocked_range<size_t>(0, nv, 4096), [&](const auto& range) {

@@ -33,6 +33,10 @@ struct Observation {
 struct Observations {
   std::vector<Observation> samples;
   std::vector<uint32_t> offsets;  // NumVertices() + 1 entries
+  // The visibility pass: occlusion rays traced (vertex -> camera and vertex -> flash) and the
+  // seconds they took (for its rays per second).
+  size_t occlusion_rays = 0;
+  double occlusion_seconds = 0;
   size_t NumVertices() const { return offsets.empty() ? 0 : offsets.size() - 1; }
   std::span<const Observation> OfVertex(size_t v) const {
     return {samples.data() + offsets[v], samples.data() + offsets[v + 1]};

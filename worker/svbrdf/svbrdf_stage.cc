@@ -1,5 +1,7 @@
 #include "worker/svbrdf/svbrdf_stage.h"
 
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -7,6 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "common/eval/geometry.h"
 #include "common/status/status_macros.h"
 
 namespace svbrdf::worker {
@@ -53,37 +56,61 @@ struct FitState {
   common::Materials materials;
   Weights weights;
   std::vector<Eigen::Vector3d> normals;
-  std::vector<SvbrdfIteration> history;
-  int best_iteration = 0;
-  double best_test_rmse = 1e300;
   int weight_holes = 0, normal_holes = 0;
+  int iteration = 0;  // alternations done (0 = the start)
+  double test_rmse = 1e300;
 };
 
-// Alternates bases -> weights -> normals for up to `iterations` rounds, keeping the round with
-// the lowest held-out RMSE and stopping as soon as it rises.
-absl::StatusOr<FitState> Alternate(const SvbrdfOptions& options, int num_bases, int iterations,
-                                   const common::Mesh& mesh,
-                                   const std::vector<std::vector<int>>& neighbours,
-                                   const Observations& train, const Observations& test,
-                                   const std::vector<Eigen::Vector3d>& geometric,
-                                   const std::vector<Eigen::Vector3d>& initial_normals,
-                                   const common::Progress& progress,
-                                   const common::CancelToken& cancel) {
-  FitState state, best;
-  state.normals = initial_normals;
-  std::vector<uint8_t> core;
-  state.weights = InitialClustering(train, geometric, num_bases, &core);
-  // The first bases come from the clusters' cores only (see InitialClustering).
-  Observations core_train;
-  for (const Observation& s : train.samples) {
-    if (core[s.vertex]) core_train.samples.push_back(s);
-  }
-  core_train.Index(train.NumVertices());
-  for (int it = 1; it <= iterations; ++it) {
+// One run of the alternation: where it is, the best iteration so far, and its history.
+struct FitRun {
+  int num_bases = 0;
+  FitState current, best;
+  std::vector<SvbrdfIteration> history;
+  bool rose = false;  // the held-out error rose: the run is over, `best` is the result
+  std::vector<uint8_t> core;  // vertices the first bases are fitted on (cold starts only)
+};
+
+// A run from the k-means clustering (see InitialClustering).
+FitRun ClusteredRun(int num_bases, const Observations& train,
+                    const std::vector<Eigen::Vector3d>& geometric,
+                    const std::vector<Eigen::Vector3d>& initial_normals) {
+  FitRun run;
+  run.num_bases = num_bases;
+  run.current.normals = initial_normals;
+  run.current.weights = InitialClustering(train, geometric, num_bases, &run.core);
+  return run;
+}
+
+// Alternates bases -> weights -> normals for up to `iterations` more rounds, keeping the round
+// with the lowest held-out RMSE; the run ends as soon as that error rises, or, when
+// `converged_gain` > 0, when a round lowers it by less than that fraction.
+absl::Status Continue(const SvbrdfOptions& options, int iterations, double converged_gain,
+                      const common::Mesh& mesh, const std::vector<std::vector<int>>& neighbours,
+                      const Observations& train, const Observations& test,
+                      const std::vector<Eigen::Vector3d>& geometric,
+                      const common::Progress& progress, const common::CancelToken& cancel,
+                      FitRun* run) {
+  const int num_bases = run->num_bases;
+  FitState& state = run->current;
+  for (int step = 1; step <= iterations && !run->rose; ++step) {
     SVBRDF_RETURN_IF_ERROR(cancel.Check("svbrdf"));
-    const Observations& fit_on = it == 1 && !core_train.samples.empty() ? core_train : train;
-    SVBRDF_ASSIGN_OR_RETURN(state.materials, FitBases(options.basis_fit, options.Lobe(), num_bases,
-                                                      fit_on, state.normals, state.weights));
+    const int it = state.iteration + 1;
+    // The first bases of a cold start come from the clusters' cores only (InitialClustering).
+    if (it == 1 && !run->core.empty()) {
+      Observations core_train;
+      for (const Observation& s : train.samples) {
+        if (run->core[s.vertex]) core_train.samples.push_back(s);
+      }
+      core_train.Index(train.NumVertices());
+      const Observations& fit_on = core_train.samples.empty() ? train : core_train;
+      SVBRDF_ASSIGN_OR_RETURN(state.materials, FitBases(options.basis_fit, options.Lobe(),
+                                                        num_bases, fit_on, state.normals,
+                                                        state.weights));
+    } else {
+      SVBRDF_ASSIGN_OR_RETURN(state.materials, FitBases(options.basis_fit, options.Lobe(),
+                                                        num_bases, train, state.normals,
+                                                        state.weights));
+    }
     SVBRDF_ASSIGN_OR_RETURN(WeightFitResult w, FitWeights(options.weight_fit, state.materials,
                                                           train, state.normals, state.weights));
     FillWeightHoles(neighbours, w.hole, &w.weights);
@@ -96,26 +123,83 @@ absl::StatusOr<FitState> Alternate(const SvbrdfOptions& options, int num_bases, 
       state.normals = std::move(n.normals);
       state.normal_holes = n.holes;
     }
+    state.iteration = it;
     SvbrdfIteration record;
     record.iteration = it;
     record.train_rmse = ModelRmse(state.materials, train, state.normals, state.weights);
     record.test_rmse = ModelRmse(state.materials, test, state.normals, state.weights);
-    state.history.push_back(record);
+    state.test_rmse = record.test_rmse;
+    run->history.push_back(record);
     progress.Report({"svbrdf",
-                     static_cast<double>(it) / iterations,
-                     absl::StrFormat("B=%d [%d/%d] train RMSE %.5f, test RMSE %.5f", num_bases, it,
-                                     iterations, record.train_rmse, record.test_rmse),
+                     static_cast<double>(step) / iterations,
+                     absl::StrFormat("B=%d [%d] train RMSE %.5f, test RMSE %.5f", num_bases, it,
+                                     record.train_rmse, record.test_rmse),
                      {{"train_rmse", record.train_rmse}, {"test_rmse", record.test_rmse}}});
-    if (record.test_rmse < state.best_test_rmse) {
-      state.best_test_rmse = record.test_rmse;
-      state.best_iteration = it;
-      best = state;
+    const double previous = run->best.test_rmse;
+    if (record.test_rmse < previous) {
+      run->best = state;
+      if (converged_gain > 0 && record.test_rmse > previous * (1 - converged_gain)) break;
     } else {
-      break;  // held-out error rose: the previous iteration is kept
+      run->rose = true;  // held-out error rose: the best iteration is kept
     }
   }
-  best.history = state.history;
-  return best;
+  return absl::OkStatus();
+}
+
+// Weights and shading normals of `from` (a fitted mesh) at the vertices of `to`, by
+// barycentric interpolation at the closest point of `from`.
+absl::Status CarryOver(const common::Mesh& from, const Weights& weights,
+                       const std::vector<Eigen::Vector3d>& normals, const common::Mesh& to,
+                       Weights* to_weights, std::vector<Eigen::Vector3d>* to_normals) {
+  SVBRDF_ASSIGN_OR_RETURN(auto closest, common::MeshClosestPoint::Create(from));
+  const size_t nb = weights.empty() ? 0 : weights[0].size();
+  std::vector<std::vector<float>> columns(nb, std::vector<float>(from.NumVertices()));
+  for (size_t v = 0; v < from.NumVertices(); ++v) {
+    for (size_t b = 0; b < nb; ++b) columns[b][v] = weights[v][b];
+  }
+  to_weights->assign(to.NumVertices(), std::vector<float>(nb, 0.f));
+  to_normals->assign(to.NumVertices(), Eigen::Vector3d::UnitZ());
+  tbb::parallel_for(size_t{0}, to.NumVertices(), [&](size_t v) {
+    const common::SurfaceSample at = closest->Query(to.positions[v]).sample;
+    float sum = 0;
+    for (size_t b = 0; b < nb; ++b) {
+      (*to_weights)[v][b] = static_cast<float>(
+          std::max(0.0, common::InterpolateValue(from, columns[b], at)));
+      sum += (*to_weights)[v][b];
+    }
+    for (size_t b = 0; b < nb; ++b) (*to_weights)[v][b] = sum > 0 ? (*to_weights)[v][b] / sum : 1.f / nb;
+    (*to_normals)[v] = common::InterpolateNormal(from, normals, at);
+  });
+  return absl::OkStatus();
+}
+
+// Medians over vertices of the smallest and largest theta_h of their samples, and the fraction
+// of vertices that see the highlight's peak (theta_h < 10 degrees).
+void SummariseCoverage(const Observations& samples, const std::vector<Eigen::Vector3d>& normals,
+                       SvbrdfResult* result) {
+  std::vector<double> lowest, highest;
+  size_t near_peak = 0;
+  for (size_t v = 0; v < samples.NumVertices(); ++v) {
+    double lo = 90, hi = 0;
+    for (const Observation& s : samples.OfVertex(v)) {
+      const Eigen::Vector3d half = (s.to_light + s.to_viewer).cast<double>().normalized();
+      const double theta_h = std::acos(std::clamp(normals[v].dot(half), -1.0, 1.0)) * 180 / kPi;
+      lo = std::min(lo, theta_h);
+      hi = std::max(hi, theta_h);
+    }
+    if (samples.OfVertex(v).empty()) continue;
+    lowest.push_back(lo);
+    highest.push_back(hi);
+    near_peak += lo < 10;
+  }
+  if (lowest.empty()) return;
+  const auto median = [](std::vector<double>& x) {
+    std::nth_element(x.begin(), x.begin() + x.size() / 2, x.end());
+    return x[x.size() / 2];
+  };
+  result->coverage_min_theta_h_deg = median(lowest);
+  result->coverage_max_theta_h_deg = median(highest);
+  result->coverage_near_peak_fraction = static_cast<double>(near_peak) / lowest.size();
 }
 
 }  // namespace
@@ -143,6 +227,12 @@ absl::Status SvbrdfOptions::Check() const {
   }
   if (iterations_per_trial < 1 || max_iterations < 1) {
     return absl::InvalidArgumentError("iterations_per_trial and max_iterations must be >= 1");
+  }
+  if (!(trial_converged_gain >= 0 && trial_converged_gain < 1 && converged_gain >= 0 &&
+        converged_gain < 1)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("trial_converged_gain and converged_gain must be in [0, 1), got ",
+                     trial_converged_gain, " and ", converged_gain));
   }
   if (!(test_fraction > 0 && test_fraction < 0.5)) {
     return absl::InvalidArgumentError(
@@ -310,7 +400,8 @@ double TypicalEdgeLength(const common::Mesh& mesh, std::span<const PhotoView> vi
 absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const common::Mesh& input_mesh,
                                        std::span<const PhotoView> views, const common::Flash& flash,
                                        const PhotoLoader& load, const common::Progress& progress,
-                                       const common::CancelToken& cancel) {
+                                       const common::CancelToken& cancel,
+                                       const SvbrdfStart* start) {
   SVBRDF_RETURN_IF_ERROR(options.Check());
   if (views.size() < 4) {
     return absl::FailedPreconditionError(
@@ -325,7 +416,10 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
     const double budget_edge = std::sqrt(2 * area / (std::sqrt(3.0) * options.max_vertices));
     edge = std::max(edge, budget_edge);
     const double current = common::MeanEdgeLength(mesh);
-    if (edge > 0 && std::abs(current - edge) > 0.2 * edge) {
+    // Irregular meshes (screened Poisson's) can have the right mean edge and 1.5x the vertices.
+    const double expected = 2 * area / (std::sqrt(3.0) * edge * edge);
+    if (edge > 0 && (std::abs(current - edge) > 0.2 * edge ||
+                     std::abs(mesh.NumVertices() - expected) > 0.2 * expected)) {
       progress.Report("svbrdf", 0.0,
                       absl::StrFormat("vertex sampling: remeshing %zu vertices to edges of %.3g "
                                       "(was %.3g)",
@@ -337,7 +431,9 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
                                                                 flash, load, progress, cancel));
   SvbrdfResult result;
   const std::vector<Eigen::Vector3d> geometric = common::ComputeVertexNormals(mesh);
-  result.radiance_scale = RadianceScale(all, geometric);
+  result.radiance_scale = start != nullptr ? start->radiance_scale : RadianceScale(all, geometric);
+  result.occlusion_rays = all.occlusion_rays;
+  result.occlusion_seconds = all.occlusion_seconds;
   if (result.radiance_scale != 1) {
     const float inverse = static_cast<float>(1 / result.radiance_scale);
     for (Observation& s : all.samples) s.radiance *= inverse;
@@ -363,35 +459,54 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
       mesh.normals.size() == mesh.NumVertices() ? mesh.normals : geometric;
   const auto neighbours = VertexNeighbours(mesh);
 
-  int num_bases = options.num_bases;
-  if (num_bases == 0) {
-    num_bases = options.max_bases;
+  FitRun fit;
+  if (start != nullptr) {
+    // Geometry round: the previous fit carried over to this mesh, B fixed.
+    fit.num_bases = static_cast<int>(start->materials.bases.size());
+    fit.current.materials = start->materials;
+    SVBRDF_RETURN_IF_ERROR(CarryOver(*start->mesh, start->weights, start->normals, mesh,
+                                     &fit.current.weights, &fit.current.normals));
+  } else if (options.num_bases > 0) {
+    fit = ClusteredRun(options.num_bases, train, geometric, initial);
+  } else {
+    // B trials, each run until its held-out error stops falling by trial_converged_gain (so that
+    // B is compared between converged fits, not between fits of different speeds); the chosen
+    // trial's run goes on as the final fit.
+    std::vector<FitRun> trials;
     for (int b = 1; b <= options.max_bases; ++b) {
-      SVBRDF_ASSIGN_OR_RETURN(FitState trial,
-                              Alternate(options, b, options.iterations_per_trial, mesh, neighbours,
-                                        train, test, geometric, initial, progress, cancel));
-      result.bases_trials.emplace_back(b, trial.best_test_rmse);
+      FitRun trial = ClusteredRun(b, train, geometric, initial);
+      SVBRDF_RETURN_IF_ERROR(Continue(options, options.iterations_per_trial,
+                                      options.trial_converged_gain, mesh, neighbours, train, test,
+                                      geometric, progress, cancel, &trial));
+      result.bases_trials.emplace_back(b, trial.best.test_rmse);
+      trials.push_back(std::move(trial));
       if (b > 1) {
-        const double previous = result.bases_trials[b - 2].second;
-        if (trial.best_test_rmse > previous * (1 - options.bases_min_gain)) {
-          num_bases = b - 1;
-          break;
-        }
+        const double previous = trials[b - 2].best.test_rmse;
+        if (trials[b - 1].best.test_rmse > previous * (1 - options.bases_min_gain)) break;
       }
     }
+    const bool last_gained = trials.size() == static_cast<size_t>(options.max_bases) &&
+                             (trials.size() == 1 || trials.back().best.test_rmse <=
+                                                        trials[trials.size() - 2].best.test_rmse *
+                                                            (1 - options.bases_min_gain));
+    fit = std::move(trials[last_gained ? trials.size() - 1 : trials.size() - 2]);
   }
-  SVBRDF_ASSIGN_OR_RETURN(
-      FitState fit, Alternate(options, num_bases, options.max_iterations, mesh, neighbours, train,
-                              test, geometric, initial, progress, cancel));
+  SVBRDF_RETURN_IF_ERROR(Continue(options, options.max_iterations - fit.current.iteration,
+                                  options.converged_gain, mesh, neighbours, train, test, geometric,
+                                  progress, cancel, &fit));
+  if (fit.best.iteration == 0) {
+    return absl::InternalError("the svbrdf fit ran no iteration (max_iterations too small?)");
+  }
   result.mesh = std::move(mesh);
-  result.mesh.normals = fit.normals;
-  result.materials = std::move(fit.materials);
-  result.weights = std::move(fit.weights);
-  result.normals = std::move(fit.normals);
+  result.mesh.normals = fit.best.normals;
+  result.materials = std::move(fit.best.materials);
+  result.weights = std::move(fit.best.weights);
+  result.normals = std::move(fit.best.normals);
   result.history = std::move(fit.history);
-  result.best_iteration = fit.best_iteration;
-  result.weight_holes = fit.weight_holes;
-  result.normal_holes = fit.normal_holes;
+  result.best_iteration = fit.best.iteration;
+  result.weight_holes = fit.best.weight_holes;
+  result.normal_holes = fit.best.normal_holes;
+  SummariseCoverage(train, result.normals, &result);
   return result;
 }
 

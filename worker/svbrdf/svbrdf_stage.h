@@ -24,13 +24,20 @@ namespace svbrdf::worker {
 struct SvbrdfOptions {
   // Number of bases B; 0 chooses it: trials of B = 1, 2, ... stop at the first B whose next
   // basis lowers the held-out RMSE by less than `bases_min_gain` (relative), or at max_bases.
-  // (Choosing the B nearest the best trial instead picked 4 for 3 materials on `demo`: an extra
-  // basis always soaks up a little of the JPEG and blur mismatch.)
+  // Each trial runs until an alternation lowers its held-out RMSE by less than
+  // `trial_converged_gain` (at most iterations_per_trial): compared after 3 alternations, an
+  // extra basis won only by converging faster (4 for 3 materials on `demo`'s MVS mesh).
+  // The chosen trial goes on as the final fit, up to max_iterations alternations in all.
   int num_bases = 0;
   int max_bases = 5;
   double bases_min_gain = 0.10;
-  int iterations_per_trial = 3;  // alternations when trying each B
-  int max_iterations = 12;  // alternations of the final fit; stops earlier when test RMSE rises
+  int iterations_per_trial = 10;
+  double trial_converged_gain = 0.02;
+  // The final fit ends when the held-out RMSE rises, or falls by less than `converged_gain`
+  // (relative) in one alternation (on `demo` it falls by < 0.1% per alternation after ~20 and
+  // rises only after ~40), or after max_iterations.
+  int max_iterations = 40;
+  double converged_gain = 0.001;
   // Fraction of photos held out (deterministic, spread over the capture); never used to fit.
   double test_fraction = 0.1;
   bool refine_normals = true;
@@ -42,8 +49,9 @@ struct SvbrdfOptions {
   int max_vertices = 150000;
   // Geometry refinement rounds (run by the pipeline driver, which has the mvs stage's Poisson):
   // the fitted vertices with their shading normals -> screened Poisson -> a new fit on the new
-  // mesh with B fixed; a round is kept when its held-out RMSE is lower. 0 = none.
-  int geometry_rounds = 1;
+  // mesh with B fixed, from the previous fit carried over; rounds go on while the held-out RMSE
+  // falls (the outer loop of the method), the last better one is kept. 0 = none.
+  int geometry_rounds = 3;
   // The fitted lobes end at lobe_theta_max_deg (60 by default, the last bin pinned to 0). Under
   // a co-located flash a diffuse term and a broad lobe explain the same photos; a lobe that must
   // reach 0 lets the samples beyond theta_max fix the albedo. See BasisFitOptions::lobe_ridge.
@@ -64,9 +72,13 @@ struct SvbrdfOptions {
     f("max_bases", max_bases, "largest B tried when num_bases is 0");
     f("bases_min_gain", bases_min_gain,
       "B stops growing when one more basis lowers the held-out RMSE by less than this");
-    f("iterations_per_trial", iterations_per_trial, "alternations when trying each B");
+    f("iterations_per_trial", iterations_per_trial, "most alternations when trying each B");
+    f("trial_converged_gain", trial_converged_gain,
+      "a B trial ends when an alternation lowers its held-out RMSE by less than this");
     f("max_iterations", max_iterations,
-      "alternations of the final fit (stops when test RMSE rises)");
+      "alternations of the final fit, its trial's included (stops when test RMSE rises)");
+    f("converged_gain", converged_gain,
+      "the final fit also stops when an alternation lowers the held-out RMSE by less than this");
     f("test_fraction", test_fraction, "fraction of photos held out, never fitted");
     f("refine_normals", refine_normals, "fit per-vertex shading normals");
     f("vertex_footprint_px", vertex_footprint_px,
@@ -110,6 +122,12 @@ struct SvbrdfResult {
   // flash calibration and with SfM's arbitrary scale, L' is known only up to a constant, and
   // albedos must stay <= 1. The flash's intensity times this renders the result as the photos.
   double radiance_scale = 1;
+  // Visibility pass (for its rays per second) and coverage: the theta_h range each vertex's
+  // training samples span under its shading normal, as medians over the vertices with samples.
+  size_t occlusion_rays = 0;
+  double occlusion_seconds = 0;
+  double coverage_min_theta_h_deg = 0, coverage_max_theta_h_deg = 0;
+  double coverage_near_peak_fraction = 0;  // vertices with a sample at theta_h < 10 degrees
 };
 
 // The factor RunSvbrdf divides the samples by: 1 when the median per-sample albedo estimate
@@ -137,9 +155,22 @@ Weights InitialClustering(const Observations& observations,
                           const std::vector<Eigen::Vector3d>& normals, int num_bases,
                           std::vector<uint8_t>* core = nullptr);
 
+// A fit to go on from (geometry rounds): its materials, and the weights and shading normals of
+// the vertices of `mesh`, which RunSvbrdf carries over to its own (resampled) mesh by
+// interpolation at the closest point. B is that of `materials`.
+struct SvbrdfStart {
+  const common::Mesh* mesh = nullptr;
+  common::Materials materials;
+  Weights weights;
+  std::vector<Eigen::Vector3d> normals;
+  double radiance_scale = 1;  // the samples' scale of that fit (SvbrdfResult::radiance_scale)
+};
+
+// `start` (optional) replaces the B trials and the clustering.
 absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const common::Mesh& mesh,
                                        std::span<const PhotoView> views, const common::Flash& flash,
                                        const PhotoLoader& load, const common::Progress& progress,
-                                       const common::CancelToken& cancel);
+                                       const common::CancelToken& cancel,
+                                       const SvbrdfStart* start = nullptr);
 
 }  // namespace svbrdf::worker
