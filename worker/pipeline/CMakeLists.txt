@@ -1,4 +1,5 @@
-# svbrdf_pipeline: options (+ JSON config), the run report and the driver (ingest -> sfm -> mvs).
+# svbrdf_pipeline: options (+ JSON config), the run report and the driver (ingest -> sfm -> mvs ->
+# svbrdf -> export; geometry rounds of the svbrdf stage use the mvs stage's Poisson).
 # The mvs stage (worker/mvs) is optional until it lands: SVBRDF_HAVE_MVS is defined when its
 # target exists (worker/CMakeLists.txt adds mvs before pipeline).
 set(SVBRDF_PIPELINE_DEPS svbrdf_ingest svbrdf_sfm svbrdf_svbrdf svbrdf_export svbrdf_progress svbrdf_status)

@@ -324,6 +324,7 @@ class Driver {
     stage.figures["weight_holes"] = fit->weight_holes;
     stage.figures["normal_holes"] = fit->normal_holes;
     stage.figures["radiance_scale"] = fit->radiance_scale;
+    stage.figures["deblur_alpha"] = fit->deblur_alpha;
     stage.figures["visibility_rays"] = static_cast<double>(fit->occlusion_rays);
     stage.figures["visibility_seconds"] = fit->occlusion_seconds;
     if (fit->occlusion_seconds > 0) {

@@ -234,4 +234,30 @@ double ModelRmse(const common::Materials& materials, const Observations& observa
   return count ? std::sqrt(sum / count) : 0.0;
 }
 
+void DeblurWeights(const std::vector<std::vector<int>>& neighbours,
+                   const std::vector<uint8_t>& hole, double alpha, Weights* weights) {
+  if (!(alpha > 0) || weights->empty()) return;
+  const size_t nb = (*weights)[0].size();
+  const Weights blurred = *weights;
+  const Eigen::MatrixXd identity = Eigen::MatrixXd::Identity(nb, nb);
+  tbb::parallel_for(size_t{0}, blurred.size(), [&](size_t v) {
+    if (hole[v]) return;
+    Eigen::VectorXd mean = Eigen::VectorXd::Zero(nb);
+    int count = 0;
+    for (int j : neighbours[v]) {
+      if (hole[j]) continue;
+      for (size_t b = 0; b < nb; ++b) mean[b] += blurred[j][b];
+      ++count;
+    }
+    if (count == 0) return;
+    mean /= count;
+    Eigen::VectorXd target(nb);
+    for (size_t b = 0; b < nb; ++b) target[b] = blurred[v][b] + alpha * (blurred[v][b] - mean[b]);
+    // Euclidean projection onto the simplex: min 0.5 |x|^2 - target . x there.
+    absl::StatusOr<QpResult> projected = SimplexQp(identity, target);
+    if (!projected.ok()) return;
+    for (size_t b = 0; b < nb; ++b) (*weights)[v][b] = static_cast<float>(projected->x[b]);
+  });
+}
+
 }  // namespace svbrdf::worker

@@ -62,6 +62,15 @@ absl::StatusOr<WeightFitResult> FitWeights(const WeightFitOptions& options,
                                            const std::vector<Eigen::Vector3d>& normals,
                                            const Weights& initial);
 
+// One deconvolution step for the blur of the photos (pixel area, bilinear lookup, JPEG's 2x2
+// chroma): the weights fitted from point lookups are the true ones seen through that blur, which
+// on the mesh is close to w -> (1 - alpha) w + alpha mean_neighbours(w). The Van Cittert step
+// w + alpha (w - mean_neighbours(w)), projected back onto the simplex, undoes it to first order.
+// alpha = 2 sigma^2 / d^2 for a blur of sigma pixels and neighbours d pixels apart. Holes (and
+// their neighbours' contributions) are left alone.
+void DeblurWeights(const std::vector<std::vector<int>>& neighbours,
+                   const std::vector<uint8_t>& hole, double alpha, Weights* weights);
+
 // Root-mean-square error of the model over the samples (all channels), in units of L'.
 double ModelRmse(const common::Materials& materials, const Observations& observations,
                  const std::vector<Eigen::Vector3d>& normals, const Weights& weights);

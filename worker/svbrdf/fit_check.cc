@@ -3,8 +3,14 @@
 // and flash, then prints the RMSE of the true model on them (the noise floor: photo noise and
 // 8-bit quantisation), and of three fits: bases with the true weights and normals, weights with
 // the true bases and normals, and the whole stage from its own start.
+// --ceiling-px P --ceiling-out DIR: the best a per-vertex model can do at the stage's vertex
+// sampling of P pixels: the truth mesh remeshed so, with (a) the true weights point-sampled at
+// its vertices (DIR/sampled) and (b) weights fitted with the true bases and normals
+// (DIR/fitted), and (c) those after DeblurWeights with alpha 0.5 (DIR/deblurred), written as native
+// models for svbrdf-eval. demo at 1.5 px: held-out PSNR 54.3 (a), 35.1 (b), 37.0 (c).
 //
 //   svbrdf_fit_check --truth CAPTURE/truth --photos CAPTURE/photos [--stage]
+//                    [--ceiling-px P --ceiling-out DIR]
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <filesystem>
@@ -12,6 +18,7 @@
 #include "common/formats/native_model.h"
 #include "common/image/image_io.h"
 #include "worker/svbrdf/fit.h"
+#include "worker/svbrdf/normals.h"
 #include "worker/svbrdf/svbrdf_stage.h"
 
 namespace {
@@ -42,6 +49,11 @@ int main(int argc, char** argv) {
   app.add_option("--truth", truth_dir, "the capture's truth/ model directory")->required();
   app.add_option("--photos", photos_dir, "the capture's photos/")->required();
   app.add_flag("--stage", run_stage, "also run the whole stage (RunSvbrdf) from its own start");
+  double ceiling_px = 0;
+  std::string ceiling_out;
+  app.add_option("--ceiling-px", ceiling_px,
+                 "vertex sampling (pixels) of the ceiling models; needs --ceiling-out");
+  app.add_option("--ceiling-out", ceiling_out, "where the ceiling models are written");
   CLI11_PARSE(app, argc, argv);
 
   absl::StatusOr<common::NativeModel> truth = common::ReadNativeModel(truth_dir);
@@ -105,6 +117,62 @@ int main(int argc, char** argv) {
       "weights fitted with true bases+normals: RMSE %.5f, weight RMS error %.4f, holes %d\n",
       worker::ModelRmse(materials, *obs, normals, fitted_weights->weights),
       std::sqrt(weight_err / (mesh.NumVertices() * num_bases)), fitted_weights->holes);
+
+  if (ceiling_px > 0 && !ceiling_out.empty()) {
+    const double edge = worker::TypicalEdgeLength(mesh, views, ceiling_px);
+    absl::StatusOr<common::Mesh> coarse = common::RemeshToEdgeLength(mesh, edge);
+    if (!coarse.ok()) return Fail(coarse.status());
+    coarse->vertex_properties.clear();
+    coarse->normals.clear();
+    worker::Weights sampled;
+    std::vector<Eigen::Vector3d> coarse_normals;
+    absl::Status carried =
+        worker::CarryOver(mesh, weights, normals, *coarse, &sampled, &coarse_normals);
+    if (!carried.ok()) return Fail(carried);
+    coarse->normals = coarse_normals;
+    absl::StatusOr<worker::Observations> coarse_obs = worker::CollectObservations(
+        {}, *coarse, views, *truth->flash, load, common::Progress(), common::CancelToken());
+    if (!coarse_obs.ok()) return Fail(coarse_obs.status());
+    absl::StatusOr<worker::WeightFitResult> fitted = worker::FitWeights(
+        options.weight_fit, materials, *coarse_obs, coarse_normals, sampled);
+    if (!fitted.ok()) return Fail(fitted.status());
+    std::printf("ceiling at %.2f px (edge %.3g m, %zu vertices): RMSE sampled %.5f, fitted %.5f\n",
+                ceiling_px, edge, coarse->NumVertices(),
+                worker::ModelRmse(materials, *coarse_obs, coarse_normals, sampled),
+                worker::ModelRmse(materials, *coarse_obs, coarse_normals, fitted->weights));
+    const auto neighbours = worker::VertexNeighbours(*coarse);
+    const auto weight_error = [&](const worker::Weights& w) {
+      double sum = 0;
+      for (size_t v = 0; v < w.size(); ++v) {
+        if (fitted->hole[v]) continue;
+        for (int b = 0; b < num_bases; ++b) sum += std::pow(w[v][b] - sampled[v][b], 2);
+      }
+      return std::sqrt(sum / ((w.size() - fitted->holes) * num_bases));
+    };
+    std::printf("  fitted weights: RMS error %.4f\n", weight_error(fitted->weights));
+    worker::Weights deblurred = fitted->weights;
+    for (double alpha : {0.25, 0.5, 0.75, 1.0}) {
+      worker::Weights w = fitted->weights;
+      worker::DeblurWeights(neighbours, fitted->hole, alpha, &w);
+      std::printf("  deblurred (alpha %.2f): RMS error %.4f, RMSE %.5f\n", alpha, weight_error(w),
+                  worker::ModelRmse(materials, *coarse_obs, coarse_normals, w));
+      if (alpha == 0.5) deblurred = w;
+    }
+    for (const auto& [name, w] : {std::pair{"sampled", &sampled}, {"fitted", &fitted->weights},
+                                  {"deblurred", &deblurred}}) {
+      common::NativeModel model = *truth;
+      model.mesh = *coarse;
+      for (int b = 0; b < num_bases; ++b) {
+        common::VertexProperty p{"w" + std::to_string(b),
+                                 std::vector<float>(coarse->NumVertices())};
+        for (size_t v = 0; v < coarse->NumVertices(); ++v) p.values[v] = (*w)[v][b];
+        model.mesh->vertex_properties.push_back(std::move(p));
+      }
+      const absl::Status written =
+          common::WriteNativeModel((fs::path(ceiling_out) / name).string(), model);
+      if (!written.ok()) return Fail(written);
+    }
+  }
 
   if (run_stage) {
     common::Mesh bare = mesh;

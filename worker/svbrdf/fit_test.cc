@@ -8,6 +8,7 @@
 #include <random>
 
 #include "common/shapes/shapes.h"
+#include "worker/svbrdf/normals.h"
 
 namespace svbrdf::worker {
 namespace {
@@ -119,6 +120,51 @@ TEST(FitTest, RejectsMismatchedInputs) {
   Weights short_weights(3, std::vector<float>{1.f, 0.f});
   EXPECT_FALSE(FitBases({}, truth.model, 2, s.obs, s.normals, short_weights).ok());
   EXPECT_FALSE(FitWeights({}, truth, s.obs, s.normals, short_weights).ok());
+}
+
+
+// DeblurWeights against the blur it models: two materials split by the plane z = 0 on a sphere,
+// blurred by w -> (1 - a) w + a mean_neighbours(w); one step with the same a must bring the
+// weights back toward the truth, stay on the simplex and leave holes alone.
+TEST(DeblurWeightsTest, UndoesANeighbourBlurToFirstOrder) {
+  const common::Mesh mesh = common::MakeIcosphere(0.1, 4);
+  const auto neighbours = VertexNeighbours(mesh);
+  const size_t nv = mesh.NumVertices();
+  Weights truth(nv, std::vector<float>(2));
+  for (size_t v = 0; v < nv; ++v) {
+    const float w0 = mesh.positions[v].z() > 0 ? 1.f : 0.f;
+    truth[v] = {w0, 1.f - w0};
+  }
+  const double alpha = 0.5;
+  Weights blurred = truth;
+  for (size_t v = 0; v < nv; ++v) {
+    for (int b = 0; b < 2; ++b) {
+      double mean = 0;
+      for (int j : neighbours[v]) mean += truth[j][b];
+      mean /= neighbours[v].size();
+      blurred[v][b] = static_cast<float>((1 - alpha) * truth[v][b] + alpha * mean);
+    }
+  }
+  std::vector<uint8_t> hole(nv, 0);
+  hole[7] = 1;
+  const std::vector<float> hole_before = blurred[7];
+  Weights deblurred = blurred;
+  DeblurWeights(neighbours, hole, alpha, &deblurred);
+  const auto error = [&](const Weights& w) {
+    double sum = 0;
+    for (size_t v = 0; v < nv; ++v) sum += std::pow(w[v][0] - truth[v][0], 2);
+    return std::sqrt(sum / nv);
+  };
+  std::printf("weight RMS error: blurred %.4f, deblurred %.4f\n", error(blurred), error(deblurred));
+  EXPECT_LT(error(deblurred), 0.6 * error(blurred));
+  for (size_t v = 0; v < nv; ++v) {
+    EXPECT_GE(std::min(deblurred[v][0], deblurred[v][1]), 0.f);
+    EXPECT_NEAR(deblurred[v][0] + deblurred[v][1], 1.f, 1e-5);
+  }
+  EXPECT_EQ(deblurred[7], hole_before);
+  Weights unchanged = blurred;
+  DeblurWeights(neighbours, hole, 0.0, &unchanged);  // alpha 0: off
+  EXPECT_EQ(unchanged, blurred);
 }
 
 }  // namespace

@@ -57,6 +57,7 @@ struct FitState {
   Weights weights;
   std::vector<Eigen::Vector3d> normals;
   int weight_holes = 0, normal_holes = 0;
+  std::vector<uint8_t> weight_hole;  // per vertex: too few samples, weights from neighbours
   int iteration = 0;  // alternations done (0 = the start)
   double test_rmse = 1e300;
 };
@@ -116,6 +117,7 @@ absl::Status Continue(const SvbrdfOptions& options, int iterations, double conve
     FillWeightHoles(neighbours, w.hole, &w.weights);
     state.weights = std::move(w.weights);
     state.weight_holes = w.holes;
+    state.weight_hole = std::move(w.hole);
     if (options.refine_normals) {
       SVBRDF_ASSIGN_OR_RETURN(
           NormalFitResult n, FitNormals(options.normal_fit, state.materials, train, mesh, geometric,
@@ -143,33 +145,6 @@ absl::Status Continue(const SvbrdfOptions& options, int iterations, double conve
       run->rose = true;  // held-out error rose: the best iteration is kept
     }
   }
-  return absl::OkStatus();
-}
-
-// Weights and shading normals of `from` (a fitted mesh) at the vertices of `to`, by
-// barycentric interpolation at the closest point of `from`.
-absl::Status CarryOver(const common::Mesh& from, const Weights& weights,
-                       const std::vector<Eigen::Vector3d>& normals, const common::Mesh& to,
-                       Weights* to_weights, std::vector<Eigen::Vector3d>* to_normals) {
-  SVBRDF_ASSIGN_OR_RETURN(auto closest, common::MeshClosestPoint::Create(from));
-  const size_t nb = weights.empty() ? 0 : weights[0].size();
-  std::vector<std::vector<float>> columns(nb, std::vector<float>(from.NumVertices()));
-  for (size_t v = 0; v < from.NumVertices(); ++v) {
-    for (size_t b = 0; b < nb; ++b) columns[b][v] = weights[v][b];
-  }
-  to_weights->assign(to.NumVertices(), std::vector<float>(nb, 0.f));
-  to_normals->assign(to.NumVertices(), Eigen::Vector3d::UnitZ());
-  tbb::parallel_for(size_t{0}, to.NumVertices(), [&](size_t v) {
-    const common::SurfaceSample at = closest->Query(to.positions[v]).sample;
-    float sum = 0;
-    for (size_t b = 0; b < nb; ++b) {
-      (*to_weights)[v][b] = static_cast<float>(
-          std::max(0.0, common::InterpolateValue(from, columns[b], at)));
-      sum += (*to_weights)[v][b];
-    }
-    for (size_t b = 0; b < nb; ++b) (*to_weights)[v][b] = sum > 0 ? (*to_weights)[v][b] / sum : 1.f / nb;
-    (*to_normals)[v] = common::InterpolateNormal(from, normals, at);
-  });
   return absl::OkStatus();
 }
 
@@ -215,6 +190,10 @@ absl::Status SvbrdfOptions::Check() const {
   if (geometry_rounds < 0 || geometry_rounds > 10) {
     return absl::InvalidArgumentError(
         absl::StrCat("geometry_rounds must be in 0..10, got ", geometry_rounds));
+  }
+  if (!(photo_blur_px >= 0 && photo_blur_px <= 5)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("photo_blur_px must be in [0, 5], got ", photo_blur_px));
   }
   if (!(vertex_footprint_px > 0) || max_vertices < 0) {
     return absl::InvalidArgumentError(
@@ -397,6 +376,31 @@ double TypicalEdgeLength(const common::Mesh& mesh, std::span<const PhotoView> vi
   return footprint_px * per_view[per_view.size() / 2];
 }
 
+absl::Status CarryOver(const common::Mesh& from, const Weights& weights,
+                       const std::vector<Eigen::Vector3d>& normals, const common::Mesh& to,
+                       Weights* to_weights, std::vector<Eigen::Vector3d>* to_normals) {
+  SVBRDF_ASSIGN_OR_RETURN(auto closest, common::MeshClosestPoint::Create(from));
+  const size_t nb = weights.empty() ? 0 : weights[0].size();
+  std::vector<std::vector<float>> columns(nb, std::vector<float>(from.NumVertices()));
+  for (size_t v = 0; v < from.NumVertices(); ++v) {
+    for (size_t b = 0; b < nb; ++b) columns[b][v] = weights[v][b];
+  }
+  to_weights->assign(to.NumVertices(), std::vector<float>(nb, 0.f));
+  to_normals->assign(to.NumVertices(), Eigen::Vector3d::UnitZ());
+  tbb::parallel_for(size_t{0}, to.NumVertices(), [&](size_t v) {
+    const common::SurfaceSample at = closest->Query(to.positions[v]).sample;
+    float sum = 0;
+    for (size_t b = 0; b < nb; ++b) {
+      (*to_weights)[v][b] = static_cast<float>(
+          std::max(0.0, common::InterpolateValue(from, columns[b], at)));
+      sum += (*to_weights)[v][b];
+    }
+    for (size_t b = 0; b < nb; ++b) (*to_weights)[v][b] = sum > 0 ? (*to_weights)[v][b] / sum : 1.f / nb;
+    (*to_normals)[v] = common::InterpolateNormal(from, normals, at);
+  });
+  return absl::OkStatus();
+}
+
 absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const common::Mesh& input_mesh,
                                        std::span<const PhotoView> views, const common::Flash& flash,
                                        const PhotoLoader& load, const common::Progress& progress,
@@ -497,6 +501,14 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
   if (fit.best.iteration == 0) {
     return absl::InternalError("the svbrdf fit ran no iteration (max_iterations too small?)");
   }
+  // The weights were fitted to point lookups of blurred photos: one deconvolution step for that
+  // blur (DeblurWeights), with alpha from the blur in pixels and the vertex spacing in pixels.
+  const double spacing_px = common::MeanEdgeLength(mesh) / TypicalEdgeLength(mesh, views, 1.0);
+  result.deblur_alpha =
+      spacing_px > 0 ? std::min(1.0, 2 * std::pow(options.photo_blur_px / spacing_px, 2)) : 0;
+  DeblurWeights(neighbours, fit.best.weight_hole, result.deblur_alpha, &fit.best.weights);
+  // (Refitting the bases to the deblurred weights was tried: lobe_err_rel 0.218 -> 0.233 and
+  // held-out PSNR -0.1 dB on `demo`, so the bases stay those of the blurred fit.)
   result.mesh = std::move(mesh);
   result.mesh.normals = fit.best.normals;
   result.materials = std::move(fit.best.materials);

@@ -24,13 +24,15 @@ namespace svbrdf::worker {
 struct SvbrdfOptions {
   // Number of bases B; 0 chooses it: trials of B = 1, 2, ... stop at the first B whose next
   // basis lowers the held-out RMSE by less than `bases_min_gain` (relative), or at max_bases.
+  // Measured gains: a true material 60-71% (`small` 1 -> 2, `demo` 2 -> 3), one basis too many
+  // 8.1-8.6% (blur and JPEG mismatch it soaks up); 15% sits between them with margin.
   // Each trial runs until an alternation lowers its held-out RMSE by less than
   // `trial_converged_gain` (at most iterations_per_trial): compared after 3 alternations, an
   // extra basis won only by converging faster (4 for 3 materials on `demo`'s MVS mesh).
   // The chosen trial goes on as the final fit, up to max_iterations alternations in all.
   int num_bases = 0;
   int max_bases = 5;
-  double bases_min_gain = 0.10;
+  double bases_min_gain = 0.15;
   int iterations_per_trial = 10;
   double trial_converged_gain = 0.02;
   // The final fit ends when the held-out RMSE rises, or falls by less than `converged_gain`
@@ -52,6 +54,11 @@ struct SvbrdfOptions {
   // mesh with B fixed, from the previous fit carried over; rounds go on while the held-out RMSE
   // falls (the outer loop of the method), the last better one is kept. 0 = none.
   int geometry_rounds = 3;
+  // Blur of the photos, sigma in pixels (pixel area 1/12 px^2, bilinear lookup 1/6, JPEG 4:2:0
+  // chroma ~1/3 plus its upsampling): the fitted weights get one deconvolution step for it
+  // (DeblurWeights). On `demo` with the true bases and normals it raises the held-out PSNR from
+  // 35.1 to 37.1 dB and lowers albedo_rmse_scaled from 0.028 to 0.024. 0 = off.
+  double photo_blur_px = 0.8;
   // The fitted lobes end at lobe_theta_max_deg (60 by default, the last bin pinned to 0). Under
   // a co-located flash a diffuse term and a broad lobe explain the same photos; a lobe that must
   // reach 0 lets the samples beyond theta_max fix the albedo. See BasisFitOptions::lobe_ridge.
@@ -86,6 +93,8 @@ struct SvbrdfOptions {
     f("max_vertices", max_vertices, "vertex budget of that remeshing (0 keeps the mesh as given)");
     f("geometry_rounds", geometry_rounds,
       "rounds of Poisson from the shading normals and refit (kept while held-out RMSE falls)");
+    f("photo_blur_px", photo_blur_px,
+      "blur of the photos (sigma, pixels) the fitted weights are deblurred for; 0 = off");
     f("lobe_bins", lobe_model.num_bins, "entries of each basis' specular table");
     f("lobe_theta_max_deg", lobe_theta_max_deg, "theta_h where the tables end (degrees)");
     f("lobe_ridge", basis_fit.lobe_ridge,
@@ -122,6 +131,7 @@ struct SvbrdfResult {
   // flash calibration and with SfM's arbitrary scale, L' is known only up to a constant, and
   // albedos must stay <= 1. The flash's intensity times this renders the result as the photos.
   double radiance_scale = 1;
+  double deblur_alpha = 0;  // the DeblurWeights step applied to `weights`
   // Visibility pass (for its rays per second) and coverage: the theta_h range each vertex's
   // training samples span under its shading normal, as medians over the vertices with samples.
   size_t occlusion_rays = 0;
@@ -140,6 +150,12 @@ double RadianceScale(const Observations& observations, const std::vector<Eigen::
 // 0 when no vertex is in front of any camera.
 double TypicalEdgeLength(const common::Mesh& mesh, std::span<const PhotoView> views,
                          double footprint_px);
+
+// Weights (renormalised to sum 1) and shading normals of `from` (a fitted mesh) at the vertices
+// of `to`, by barycentric interpolation at the closest point of `from`.
+absl::Status CarryOver(const common::Mesh& from, const Weights& weights,
+                       const std::vector<Eigen::Vector3d>& normals, const common::Mesh& to,
+                       Weights* to_weights, std::vector<Eigen::Vector3d>* to_normals);
 
 // Deterministic split: every round(1/fraction)-th photo in name order, starting half a period
 // in, is held out (at least one when there are >= 4 photos).
