@@ -12,10 +12,12 @@ if ! command -v node >/dev/null 2>&1; then
   echo "SKIP: node is not installed (apt-get install nodejs npm); the glTF validator needs it"
   exit 77
 fi
-if [ ! -d "$here/validator/node_modules/gltf-validator" ]; then
-  echo "installing gltf-validator into $here/validator (npm ci)"
-  (cd "$here/validator" && npm ci --no-audit --no-fund >/dev/null)
-fi
+# flock: tests/svbrdf/svbrdf_small.sh may be installing it at the same time.
+flock "$here/validator/package.json" sh -c "
+  if [ ! -d '$here/validator/node_modules/gltf-validator' ]; then
+    echo 'installing gltf-validator into $here/validator (npm ci)'
+    cd '$here/validator' && npm ci --no-audit --no-fund >/dev/null
+  fi"
 
 rm -rf "$work" && mkdir -p "$work"
 # A missing model directory: exit code 1 and a message naming it.

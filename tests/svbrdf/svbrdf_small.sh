@@ -8,8 +8,8 @@
 # targets because small's photos are 320x240: the 4 mm material detail is 4 pixels wide, and
 # even the TRUE bases fitted with true normals leave a weight error of 0.07 RMS
 # (svbrdf_fit_check), which caps the albedo and relighting figures.
-# MODE=full also requires the refined geometry to beat the initial mesh (<= 0.85 x its
-# geo_mean_dist_rel).
+# MODE=full also requires the refined geometry to beat the initial mesh by issue 4's 25%
+# (<= 0.75 x its geo_mean_dist_rel).
 # usage: svbrdf_small.sh SYNTH WORKER EVAL WORK MODE MIN_HELDOUT_DB MIN_NOVEL_DB MAX_ALBEDO
 #        MAX_NORMAL_DEG MAX_LOBE
 set -euo pipefail
@@ -80,6 +80,16 @@ if [ "$mode" = full ]; then
   geo_init=$(json "$work/eval_init.json" 'r["geo_mean_dist_rel"]')
   echo "initial mesh: geo_mean_dist_rel = $geo_init"
   json "$report" '"\n".join("geometry round %d: %d vertices, test %.5f" % (g["round"], g["vertices"], g["test_rmse"]) for g in r["svbrdf"]["geometry_rounds"])'
-  check geo_mean_dist_rel '<=' "0.85 * $geo_init"
+  check geo_mean_dist_rel '<=' "0.75 * $geo_init"
+  # The export stage's model.glb passes the Khronos glTF validator with 0 errors.
+  validator=$(cd "$(dirname "$0")/../export/validator" && pwd)
+  if command -v node > /dev/null; then
+    # (flock: export_validate_test.sh may be installing it at the same time)
+    flock "$validator/package.json" sh -c "[ -d '$validator/node_modules/gltf-validator' ] \
+      || (cd '$validator' && npm ci --no-audit --no-fund > /dev/null)"
+    node "$validator/validate.js" "$work/out/result/model.glb" || fail "model.glb has glTF errors"
+  else
+    echo "node is not installed: model.glb not validated"
+  fi
 fi
 echo PASS
