@@ -2,9 +2,11 @@
 // optimisation of basis BRDFs, per-vertex blending weights and shading normals, on the training
 // photos, with the held-out photos deciding when to stop (and how many bases to use).
 // Steps: vertex sampling (remesh to ~1.5 px edges), observations (Embree visibility), the split,
-// B trials from a k-means start, the alternation. Geometry refinement (screened Poisson from the
-// fitted shading normals, then this stage again with B fixed; SvbrdfOptions::geometry_rounds)
-// is run by the pipeline driver (worker/pipeline), which owns the mvs stage's Poisson.
+// B trials from a k-means start (each run to convergence), the alternation (the chosen trial
+// goes on), one deblur step on the weights. Geometry refinement (screened Poisson from the
+// fitted shading normals, then this stage again from the previous fit carried over, see
+// SvbrdfStart; SvbrdfOptions::geometry_rounds) is run by the pipeline driver (worker/pipeline),
+// which owns the mvs stage's Poisson.
 #pragma once
 
 #include <string>
