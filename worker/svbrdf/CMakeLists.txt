@@ -8,7 +8,7 @@ svbrdf_test(NAME svbrdf_solvers_test SOURCES solvers_test.cc LIBS svbrdf_svbrdf)
 svbrdf_test(NAME svbrdf_fit_test SOURCES fit_test.cc observations_test.cc normals_test.cc
             LIBS svbrdf_svbrdf svbrdf_shapes)
 # The stage end to end on the simulator's tiny truth (exact renders, true cameras): ~3 s.
-svbrdf_test(NAME svbrdf_stage_test SOURCES svbrdf_stage_test.cc LIBS svbrdf_svbrdf svbrdf_synth)
+svbrdf_test(NAME svbrdf_stage_test SOURCES svbrdf_stage_test.cc LIBS svbrdf_svbrdf svbrdf_synth svbrdf_shapes)
 # Noise floor and fits from the true start on a simulator capture (a measurement tool).
 add_executable(svbrdf_fit_check fit_check.cc)
 target_link_libraries(svbrdf_fit_check PRIVATE svbrdf_svbrdf svbrdf_formats svbrdf_image CLI11::CLI11)

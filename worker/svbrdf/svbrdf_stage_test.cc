@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "common/shapes/shapes.h"
 #include "tests/synth/synth.h"
 
 namespace svbrdf::worker {
@@ -91,6 +92,40 @@ TEST(RunSvbrdfTest, RecoversTheTinyScene) {
   // B = 1 cannot explain two materials: its held-out error is clearly worse.
   ASSERT_EQ(result->bases_trials.size(), 3u);
   EXPECT_GT(result->bases_trials[0].second, 1.5 * result->bases_trials[1].second);
+}
+
+// CarryOver between two meshes of one sphere (the second turned, so that its vertices fall
+// inside the first's triangles): weights that vary linearly with height and radial
+// normals come across within the interpolation error of the coarse mesh, on the simplex.
+TEST(CarryOverTest, InterpolatesWeightsAndNormalsAtTheClosestPoint) {
+  const common::Mesh from = common::MakeIcosphere(0.1, 4);
+  common::Mesh to = common::MakeIcosphere(0.1, 3);  // rotated: no vertex coincides with one of from
+  const Eigen::Matrix3d turn =
+      Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  for (Eigen::Vector3d& p : to.positions) p = turn * p;
+  Weights weights(from.NumVertices());
+  std::vector<Eigen::Vector3d> normals(from.NumVertices());
+  for (size_t v = 0; v < from.NumVertices(); ++v) {
+    const float up = static_cast<float>(0.5 + 5 * from.positions[v].z());  // 0 .. 1
+    weights[v] = {up, 1.f - up};
+    normals[v] = from.positions[v].normalized();
+  }
+  Weights carried;
+  std::vector<Eigen::Vector3d> carried_normals;
+  ASSERT_TRUE(CarryOver(from, weights, normals, to, &carried, &carried_normals).ok());
+  ASSERT_EQ(carried.size(), to.NumVertices());
+  double worst_weight = 0, worst_angle = 0;
+  for (size_t v = 0; v < to.NumVertices(); ++v) {
+    const double expected = 0.5 + 5 * to.positions[v].z();
+    worst_weight = std::max(worst_weight, std::abs(carried[v][0] - expected));
+    EXPECT_NEAR(carried[v][0] + carried[v][1], 1.f, 1e-5);
+    worst_angle = std::max(worst_angle, std::acos(std::min(
+                                            1.0, carried_normals[v].dot(to.positions[v].normalized()))));
+  }
+  std::printf("worst weight error %.4f, worst normal angle %.3f deg\n", worst_weight,
+              worst_angle * 180 / 3.14159265358979);
+  EXPECT_LT(worst_weight, 0.01);
+  EXPECT_LT(worst_angle * 180 / 3.14159265358979, 1.0);
 }
 
 }  // namespace
