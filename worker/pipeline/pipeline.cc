@@ -382,7 +382,7 @@ class Driver {
     SvbrdfStart start;  // the fit goes on from its materials, weights and normals
     start.mesh = &fit.mesh;
     start.materials = fit.materials;
-    start.weights = fit.weights;
+    start.weights = fit.fitted_weights;  // the fit's own, not the deblurred output
     start.normals = fit.normals;
     start.radiance_scale = fit.radiance_scale;
     return RunSvbrdf(options_.svbrdf, mesh, views, flash, load, progress_, cancel_, &start);

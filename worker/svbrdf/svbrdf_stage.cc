@@ -506,6 +506,7 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
   const double spacing_px = common::MeanEdgeLength(mesh) / TypicalEdgeLength(mesh, views, 1.0);
   result.deblur_alpha =
       spacing_px > 0 ? std::min(1.0, 2 * std::pow(options.photo_blur_px / spacing_px, 2)) : 0;
+  result.fitted_weights = fit.best.weights;
   DeblurWeights(neighbours, fit.best.weight_hole, result.deblur_alpha, &fit.best.weights);
   // (Refitting the bases to the deblurred weights was tried: lobe_err_rel 0.218 -> 0.233 and
   // held-out PSNR -0.1 dB on `demo`, so the bases stay those of the blurred fit.)

@@ -134,6 +134,7 @@ struct SvbrdfResult {
   // albedos must stay <= 1. The flash's intensity times this renders the result as the photos.
   double radiance_scale = 1;
   double deblur_alpha = 0;  // the DeblurWeights step applied to `weights`
+  Weights fitted_weights;   // `weights` before that step (what a geometry round goes on from)
   // Visibility pass (for its rays per second) and coverage: the theta_h range each vertex's
   // training samples span under its shading normal, as medians over the vertices with samples.
   size_t occlusion_rays = 0;
