@@ -170,28 +170,17 @@ int ConnectedComponents(const Mesh& mesh, std::vector<int>* vertex_labels) {
   return count;
 }
 
-Mesh LargestComponent(const Mesh& mesh) {
-  std::vector<int> labels;
-  const int count = ConnectedComponents(mesh, &labels);
-  // One component that every vertex belongs to: nothing to drop.
-  if (count <= 1 && !mesh.triangles.empty()) return mesh;
-  std::vector<size_t> triangles_per_label(count, 0);
-  for (const Eigen::Vector3i& t : mesh.triangles) ++triangles_per_label[labels[t[0]]];
-  // Ties go to the lowest label, i.e. the component whose first vertex comes first.
-  const int keep =
-      static_cast<int>(std::max_element(triangles_per_label.begin(), triangles_per_label.end()) -
-                       triangles_per_label.begin());
-
+Mesh KeepTriangles(const Mesh& mesh, const std::vector<bool>& keep_triangle) {
   std::vector<int> new_index(mesh.NumVertices(), -1);
   Mesh out;
-  for (const Eigen::Vector3i& t : mesh.triangles) {
-    if (labels[t[0]] != keep) continue;
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    if (!keep_triangle[t]) continue;
     Eigen::Vector3i mapped;
     for (int k = 0; k < 3; ++k) {
-      int& index = new_index[t[k]];
+      int& index = new_index[mesh.triangles[t][k]];
       if (index < 0) {
         index = static_cast<int>(out.positions.size());
-        out.positions.push_back(mesh.positions[t[k]]);
+        out.positions.push_back(mesh.positions[mesh.triangles[t][k]]);
       }
       mapped[k] = index;
     }
@@ -213,6 +202,42 @@ Mesh LargestComponent(const Mesh& mesh) {
     out.vertex_properties.push_back(std::move(kept));
   }
   return out;
+}
+
+Mesh LargestComponent(const Mesh& mesh) {
+  std::vector<int> labels;
+  const int count = ConnectedComponents(mesh, &labels);
+  // One component that every vertex belongs to: nothing to drop.
+  if (count <= 1 && !mesh.triangles.empty()) return mesh;
+  std::vector<size_t> triangles_per_label(count, 0);
+  for (const Eigen::Vector3i& t : mesh.triangles) ++triangles_per_label[labels[t[0]]];
+  // Ties go to the lowest label, i.e. the component whose first vertex comes first.
+  const int keep =
+      static_cast<int>(std::max_element(triangles_per_label.begin(), triangles_per_label.end()) -
+                       triangles_per_label.begin());
+  std::vector<bool> keep_triangle(mesh.NumTriangles());
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    keep_triangle[t] = labels[mesh.triangles[t][0]] == keep;
+  }
+  return KeepTriangles(mesh, keep_triangle);
+}
+
+int DropNonFiniteVertices(Mesh* mesh) {
+  const bool has_normals = mesh->normals.size() == mesh->NumVertices() && !mesh->normals.empty();
+  std::vector<bool> bad(mesh->NumVertices(), false);
+  int num_bad = 0;
+  for (size_t v = 0; v < mesh->NumVertices(); ++v) {
+    bad[v] = !IsFinite(mesh->positions[v]) || (has_normals && !IsFinite(mesh->normals[v]));
+    num_bad += bad[v];
+  }
+  if (num_bad == 0) return 0;
+  std::vector<bool> keep_triangle(mesh->NumTriangles());
+  for (size_t t = 0; t < mesh->triangles.size(); ++t) {
+    const Eigen::Vector3i& corners = mesh->triangles[t];
+    keep_triangle[t] = !bad[corners[0]] && !bad[corners[1]] && !bad[corners[2]];
+  }
+  *mesh = KeepTriangles(*mesh, keep_triangle);
+  return num_bad;
 }
 
 Mesh SubdivideMidpoint(const Mesh& mesh) {

@@ -63,6 +63,15 @@ int ConnectedComponents(const Mesh& mesh, std::vector<int>* vertex_labels);
 // Keeps only the component with the most triangles (drops unreferenced vertices).
 Mesh LargestComponent(const Mesh& mesh);
 
+// Keeps the triangles with keep_triangle[t] (one flag per triangle) and the vertices they use,
+// renumbered in order of first use; normals and properties follow their vertices.
+Mesh KeepTriangles(const Mesh& mesh, const std::vector<bool>& keep_triangle);
+
+// Drops the vertices whose position (or normal, when there are normals) is not finite, the
+// triangles that use them and the vertices left unreferenced; returns how many were non-finite.
+// Meant for third-party meshes: colmap's poisson_mesher now and then writes a NaN vertex.
+int DropNonFiniteVertices(Mesh* mesh);
+
 // Splits every triangle into four (midpoint subdivision); normals and properties are
 // interpolated (normals renormalised).
 Mesh SubdivideMidpoint(const Mesh& mesh);

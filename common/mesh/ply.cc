@@ -329,7 +329,10 @@ class BodyReader {
 
 }  // namespace
 
-absl::StatusOr<Mesh> ReadPly(const std::string& path) {
+namespace {
+
+// ReadPly without the final Validate(), so that callers can repair non-finite vertices first.
+absl::StatusOr<Mesh> ReadPlyUnvalidated(const std::string& path) {
   std::ifstream file(path, std::ios::binary);
   if (!file) {
     const int error = errno;
@@ -537,7 +540,24 @@ absl::StatusOr<Mesh> ReadPly(const std::string& path) {
       }
     }
   }
-  if (absl::Status status = mesh.Validate(); !status.ok()) return WithPath(path, status);
+  return mesh;
+}
+
+}  // namespace
+
+absl::StatusOr<Mesh> ReadPly(const std::string& path) {
+  absl::StatusOr<Mesh> mesh = ReadPlyUnvalidated(path);
+  if (!mesh.ok()) return mesh;
+  if (absl::Status status = mesh->Validate(); !status.ok()) return WithPath(path, status);
+  return mesh;
+}
+
+absl::StatusOr<Mesh> ReadPlyDroppingNonFinite(const std::string& path, int* num_dropped) {
+  absl::StatusOr<Mesh> mesh = ReadPlyUnvalidated(path);
+  if (!mesh.ok()) return mesh;
+  const int dropped = DropNonFiniteVertices(&*mesh);
+  if (num_dropped != nullptr) *num_dropped = dropped;
+  if (absl::Status status = mesh->Validate(); !status.ok()) return WithPath(path, status);
   return mesh;
 }
 

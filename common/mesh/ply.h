@@ -29,6 +29,10 @@ enum class PlyFormat { kBinaryLittleEndian, kAscii };
 // data, a non-numeric ASCII token, a face index outside 0..N-1, or non-finite positions/normals.
 absl::StatusOr<Mesh> ReadPly(const std::string& path);
 
+// As ReadPly, but vertices with a non-finite position or normal are dropped with the triangles
+// that use them (DropNonFiniteVertices) instead of failing; *num_dropped (if given) gets how many.
+absl::StatusOr<Mesh> ReadPlyDroppingNonFinite(const std::string& path, int* num_dropped);
+
 // Writes `mesh` (positions as float, normals if present, then properties as float, faces as
 // uchar count + int indices, property name `vertex_indices`).
 //

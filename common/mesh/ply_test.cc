@@ -339,6 +339,37 @@ TEST(PlyTest, FaceIndexOutOfRange) {
       AllOf(HasSubstr(path), HasSubstr("face 1 refers to vertex 7"), HasSubstr("has 3 vertices")));
 }
 
+TEST(PlyTest, NonFiniteVertexFailsOrIsDroppedOnRequest) {
+  // Two triangles sharing an edge, plus one whose third corner is NaN (as colmap's Poisson
+  // sometimes writes): ReadPly refuses the file; ReadPlyDroppingNonFinite keeps the good two.
+  const std::string path = TestDir() + "/nan_vertex.ply";
+  WriteFile(path,
+            "ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\n"
+            "property float z\nproperty float w0\nelement face 3\n"
+            "property list uchar int vertex_indices\nend_header\n"
+            "0 0 0 0.1\n1 0 0 0.2\nnan 0 0 0.3\n0 1 0 0.4\n1 1 0 0.5\n"
+            "3 0 1 3\n3 1 2 3\n3 1 4 3\n");
+  const absl::StatusOr<Mesh> strict = ReadPly(path);
+  EXPECT_EQ(strict.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(strict.status().message(),
+              AllOf(HasSubstr(path), HasSubstr("vertex 2 has a non-finite position")));
+
+  int dropped = -1;
+  const absl::StatusOr<Mesh> repaired = ReadPlyDroppingNonFinite(path, &dropped);
+  ASSERT_TRUE(repaired.ok()) << repaired.status();
+  EXPECT_EQ(dropped, 1);
+  ASSERT_EQ(repaired->NumVertices(), 4u);
+  ASSERT_EQ(repaired->NumTriangles(), 2u);
+  // Properties follow their vertices through the renumbering.
+  const VertexProperty* w0 = repaired->FindProperty("w0");
+  ASSERT_NE(w0, nullptr);
+  for (size_t v = 0; v < repaired->NumVertices(); ++v) {
+    const Eigen::Vector3d& p = repaired->positions[v];
+    EXPECT_NEAR(w0->values[v], 0.1 + 0.1 * p.x() + 0.3 * p.y(), 1e-6) << "vertex " << v;
+  }
+  EXPECT_NEAR(SurfaceArea(*repaired), 1.0, 1e-12);
+}
+
 TEST(PlyTest, NotAPlyFile) {
   const std::string path = TestDir() + "/mesh.obj";
   WriteFile(path, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");

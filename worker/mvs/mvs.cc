@@ -320,8 +320,15 @@ absl::StatusOr<common::Mesh> MeshPointCloud(
     return absl::InternalError(absl::StrCat("colmap poisson_mesher failed (exit ", run.exit_code,
                                             ", signal ", run.term_signal, "): ", run.TailText()));
   }
-  absl::StatusOr<common::Mesh> poisson = common::ReadPly(meshed);
+  // colmap's Poisson now and then writes a NaN vertex (a CI run met one in 62k): drop it.
+  int non_finite = 0;
+  absl::StatusOr<common::Mesh> poisson = common::ReadPlyDroppingNonFinite(meshed, &non_finite);
   if (!poisson.ok()) return common::Annotate(poisson.status(), "reading colmap's Poisson mesh");
+  if (non_finite > 0 && warnings != nullptr) {
+    warnings->push_back(absl::StrCat("colmap poisson_mesher wrote ", non_finite,
+                                     " vertices with a non-finite position; dropped them and "
+                                     "their triangles"));
+  }
   if (poisson->NumVertices() == 0 || poisson->NumTriangles() == 0) {
     return absl::FailedPreconditionError(
         absl::StrCat("colmap poisson_mesher returned an empty mesh from ", points.size(),
