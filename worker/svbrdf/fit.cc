@@ -5,8 +5,10 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <functional>
 #include <numbers>
 
 #include "absl/strings/str_cat.h"
@@ -234,12 +236,28 @@ double ModelRmse(const common::Materials& materials, const Observations& observa
   return count ? std::sqrt(sum / count) : 0.0;
 }
 
+namespace {
+
+// Euclidean projection of x onto the simplex {w >= 0, sum w = 1} (sort and threshold).
+void ProjectOntoSimplex(Eigen::VectorXd* x) {
+  Eigen::VectorXd sorted = *x;
+  std::sort(sorted.data(), sorted.data() + sorted.size(), std::greater<double>());
+  double running = 0, threshold = 0;
+  for (int k = 0; k < sorted.size(); ++k) {
+    running += sorted[k];
+    const double candidate = (running - 1) / (k + 1);
+    if (sorted[k] - candidate > 0) threshold = candidate;
+  }
+  *x = (x->array() - threshold).max(0.0);
+}
+
+}  // namespace
+
 void DeblurWeights(const std::vector<std::vector<int>>& neighbours,
                    const std::vector<uint8_t>& hole, double alpha, Weights* weights) {
   if (!(alpha > 0) || weights->empty()) return;
   const size_t nb = (*weights)[0].size();
   const Weights blurred = *weights;
-  const Eigen::MatrixXd identity = Eigen::MatrixXd::Identity(nb, nb);
   tbb::parallel_for(size_t{0}, blurred.size(), [&](size_t v) {
     if (hole[v]) return;
     Eigen::VectorXd mean = Eigen::VectorXd::Zero(nb);
@@ -253,10 +271,8 @@ void DeblurWeights(const std::vector<std::vector<int>>& neighbours,
     mean /= count;
     Eigen::VectorXd target(nb);
     for (size_t b = 0; b < nb; ++b) target[b] = blurred[v][b] + alpha * (blurred[v][b] - mean[b]);
-    // Euclidean projection onto the simplex: min 0.5 |x|^2 - target . x there.
-    absl::StatusOr<QpResult> projected = SimplexQp(identity, target);
-    if (!projected.ok()) return;
-    for (size_t b = 0; b < nb; ++b) (*weights)[v][b] = static_cast<float>(projected->x[b]);
+    ProjectOntoSimplex(&target);
+    for (size_t b = 0; b < nb; ++b) (*weights)[v][b] = static_cast<float>(target[b]);
   });
 }
 

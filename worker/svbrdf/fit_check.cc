@@ -6,11 +6,12 @@
 // --ceiling-px P --ceiling-out DIR: the best a per-vertex model can do at the stage's vertex
 // sampling of P pixels: the truth mesh remeshed so, with (a) the true weights point-sampled at
 // its vertices (DIR/sampled) and (b) weights fitted with the true bases and normals
-// (DIR/fitted), and (c) those after DeblurWeights with alpha 0.5 (DIR/deblurred), written as native
-// models for svbrdf-eval. demo at 1.5 px: held-out PSNR 54.3 (a), 35.1 (b), 37.0 (c).
+// (DIR/fitted), and (c) those after DeblurWeights with alpha --deblur-alpha (DIR/deblurred),
+// written as native models for svbrdf-eval. demo at 1.5 px: held-out PSNR 54.3 (a), 35.2 (b),
+// 37.1 (c, alpha 0.5); alpha 0.41: 36.9, 0.6: 37.25.
 //
 //   svbrdf_fit_check --truth CAPTURE/truth --photos CAPTURE/photos [--stage]
-//                    [--ceiling-px P --ceiling-out DIR]
+//                    [--ceiling-px P --ceiling-out DIR [--deblur-alpha A]]
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <filesystem>
@@ -54,6 +55,9 @@ int main(int argc, char** argv) {
   app.add_option("--ceiling-px", ceiling_px,
                  "vertex sampling (pixels) of the ceiling models; needs --ceiling-out");
   app.add_option("--ceiling-out", ceiling_out, "where the ceiling models are written");
+  double deblur_alpha = 0.5;
+  app.add_option("--deblur-alpha", deblur_alpha,
+                 "alpha of DIR/deblurred: 0.25, 0.41, 0.5, 0.6 or 0.75");
   CLI11_PARSE(app, argc, argv);
 
   absl::StatusOr<common::NativeModel> truth = common::ReadNativeModel(truth_dir);
@@ -151,12 +155,12 @@ int main(int argc, char** argv) {
     };
     std::printf("  fitted weights: RMS error %.4f\n", weight_error(fitted->weights));
     worker::Weights deblurred = fitted->weights;
-    for (double alpha : {0.25, 0.5, 0.75, 1.0}) {
+    for (double alpha : {0.25, 0.41, 0.5, 0.6, 0.75}) {
       worker::Weights w = fitted->weights;
       worker::DeblurWeights(neighbours, fitted->hole, alpha, &w);
       std::printf("  deblurred (alpha %.2f): RMS error %.4f, RMSE %.5f\n", alpha, weight_error(w),
                   worker::ModelRmse(materials, *coarse_obs, coarse_normals, w));
-      if (alpha == 0.5) deblurred = w;
+      if (alpha == deblur_alpha) deblurred = w;
     }
     for (const auto& [name, w] : {std::pair{"sampled", &sampled}, {"fitted", &fitted->weights},
                                   {"deblurred", &deblurred}}) {
