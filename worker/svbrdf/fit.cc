@@ -57,9 +57,13 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
                                            const common::LobeModel& model, int num_bases,
                                            const Observations& observations,
                                            const std::vector<Eigen::Vector3d>& normals,
-                                           const Weights& weights) {
+                                           const Weights& weights, const Footprint& footprint) {
   SVBRDF_RETURN_IF_ERROR(options.Check());
   SVBRDF_RETURN_IF_ERROR(model.Validate());
+  const bool blurred = footprint.alpha > 0 && footprint.neighbours != nullptr;
+  if (blurred && footprint.neighbours->size() != normals.size()) {
+    return absl::InvalidArgumentError("footprint neighbours: one list per vertex is needed");
+  }
   if (num_bases < 1) return absl::InvalidArgumentError("num_bases must be >= 1");
   SVBRDF_RETURN_IF_ERROR(CheckSizes(observations, normals, weights, num_bases));
   const int n = model.num_bins, nb = num_bases, dim = nb * (1 + n);
@@ -77,37 +81,53 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
   const size_t nv = observations.NumVertices();
   tbb::parallel_for(tbb::blocked_range<size_t>(0, nv, 256), [&](const auto& range) {
     Accumulator& acc = partial.local();
+    // One design row, dense with a list of its non-zeros (footprint rows touch a few bins of
+    // several vertices; duplicates are summed).
+    Eigen::VectorXd row = Eigen::VectorXd::Zero(dim);
     std::vector<int> idx;
-    std::vector<double> val;
+    const auto add = [&](int i, double value) {
+      if (value == 0) return;  // values are >= 0, so row[i] == 0 means "not listed yet"
+      if (row[i] == 0) idx.push_back(i);
+      row[i] += value;
+    };
+    // Adds `scale` x the row of a sample with vertex u's normal and weights.
+    const auto add_vertex = [&](size_t u, const Observation& s, double scale) {
+      const auto a = common::MakeBrdfAngles(normals[u], s.to_light.cast<double>(),
+                                            s.to_viewer.cast<double>());
+      if (!a) return false;
+      const double spec =
+          common::Shadowing(model, *a) * common::FresnelRatio(model, a->cos_d) / (4 * a->cos_o);
+      const bool in_table = a->theta_h <= model.theta_max_rad;
+      const double x = model.BinCoordinate(a->theta_h);
+      const int k = std::min(static_cast<int>(x), n - 2);
+      const double t = std::clamp(x - k, 0.0, 1.0);
+      for (int b = 0; b < nb; ++b) {
+        const double w = scale * weights[u][b];
+        if (w <= 0) continue;
+        add(b, w * a->cos_i / kPi);
+        if (in_table) {
+          add(nb + b * n + k, w * spec * (1 - t));
+          add(nb + b * n + k + 1, w * spec * t);
+        }
+      }
+      return true;
+    };
     for (size_t v = range.begin(); v < range.end(); ++v) {
+      const std::vector<int>* around = blurred ? &(*footprint.neighbours)[v] : nullptr;
+      const double own = around != nullptr && !around->empty() ? 1 - footprint.alpha : 1.0;
       for (const Observation& s : observations.OfVertex(v)) {
-        const auto a = common::MakeBrdfAngles(normals[v], s.to_light.cast<double>(),
-                                              s.to_viewer.cast<double>());
-        if (!a) continue;
-        idx.clear();
-        val.clear();
-        const double spec =
-            common::Shadowing(model, *a) * common::FresnelRatio(model, a->cos_d) / (4 * a->cos_o);
-        const bool in_table = a->theta_h <= model.theta_max_rad;
-        const double x = model.BinCoordinate(a->theta_h);
-        const int k = std::min(static_cast<int>(x), n - 2);
-        const double t = std::clamp(x - k, 0.0, 1.0);
-        for (int b = 0; b < nb; ++b) {
-          const double w = weights[v][b];
-          if (w <= 0) continue;
-          idx.push_back(b);
-          val.push_back(w * a->cos_i / kPi);
-          if (in_table) {
-            idx.push_back(nb + b * n + k);
-            val.push_back(w * spec * (1 - t));
-            idx.push_back(nb + b * n + k + 1);
-            val.push_back(w * spec * t);
+        const bool seen = add_vertex(v, s, own);
+        if (seen && own < 1) {
+          for (int j : *around) add_vertex(j, s, footprint.alpha / around->size());
+        }
+        if (seen) {
+          for (int p : idx) {
+            for (int r : idx) acc.q(p, r) += row[p] * row[r];
+            for (int ch = 0; ch < 3; ++ch) acc.c(p, ch) += row[p] * s.radiance[ch];
           }
         }
-        for (size_t p = 0; p < idx.size(); ++p) {
-          for (size_t r = 0; r < idx.size(); ++r) acc.q(idx[p], idx[r]) += val[p] * val[r];
-          for (int ch = 0; ch < 3; ++ch) acc.c(idx[p], ch) += val[p] * s.radiance[ch];
-        }
+        for (int i : idx) row[i] = 0;
+        idx.clear();
       }
     }
   });

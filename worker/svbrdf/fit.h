@@ -36,12 +36,23 @@ struct BasisFitOptions {
   absl::Status Check() const;
 };
 
-// `normals` and `weights` have one entry per vertex of `observations`.
+// The photos' footprint on the mesh: a sample of vertex v is modelled as
+// (1 - alpha) f(v) + alpha mean over v's neighbours j of f(j), f evaluated with j's normal and
+// weights (and v's light and view directions). The blur DeblurWeights undoes, seen from the
+// other side: with it the bases are fitted to what the photos saw, not to point values.
+struct Footprint {
+  const std::vector<std::vector<int>>* neighbours = nullptr;
+  double alpha = 0;
+};
+
+// `normals` and `weights` have one entry per vertex of `observations`. With `footprint` (alpha >
+// 0) each sample's design row is blurred over its vertex's neighbours as above.
 absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
                                            const common::LobeModel& model, int num_bases,
                                            const Observations& observations,
                                            const std::vector<Eigen::Vector3d>& normals,
-                                           const Weights& weights);
+                                           const Weights& weights,
+                                           const Footprint& footprint = {});
 
 struct WeightFitOptions {
   int min_samples = 3;  // vertices with fewer samples keep their previous weights (holes)

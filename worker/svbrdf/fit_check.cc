@@ -1,13 +1,16 @@
 // svbrdf_fit_check: separates what the data allow from what the optimisation finds, on a
 // simulator capture (photos + truth). It collects the observations with the TRUE cameras, mesh
 // and flash, then prints the RMSE of the true model on them (the noise floor: photo noise and
-// 8-bit quantisation), and of three fits: bases with the true weights and normals, weights with
-// the true bases and normals, and the whole stage from its own start.
+// 8-bit quantisation), and of three fits: bases with the true weights and normals (also through
+// the photos' footprint, Footprint in fit.h, for alpha 0.25-0.6), weights with the true bases and
+// normals (their error by sample count and against the truth blurred over its neighbours), and
+// the whole stage from its own start.
 // --ceiling-px P --ceiling-out DIR: the best a per-vertex model can do at the stage's vertex
 // sampling of P pixels: the truth mesh remeshed so, with (a) the true weights point-sampled at
 // its vertices (DIR/sampled) and (b) weights fitted with the true bases and normals
 // (DIR/fitted), and (c) those after DeblurWeights with alpha --deblur-alpha (DIR/deblurred),
-// written as native models for svbrdf-eval. demo at 1.5 px: held-out PSNR 54.3 (a), 35.2 (b),
+// written as native models for svbrdf-eval, and DIR/bases_footprint_A (the footprint-fitted
+// bases with the true weights and normals). demo at 1.5 px: held-out PSNR 54.3 (a), 35.2 (b),
 // 37.1 (c, alpha 0.5); alpha 0.41: 36.9, 0.6: 37.25.
 //
 //   svbrdf_fit_check --truth CAPTURE/truth --photos CAPTURE/photos [--stage]
@@ -16,6 +19,7 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "absl/strings/str_format.h"
 #include "common/formats/native_model.h"
 #include "common/image/image_io.h"
 #include "worker/svbrdf/fit.h"
@@ -108,6 +112,25 @@ int main(int argc, char** argv) {
   std::printf("bases fitted with true weights+normals: RMSE %.5f\n",
               worker::ModelRmse(*bases, *obs, normals, weights));
   PrintBases("fit", *bases);
+  // The same with the photos' footprint modelled (Footprint): DIR/bases_footprint_A has those
+  // bases with the true weights and normals, for svbrdf-eval's lobe_err_rel.
+  const auto truth_neighbours = worker::VertexNeighbours(mesh);
+  for (double alpha : {0.0, 0.25, 0.41, 0.6}) {
+    absl::StatusOr<common::Materials> blurred_fit =
+        worker::FitBases(options.basis_fit, options.Lobe(), num_bases, *obs, normals, weights,
+                         worker::Footprint{&truth_neighbours, alpha});
+    if (!blurred_fit.ok()) return Fail(blurred_fit.status());
+    std::printf("bases fitted with true weights+normals, footprint alpha %.2f:\n", alpha);
+    PrintBases("fit", *blurred_fit);
+    if (!ceiling_out.empty()) {
+      common::NativeModel model = *truth;
+      model.materials = *blurred_fit;
+      const absl::Status written = common::WriteNativeModel(
+          (fs::path(ceiling_out) / absl::StrFormat("bases_footprint_%.2f", alpha)).string(),
+          model);
+      if (!written.ok()) return Fail(written);
+    }
+  }
   absl::StatusOr<worker::WeightFitResult> fitted_weights =
       worker::FitWeights(options.weight_fit, materials, *obs, normals, weights);
   if (!fitted_weights.ok()) return Fail(fitted_weights.status());
@@ -121,6 +144,45 @@ int main(int argc, char** argv) {
       "weights fitted with true bases+normals: RMSE %.5f, weight RMS error %.4f, holes %d\n",
       worker::ModelRmse(materials, *obs, normals, fitted_weights->weights),
       std::sqrt(weight_err / (mesh.NumVertices() * num_bases)), fitted_weights->holes);
+
+  // Where the weight error sits: by the vertex's number of samples.
+  {
+    const int edges[] = {0, 4, 8, 12, 16, 24, 1 << 30};
+    for (int e = 0; e + 1 < 7; ++e) {
+      double sum = 0;
+      size_t count = 0;
+      for (size_t v = 0; v < mesh.NumVertices(); ++v) {
+        const int n = static_cast<int>(obs->OfVertex(v).size());
+        if (n < edges[e] || n >= edges[e + 1] || fitted_weights->hole[v]) continue;
+        for (int b = 0; b < num_bases; ++b) {
+          sum += std::pow(fitted_weights->weights[v][b] - weights[v][b], 2);
+        }
+        ++count;
+      }
+      std::printf("  vertices with %d..%d samples: %zu, weight RMS error %.4f\n", edges[e],
+                  edges[e + 1] - 1, count, count ? std::sqrt(sum / (count * num_bases)) : 0.0);
+    }
+  }
+
+  // Is the weight error the photos' blur? Compare the fitted weights with the truth blurred as
+  // DeblurWeights models it: (1 - a) w + a mean_neighbours(w).
+  for (double alpha : {0.0, 0.25, 0.5, 1.0}) {
+    double sum = 0;
+    size_t count = 0;
+    for (size_t v = 0; v < mesh.NumVertices(); ++v) {
+      if (fitted_weights->hole[v] || truth_neighbours[v].empty()) continue;
+      for (int b = 0; b < num_bases; ++b) {
+        double mean = 0;
+        for (int j : truth_neighbours[v]) mean += weights[j][b];
+        mean /= truth_neighbours[v].size();
+        const double blurred = (1 - alpha) * weights[v][b] + alpha * mean;
+        sum += std::pow(fitted_weights->weights[v][b] - blurred, 2);
+      }
+      ++count;
+    }
+    std::printf("  fitted vs truth blurred with alpha %.2f: RMS difference %.4f\n", alpha,
+                std::sqrt(sum / (count * num_bases)));
+  }
 
   if (ceiling_px > 0 && !ceiling_out.empty()) {
     const double edge = worker::TypicalEdgeLength(mesh, views, ceiling_px);

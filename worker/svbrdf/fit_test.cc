@@ -91,6 +91,59 @@ TEST(FitBasesTest, RecoversKnownBasesFromExactSamples) {
   EXPECT_LT(ModelRmse(*fit, s.obs, s.normals, s.weights), 1e-3);
 }
 
+// Relative error of basis b's green lobe up to 60 degrees.
+double LobeError(const common::Materials& fit, const common::Materials& truth, int b) {
+  double err = 0, norm = 0;
+  for (int k = 0; k < truth.model.num_bins; ++k) {
+    if (truth.model.BinTheta(k) > 60 * M_PI / 180) break;
+    err += std::pow(fit.bases[b].specular[k][1] - truth.bases[b].specular[k][1], 2);
+    norm += std::pow(truth.bases[b].specular[k][1], 2);
+  }
+  return std::sqrt(err / norm);
+}
+
+// Samples made through the footprint blur (each one (1 - a) x its vertex's prediction + a x the
+// mean of its neighbours', with their weights and normals): FitBases with the same Footprint
+// recovers the bases; without it the fit is biased.
+TEST(FitBasesTest, FootprintUndoesTheBlurOfTheSamples) {
+  const common::Materials truth = TruthMaterials();
+  Synthetic s = MakeSynthetic(truth, 12, 2);
+  const auto neighbours = VertexNeighbours(s.mesh);
+  const double alpha = 0.5;
+  for (Observation& o : s.obs.samples) {
+    const size_t v = o.vertex;
+    Eigen::Array3d mean = Eigen::Array3d::Zero();
+    for (int j : neighbours[v]) mean += PredictSample(truth, s.weights[j], s.normals[j], o);
+    mean /= neighbours[v].size();
+    o.radiance = ((1 - alpha) * PredictSample(truth, s.weights[v], s.normals[v], o) + alpha * mean)
+                     .cast<float>()
+                     .matrix();
+  }
+  auto plain = FitBases({}, truth.model, 2, s.obs, s.normals, s.weights);
+  auto through = FitBases({}, truth.model, 2, s.obs, s.normals, s.weights,
+                          Footprint{&neighbours, alpha});
+  ASSERT_TRUE(plain.ok() && through.ok());
+  for (int b = 0; b < 2; ++b) {
+    std::printf("basis %d: lobe error %.2e with the footprint, %.2e without; albedo %.4f, %.4f "
+                "vs %.4f\n",
+                b, LobeError(*through, truth, b), LobeError(*plain, truth, b),
+                through->bases[b].diffuse[1], plain->bases[b].diffuse[1],
+                truth.bases[b].diffuse[1]);
+    EXPECT_LT(LobeError(*through, truth, b), 0.02) << "basis " << b;
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(through->bases[b].diffuse[c], truth.bases[b].diffuse[c], 2e-3) << b << " " << c;
+    }
+  }
+  // The blur mixes the two materials: without the footprint their albedos are pulled together.
+  EXPECT_GT(std::abs(plain->bases[1].diffuse[0] - truth.bases[1].diffuse[0]),
+            5 * std::abs(through->bases[1].diffuse[0] - truth.bases[1].diffuse[0]));
+  // A neighbour list of the wrong size is refused.
+  const std::vector<std::vector<int>> short_list(3);
+  EXPECT_FALSE(FitBases({}, truth.model, 2, s.obs, s.normals, s.weights,
+                        Footprint{&short_list, alpha})
+                   .ok());
+}
+
 TEST(FitWeightsTest, RecoversKnownWeightsAndFlagsHoles) {
   const common::Materials truth = TruthMaterials();
   Synthetic s = MakeSynthetic(truth, 8, 2);

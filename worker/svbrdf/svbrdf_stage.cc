@@ -86,7 +86,7 @@ FitRun ClusteredRun(int num_bases, const Observations& train,
 // with the lowest held-out RMSE; the run ends as soon as that error rises, or, when
 // `converged_gain` > 0, when a round lowers it by less than that fraction.
 absl::Status Continue(const SvbrdfOptions& options, int iterations, double converged_gain,
-                      const common::Mesh& mesh, const std::vector<std::vector<int>>& neighbours,
+                      double footprint_alpha, const common::Mesh& mesh, const std::vector<std::vector<int>>& neighbours,
                       const Observations& train, const Observations& test,
                       const std::vector<Eigen::Vector3d>& geometric,
                       const common::Progress& progress, const common::CancelToken& cancel,
@@ -97,21 +97,32 @@ absl::Status Continue(const SvbrdfOptions& options, int iterations, double conve
     SVBRDF_RETURN_IF_ERROR(cancel.Check("svbrdf"));
     const int it = state.iteration + 1;
     // The first bases of a cold start come from the clusters' cores only (InitialClustering).
+    const Observations* fit_on = &train;
+    Observations core_train;
     if (it == 1 && !run->core.empty()) {
-      Observations core_train;
       for (const Observation& s : train.samples) {
         if (run->core[s.vertex]) core_train.samples.push_back(s);
       }
       core_train.Index(train.NumVertices());
-      const Observations& fit_on = core_train.samples.empty() ? train : core_train;
-      SVBRDF_ASSIGN_OR_RETURN(state.materials, FitBases(options.basis_fit, options.Lobe(),
-                                                        num_bases, fit_on, state.normals,
-                                                        state.weights));
-    } else {
-      SVBRDF_ASSIGN_OR_RETURN(state.materials, FitBases(options.basis_fit, options.Lobe(),
-                                                        num_bases, train, state.normals,
-                                                        state.weights));
+      if (!core_train.samples.empty()) fit_on = &core_train;
     }
+    // The bases are fitted to what the photos saw: the weights deblurred, seen through the
+    // photos' footprint (Footprint), the blur the fitted weights carry.
+    Weights sharp;
+    const Weights* basis_weights = &state.weights;
+    Footprint footprint;
+    if (options.basis_footprint && footprint_alpha > 0) {
+      sharp = state.weights;
+      const std::vector<uint8_t> no_holes(sharp.size(), 0);
+      DeblurWeights(neighbours, state.weight_hole.size() == sharp.size() ? state.weight_hole
+                                                                          : no_holes,
+                    footprint_alpha, &sharp);
+      basis_weights = &sharp;
+      footprint = {&neighbours, footprint_alpha};
+    }
+    SVBRDF_ASSIGN_OR_RETURN(state.materials,
+                            FitBases(options.basis_fit, options.Lobe(), num_bases, *fit_on,
+                                     state.normals, *basis_weights, footprint));
     SVBRDF_ASSIGN_OR_RETURN(WeightFitResult w, FitWeights(options.weight_fit, state.materials,
                                                           train, state.normals, state.weights));
     FillWeightHoles(neighbours, w.hole, &w.weights);
@@ -413,8 +424,11 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
                      views.size()));
   }
   common::Mesh mesh = input_mesh;
+  // Metres per pixel of a typical photo at the object (median depth): sets the vertex spacing
+  // and the deblur step.
+  const double metres_per_px = TypicalEdgeLength(mesh, views, 1.0);
   if (options.max_vertices > 0) {
-    double edge = TypicalEdgeLength(mesh, views, options.vertex_footprint_px);
+    double edge = options.vertex_footprint_px * metres_per_px;
     // An equilateral mesh of edge e has 2 / (sqrt(3) e^2) vertices per unit area.
     const double area = common::SurfaceArea(mesh);
     const double budget_edge = std::sqrt(2 * area / (std::sqrt(3.0) * options.max_vertices));
@@ -462,6 +476,11 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
   const std::vector<Eigen::Vector3d> initial =
       mesh.normals.size() == mesh.NumVertices() ? mesh.normals : geometric;
   const auto neighbours = VertexNeighbours(mesh);
+  // The photos' blur on this mesh, alpha from the blur in pixels and the vertex spacing in
+  // pixels (DeblurWeights, Footprint).
+  const double spacing_px = metres_per_px > 0 ? common::MeanEdgeLength(mesh) / metres_per_px : 0;
+  const double deblur_alpha =
+      spacing_px > 0 ? std::min(1.0, 2 * std::pow(options.photo_blur_px / spacing_px, 2)) : 0;
 
   FitRun fit;
   if (start != nullptr) {
@@ -477,35 +496,31 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
     // B is compared between converged fits, not between fits of different speeds); the chosen
     // trial's run goes on as the final fit.
     std::vector<FitRun> trials;
+    size_t chosen = 0;  // the last B that gained bases_min_gain over the one before
     for (int b = 1; b <= options.max_bases; ++b) {
       FitRun trial = ClusteredRun(b, train, geometric, initial);
       SVBRDF_RETURN_IF_ERROR(Continue(options, options.iterations_per_trial,
-                                      options.trial_converged_gain, mesh, neighbours, train, test,
+                                      options.trial_converged_gain, deblur_alpha, mesh, neighbours, train, test,
                                       geometric, progress, cancel, &trial));
       result.bases_trials.emplace_back(b, trial.best.test_rmse);
       trials.push_back(std::move(trial));
-      if (b > 1) {
-        const double previous = trials[b - 2].best.test_rmse;
-        if (trials[b - 1].best.test_rmse > previous * (1 - options.bases_min_gain)) break;
+      if (b > 1 && trials[b - 1].best.test_rmse >
+                       trials[b - 2].best.test_rmse * (1 - options.bases_min_gain)) {
+        break;
       }
+      chosen = b - 1;
     }
-    const bool last_gained = trials.size() == static_cast<size_t>(options.max_bases) &&
-                             (trials.size() == 1 || trials.back().best.test_rmse <=
-                                                        trials[trials.size() - 2].best.test_rmse *
-                                                            (1 - options.bases_min_gain));
-    fit = std::move(trials[last_gained ? trials.size() - 1 : trials.size() - 2]);
+    fit = std::move(trials[chosen]);
   }
   SVBRDF_RETURN_IF_ERROR(Continue(options, options.max_iterations - fit.current.iteration,
-                                  options.converged_gain, mesh, neighbours, train, test, geometric,
+                                  options.converged_gain, deblur_alpha, mesh, neighbours, train, test, geometric,
                                   progress, cancel, &fit));
   if (fit.best.iteration == 0) {
     return absl::InternalError("the svbrdf fit ran no iteration (max_iterations too small?)");
   }
   // The weights were fitted to point lookups of blurred photos: one deconvolution step for that
-  // blur (DeblurWeights), with alpha from the blur in pixels and the vertex spacing in pixels.
-  const double spacing_px = common::MeanEdgeLength(mesh) / TypicalEdgeLength(mesh, views, 1.0);
-  result.deblur_alpha =
-      spacing_px > 0 ? std::min(1.0, 2 * std::pow(options.photo_blur_px / spacing_px, 2)) : 0;
+  // blur (DeblurWeights).
+  result.deblur_alpha = deblur_alpha;
   result.fitted_weights = fit.best.weights;
   DeblurWeights(neighbours, fit.best.weight_hole, result.deblur_alpha, &fit.best.weights);
   // (Refitting the bases to the deblurred weights was tried: lobe_err_rel 0.218 -> 0.233 and

@@ -57,10 +57,18 @@ struct SvbrdfOptions {
   // falls (the outer loop of the method), the last better one is kept. 0 = none.
   int geometry_rounds = 3;
   // Blur of the photos, sigma in pixels (pixel area 1/12 px^2, bilinear lookup 1/6, JPEG 4:2:0
-  // chroma ~1/3 plus its upsampling): the fitted weights get one deconvolution step for it
-  // (DeblurWeights). On `demo` with the true bases and normals it raises the held-out PSNR from
-  // 35.1 to 37.1 dB and lowers albedo_rmse_scaled from 0.028 to 0.024. 0 = off.
-  double photo_blur_px = 0.8;
+  // chroma, which carries most of what tells the materials apart, 1/3 plus its upsampling): the
+  // fitted weights get one deconvolution step for it (DeblurWeights), alpha = 2 sigma^2 / d^2 for
+  // vertices d pixels apart. On `demo` with the true bases and normals the held-out PSNR goes
+  // from 35.2 dB to 36.9 at alpha 0.41 (0.8 px) and 37.25 at 0.6 (~1 px); from the MVS mesh, 0.8
+  // -> 1.0 px gave 33.06 -> 33.19 dB and albedo_rmse_scaled 0.0368 -> 0.0360. 0 = off.
+  double photo_blur_px = 1.0;
+  // Fit the bases through the same blur (Footprint in fit.h): each sample is modelled as its
+  // vertex and its neighbours seen together, with the deblurred weights. With the TRUE weights
+  // and normals on `demo` it helps a lot (held-out PSNR 40.3 -> 45.7 dB, lobe_err_rel 0.137 ->
+  // 0.112, albedo_rmse_scaled 0.016 -> 0.0095 at alpha 0.6); in the joint fit, whose weights are
+  // still 0.06 RMS off, it did not (33.19 -> 33.03 dB, lobe 0.125 -> 0.143), so it is off.
+  bool basis_footprint = false;
   // The fitted lobes end at lobe_theta_max_deg (60 by default, the last bin pinned to 0). Under
   // a co-located flash a diffuse term and a broad lobe explain the same photos; a lobe that must
   // reach 0 lets the samples beyond theta_max fix the albedo. See BasisFitOptions::lobe_ridge.
@@ -97,6 +105,8 @@ struct SvbrdfOptions {
       "rounds of Poisson from the shading normals and refit (kept while held-out RMSE falls)");
     f("photo_blur_px", photo_blur_px,
       "blur of the photos (sigma, pixels) the fitted weights are deblurred for; 0 = off");
+    f("basis_footprint", basis_footprint,
+      "fit the bases through the photos' blur (photo_blur_px) with the deblurred weights");
     f("lobe_bins", lobe_model.num_bins, "entries of each basis' specular table");
     f("lobe_theta_max_deg", lobe_theta_max_deg, "theta_h where the tables end (degrees)");
     f("lobe_ridge", basis_fit.lobe_ridge,
