@@ -1,10 +1,11 @@
 // svbrdf_fit_check: separates what the data allow from what the optimisation finds, on a
 // simulator capture (photos + truth). It collects the observations with the TRUE cameras, mesh
 // and flash, then prints the RMSE of the true model on them (the noise floor: photo noise and
-// 8-bit quantisation), and of three fits: bases with the true weights and normals (also through
-// the photos' footprint, Footprint in fit.h, for alpha 0.25-0.6), weights with the true bases and
-// normals (their error by sample count and against the truth blurred over its neighbours), and
-// the whole stage from its own start.
+// 8-bit quantisation), the per-photo radiometry (observed / true radiance), and three fits:
+// bases with the true weights and normals (also through the photos' footprint, Footprint in
+// fit.h, for alpha 0.25-0.6), weights with the true bases and normals (their error by sample
+// count, by the truth's local variation, and against the truth blurred over its neighbours),
+// and the whole stage from its own start.
 // --ceiling-px P --ceiling-out DIR: the best a per-vertex model can do at the stage's vertex
 // sampling of P pixels: the truth mesh remeshed so, with (a) the true weights point-sampled at
 // its vertices (DIR/sampled) and (b) weights fitted with the true bases and normals
@@ -104,6 +105,22 @@ int main(int argc, char** argv) {
   std::printf("true model RMSE (noise floor): %.5f\n",
               worker::ModelRmse(materials, *obs, normals, weights));
   PrintBases("truth", materials);
+  // Radiometry per photo: the median ratio of observed to true-model radiance (green, where the
+  // prediction is not dark). A photo off by a few percent (exposure, flash) biases its vertices.
+  {
+    std::vector<std::vector<double>> ratios(views.size());
+    for (const worker::Observation& o : obs->samples) {
+      const common::Rgb p = worker::PredictSample(materials, weights[o.vertex], normals[o.vertex], o);
+      if (p[1] > 0.02) ratios[o.photo].push_back(o.radiance[1] / p[1]);
+    }
+    std::printf("observed / true radiance, median per photo:");
+    for (std::vector<double>& r : ratios) {
+      if (r.empty()) continue;
+      std::nth_element(r.begin(), r.begin() + r.size() / 2, r.end());
+      std::printf(" %.3f", r[r.size() / 2]);
+    }
+    std::printf("\n");
+  }
 
   worker::SvbrdfOptions options;
   absl::StatusOr<common::Materials> bases =
@@ -164,6 +181,32 @@ int main(int argc, char** argv) {
     }
   }
 
+  // ... and by how fast the truth varies there (RMS of w - mean_neighbours(w)).
+  {
+    const double edges[] = {0, 0.01, 0.03, 0.06, 0.1, 1e9};
+    for (int e = 0; e + 1 < 6; ++e) {
+      double sum = 0;
+      size_t count = 0;
+      for (size_t v = 0; v < mesh.NumVertices(); ++v) {
+        if (fitted_weights->hole[v] || truth_neighbours[v].empty()) continue;
+        double variation = 0;
+        for (int b = 0; b < num_bases; ++b) {
+          double mean = 0;
+          for (int j : truth_neighbours[v]) mean += weights[j][b];
+          mean /= truth_neighbours[v].size();
+          variation += std::pow(weights[v][b] - mean, 2);
+        }
+        variation = std::sqrt(variation / num_bases);
+        if (variation < edges[e] || variation >= edges[e + 1]) continue;
+        for (int b = 0; b < num_bases; ++b) {
+          sum += std::pow(fitted_weights->weights[v][b] - weights[v][b], 2);
+        }
+        ++count;
+      }
+      std::printf("  truth variation %.2f..%.2f: %zu vertices, weight RMS error %.4f\n", edges[e],
+                  edges[e + 1], count, count ? std::sqrt(sum / (count * num_bases)) : 0.0);
+    }
+  }
   // Is the weight error the photos' blur? Compare the fitted weights with the truth blurred as
   // DeblurWeights models it: (1 - a) w + a mean_neighbours(w).
   for (double alpha : {0.0, 0.25, 0.5, 1.0}) {
