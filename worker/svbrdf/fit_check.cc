@@ -63,6 +63,11 @@ int main(int argc, char** argv) {
   double deblur_alpha = 0.5;
   app.add_option("--deblur-alpha", deblur_alpha,
                  "alpha of DIR/deblurred: 0.25, 0.41, 0.5, 0.6 or 0.75");
+  double lobe_ridge = worker::BasisFitOptions().lobe_ridge;
+  app.add_option("--lobe-ridge", lobe_ridge, "svbrdf.lobe_ridge of the fits");
+  double lobe_theta_max_deg = worker::SvbrdfOptions().lobe_theta_max_deg;
+  app.add_option("--lobe-theta-max-deg", lobe_theta_max_deg,
+                 "svbrdf.lobe_theta_max_deg of the fits");
   CLI11_PARSE(app, argc, argv);
 
   absl::StatusOr<common::NativeModel> truth = common::ReadNativeModel(truth_dir);
@@ -123,6 +128,8 @@ int main(int argc, char** argv) {
   }
 
   worker::SvbrdfOptions options;
+  options.basis_fit.lobe_ridge = lobe_ridge;
+  options.lobe_theta_max_deg = lobe_theta_max_deg;
   absl::StatusOr<common::Materials> bases =
       worker::FitBases(options.basis_fit, options.Lobe(), num_bases, *obs, normals, weights);
   if (!bases.ok()) return Fail(bases.status());
