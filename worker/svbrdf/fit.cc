@@ -1,9 +1,6 @@
 #include "worker/svbrdf/fit.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/combinable.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_reduce.h>
 
 #include <algorithm>
 #include <atomic>
@@ -19,6 +16,10 @@ namespace svbrdf::worker {
 namespace {
 
 constexpr double kPi = std::numbers::pi;
+
+// Sums over vertices run over kChunks fixed chunks, added in chunk order.
+constexpr size_t kChunks = 16;  // FitBases holds one dim x dim matrix per chunk
+size_t ChunkBegin(size_t n, size_t chunk) { return n * chunk / kChunks; }
 
 absl::Status CheckSizes(const Observations& obs, const std::vector<Eigen::Vector3d>& normals,
                         const Weights& weights, int num_bases) {
@@ -74,13 +75,15 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
     Eigen::MatrixXd q;
     Eigen::Matrix<double, Eigen::Dynamic, 3> c;
   };
-  tbb::combinable<Accumulator> partial([&] {
-    return Accumulator{Eigen::MatrixXd::Zero(dim, dim),
-                       Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(dim, 3)};
-  });
+  // Fixed chunks of vertices summed in chunk order: the sums do not depend on how the threads
+  // were scheduled, so two runs on the same input give the same fit (the stopping rule compares
+  // near-equal RMSEs, where rounding differences used to change the number of alternations).
   const size_t nv = observations.NumVertices();
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, nv, 256), [&](const auto& range) {
-    Accumulator& acc = partial.local();
+  std::vector<Accumulator> partial(
+      kChunks, Accumulator{Eigen::MatrixXd::Zero(dim, dim),
+                           Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(dim, 3)});
+  tbb::parallel_for(size_t{0}, kChunks, [&](size_t chunk) {
+    Accumulator& acc = partial[chunk];
     // One design row, dense with a list of its non-zeros (footprint rows touch a few bins of
     // several vertices; duplicates are summed).
     Eigen::VectorXd row = Eigen::VectorXd::Zero(dim);
@@ -92,8 +95,8 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
     };
     // Adds `scale` x the row of a sample with vertex u's normal and weights.
     const auto add_vertex = [&](size_t u, const Observation& s, double scale) {
-      const auto a = common::MakeBrdfAngles(normals[u], s.to_light.cast<double>(),
-                                            s.to_viewer.cast<double>());
+      const auto a =
+          common::MakeBrdfAngles(normals[u], s.to_light.cast<double>(), s.to_viewer.cast<double>());
       if (!a) return false;
       const double spec =
           common::Shadowing(model, *a) * common::FresnelRatio(model, a->cos_d) / (4 * a->cos_o);
@@ -112,7 +115,7 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
       }
       return true;
     };
-    for (size_t v = range.begin(); v < range.end(); ++v) {
+    for (size_t v = ChunkBegin(nv, chunk); v < ChunkBegin(nv, chunk + 1); ++v) {
       const std::vector<int>* around = blurred ? &(*footprint.neighbours)[v] : nullptr;
       const double own = around != nullptr && !around->empty() ? 1 - footprint.alpha : 1.0;
       for (const Observation& s : observations.OfVertex(v)) {
@@ -133,10 +136,10 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
   });
   Accumulator total{Eigen::MatrixXd::Zero(dim, dim),
                     Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(dim, 3)};
-  partial.combine_each([&](const Accumulator& a) {
+  for (const Accumulator& a : partial) {
     total.q += a.q;
     total.c += a.c;
-  });
+  }
   const double mean_diag = std::max(1e-300, total.q.diagonal().mean());
   for (int i = nb; i < dim; ++i) total.q(i, i) += options.lobe_ridge * mean_diag;
   // The lobe ends at 0 in its last bin (T is 0 beyond theta_max): delta_{N-1} is decoupled with
@@ -238,21 +241,24 @@ absl::StatusOr<WeightFitResult> FitWeights(const WeightFitOptions& options,
 double ModelRmse(const common::Materials& materials, const Observations& observations,
                  const std::vector<Eigen::Vector3d>& normals, const Weights& weights) {
   const size_t nv = observations.NumVertices();
-  const auto [sum, count] = tbb::parallel_reduce(
-      tbb::blocked_range<size_t>(0, nv), std::pair<double, size_t>{0.0, 0},
-      [&](const auto& range, std::pair<double, size_t> acc) {
-        for (size_t v = range.begin(); v < range.end(); ++v) {
-          for (const Observation& s : observations.OfVertex(v)) {
-            const common::Rgb p = PredictSample(materials, weights[v], normals[v], s);
-            acc.first += (p - s.radiance.cast<double>().array()).square().sum();
-            acc.second += 3;
-          }
-        }
-        return acc;
-      },
-      [](auto a, auto b) {
-        return std::pair<double, size_t>{a.first + b.first, a.second + b.second};
-      });
+  // Per chunk, summed in order (deterministic, as in FitBases).
+  std::vector<double> sums(kChunks, 0.0);
+  std::vector<size_t> counts(kChunks, 0);
+  tbb::parallel_for(size_t{0}, kChunks, [&](size_t chunk) {
+    for (size_t v = ChunkBegin(nv, chunk); v < ChunkBegin(nv, chunk + 1); ++v) {
+      for (const Observation& s : observations.OfVertex(v)) {
+        const common::Rgb p = PredictSample(materials, weights[v], normals[v], s);
+        sums[chunk] += (p - s.radiance.cast<double>().array()).square().sum();
+        counts[chunk] += 3;
+      }
+    }
+  });
+  double sum = 0;
+  size_t count = 0;
+  for (size_t chunk = 0; chunk < kChunks; ++chunk) {
+    sum += sums[chunk];
+    count += counts[chunk];
+  }
   return count ? std::sqrt(sum / count) : 0.0;
 }
 

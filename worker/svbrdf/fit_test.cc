@@ -1,6 +1,7 @@
 #include "worker/svbrdf/fit.h"
 
 #include <gtest/gtest.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <cmath>
@@ -120,15 +121,15 @@ TEST(FitBasesTest, FootprintUndoesTheBlurOfTheSamples) {
                      .matrix();
   }
   auto plain = FitBases({}, truth.model, 2, s.obs, s.normals, s.weights);
-  auto through = FitBases({}, truth.model, 2, s.obs, s.normals, s.weights,
-                          Footprint{&neighbours, alpha});
+  auto through =
+      FitBases({}, truth.model, 2, s.obs, s.normals, s.weights, Footprint{&neighbours, alpha});
   ASSERT_TRUE(plain.ok() && through.ok());
   for (int b = 0; b < 2; ++b) {
-    std::printf("basis %d: lobe error %.2e with the footprint, %.2e without; albedo %.4f, %.4f "
-                "vs %.4f\n",
-                b, LobeError(*through, truth, b), LobeError(*plain, truth, b),
-                through->bases[b].diffuse[1], plain->bases[b].diffuse[1],
-                truth.bases[b].diffuse[1]);
+    std::printf(
+        "basis %d: lobe error %.2e with the footprint, %.2e without; albedo %.4f, %.4f "
+        "vs %.4f\n",
+        b, LobeError(*through, truth, b), LobeError(*plain, truth, b), through->bases[b].diffuse[1],
+        plain->bases[b].diffuse[1], truth.bases[b].diffuse[1]);
     EXPECT_LT(LobeError(*through, truth, b), 0.02) << "basis " << b;
     for (int c = 0; c < 3; ++c) {
       EXPECT_NEAR(through->bases[b].diffuse[c], truth.bases[b].diffuse[c], 2e-3) << b << " " << c;
@@ -139,9 +140,42 @@ TEST(FitBasesTest, FootprintUndoesTheBlurOfTheSamples) {
             5 * std::abs(through->bases[1].diffuse[0] - truth.bases[1].diffuse[0]));
   // A neighbour list of the wrong size is refused.
   const std::vector<std::vector<int>> short_list(3);
-  EXPECT_FALSE(FitBases({}, truth.model, 2, s.obs, s.normals, s.weights,
-                        Footprint{&short_list, alpha})
-                   .ok());
+  EXPECT_FALSE(
+      FitBases({}, truth.model, 2, s.obs, s.normals, s.weights, Footprint{&short_list, alpha})
+          .ok());
+}
+
+// The sums are over fixed chunks added in order: one thread and four give the same bits.
+TEST(FitBasesTest, SameResultWhateverTheThreadCount) {
+  const common::Materials truth = TruthMaterials();
+  Synthetic s = MakeSynthetic(truth, 12, 3);
+  std::mt19937 rng(7);
+  std::normal_distribution<float> noise(0.f, 0.01f);
+  for (Observation& o : s.obs.samples)
+    o.radiance += Eigen::Vector3f(noise(rng), noise(rng), noise(rng));
+  const auto fit_with = [&](int threads) {
+    tbb::task_arena arena(threads);
+    absl::StatusOr<common::Materials> fit;
+    double rmse = 0;
+    arena.execute([&] {
+      fit = FitBases({}, truth.model, 2, s.obs, s.normals, s.weights);
+      rmse = ModelRmse(truth, s.obs, s.normals, s.weights);
+    });
+    return std::pair{*fit, rmse};
+  };
+  const auto [one, rmse_one] = fit_with(1);
+  // Several times: with a schedule-dependent sum, 1 run in 3 already differed.
+  for (int repeat = 0; repeat < 5; ++repeat) {
+    const auto [four, rmse_four] = fit_with(4);
+    EXPECT_EQ(rmse_one, rmse_four);
+    for (int b = 0; b < 2; ++b) {
+      EXPECT_EQ(one.bases[b].diffuse.matrix(), four.bases[b].diffuse.matrix()) << "basis " << b;
+      for (int k = 0; k < truth.model.num_bins; ++k) {
+        EXPECT_EQ(one.bases[b].specular[k].matrix(), four.bases[b].specular[k].matrix())
+            << "basis " << b << " bin " << k;
+      }
+    }
+  }
 }
 
 TEST(FitWeightsTest, RecoversKnownWeightsAndFlagsHoles) {
@@ -174,7 +208,6 @@ TEST(FitTest, RejectsMismatchedInputs) {
   EXPECT_FALSE(FitBases({}, truth.model, 2, s.obs, s.normals, short_weights).ok());
   EXPECT_FALSE(FitWeights({}, truth, s.obs, s.normals, short_weights).ok());
 }
-
 
 // DeblurWeights against the blur it models: two materials split by the plane z = 0 on a sphere,
 // blurred by w -> (1 - a) w + a mean_neighbours(w); one step with the same a must bring the
