@@ -284,12 +284,13 @@ void DeblurWeights(const std::vector<std::vector<int>>& neighbours,
   if (!(alpha > 0) || weights->empty()) return;
   const size_t nb = (*weights)[0].size();
   const Weights blurred = *weights;
+  const auto is_hole = [&](size_t v) { return !hole.empty() && hole[v]; };
   tbb::parallel_for(size_t{0}, blurred.size(), [&](size_t v) {
-    if (hole[v]) return;
+    if (is_hole(v)) return;
     Eigen::VectorXd mean = Eigen::VectorXd::Zero(nb);
     int count = 0;
     for (int j : neighbours[v]) {
-      if (hole[j]) continue;
+      if (is_hole(j)) continue;
       for (size_t b = 0; b < nb; ++b) mean[b] += blurred[j][b];
       ++count;
     }

@@ -78,7 +78,7 @@ absl::StatusOr<WeightFitResult> FitWeights(const WeightFitOptions& options,
 // on the mesh is close to w -> (1 - alpha) w + alpha mean_neighbours(w). The Van Cittert step
 // w + alpha (w - mean_neighbours(w)), projected back onto the simplex, undoes it to first order.
 // alpha = 2 sigma^2 / d^2 for a blur of sigma pixels and neighbours d pixels apart. Holes (and
-// their neighbours' contributions) are left alone. (Iterating the step, projected Van Cittert,
+// their neighbours' contributions) are left alone; an empty `hole` means none. (Iterating the step, projected Van Cittert,
 // was measured on the demo ceiling: +0.1 dB at alpha 0.41, -0.3 dB at 0.6; one step it is.)
 void DeblurWeights(const std::vector<std::vector<int>>& neighbours,
                    const std::vector<uint8_t>& hole, double alpha, Weights* weights);

@@ -16,6 +16,7 @@
 //
 //   svbrdf_fit_check --truth CAPTURE/truth --photos CAPTURE/photos [--stage]
 //                    [--ceiling-px P --ceiling-out DIR [--deblur-alpha A]]
+//                    [--lobe-ridge R --lobe-theta-max-deg D]
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <filesystem>
@@ -169,63 +170,53 @@ int main(int argc, char** argv) {
       worker::ModelRmse(materials, *obs, normals, fitted_weights->weights),
       std::sqrt(weight_err / (mesh.NumVertices() * num_bases)), fitted_weights->holes);
 
-  // Where the weight error sits: by the vertex's number of samples.
-  {
-    const int edges[] = {0, 4, 8, 12, 16, 24, 1 << 30};
-    for (int e = 0; e + 1 < 7; ++e) {
-      double sum = 0;
-      size_t count = 0;
-      for (size_t v = 0; v < mesh.NumVertices(); ++v) {
-        const int n = static_cast<int>(obs->OfVertex(v).size());
-        if (n < edges[e] || n >= edges[e + 1] || fitted_weights->hole[v]) continue;
-        for (int b = 0; b < num_bases; ++b) {
-          sum += std::pow(fitted_weights->weights[v][b] - weights[v][b], 2);
-        }
-        ++count;
-      }
-      std::printf("  vertices with %d..%d samples: %zu, weight RMS error %.4f\n", edges[e],
-                  edges[e + 1] - 1, count, count ? std::sqrt(sum / (count * num_bases)) : 0.0);
+  // Where the weight error sits. Per vertex (holes excluded): the squared weight error and the
+  // truth's 1-ring mean.
+  std::vector<double> squared_error(mesh.NumVertices(), 0.0);
+  std::vector<std::vector<double>> truth_mean(mesh.NumVertices(),
+                                              std::vector<double>(num_bases, 0.0));
+  const auto counted = [&](size_t v) {
+    return !fitted_weights->hole[v] && !truth_neighbours[v].empty();
+  };
+  for (size_t v = 0; v < mesh.NumVertices(); ++v) {
+    for (int b = 0; b < num_bases; ++b) {
+      squared_error[v] += std::pow(fitted_weights->weights[v][b] - weights[v][b], 2);
+      for (int j : truth_neighbours[v]) truth_mean[v][b] += weights[j][b];
+      if (!truth_neighbours[v].empty()) truth_mean[v][b] /= truth_neighbours[v].size();
     }
   }
-
-  // ... and by how fast the truth varies there (RMS of w - mean_neighbours(w)).
-  {
-    const double edges[] = {0, 0.01, 0.03, 0.06, 0.1, 1e9};
-    for (int e = 0; e + 1 < 6; ++e) {
+  // The weight RMS error over the vertices whose key falls in each [edges[e], edges[e+1]).
+  const auto print_by = [&](const char* what, const std::vector<double>& edges, auto key) {
+    for (size_t e = 0; e + 1 < edges.size(); ++e) {
       double sum = 0;
       size_t count = 0;
       for (size_t v = 0; v < mesh.NumVertices(); ++v) {
-        if (fitted_weights->hole[v] || truth_neighbours[v].empty()) continue;
-        double variation = 0;
-        for (int b = 0; b < num_bases; ++b) {
-          double mean = 0;
-          for (int j : truth_neighbours[v]) mean += weights[j][b];
-          mean /= truth_neighbours[v].size();
-          variation += std::pow(weights[v][b] - mean, 2);
-        }
-        variation = std::sqrt(variation / num_bases);
-        if (variation < edges[e] || variation >= edges[e + 1]) continue;
-        for (int b = 0; b < num_bases; ++b) {
-          sum += std::pow(fitted_weights->weights[v][b] - weights[v][b], 2);
-        }
+        const double k = key(v);
+        if (!counted(v) || k < edges[e] || k >= edges[e + 1]) continue;
+        sum += squared_error[v];
         ++count;
       }
-      std::printf("  truth variation %.2f..%.2f: %zu vertices, weight RMS error %.4f\n", edges[e],
+      std::printf("  %s %g..%g: %zu vertices, weight RMS error %.4f\n", what, edges[e],
                   edges[e + 1], count, count ? std::sqrt(sum / (count * num_bases)) : 0.0);
     }
-  }
+  };
+  print_by("samples", {0, 4, 8, 12, 16, 24, 1e9},
+           [&](size_t v) { return static_cast<double>(obs->OfVertex(v).size()); });
+  // ... and by how fast the truth varies there (RMS of w - mean_neighbours(w)).
+  print_by("truth variation", {0, 0.01, 0.03, 0.06, 0.1, 1e9}, [&](size_t v) {
+    double variation = 0;
+    for (int b = 0; b < num_bases; ++b) variation += std::pow(weights[v][b] - truth_mean[v][b], 2);
+    return std::sqrt(variation / num_bases);
+  });
   // Is the weight error the photos' blur? Compare the fitted weights with the truth blurred as
   // DeblurWeights models it: (1 - a) w + a mean_neighbours(w).
   for (double alpha : {0.0, 0.25, 0.5, 1.0}) {
     double sum = 0;
     size_t count = 0;
     for (size_t v = 0; v < mesh.NumVertices(); ++v) {
-      if (fitted_weights->hole[v] || truth_neighbours[v].empty()) continue;
+      if (!counted(v)) continue;
       for (int b = 0; b < num_bases; ++b) {
-        double mean = 0;
-        for (int j : truth_neighbours[v]) mean += weights[j][b];
-        mean /= truth_neighbours[v].size();
-        const double blurred = (1 - alpha) * weights[v][b] + alpha * mean;
+        const double blurred = (1 - alpha) * weights[v][b] + alpha * truth_mean[v][b];
         sum += std::pow(fitted_weights->weights[v][b] - blurred, 2);
       }
       ++count;

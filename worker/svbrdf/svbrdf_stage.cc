@@ -58,7 +58,7 @@ struct FitState {
   std::vector<Eigen::Vector3d> normals;
   int weight_holes = 0, normal_holes = 0;
   std::vector<uint8_t> weight_hole;  // per vertex: too few samples, weights from neighbours
-  int iteration = 0;  // alternations done (0 = the start)
+  int iteration = 0;                 // alternations done (0 = the start)
   double test_rmse = 1e300;
 };
 
@@ -67,7 +67,7 @@ struct FitRun {
   int num_bases = 0;
   FitState current, best;
   std::vector<SvbrdfIteration> history;
-  bool rose = false;  // the held-out error rose: the run is over, `best` is the result
+  bool rose = false;          // the held-out error rose: the run is over, `best` is the result
   std::vector<uint8_t> core;  // vertices the first bases are fitted on (cold starts only)
 };
 
@@ -86,9 +86,9 @@ FitRun ClusteredRun(int num_bases, const Observations& train,
 // with the lowest held-out RMSE; the run ends as soon as that error rises, or, when
 // `converged_gain` > 0, when a round lowers it by less than that fraction.
 absl::Status Continue(const SvbrdfOptions& options, int iterations, double converged_gain,
-                      double footprint_alpha, const common::Mesh& mesh, const std::vector<std::vector<int>>& neighbours,
-                      const Observations& train, const Observations& test,
-                      const std::vector<Eigen::Vector3d>& geometric,
+                      double footprint_alpha, const common::Mesh& mesh,
+                      const std::vector<std::vector<int>>& neighbours, const Observations& train,
+                      const Observations& test, const std::vector<Eigen::Vector3d>& geometric,
                       const common::Progress& progress, const common::CancelToken& cancel,
                       FitRun* run) {
   const int num_bases = run->num_bases;
@@ -112,11 +112,8 @@ absl::Status Continue(const SvbrdfOptions& options, int iterations, double conve
     const Weights* basis_weights = &state.weights;
     Footprint footprint;
     if (options.basis_footprint && footprint_alpha > 0) {
-      sharp = state.weights;
-      const std::vector<uint8_t> no_holes(sharp.size(), 0);
-      DeblurWeights(neighbours, state.weight_hole.size() == sharp.size() ? state.weight_hole
-                                                                          : no_holes,
-                    footprint_alpha, &sharp);
+      sharp = state.weights;  // weight_hole is empty before the first weight fit: no holes
+      DeblurWeights(neighbours, state.weight_hole, footprint_alpha, &sharp);
       basis_weights = &sharp;
       footprint = {&neighbours, footprint_alpha};
     }
@@ -402,11 +399,12 @@ absl::Status CarryOver(const common::Mesh& from, const Weights& weights,
     const common::SurfaceSample at = closest->Query(to.positions[v]).sample;
     float sum = 0;
     for (size_t b = 0; b < nb; ++b) {
-      (*to_weights)[v][b] = static_cast<float>(
-          std::max(0.0, common::InterpolateValue(from, columns[b], at)));
+      (*to_weights)[v][b] =
+          static_cast<float>(std::max(0.0, common::InterpolateValue(from, columns[b], at)));
       sum += (*to_weights)[v][b];
     }
-    for (size_t b = 0; b < nb; ++b) (*to_weights)[v][b] = sum > 0 ? (*to_weights)[v][b] / sum : 1.f / nb;
+    for (size_t b = 0; b < nb; ++b)
+      (*to_weights)[v][b] = sum > 0 ? (*to_weights)[v][b] / sum : 1.f / nb;
     (*to_normals)[v] = common::InterpolateNormal(from, normals, at);
   });
   return absl::OkStatus();
@@ -500,8 +498,8 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
     for (int b = 1; b <= options.max_bases; ++b) {
       FitRun trial = ClusteredRun(b, train, geometric, initial);
       SVBRDF_RETURN_IF_ERROR(Continue(options, options.iterations_per_trial,
-                                      options.trial_converged_gain, deblur_alpha, mesh, neighbours, train, test,
-                                      geometric, progress, cancel, &trial));
+                                      options.trial_converged_gain, deblur_alpha, mesh, neighbours,
+                                      train, test, geometric, progress, cancel, &trial));
       result.bases_trials.emplace_back(b, trial.best.test_rmse);
       trials.push_back(std::move(trial));
       if (b > 1 && trials[b - 1].best.test_rmse >
@@ -513,8 +511,8 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
     fit = std::move(trials[chosen]);
   }
   SVBRDF_RETURN_IF_ERROR(Continue(options, options.max_iterations - fit.current.iteration,
-                                  options.converged_gain, deblur_alpha, mesh, neighbours, train, test, geometric,
-                                  progress, cancel, &fit));
+                                  options.converged_gain, deblur_alpha, mesh, neighbours, train,
+                                  test, geometric, progress, cancel, &fit));
   if (fit.best.iteration == 0) {
     return absl::InternalError("the svbrdf fit ran no iteration (max_iterations too small?)");
   }

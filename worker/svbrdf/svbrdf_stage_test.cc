@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include "common/shapes/shapes.h"
 #include "tests/synth/synth.h"
@@ -119,13 +120,14 @@ TEST(CarryOverTest, InterpolatesWeightsAndNormalsAtTheClosestPoint) {
     const double expected = 0.5 + 5 * to.positions[v].z();
     worst_weight = std::max(worst_weight, std::abs(carried[v][0] - expected));
     EXPECT_NEAR(carried[v][0] + carried[v][1], 1.f, 1e-5);
-    worst_angle = std::max(worst_angle, std::acos(std::min(
-                                            1.0, carried_normals[v].dot(to.positions[v].normalized()))));
+    worst_angle =
+        std::max(worst_angle,
+                 std::acos(std::min(1.0, carried_normals[v].dot(to.positions[v].normalized()))));
   }
   std::printf("worst weight error %.4f, worst normal angle %.3f deg\n", worst_weight,
-              worst_angle * 180 / 3.14159265358979);
+              worst_angle * 180 / std::numbers::pi);
   EXPECT_LT(worst_weight, 0.01);
-  EXPECT_LT(worst_angle * 180 / 3.14159265358979, 1.0);
+  EXPECT_LT(worst_angle * 180 / std::numbers::pi, 1.0);
 }
 
 }  // namespace
