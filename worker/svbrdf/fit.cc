@@ -37,6 +37,26 @@ absl::Status CheckSizes(const Observations& obs, const std::vector<Eigen::Vector
   return absl::OkStatus();
 }
 
+// A lobe's width: the theta_h (radians) below which half of its mass lies, the mass being
+// the integral of T cos(theta) sin(theta) dtheta (how an NDF is normalised) of the channel-mean
+// table; alpha for GGX, 0.83 alpha for Beckmann. Unlike the half maximum it barely moves when a
+// few samples put a spike into the first bins. 0 for an empty lobe.
+double LobeWidth(const common::BasisBrdf& basis, const common::LobeModel& model) {
+  const int n = model.num_bins;
+  std::vector<double> cumulative(n, 0.0);
+  for (int k = 1; k < n; ++k) {
+    const double t0 = model.BinTheta(k - 1), t1 = model.BinTheta(k), mid = (t0 + t1) / 2;
+    const double value = (basis.specular[k - 1].mean() + basis.specular[k].mean()) / 2;
+    cumulative[k] = cumulative[k - 1] + value * std::cos(mid) * std::sin(mid) * (t1 - t0);
+  }
+  const double half = cumulative[n - 1] / 2;
+  if (!(half > 0)) return 0;
+  int k = 1;
+  while (cumulative[k] < half) ++k;
+  const double t = (half - cumulative[k - 1]) / (cumulative[k] - cumulative[k - 1]);
+  return model.BinTheta(k - 1) + t * (model.BinTheta(k) - model.BinTheta(k - 1));
+}
+
 }  // namespace
 
 absl::Status BasisFitOptions::Check() const {
@@ -44,6 +64,9 @@ absl::Status BasisFitOptions::Check() const {
   if (!(lobe_ridge >= 0)) return absl::InvalidArgumentError("lobe_ridge must be >= 0");
   if (!(lobe_flat_deg >= 0 && lobe_flat_deg < 30)) {
     return absl::InvalidArgumentError("lobe_flat_deg must be in [0, 30)");
+  }
+  if (!(lobe_flat_fraction >= 0 && lobe_flat_fraction < 1)) {
+    return absl::InvalidArgumentError("lobe_flat_fraction must be in [0, 1)");
   }
   return absl::OkStatus();
 }
@@ -140,49 +163,92 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
     total.q += a.q;
     total.c += a.c;
   }
-  const double mean_diag = std::max(1e-300, total.q.diagonal().mean());
-  for (int i = nb; i < dim; ++i) total.q(i, i) += options.lobe_ridge * mean_diag;
+  // Grey: one table per basis shared by the channels, unknowns [rho_0 (B), rho_1, rho_2, T];
+  // the channels' rows are the same, so the joint normal equations are blocks of the per-channel
+  // ones. Else each channel is its own problem over [rho (B), T].
+  const int nrho = options.grey_specular ? 3 * nb : nb, nt = nb * n, dimu = nrho + nt;
+  const int channels = options.grey_specular ? 1 : 3;
+  Eigen::MatrixXd q = Eigen::MatrixXd::Zero(dimu, dimu);
+  Eigen::MatrixXd c = Eigen::MatrixXd::Zero(dimu, channels);
+  if (options.grey_specular) {
+    for (int ch = 0; ch < 3; ++ch) {
+      q.block(ch * nb, ch * nb, nb, nb) = total.q.topLeftCorner(nb, nb);
+      q.block(ch * nb, nrho, nb, nt) = total.q.topRightCorner(nb, nt);
+      q.block(nrho, ch * nb, nt, nb) = total.q.bottomLeftCorner(nt, nb);
+      c.block(ch * nb, 0, nb, 1) = total.c.block(0, ch, nb, 1);
+    }
+    q.bottomRightCorner(nt, nt) = 3 * total.q.bottomRightCorner(nt, nt);
+    c.bottomRows(nt) = total.c.bottomRows(nt).rowwise().sum();
+  } else {
+    q = total.q;
+    c = total.c;
+  }
+  const double mean_diag = std::max(1e-300, q.diagonal().mean());
+  for (int i = nrho; i < dimu; ++i) q(i, i) += options.lobe_ridge * mean_diag;
   // The lobe ends at 0 in its last bin (T is 0 beyond theta_max): delta_{N-1} is decoupled with
   // no right-hand side, so NNLS never frees it and the table reaches 0 continuously.
   // z = M u with u = [rho, delta]: T_k = sum_{j >= k} delta_j (upper-triangular ones per basis).
-  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(dim, dim);
-  for (int b = 0; b < nb; ++b) m(b, b) = 1;
+  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(dimu, dimu);
+  for (int i = 0; i < nrho; ++i) m(i, i) = 1;
   for (int b = 0; b < nb; ++b) {
     for (int k = 0; k < n; ++k) {
-      for (int j = k; j < n; ++j) m(nb + b * n + k, nb + b * n + j) = 1;
+      for (int j = k; j < n; ++j) m(nrho + b * n + k, nrho + b * n + j) = 1;
     }
   }
-  Eigen::MatrixXd qu = m.transpose() * total.q * m;
-  Eigen::Matrix<double, Eigen::Dynamic, 3> cu = m.transpose() * total.c;
-  // Pinned increments: the last one (the lobe ends at 0) and those inside the flat top
-  // (delta_k = T_k - T_{k+1} with theta_{k+1} <= lobe_flat_deg).
-  std::vector<int> pinned = {n - 1};
-  for (int k = 0; k + 1 < n && model.BinTheta(k + 1) <= options.lobe_flat_deg * kPi / 180; ++k) {
-    pinned.push_back(k);
-  }
-  for (int b = 0; b < nb; ++b) {
-    for (int k : pinned) {
-      const int i = nb + b * n + k;
-      qu.row(i).setZero();
-      qu.col(i).setZero();
-      qu(i, i) = mean_diag;
-      cu.row(i).setZero();
-    }
-  }
+  Eigen::MatrixXd qu = m.transpose() * q * m;
+  Eigen::MatrixXd cu = m.transpose() * c;
   qu.diagonal().array() += options.ridge * std::max(1e-300, qu.diagonal().maxCoeff());
 
-  common::Materials materials;
-  materials.model = model;
-  materials.bases.assign(nb, common::BasisBrdf{});
-  for (auto& basis : materials.bases) basis.specular.assign(n, common::Rgb::Zero());
-  for (int ch = 0; ch < 3; ++ch) {
-    SVBRDF_ASSIGN_OR_RETURN(const QpResult r, NonNegativeQp(qu, cu.col(ch)));
-    const Eigen::VectorXd z = m * r.x;
+  // Solves with each basis' table flat below flat_rad[b]: pinned increments are the last one
+  // (the lobe ends at 0) and those inside the flat top (delta_k = T_k - T_{k+1} with
+  // theta_{k+1} <= flat).
+  const auto solve = [&](const std::vector<double>& flat_rad) -> absl::StatusOr<common::Materials> {
+    Eigen::MatrixXd qp = qu;
+    Eigen::MatrixXd cp = cu;
     for (int b = 0; b < nb; ++b) {
-      // Albedo is physically at most 1; a larger fit means the flash scale is off, which the
-      // caller handles (albedo is known up to kappa), so clamp only for the format's contract.
-      materials.bases[b].diffuse[ch] = std::min(1.0, z[b]);
-      for (int k = 0; k < n; ++k) materials.bases[b].specular[k][ch] = z[nb + b * n + k];
+      std::vector<int> pinned = {n - 1};
+      for (int k = 0; k + 1 < n && model.BinTheta(k + 1) <= flat_rad[b]; ++k) pinned.push_back(k);
+      for (int k : pinned) {
+        const int i = nrho + b * n + k;
+        qp.row(i).setZero();
+        qp.col(i).setZero();
+        qp(i, i) = mean_diag;
+        cp.row(i).setZero();
+      }
+    }
+    common::Materials materials;
+    materials.model = model;
+    materials.bases.assign(nb, common::BasisBrdf{});
+    for (auto& basis : materials.bases) basis.specular.assign(n, common::Rgb::Zero());
+    for (int col = 0; col < channels; ++col) {
+      SVBRDF_ASSIGN_OR_RETURN(const QpResult r, NonNegativeQp(qp, cp.col(col)));
+      const Eigen::VectorXd z = m * r.x;
+      for (int ch = 0; ch < 3; ++ch) {
+        if (!options.grey_specular && ch != col) continue;
+        const int rho = options.grey_specular ? ch * nb : 0;
+        for (int b = 0; b < nb; ++b) {
+          // Albedo is physically at most 1; a larger fit means the flash scale is off, which the
+          // caller handles (albedo is known up to kappa), so clamp only for the format's contract.
+          materials.bases[b].diffuse[ch] = std::min(1.0, z[rho + b]);
+          for (int k = 0; k < n; ++k) materials.bases[b].specular[k][ch] = z[nrho + b * n + k];
+        }
+      }
+    }
+    return materials;
+  };
+  const double floor_rad = options.lobe_flat_deg * kPi / 180;
+  std::vector<double> flat_rad(nb, floor_rad);
+  SVBRDF_ASSIGN_OR_RETURN(common::Materials materials, solve(flat_rad));
+  if (options.lobe_flat_fraction > 0) {
+    // Then each table is flat below lobe_flat_fraction of its own width.
+    bool changed = false;
+    for (int b = 0; b < nb; ++b) {
+      const double width = LobeWidth(materials.bases[b], model);
+      flat_rad[b] = std::max(floor_rad, options.lobe_flat_fraction * width);
+      changed = changed || flat_rad[b] > floor_rad;
+    }
+    if (changed) {
+      SVBRDF_ASSIGN_OR_RETURN(materials, solve(flat_rad));
     }
   }
   return materials;

@@ -33,6 +33,14 @@ struct BasisFitOptions {
   // of a shiny neighbour material shows as a spike (0.35 for a true 0.078 on `demo`); physical
   // lobes of roughness >= 0.05 fall by < 25% within 1 degree. Default 1 degree.
   double lobe_flat_deg = 1.0;
+  // And below this fraction of each lobe's own width (the theta_h below which half its mass
+  // lies, measured on a first fit; alpha for GGX): a smooth lobe falls by < 5% there at 0.15,
+  // while a broad weak lobe's first bins pick up its shiny neighbours' highlights. 0 = off.
+  double lobe_flat_fraction = 0.15;
+  // One lobe table per basis for all three channels (the albedo stays RGB): dielectrics
+  // (glazes, paints, plastics) reflect white, and the channels' shared table separates it
+  // better from a coloured albedo. Off for metals and other coloured highlights.
+  bool grey_specular = true;
   absl::Status Check() const;
 };
 

@@ -69,6 +69,8 @@ int main(int argc, char** argv) {
   double lobe_theta_max_deg = worker::SvbrdfOptions().lobe_theta_max_deg;
   app.add_option("--lobe-theta-max-deg", lobe_theta_max_deg,
                  "svbrdf.lobe_theta_max_deg of the fits");
+  bool rgb_specular = false;
+  app.add_flag("--rgb-specular", rgb_specular, "fit a lobe table per channel (grey_specular off)");
   CLI11_PARSE(app, argc, argv);
 
   absl::StatusOr<common::NativeModel> truth = common::ReadNativeModel(truth_dir);
@@ -130,6 +132,7 @@ int main(int argc, char** argv) {
 
   worker::SvbrdfOptions options;
   options.basis_fit.lobe_ridge = lobe_ridge;
+  options.basis_fit.grey_specular = !rgb_specular;
   options.lobe_theta_max_deg = lobe_theta_max_deg;
   absl::StatusOr<common::Materials> bases =
       worker::FitBases(options.basis_fit, options.Lobe(), num_bases, *obs, normals, weights);

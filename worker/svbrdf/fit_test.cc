@@ -145,6 +145,92 @@ TEST(FitBasesTest, FootprintUndoesTheBlurOfTheSamples) {
           .ok());
 }
 
+// Relative error of basis b's lobe up to 60 degrees, all three channels.
+double LobeErrorRgb(const common::Materials& fit, const common::Materials& truth, int b) {
+  double err = 0, norm = 0;
+  for (int k = 0; k < truth.model.num_bins; ++k) {
+    if (truth.model.BinTheta(k) > 60 * M_PI / 180) break;
+    err += (fit.bases[b].specular[k] - truth.bases[b].specular[k]).square().sum();
+    norm += truth.bases[b].specular[k].square().sum();
+  }
+  return std::sqrt(err / norm);
+}
+
+// With noisy samples one table shared by the channels is closer to a white lobe than three
+// tables fitted apart; a coloured highlight (a metal) needs grey_specular off.
+TEST(FitBasesTest, GreySpecularSharesOneTableAcrossTheChannels) {
+  const common::Materials truth = TruthMaterials();
+  Synthetic s = MakeSynthetic(truth, 12, 4);
+  std::mt19937 rng(11);
+  std::normal_distribution<float> noise(0.f, 0.002f);
+  for (Observation& o : s.obs.samples)
+    o.radiance += Eigen::Vector3f(noise(rng), noise(rng), noise(rng));
+  BasisFitOptions grey, rgb;
+  rgb.grey_specular = false;
+  auto fit_grey = FitBases(grey, truth.model, 2, s.obs, s.normals, s.weights);
+  auto fit_rgb = FitBases(rgb, truth.model, 2, s.obs, s.normals, s.weights);
+  ASSERT_TRUE(fit_grey.ok() && fit_rgb.ok());
+  for (int b = 0; b < 2; ++b) {
+    std::printf("basis %d, noisy samples: lobe error %.4f grey, %.4f per channel\n", b,
+                LobeErrorRgb(*fit_grey, truth, b), LobeErrorRgb(*fit_rgb, truth, b));
+    EXPECT_LT(LobeErrorRgb(*fit_grey, truth, b), 0.8 * LobeErrorRgb(*fit_rgb, truth, b));
+    for (const Rgb& t : fit_grey->bases[b].specular) {
+      EXPECT_EQ(t[0], t[1]);
+      EXPECT_EQ(t[0], t[2]);
+    }
+  }
+
+  common::Materials metal = truth;
+  metal.bases[0].specular =
+      common::TabulateLobe(common::AnalyticLobe::kGgx, 0.2, Rgb(0.9, 0.6, 0.3), metal.model);
+  const Synthetic m = MakeSynthetic(metal, 12, 5);
+  auto metal_grey = FitBases(grey, metal.model, 2, m.obs, m.normals, m.weights);
+  auto metal_rgb = FitBases(rgb, metal.model, 2, m.obs, m.normals, m.weights);
+  ASSERT_TRUE(metal_grey.ok() && metal_rgb.ok());
+  std::printf("coloured lobe, exact samples: lobe error %.4f grey, %.4f per channel\n",
+              LobeErrorRgb(*metal_grey, metal, 0), LobeErrorRgb(*metal_rgb, metal, 0));
+  EXPECT_LT(LobeErrorRgb(*metal_rgb, metal, 0), 0.03);
+  EXPECT_GT(LobeErrorRgb(*metal_grey, metal, 0), 0.2);
+}
+
+// A broad weak lobe next to a shiny material: samples of the broad one near theta_h = 0 carry
+// some of the neighbour's highlight. The flat top below a fraction of the lobe's own half width
+// averages them with the samples around; a sharp lobe's flat top stays narrow and its peak is
+// still recovered.
+TEST(FitBasesTest, FlatTopScalesWithTheLobesOwnWidth) {
+  common::Materials truth = TruthMaterials();
+  truth.bases[0].specular =
+      common::TabulateLobe(common::AnalyticLobe::kGgx, 0.1, Rgb::Constant(0.06), truth.model);
+  Synthetic s = MakeSynthetic(truth, 24, 6);
+  for (Observation& o : s.obs.samples) {
+    const auto a = common::MakeBrdfAngles(s.normals[o.vertex], o.to_light.cast<double>(),
+                                          o.to_viewer.cast<double>());
+    // Basis 1 (Beckmann 0.4, peak ~0.06) picks up 0.01 of a neighbour's highlight within 2 deg.
+    if (a && a->theta_h < 2 * M_PI / 180 && s.weights[o.vertex][1] > 0.9f) {
+      o.radiance += Eigen::Vector3f::Constant(0.01f);
+    }
+  }
+  BasisFitOptions scaled, fixed;
+  fixed.lobe_flat_fraction = 0;
+  auto fit_scaled = FitBases(scaled, truth.model, 2, s.obs, s.normals, s.weights);
+  auto fit_fixed = FitBases(fixed, truth.model, 2, s.obs, s.normals, s.weights);
+  ASSERT_TRUE(fit_scaled.ok() && fit_fixed.ok());
+  const auto peak_error = [&](const common::Materials& fit, int b) {
+    return std::abs(fit.bases[b].specular[0][1] / truth.bases[b].specular[0][1] - 1);
+  };
+  std::printf("broad lobe's peak: %.3f off with the scaled flat top, %.3f with 1 deg only\n",
+              peak_error(*fit_scaled, 1), peak_error(*fit_fixed, 1));
+  std::printf("sharp lobe: error %.4f (peak %.3f off) scaled, %.4f fixed\n",
+              LobeErrorRgb(*fit_scaled, truth, 0), peak_error(*fit_scaled, 0),
+              LobeErrorRgb(*fit_fixed, truth, 0));
+  EXPECT_LT(peak_error(*fit_scaled, 1), 0.5 * peak_error(*fit_fixed, 1));
+  EXPECT_LT(LobeErrorRgb(*fit_scaled, truth, 0), 0.05);
+  EXPECT_LT(peak_error(*fit_scaled, 0), 0.05);
+  BasisFitOptions bad;
+  bad.lobe_flat_fraction = 1;
+  EXPECT_FALSE(FitBases(bad, truth.model, 2, s.obs, s.normals, s.weights).ok());
+}
+
 // The sums are over fixed chunks added in order: one thread and four give the same bits.
 TEST(FitBasesTest, SameResultWhateverTheThreadCount) {
   const common::Materials truth = TruthMaterials();

@@ -112,6 +112,10 @@ struct SvbrdfOptions {
     f("lobe_ridge", basis_fit.lobe_ridge,
       "preference for less lobe energy among equally good fits (diffuse/specular ambiguity)");
     f("lobe_flat_deg", basis_fit.lobe_flat_deg, "the lobe tables are flat below this theta_h");
+    f("lobe_flat_fraction", basis_fit.lobe_flat_fraction,
+      "each lobe table is also flat below this fraction of its half width");
+    f("grey_specular", basis_fit.grey_specular,
+      "one lobe table per basis for all channels (dielectrics); false for coloured highlights");
     f("min_cos", observations.min_cos, "samples more grazing than this cosine are dropped");
     f("saturation", observations.saturation, "linear value at which a sample is saturated");
     f("normal_geometric_weight", normal_fit.geometric_weight,
