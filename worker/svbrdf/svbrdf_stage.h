@@ -67,7 +67,8 @@ struct SvbrdfOptions {
   // vertex and its neighbours seen together, with the deblurred weights. With the TRUE weights
   // and normals on `demo` it helps a lot (held-out PSNR 40.3 -> 45.7 dB, lobe_err_rel 0.137 ->
   // 0.112, albedo_rmse_scaled 0.016 -> 0.0095 at alpha 0.6); in the joint fit, whose weights are
-  // still 0.06 RMS off, it did not (33.19 -> 33.03 dB, lobe 0.125 -> 0.143), so it is off.
+  // still 0.06 RMS off, it does not (deterministic runs with grey lobes: 33.08 -> 32.97 dB,
+  // lobe_err_rel 0.113 -> 0.153), so it is off.
   bool basis_footprint = false;
   // The fitted lobes end at lobe_theta_max_deg (60 by default, the last bin pinned to 0). Under
   // a co-located flash a diffuse term and a broad lobe explain the same photos; a lobe that must
