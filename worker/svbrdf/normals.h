@@ -18,7 +18,11 @@ namespace svbrdf::worker {
 struct NormalFitOptions {
   // Regulariser weights, relative to the vertex's data term (sum of squared samples), per unit
   // squared normal difference: toward the geometric normal, and toward the mean of neighbours.
-  double geometric_weight = 0.02;
+  // The geometric normal is the Poisson surface of the previous round's shading normals, so a
+  // firm pull keeps the two consistent. svbrdf stage on `demo` from one MVS mesh, geometric
+  // weight 0.005 / 0.02 / 0.05 / 0.1 / 0.2: held-out 32.70 / 33.10 / 33.38 / 33.47 / 33.43 dB,
+  // normal error 2.84 / 2.72 / 2.59 / 2.40 / 2.18 deg. Smoothness 0.005 / 0.05 at 0.1: the same.
+  double geometric_weight = 0.1;
   double smoothness_weight = 0.02;
   int iterations = 8;             // Gauss-Newton steps per vertex
   int min_samples = 3;            // fewer: the normal stays as it was (a coverage hole)
