@@ -1,8 +1,8 @@
 // The two linear steps of the alternating optimisation (Nam et al. 2018, section 4):
-//  - FitBases: the B basis BRDFs with weights and normals fixed. Per colour channel one
-//    non-negative least-squares problem over the albedos rho_b and the increments delta of each
-//    lobe table (T_k = sum_{j >= k} delta_j), which makes every table non-negative and
-//    non-increasing by construction.
+//  - FitBases: the B basis BRDFs with weights and normals fixed. One non-negative least-squares
+//    problem over the RGB albedos rho_b and the increments delta of each (grey) lobe table
+//    (T_k = sum_{j >= k} delta_j), which makes every table non-negative and non-increasing by
+//    construction; or one per colour channel when the lobes may be coloured.
 //  - FitWeights: per vertex, least squares on the simplex (w >= 0, sum w = 1) with bases fixed.
 #pragma once
 
