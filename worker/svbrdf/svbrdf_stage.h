@@ -114,7 +114,7 @@ struct SvbrdfOptions {
       "preference for less lobe energy among equally good fits (diffuse/specular ambiguity)");
     f("lobe_flat_deg", basis_fit.lobe_flat_deg, "the lobe tables are flat below this theta_h");
     f("lobe_flat_fraction", basis_fit.lobe_flat_fraction,
-      "each lobe table is also flat below this fraction of its half width");
+      "each lobe table is also flat below this fraction of its width (theta_h holding half its mass)");
     f("grey_specular", basis_fit.grey_specular,
       "one lobe table per basis for all channels (dielectrics); false for coloured highlights");
     f("min_cos", observations.min_cos, "samples more grazing than this cosine are dropped");
