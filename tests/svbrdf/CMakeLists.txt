@@ -19,9 +19,8 @@ set_tests_properties(svbrdf_small_given PROPERTIES LABELS "integration" TIMEOUT 
 # 0.034-0.035, normals 2.9-3.3 deg, lobe_err_rel 0.067-0.076 (0.18 before the grey lobes and
 # the width-scaled flat top); geo_mean_dist_rel 0.0041-0.0043 (initial MVS mesh) ->
 # 0.0019-0.0025 after 3 geometry rounds (required: <= 0.75 x the initial, issue 4's 25%).
-# Figures are lower than `given`
-# because the MVS mesh is smoother than the truth (normals ~3 deg off before the fit) and SfM's
-# cameras are off by ~0.002 of the object's size, about 0.3 px.
+# Figures are lower than `given` because the MVS mesh is smoother than the truth (normals ~3 deg
+# off before the fit) and SfM's cameras are off by ~0.002 of the object's size, about 0.3 px.
 add_test(NAME svbrdf_small_full
          COMMAND ${_dir}/svbrdf_small.sh ${_tools} ${_work}/svbrdf_small_full full 30 28.5 0.045 4 0.15)
 set_tests_properties(svbrdf_small_full PROPERTIES LABELS "integration;slow" TIMEOUT 1800)
