@@ -168,9 +168,10 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
   // ones. Else each channel is its own problem over [rho (B), T].
   const int nrho = options.grey_specular ? 3 * nb : nb, nt = nb * n, dimu = nrho + nt;
   const int channels = options.grey_specular ? 1 : 3;
-  Eigen::MatrixXd q = Eigen::MatrixXd::Zero(dimu, dimu);
-  Eigen::MatrixXd c = Eigen::MatrixXd::Zero(dimu, channels);
+  Eigen::MatrixXd q, c;
   if (options.grey_specular) {
+    q = Eigen::MatrixXd::Zero(dimu, dimu);
+    c = Eigen::MatrixXd::Zero(dimu, 1);
     for (int ch = 0; ch < 3; ++ch) {
       q.block(ch * nb, ch * nb, nb, nb) = total.q.topLeftCorner(nb, nb);
       q.block(ch * nb, nrho, nb, nt) = total.q.topRightCorner(nb, nt);

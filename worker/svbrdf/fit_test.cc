@@ -68,6 +68,30 @@ Synthetic MakeSynthetic(const common::Materials& truth, int views, unsigned seed
   return s;
 }
 
+constexpr int kAllChannels = -1;
+
+// Relative error of basis b's lobe up to 60 degrees, in one channel or all three.
+double LobeError(const common::Materials& fit, const common::Materials& truth, int b, int channel) {
+  double err = 0, norm = 0;
+  for (int k = 0; k < truth.model.num_bins; ++k) {
+    if (truth.model.BinTheta(k) > 60 * M_PI / 180) break;
+    for (int c = 0; c < 3; ++c) {
+      if (channel != kAllChannels && c != channel) continue;
+      err += std::pow(fit.bases[b].specular[k][c] - truth.bases[b].specular[k][c], 2);
+      norm += std::pow(truth.bases[b].specular[k][c], 2);
+    }
+  }
+  return std::sqrt(err / norm);
+}
+
+// Adds Gaussian noise of `sigma` to every sample's radiance.
+void AddNoise(float sigma, unsigned seed, Synthetic* s) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> noise(0.f, sigma);
+  for (Observation& o : s->obs.samples)
+    o.radiance += Eigen::Vector3f(noise(rng), noise(rng), noise(rng));
+}
+
 TEST(FitBasesTest, RecoversKnownBasesFromExactSamples) {
   const common::Materials truth = TruthMaterials();
   const Synthetic s = MakeSynthetic(truth, 12, 1);
@@ -79,28 +103,12 @@ TEST(FitBasesTest, RecoversKnownBasesFromExactSamples) {
     for (int c = 0; c < 3; ++c) {
       EXPECT_NEAR(fit->bases[b].diffuse[c], truth.bases[b].diffuse[c], 2e-3) << b << " " << c;
     }
-    double err = 0, norm = 0;
-    for (int k = 0; k < truth.model.num_bins; ++k) {
-      if (truth.model.BinTheta(k) > 60 * M_PI / 180) break;
-      err += std::pow(fit->bases[b].specular[k][1] - truth.bases[b].specular[k][1], 2);
-      norm += std::pow(truth.bases[b].specular[k][1], 2);
-    }
-    std::printf("basis %d: lobe error %.2e relative, albedo %.4f vs %.4f\n", b,
-                std::sqrt(err / norm), fit->bases[b].diffuse[1], truth.bases[b].diffuse[1]);
-    EXPECT_LT(std::sqrt(err / norm), 0.02) << "basis " << b;
+    const double lobe_error = LobeError(*fit, truth, b, 1);
+    std::printf("basis %d: lobe error %.2e relative, albedo %.4f vs %.4f\n", b, lobe_error,
+                fit->bases[b].diffuse[1], truth.bases[b].diffuse[1]);
+    EXPECT_LT(lobe_error, 0.02) << "basis " << b;
   }
   EXPECT_LT(ModelRmse(*fit, s.obs, s.normals, s.weights), 1e-3);
-}
-
-// Relative error of basis b's green lobe up to 60 degrees.
-double LobeError(const common::Materials& fit, const common::Materials& truth, int b) {
-  double err = 0, norm = 0;
-  for (int k = 0; k < truth.model.num_bins; ++k) {
-    if (truth.model.BinTheta(k) > 60 * M_PI / 180) break;
-    err += std::pow(fit.bases[b].specular[k][1] - truth.bases[b].specular[k][1], 2);
-    norm += std::pow(truth.bases[b].specular[k][1], 2);
-  }
-  return std::sqrt(err / norm);
 }
 
 // Samples made through the footprint blur (each one (1 - a) x its vertex's prediction + a x the
@@ -128,9 +136,9 @@ TEST(FitBasesTest, FootprintUndoesTheBlurOfTheSamples) {
     std::printf(
         "basis %d: lobe error %.2e with the footprint, %.2e without; albedo %.4f, %.4f "
         "vs %.4f\n",
-        b, LobeError(*through, truth, b), LobeError(*plain, truth, b), through->bases[b].diffuse[1],
-        plain->bases[b].diffuse[1], truth.bases[b].diffuse[1]);
-    EXPECT_LT(LobeError(*through, truth, b), 0.02) << "basis " << b;
+        b, LobeError(*through, truth, b, 1), LobeError(*plain, truth, b, 1),
+        through->bases[b].diffuse[1], plain->bases[b].diffuse[1], truth.bases[b].diffuse[1]);
+    EXPECT_LT(LobeError(*through, truth, b, 1), 0.02) << "basis " << b;
     for (int c = 0; c < 3; ++c) {
       EXPECT_NEAR(through->bases[b].diffuse[c], truth.bases[b].diffuse[c], 2e-3) << b << " " << c;
     }
@@ -145,26 +153,12 @@ TEST(FitBasesTest, FootprintUndoesTheBlurOfTheSamples) {
           .ok());
 }
 
-// Relative error of basis b's lobe up to 60 degrees, all three channels.
-double LobeErrorRgb(const common::Materials& fit, const common::Materials& truth, int b) {
-  double err = 0, norm = 0;
-  for (int k = 0; k < truth.model.num_bins; ++k) {
-    if (truth.model.BinTheta(k) > 60 * M_PI / 180) break;
-    err += (fit.bases[b].specular[k] - truth.bases[b].specular[k]).square().sum();
-    norm += truth.bases[b].specular[k].square().sum();
-  }
-  return std::sqrt(err / norm);
-}
-
 // With noisy samples one table shared by the channels is closer to a white lobe than three
 // tables fitted apart; a coloured highlight (a metal) needs grey_specular off.
 TEST(FitBasesTest, GreySpecularSharesOneTableAcrossTheChannels) {
   const common::Materials truth = TruthMaterials();
   Synthetic s = MakeSynthetic(truth, 12, 4);
-  std::mt19937 rng(11);
-  std::normal_distribution<float> noise(0.f, 0.002f);
-  for (Observation& o : s.obs.samples)
-    o.radiance += Eigen::Vector3f(noise(rng), noise(rng), noise(rng));
+  AddNoise(0.002f, 11, &s);
   BasisFitOptions grey, rgb;
   rgb.grey_specular = false;
   auto fit_grey = FitBases(grey, truth.model, 2, s.obs, s.normals, s.weights);
@@ -172,8 +166,10 @@ TEST(FitBasesTest, GreySpecularSharesOneTableAcrossTheChannels) {
   ASSERT_TRUE(fit_grey.ok() && fit_rgb.ok());
   for (int b = 0; b < 2; ++b) {
     std::printf("basis %d, noisy samples: lobe error %.4f grey, %.4f per channel\n", b,
-                LobeErrorRgb(*fit_grey, truth, b), LobeErrorRgb(*fit_rgb, truth, b));
-    EXPECT_LT(LobeErrorRgb(*fit_grey, truth, b), 0.8 * LobeErrorRgb(*fit_rgb, truth, b));
+                LobeError(*fit_grey, truth, b, kAllChannels),
+                LobeError(*fit_rgb, truth, b, kAllChannels));
+    EXPECT_LT(LobeError(*fit_grey, truth, b, kAllChannels),
+              0.8 * LobeError(*fit_rgb, truth, b, kAllChannels));
     for (const Rgb& t : fit_grey->bases[b].specular) {
       EXPECT_EQ(t[0], t[1]);
       EXPECT_EQ(t[0], t[2]);
@@ -188,9 +184,10 @@ TEST(FitBasesTest, GreySpecularSharesOneTableAcrossTheChannels) {
   auto metal_rgb = FitBases(rgb, metal.model, 2, m.obs, m.normals, m.weights);
   ASSERT_TRUE(metal_grey.ok() && metal_rgb.ok());
   std::printf("coloured lobe, exact samples: lobe error %.4f grey, %.4f per channel\n",
-              LobeErrorRgb(*metal_grey, metal, 0), LobeErrorRgb(*metal_rgb, metal, 0));
-  EXPECT_LT(LobeErrorRgb(*metal_rgb, metal, 0), 0.03);
-  EXPECT_GT(LobeErrorRgb(*metal_grey, metal, 0), 0.2);
+              LobeError(*metal_grey, metal, 0, kAllChannels),
+              LobeError(*metal_rgb, metal, 0, kAllChannels));
+  EXPECT_LT(LobeError(*metal_rgb, metal, 0, kAllChannels), 0.03);
+  EXPECT_GT(LobeError(*metal_grey, metal, 0, kAllChannels), 0.2);
 }
 
 // A broad weak lobe next to a shiny material: samples of the broad one near theta_h = 0 carry
@@ -221,10 +218,10 @@ TEST(FitBasesTest, FlatTopScalesWithTheLobesOwnWidth) {
   std::printf("broad lobe's peak: %.3f off with the scaled flat top, %.3f with 1 deg only\n",
               peak_error(*fit_scaled, 1), peak_error(*fit_fixed, 1));
   std::printf("sharp lobe: error %.4f (peak %.3f off) scaled, %.4f fixed\n",
-              LobeErrorRgb(*fit_scaled, truth, 0), peak_error(*fit_scaled, 0),
-              LobeErrorRgb(*fit_fixed, truth, 0));
+              LobeError(*fit_scaled, truth, 0, kAllChannels), peak_error(*fit_scaled, 0),
+              LobeError(*fit_fixed, truth, 0, kAllChannels));
   EXPECT_LT(peak_error(*fit_scaled, 1), 0.5 * peak_error(*fit_fixed, 1));
-  EXPECT_LT(LobeErrorRgb(*fit_scaled, truth, 0), 0.05);
+  EXPECT_LT(LobeError(*fit_scaled, truth, 0, kAllChannels), 0.05);
   EXPECT_LT(peak_error(*fit_scaled, 0), 0.05);
   BasisFitOptions bad;
   bad.lobe_flat_fraction = 1;
@@ -235,10 +232,7 @@ TEST(FitBasesTest, FlatTopScalesWithTheLobesOwnWidth) {
 TEST(FitBasesTest, SameResultWhateverTheThreadCount) {
   const common::Materials truth = TruthMaterials();
   Synthetic s = MakeSynthetic(truth, 12, 3);
-  std::mt19937 rng(7);
-  std::normal_distribution<float> noise(0.f, 0.01f);
-  for (Observation& o : s.obs.samples)
-    o.radiance += Eigen::Vector3f(noise(rng), noise(rng), noise(rng));
+  AddNoise(0.01f, 7, &s);
   const auto fit_with = [&](int threads) {
     tbb::task_arena arena(threads);
     absl::StatusOr<common::Materials> fit;
