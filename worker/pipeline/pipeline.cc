@@ -246,8 +246,9 @@ class Driver {
       flash = *given;
     } else {
       report_.warnings.push_back(
-          "no flash calibration (--flash): the flash is taken at the lens with unit intensity, "
-          "so albedos are known up to one RGB scale (the flash's intensity)");
+          "no flash calibration (--flash): the flash starts at the lens with unit intensity "
+          "(svbrdf.calibrate_flash then finds its offset), so albedos are known up to one RGB "
+          "scale (the flash's intensity)");
     }
     absl::StatusOr<SvbrdfResult> fit =
         RunSvbrdf(options_.svbrdf, mesh_, views, flash, load, progress_, cancel_);
@@ -257,7 +258,10 @@ class Driver {
     std::vector<std::map<std::string, double>> rounds = {
         {{"round", 0.0},
          {"vertices", static_cast<double>(fit->mesh.NumVertices())},
-         {"test_rmse", BestTestRmse(*fit)}}};
+         {"test_rmse", BestTestRmse(*fit)},
+         {"offset_median_px", fit->offsets.median_abs_px},
+         {"flash_x", fit->flash.position_in_cam.x()},
+         {"flash_y", fit->flash.position_in_cam.y()}}};
     std::vector<std::map<std::string, double>> iterations;
     const auto add_iterations = [&](const SvbrdfResult& f, int round) {
       for (const SvbrdfIteration& it : f.history) {
@@ -271,7 +275,7 @@ class Driver {
     add_iterations(*fit, 0);
     const std::vector<std::pair<int, double>> bases_trials = fit->bases_trials;
     for (int round = 1; round <= options_.svbrdf.geometry_rounds; ++round) {
-      absl::StatusOr<SvbrdfResult> refined = RefineGeometry(*fit, round, views, flash, load);
+      absl::StatusOr<SvbrdfResult> refined = RefineGeometry(*fit, round, views, fit->flash, load);
       if (!refined.ok()) {
         if (refined.status().code() == absl::StatusCode::kCancelled) return refined.status();
         report_.warnings.push_back(
@@ -283,6 +287,9 @@ class Driver {
       rounds.push_back({{"round", static_cast<double>(round)},
                         {"vertices", static_cast<double>(refined->mesh.NumVertices())},
                         {"test_rmse", BestTestRmse(*refined)},
+                        {"offset_median_px", refined->offsets.median_abs_px},
+                        {"flash_x", refined->flash.position_in_cam.x()},
+                        {"flash_y", refined->flash.position_in_cam.y()},
                         {"kept", better ? 1.0 : 0.0}});
       add_iterations(*refined, round);
       if (!better) break;
@@ -301,7 +308,7 @@ class Driver {
     result.mesh = std::move(mesh);
     result.materials = fit->materials;
     result.cameras = sfm_.model;
-    result.flash = flash;
+    result.flash = fit->flash;  // calibrated (SvbrdfOptions::calibrate_flash) unless off
     result.flash->intensity *= fit->radiance_scale;  // renders the result as the photos look
     const fs::path result_dir = out_ / "result";
     SVBRDF_RETURN_IF_ERROR(common::Annotate(common::WriteNativeModel(result_dir.string(), result),
@@ -325,6 +332,13 @@ class Driver {
     stage.figures["normal_holes"] = fit->normal_holes;
     stage.figures["radiance_scale"] = fit->radiance_scale;
     stage.figures["deblur_alpha"] = fit->deblur_alpha;
+    stage.figures["flash_calibrated"] = fit->flash_calibrated ? 1 : 0;
+    stage.figures["flash_x"] = fit->flash.position_in_cam.x();  // model units, camera frame
+    stage.figures["flash_y"] = fit->flash.position_in_cam.y();
+    if (fit->flash_calibrated) {
+      stage.figures["flash_train_rmse_before"] = fit->flash_rmse_before;
+      stage.figures["flash_train_rmse_after"] = fit->flash_rmse_after;
+    }
     stage.figures["visibility_rays"] = static_cast<double>(fit->occlusion_rays);
     stage.figures["visibility_seconds"] = fit->occlusion_seconds;
     if (fit->occlusion_seconds > 0) {
@@ -333,8 +347,8 @@ class Driver {
     stage.figures["coverage_min_theta_h_deg_median"] = fit->coverage_min_theta_h_deg;
     stage.figures["coverage_max_theta_h_deg_median"] = fit->coverage_max_theta_h_deg;
     stage.figures["coverage_near_peak_fraction"] = fit->coverage_near_peak_fraction;
-    stage.figures["geometry_rounds_kept"] = static_cast<double>(
-        std::count_if(rounds.begin(), rounds.end(), [](const auto& r) {
+    stage.figures["geometry_rounds_kept"] =
+        static_cast<double>(std::count_if(rounds.begin(), rounds.end(), [](const auto& r) {
           return r.count("kept") && r.at("kept") > 0;
         }));
     stage.tables["iterations"] = iterations;
@@ -364,7 +378,10 @@ class Driver {
                                               const common::Flash& flash, const PhotoLoader& load) {
     std::vector<FusedPoint> points(fit.mesh.NumVertices());
     for (size_t v = 0; v < points.size(); ++v) {
-      points[v].position = fit.mesh.positions[v].cast<float>();
+      // Moved to where the photos agree (SvbrdfOptions::offsets), when measured.
+      points[v].position =
+          (fit.refined_positions.empty() ? fit.mesh.positions[v] : fit.refined_positions[v])
+              .cast<float>();
       points[v].normal = fit.normals[v].cast<float>();
       points[v].rgb = {128, 128, 128};
     }

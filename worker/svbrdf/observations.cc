@@ -51,7 +51,6 @@ absl::StatusOr<Observations> CollectObservations(
   std::vector<common::Ray> rays(2 * nv);
   std::vector<uint8_t> occluded(2 * nv);
   std::vector<uint8_t> candidate(nv);
-  std::vector<Eigen::Vector2d> pixels(nv);
   for (size_t k = 0; k < views.size(); ++k) {
     SVBRDF_RETURN_IF_ERROR(cancel.Check("observations"));
     const PhotoView& view = views[k];
@@ -84,7 +83,6 @@ absl::StatusOr<Observations> CollectObservations(
         return;
       }
       candidate[v] = 1;
-      pixels[v] = px;
       const Eigen::Vector3d origin = p + eps * normals[v];
       for (int t = 0; t < 2; ++t) {
         const Eigen::Vector3d target = t == 0 ? eye : light.position_in_world;
@@ -99,32 +97,23 @@ absl::StatusOr<Observations> CollectObservations(
     scene->OccludedBatch(rays, occluded);
     out.occlusion_seconds +=
         std::chrono::duration<double>(std::chrono::steady_clock::now() - traced).count();
-    out.occlusion_rays += 2 * static_cast<size_t>(std::count(candidate.begin(), candidate.end(), 1));
+    out.occlusion_rays +=
+        2 * static_cast<size_t>(std::count(candidate.begin(), candidate.end(), 1));
     // Pass 2: sample the photo where the vertex is seen and lit.
     std::mutex mutex;
     tbb::parallel_for(tbb::blocked_range<size_t>(0, nv, 4096), [&](const auto& range) {
       std::vector<Observation> local;
       for (size_t v = range.begin(); v < range.end(); ++v) {
         if (!candidate[v] || occluded[2 * v] || occluded[2 * v + 1]) continue;
-        float rgb[3];
-        if (!common::SampleBilinear(image, pixels[v].x(), pixels[v].y(), rgb)) continue;
-        if (std::max({rgb[0], rgb[1], rgb[2]}) >= options.saturation) continue;
         const Eigen::Vector3d& p = mesh.positions[v];
-        const Eigen::Vector3d to_light_vec = light.position_in_world - p;
-        const double r2 = to_light_vec.squaredNorm();
-        double falloff = 1;
-        if (light.axis_in_world && light.falloff_exponent > 0) {
-          falloff = std::pow(std::max(0.0, light.axis_in_world->dot(-to_light_vec.normalized())),
-                             light.falloff_exponent);
-        }
-        if (falloff <= 1e-6) continue;
+        const std::optional<Eigen::Vector3f> radiance =
+            NormalisedRadiance(options, image, view, light, p);
+        if (!radiance) continue;
         Observation s;
         s.vertex = static_cast<uint32_t>(v);
         s.photo = static_cast<uint32_t>(k);
-        for (int c = 0; c < 3; ++c) {
-          s.radiance[c] = static_cast<float>(rgb[c] * r2 /
-                                             (view.exposure_scale * light.intensity[c] * falloff));
-        }
+        s.radiance = *radiance;
+        const Eigen::Vector3d to_light_vec = light.position_in_world - p;
         s.to_light = to_light_vec.normalized().cast<float>();
         s.to_viewer = (eye - p).normalized().cast<float>();
         local.push_back(s);
@@ -140,6 +129,71 @@ absl::StatusOr<Observations> CollectObservations(
                      return a.vertex != b.vertex ? a.vertex < b.vertex : a.photo < b.photo;
                    });
   out.Index(nv);
+  return out;
+}
+
+namespace {
+
+// r^2 / (intensity * falloff) per channel, of L' = I * r^2 / (s_k * intensity * falloff); nullopt
+// outside the beam.
+std::optional<Eigen::Array3d> RadianceFactor(const common::PointLight& light,
+                                             const Eigen::Vector3d& p) {
+  const Eigen::Vector3d to_light = light.position_in_world - p;
+  double falloff = 1;
+  if (light.axis_in_world && light.falloff_exponent > 0) {
+    falloff = std::pow(std::max(0.0, light.axis_in_world->dot(-to_light.normalized())),
+                       light.falloff_exponent);
+  }
+  if (falloff <= 1e-6) return std::nullopt;
+  return to_light.squaredNorm() / (light.intensity * falloff);
+}
+
+}  // namespace
+
+std::optional<Eigen::Vector3f> NormalisedRadiance(const ObservationOptions& options,
+                                                  const common::FloatImage& image,
+                                                  const PhotoView& view,
+                                                  const common::PointLight& light,
+                                                  const Eigen::Vector3d& p) {
+  const Eigen::Vector3d in_cam = view.cam_from_world * p;
+  if (in_cam.z() <= 0) return std::nullopt;
+  const Eigen::Vector2d px = view.camera.ImageFromCam(in_cam);
+  const int b = options.border_px;
+  if (!(px.x() >= b && px.y() >= b && px.x() <= image.width - b && px.y() <= image.height - b)) {
+    return std::nullopt;
+  }
+  float rgb[3];
+  if (!common::SampleBilinear(image, px.x(), px.y(), rgb)) return std::nullopt;
+  if (std::max({rgb[0], rgb[1], rgb[2]}) >= options.saturation) return std::nullopt;
+  const std::optional<Eigen::Array3d> factor = RadianceFactor(light, p);
+  if (!factor) return std::nullopt;
+  Eigen::Vector3f radiance;
+  for (int c = 0; c < 3; ++c) {
+    radiance[c] = static_cast<float>(rgb[c] * (*factor)[c] / view.exposure_scale);
+  }
+  return radiance;
+}
+
+Observations WithFlash(const Observations& observations, const common::Mesh& mesh,
+                       std::span<const PhotoView> views, const common::Flash& from,
+                       const common::Flash& to) {
+  std::vector<common::PointLight> old_lights, new_lights;
+  for (const PhotoView& view : views) {
+    old_lights.push_back(common::FlashLight(from, view.cam_from_world));
+    new_lights.push_back(common::FlashLight(to, view.cam_from_world));
+  }
+  Observations out = observations;
+  tbb::parallel_for(size_t{0}, out.samples.size(), [&](size_t i) {
+    Observation& s = out.samples[i];
+    const Eigen::Vector3d& p = mesh.positions[s.vertex];
+    const common::PointLight& light = new_lights[s.photo];
+    const auto new_factor = RadianceFactor(light, p);
+    const auto old_factor = RadianceFactor(old_lights[s.photo], p);
+    if (new_factor && old_factor) {
+      s.radiance = (s.radiance.cast<double>().array() * (*new_factor / *old_factor)).cast<float>();
+    }
+    s.to_light = (light.position_in_world - p).normalized().cast<float>();
+  });
   return out;
 }
 

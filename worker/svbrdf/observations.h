@@ -7,6 +7,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -75,6 +76,23 @@ absl::StatusOr<Observations> CollectObservations(
     const ObservationOptions& options, const common::Mesh& mesh, std::span<const PhotoView> views,
     const common::Flash& flash, const PhotoLoader& load, const common::Progress& progress,
     const common::CancelToken& cancel);
+
+// L' of world point `p` in one photo (`light` its flash): the bilinear pixel at p's projection with
+// exposure, flash intensity, falloff and inverse-square distance divided out; nullopt when p is
+// behind the camera, within border_px of the image's edge, saturated or outside the beam.
+std::optional<Eigen::Vector3f> NormalisedRadiance(const ObservationOptions& options,
+                                                  const common::FloatImage& image,
+                                                  const PhotoView& view,
+                                                  const common::PointLight& light,
+                                                  const Eigen::Vector3d& p);
+
+// The samples as they would be with the flash at `to` instead of `from` (moved in the camera
+// frame): to_light and the inverse-square and falloff factors of L' recomputed. Visibility is not
+// (a move of a centimetre or two changes only shadow edges): for the flash calibration's search,
+// after which the samples are collected again.
+Observations WithFlash(const Observations& observations, const common::Mesh& mesh,
+                       std::span<const PhotoView> views, const common::Flash& from,
+                       const common::Flash& to);
 
 // The model's prediction of a sample: sum_b w_b f_b(i, o; n) (n . i); zero when (n, i, o) is
 // degenerate (below the surface).

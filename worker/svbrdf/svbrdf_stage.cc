@@ -156,6 +156,85 @@ absl::Status Continue(const SvbrdfOptions& options, int iterations, double conve
   return absl::OkStatus();
 }
 
+// The minimum of the quadratic through f at (0, 0), (+-1, 0), (0, +-1) and (1, 1), at most 2 from
+// the origin per axis; where that quadratic is not convex, each axis' parabola on its own.
+Eigen::Vector2d QuadraticMinimum(double f00, double fp0, double fm0, double f0p, double f0m,
+                                 double fpp) {
+  const double bx = 0.5 * (fp0 - fm0), by = 0.5 * (f0p - f0m);
+  const double dxx = fp0 + fm0 - 2 * f00, dyy = f0p + f0m - 2 * f00;  // second derivatives
+  const double dxy = fpp - f00 - bx - by - 0.5 * dxx - 0.5 * dyy;
+  Eigen::Vector2d x;
+  if (dxx > 0 && dyy > 0 && dxx * dyy > dxy * dxy) {
+    x = Eigen::Matrix2d{{dxx, dxy}, {dxy, dyy}}.inverse() * Eigen::Vector2d(-bx, -by);
+  } else {
+    // Not convex along an axis: step toward its lower side.
+    x.x() = dxx > 0 ? -bx / dxx : (fp0 < fm0 ? 1 : -1);
+    x.y() = dyy > 0 ? -by / dyy : (f0p < f0m ? 1 : -1);
+  }
+  return x.cwiseMax(-2).cwiseMin(2);
+}
+
+// SvbrdfOptions::calibrate_flash: the offset across the image plane minimising the training RMSE
+// after one alternation from the state `from`, by passes of the six-point quadratic, one per
+// step (model units).
+absl::StatusOr<common::Flash> CalibrateFlash(
+    const SvbrdfOptions& options, const FitState& from, int num_bases, double footprint_alpha,
+    const common::Mesh& mesh, const std::vector<std::vector<int>>& neighbours,
+    const Observations& train, const std::vector<Eigen::Vector3d>& geometric,
+    std::span<const PhotoView> views, const common::Flash& flash, std::span<const double> steps,
+    const common::Progress& progress, const common::CancelToken& cancel, double* rmse_before,
+    double* rmse_after) {
+  Observations none;  // Continue's held-out set: unused here
+  none.Index(train.NumVertices());
+  int evaluations = 0;
+  const int total = 6 * static_cast<int>(steps.size()) + 1;
+  const auto flash_at = [&](const Eigen::Vector2d& offset) {
+    common::Flash moved = flash;
+    moved.position_in_cam.head<2>() += offset;
+    return moved;
+  };
+  const auto rmse_at = [&](const Eigen::Vector2d& offset) -> absl::StatusOr<double> {
+    const Observations moved = WithFlash(train, mesh, views, flash, flash_at(offset));
+    FitRun trial;
+    trial.num_bases = num_bases;
+    trial.current = from;
+    SVBRDF_RETURN_IF_ERROR(Continue(options, 1, 0, footprint_alpha, mesh, neighbours, moved, none,
+                                    geometric, common::Progress(), cancel, &trial));
+    const double rmse = trial.history.back().train_rmse;
+    ++evaluations;
+    progress.Report(
+        "svbrdf", static_cast<double>(evaluations) / total,
+        absl::StrFormat("flash calibration [%d/%d] offset (%.4g, %.4g): train RMSE %.6f",
+                        evaluations, total, offset.x(), offset.y(), rmse));
+    return rmse;
+  };
+  // The best offset evaluated is the answer (the quadratics' minima are evaluated too).
+  Eigen::Vector2d best = Eigen::Vector2d::Zero();
+  double best_rmse = 1e300;
+  const auto evaluate = [&](const Eigen::Vector2d& offset) -> absl::StatusOr<double> {
+    SVBRDF_ASSIGN_OR_RETURN(const double rmse, rmse_at(offset));
+    if (rmse < best_rmse) {
+      best_rmse = rmse;
+      best = offset;
+    }
+    return rmse;
+  };
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+  for (const double h : steps) {
+    SVBRDF_ASSIGN_OR_RETURN(const double f00, evaluate(centre));
+    if (evaluations == 1) *rmse_before = f00;
+    const Eigen::Vector2d around[5] = {{h, 0}, {-h, 0}, {0, h}, {0, -h}, {h, h}};
+    double f[5];
+    for (int i = 0; i < 5; ++i) {
+      SVBRDF_ASSIGN_OR_RETURN(f[i], evaluate(centre + around[i]));
+    }
+    centre += h * QuadraticMinimum(f00, f[0], f[1], f[2], f[3], f[4]);
+  }
+  SVBRDF_RETURN_IF_ERROR(evaluate(centre).status());
+  *rmse_after = best_rmse;
+  return flash_at(best);
+}
+
 // Medians over vertices of the smallest and largest theta_h of their samples, and the fraction
 // of vertices that see the highlight's peak (theta_h < 10 degrees).
 void SummariseCoverage(const Observations& samples, const std::vector<Eigen::Vector3d>& normals,
@@ -225,12 +304,17 @@ absl::Status SvbrdfOptions::Check() const {
     return absl::InvalidArgumentError(
         absl::StrCat("test_fraction must be in (0, 0.5), got ", test_fraction));
   }
+  if (!(flash_search_step > 0 && flash_search_step <= 0.2)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("flash_search_step must be in (0, 0.2], got ", flash_search_step));
+  }
   if (!(lobe_theta_max_deg > 5 && lobe_theta_max_deg <= 90)) {
     return absl::InvalidArgumentError(
         absl::StrCat("lobe_theta_max_deg must be in (5, 90], got ", lobe_theta_max_deg));
   }
   SVBRDF_RETURN_IF_ERROR(common::Annotate(Lobe().Validate(), "lobe_model"));
   SVBRDF_RETURN_IF_ERROR(common::Annotate(observations.Check(), "observations"));
+  SVBRDF_RETURN_IF_ERROR(common::Annotate(offsets.Check(), "offsets"));
   SVBRDF_RETURN_IF_ERROR(common::Annotate(basis_fit.Check(), "basis_fit"));
   SVBRDF_RETURN_IF_ERROR(common::Annotate(weight_fit.Check(), "weight_fit"));
   return common::Annotate(normal_fit.Check(), "normal_fit");
@@ -443,17 +527,9 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
       SVBRDF_ASSIGN_OR_RETURN(mesh, common::RemeshToEdgeLength(mesh, edge));
     }
   }
-  SVBRDF_ASSIGN_OR_RETURN(Observations all, CollectObservations(options.observations, mesh, views,
-                                                                flash, load, progress, cancel));
   SvbrdfResult result;
+  result.flash = flash;
   const std::vector<Eigen::Vector3d> geometric = common::ComputeVertexNormals(mesh);
-  result.radiance_scale = start != nullptr ? start->radiance_scale : RadianceScale(all, geometric);
-  result.occlusion_rays = all.occlusion_rays;
-  result.occlusion_seconds = all.occlusion_seconds;
-  if (result.radiance_scale != 1) {
-    const float inverse = static_cast<float>(1 / result.radiance_scale);
-    for (Observation& s : all.samples) s.radiance *= inverse;
-  }
   std::vector<std::string> names;
   for (const PhotoView& v : views) names.push_back(v.name);
   SplitPhotos(names, options.test_fraction, &result.train, &result.test);
@@ -462,15 +538,35 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
     is_test[k] =
         std::find(result.test.begin(), result.test.end(), views[k].name) != result.test.end();
   }
+  // The samples under result.flash, divided by the radiance scale (set by the first call), split.
   Observations train, test;
-  SplitObservations(all, is_test, &train, &test);
-  result.train_samples = train.samples.size();
-  result.test_samples = test.samples.size();
-  if (train.samples.empty() || test.samples.empty()) {
-    return absl::FailedPreconditionError(
-        "no usable samples on the mesh: check that the cameras see the mesh and photos are "
-        "exposed");
-  }
+  bool scale_known = start != nullptr;
+  if (scale_known) result.radiance_scale = start->radiance_scale;
+  const auto collect = [&]() -> absl::Status {
+    SVBRDF_ASSIGN_OR_RETURN(
+        Observations all, CollectObservations(options.observations, mesh, views, result.flash, load,
+                                              progress, cancel));
+    if (!scale_known) result.radiance_scale = RadianceScale(all, geometric);
+    scale_known = true;
+    result.occlusion_rays += all.occlusion_rays;
+    result.occlusion_seconds += all.occlusion_seconds;
+    if (result.radiance_scale != 1) {
+      const float inverse = static_cast<float>(1 / result.radiance_scale);
+      for (Observation& s : all.samples) s.radiance *= inverse;
+    }
+    train = {};
+    test = {};
+    SplitObservations(all, is_test, &train, &test);
+    result.train_samples = train.samples.size();
+    result.test_samples = test.samples.size();
+    if (train.samples.empty() || test.samples.empty()) {
+      return absl::FailedPreconditionError(
+          "no usable samples on the mesh: check that the cameras see the mesh and photos are "
+          "exposed");
+    }
+    return absl::OkStatus();
+  };
+  SVBRDF_RETURN_IF_ERROR(collect());
   const std::vector<Eigen::Vector3d> initial =
       mesh.normals.size() == mesh.NumVertices() ? mesh.normals : geometric;
   const auto neighbours = VertexNeighbours(mesh);
@@ -510,6 +606,36 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
     }
     fit = std::move(trials[chosen]);
   }
+  if (options.calibrate_flash) {
+    if (start == nullptr && options.num_bases > 0) {  // converge as a B trial would first
+      SVBRDF_RETURN_IF_ERROR(Continue(options, options.iterations_per_trial,
+                                      options.trial_converged_gain, deblur_alpha, mesh, neighbours,
+                                      train, test, geometric, progress, cancel, &fit));
+    }
+    // Steps from the typical camera distance (metres per pixel times the median focal length);
+    // a geometry round refines the offset it was given with the smaller step only.
+    std::vector<double> focals;
+    for (const PhotoView& v : views) focals.push_back(v.camera.FocalLength());
+    std::nth_element(focals.begin(), focals.begin() + focals.size() / 2, focals.end());
+    const double step = options.flash_search_step * metres_per_px * focals[focals.size() / 2];
+    std::vector<double> steps = {step, step / 3};
+    if (start != nullptr) steps.erase(steps.begin());
+    const FitState& from = start == nullptr ? fit.best : fit.current;
+    SVBRDF_ASSIGN_OR_RETURN(
+        result.flash, CalibrateFlash(options, from, fit.num_bases, deblur_alpha, mesh, neighbours,
+                                     train, geometric, views, result.flash, steps, progress, cancel,
+                                     &result.flash_rmse_before, &result.flash_rmse_after));
+    result.flash_calibrated = true;
+    // The samples again under the calibrated flash (visibility too). A cold start goes on from
+    // its best state, judged anew on the new held-out samples.
+    SVBRDF_RETURN_IF_ERROR(collect());
+    if (start == nullptr) {
+      fit.current = fit.best;
+      fit.rose = false;
+      fit.best.test_rmse = fit.current.test_rmse =
+          ModelRmse(fit.best.materials, test, fit.best.normals, fit.best.weights);
+    }
+  }
   SVBRDF_RETURN_IF_ERROR(Continue(options, options.max_iterations - fit.current.iteration,
                                   options.converged_gain, deblur_alpha, mesh, neighbours, train,
                                   test, geometric, progress, cancel, &fit));
@@ -518,6 +644,17 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
   }
   // The weights were fitted to point lookups of blurred photos: one deconvolution step for that
   // blur (DeblurWeights).
+  if (options.offsets.range_px > 0) {
+    SVBRDF_ASSIGN_OR_RETURN(
+        result.offsets,
+        PhotometricOffsets(options.offsets, mesh, neighbours, metres_per_px, fit.best.materials,
+                           train, fit.best.normals, views, result.flash, result.radiance_scale,
+                           load, progress, cancel));
+    result.refined_positions = mesh.positions;
+    for (size_t v = 0; v < mesh.NumVertices(); ++v) {
+      result.refined_positions[v] += result.offsets.offsets[v] * geometric[v];
+    }
+  }
   result.deblur_alpha = deblur_alpha;
   result.fitted_weights = fit.best.weights;
   DeblurWeights(neighbours, fit.best.weight_hole, result.deblur_alpha, &fit.best.weights);

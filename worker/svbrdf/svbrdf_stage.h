@@ -20,6 +20,7 @@
 #include "worker/svbrdf/fit.h"
 #include "worker/svbrdf/normals.h"
 #include "worker/svbrdf/observations.h"
+#include "worker/svbrdf/offsets.h"
 
 namespace svbrdf::worker {
 
@@ -45,6 +46,19 @@ struct SvbrdfOptions {
   // Fraction of photos held out (deterministic, spread over the capture); never used to fit.
   double test_fraction = 0.1;
   bool refine_normals = true;
+  // Flash calibration (cold starts): a phone's flash sits 1-2 cm beside the lens, and SfM's
+  // arbitrary scale leaves that offset unknown in the model's units even when it is known in
+  // metres. Once B is chosen, the offset across the image plane (camera x, y; z is kept) is
+  // searched from the given flash by a 2D quadratic through the training RMSE after one
+  // alternation at six offsets (steps of flash_search_step times the typical camera distance,
+  // then a third of that), and the samples are collected again there; each geometry round
+  // refines it with the smaller step. On `demo` (flash 13 mm off, 1.8 deg; svbrdf stage from one
+  // MVS mesh) it ends at 0.120, -0.054 against the true 0.126, -0.063 (model units): held-out
+  // PSNR 33.5 -> 34.3 dB, normal error 2.4 -> 1.1 deg, novel light 31.5 -> 33.8 dB, lobe_err_rel
+  // 0.095 -> 0.076, for 13 + 3 x 7 one-alternation evaluations (+70 s). Off: the flash stays
+  // where given (at the lens without --flash).
+  bool calibrate_flash = true;
+  double flash_search_step = 0.03;
   // Vertex sampling: the mesh is remeshed so that an edge spans about `vertex_footprint_px`
   // pixels of a typical photo (the median over photos of median depth / focal length), capped
   // at `max_vertices` (vertices carry the material, so their spacing is its resolution).
@@ -78,6 +92,9 @@ struct SvbrdfOptions {
   double lobe_theta_max_deg = 60.0;
   common::LobeModel Lobe() const;
   ObservationOptions observations;
+  // Photometric depth for the next geometry round (offsets.h): the points given to Poisson are
+  // the vertices moved along their normals to where their photos agree best.
+  OffsetOptions offsets;
   BasisFitOptions basis_fit;
   WeightFitOptions weight_fit;
   NormalFitOptions normal_fit;
@@ -99,6 +116,10 @@ struct SvbrdfOptions {
       "the final fit also stops when an alternation lowers the held-out RMSE by less than this");
     f("test_fraction", test_fraction, "fraction of photos held out, never fitted");
     f("refine_normals", refine_normals, "fit per-vertex shading normals");
+    f("calibrate_flash", calibrate_flash,
+      "search the flash's offset from the lens (camera x, y) by the training RMSE");
+    f("flash_search_step", flash_search_step,
+      "first step of that search, as a fraction of the typical camera distance");
     f("vertex_footprint_px", vertex_footprint_px,
       "the mesh is remeshed to edges of about this many pixels of a typical photo");
     f("max_vertices", max_vertices, "vertex budget of that remeshing (0 keeps the mesh as given)");
@@ -114,9 +135,15 @@ struct SvbrdfOptions {
       "preference for less lobe energy among equally good fits (diffuse/specular ambiguity)");
     f("lobe_flat_deg", basis_fit.lobe_flat_deg, "the lobe tables are flat below this theta_h");
     f("lobe_flat_fraction", basis_fit.lobe_flat_fraction,
-      "each lobe table is also flat below this fraction of its width (theta_h holding half its mass)");
+      "each lobe table is also flat below this fraction of its width (theta_h holding half its "
+      "mass)");
     f("grey_specular", basis_fit.grey_specular,
       "one lobe table per basis for all channels (dielectrics); false for coloured highlights");
+    f("offset_range_px", offsets.range_px,
+      "geometry rounds move vertices along the normal by up to this (pixels) to where the photos "
+      "agree; 0 = off");
+    f("offset_step_px", offsets.step_px, "step of that search (pixels)");
+    f("offset_smoothness", offsets.smoothness, "pull of those offsets toward their neighbours'");
     f("min_cos", observations.min_cos, "samples more grazing than this cosine are dropped");
     f("saturation", observations.saturation, "linear value at which a sample is saturated");
     f("normal_geometric_weight", normal_fit.geometric_weight,
@@ -148,6 +175,15 @@ struct SvbrdfResult {
   // flash calibration and with SfM's arbitrary scale, L' is known only up to a constant, and
   // albedos must stay <= 1. The flash's intensity times this renders the result as the photos.
   double radiance_scale = 1;
+  // The flash the fit used: the given one, or its calibrated offset (calibrate_flash), in the
+  // model's units, intensity as given (times radiance_scale it renders the photos).
+  common::Flash flash;
+  bool flash_calibrated = false;
+  double flash_rmse_before = 0, flash_rmse_after = 0;  // training RMSE at the start and the end
+  // The vertices moved by their photometric offsets (SvbrdfOptions::offsets), the points for the
+  // next geometry round; empty when off.
+  std::vector<Eigen::Vector3d> refined_positions;
+  OffsetResult offsets;
   double deblur_alpha = 0;  // the DeblurWeights step applied to `weights`
   Weights fitted_weights;   // `weights` before that step (what a geometry round goes on from)
   // Visibility pass (for its rays per second) and coverage: the theta_h range each vertex's

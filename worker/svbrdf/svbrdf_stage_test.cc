@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
+#include <memory>
 #include <numbers>
 
 #include "common/shapes/shapes.h"
@@ -26,46 +28,65 @@ TEST(SplitPhotosTest, DeterministicAndSpread) {
   EXPECT_EQ(test, test2);
 }
 
-// End to end on the simulator's tiny truth, with exact (noise-free) renders as photos and the
-// true cameras, mesh and flash: the stage must find B = 2 and the bases' albedos. Tolerance:
-// 0.1 in albedo for now (measured: within 0.08), because at this resolution a pixel covers about
-// one vertex spacing and the speckle of the weights blurs between neighbours; the issue-4
-// accuracy targets are measured on `demo` by the integration test, not here.
-TEST(RunSvbrdfTest, RecoversTheTinyScene) {
-  auto scene = synth::PresetScene("tiny");
-  ASSERT_TRUE(scene.ok());
-  auto truth = synth::BuildTruth(*scene);
-  ASSERT_TRUE(truth.ok()) << truth.status();
-  auto renderer = common::Renderer::Create(*truth->mesh, *truth->materials);
-  ASSERT_TRUE(renderer.ok());
+// The simulator's tiny truth with exact (noise-free) renders as photos and the true cameras.
+struct TinyCapture {
+  std::shared_ptr<const common::NativeModel> truth;  // shared: the renderer refers to its mesh
   std::vector<PhotoView> views;
-  for (const auto& [id, image] : truth->cameras->images) {
+  std::shared_ptr<common::Renderer> renderer;
+  PhotoLoader load;
+};
+
+TinyCapture MakeTinyCapture() {
+  TinyCapture capture;
+  auto scene = synth::PresetScene("tiny");
+  EXPECT_TRUE(scene.ok());
+  auto truth = synth::BuildTruth(*scene);
+  EXPECT_TRUE(truth.ok()) << truth.status();
+  capture.truth = std::make_shared<const common::NativeModel>(std::move(*truth));
+  auto renderer = common::Renderer::Create(*capture.truth->mesh, *capture.truth->materials);
+  EXPECT_TRUE(renderer.ok());
+  capture.renderer = std::move(*renderer);
+  for (const auto& [id, image] : capture.truth->cameras->images) {
     PhotoView v;
     v.name = image.name;
-    v.camera = truth->cameras->cameras.at(image.camera_id);
+    v.camera = capture.truth->cameras->cameras.at(image.camera_id);
     v.cam_from_world = image.cam_from_world;
     v.exposure_scale = 1.0 / 60 / 4;  // base exposure of the preset: 1/60 s, f/2, ISO 100
-    views.push_back(v);
+    capture.views.push_back(v);
   }
-  common::RenderOptions render;
-  render.supersampling = 2;
-  const PhotoLoader load = [&](size_t k) -> absl::StatusOr<common::FloatImage> {
+  capture.load = [views = capture.views, renderer = capture.renderer,
+                  flash = *capture.truth->flash](size_t k) -> absl::StatusOr<common::FloatImage> {
+    common::RenderOptions render;
+    render.supersampling = 2;
     common::FloatImage image =
-        (*renderer)
+        renderer
             ->RenderPointLight(views[k].camera, views[k].cam_from_world,
-                               common::FlashLight(*truth->flash, views[k].cam_from_world), render)
+                               common::FlashLight(flash, views[k].cam_from_world), render)
             .radiance;
     for (float& p : image.pixels)
       p = std::min(1.0f, p * static_cast<float>(views[k].exposure_scale));
     return image;
   };
-  common::Mesh mesh = *truth->mesh;
+  return capture;
+}
+
+// End to end on the tiny capture with the true mesh and flash: the stage must find B = 2 and the
+// bases' albedos. Tolerance: 0.1 in albedo for now (measured: within 0.08), because at this
+// resolution a pixel covers about one vertex spacing and the speckle of the weights blurs
+// between neighbours; the issue-4 accuracy targets are measured on `demo` by the integration
+// test, not here.
+TEST(RunSvbrdfTest, RecoversTheTinyScene) {
+  TinyCapture capture = MakeTinyCapture();
+  const common::NativeModel& truth = *capture.truth;
+  const auto& views = capture.views;
+  const PhotoLoader& load = capture.load;
+  common::Mesh mesh = *truth.mesh;
   mesh.vertex_properties.clear();
   mesh.normals.clear();  // start from the geometric normals
   SvbrdfOptions options;
   options.max_bases = 3;
   options.max_iterations = 6;
-  auto result = RunSvbrdf(options, mesh, views, *truth->flash, load, {}, {});
+  auto result = RunSvbrdf(options, mesh, views, *truth.flash, load, {}, {});
   ASSERT_TRUE(result.ok()) << result.status();
   for (const auto& [b, rmse] : result->bases_trials)
     std::printf("B=%d held-out RMSE %.5f\n", b, rmse);
@@ -75,7 +96,7 @@ TEST(RunSvbrdfTest, RecoversTheTinyScene) {
   EXPECT_EQ(result->test.size(), 1u);
   ASSERT_EQ(result->materials.bases.size(), 2u);
   // Match the two bases by albedo and compare.
-  const auto& t = truth->materials->bases;
+  const auto& t = truth.materials->bases;
   const auto& r = result->materials.bases;
   const bool swap =
       (r[0].diffuse - t[0].diffuse).abs().sum() > (r[0].diffuse - t[1].diffuse).abs().sum();
@@ -93,6 +114,100 @@ TEST(RunSvbrdfTest, RecoversTheTinyScene) {
   // B = 1 cannot explain two materials: its held-out error is clearly worse.
   ASSERT_EQ(result->bases_trials.size(), 3u);
   EXPECT_GT(result->bases_trials[0].second, 1.5 * result->bases_trials[1].second);
+}
+
+// The flash given at the lens, 13 mm from where it is (1.8 deg at this distance): the
+// calibration finds the offset. Tolerance: 35% of the offset (measured: 18%); the fit's
+// one-alternation search is biased toward where it starts, which the geometry rounds' passes
+// shrink further on real captures.
+TEST(RunSvbrdfTest, CalibratesTheFlashOffset) {
+  TinyCapture capture = MakeTinyCapture();
+  common::Mesh mesh = *capture.truth->mesh;
+  mesh.vertex_properties.clear();
+  mesh.normals.clear();
+  common::Flash at_lens = *capture.truth->flash;
+  at_lens.position_in_cam.setZero();
+  SvbrdfOptions options;
+  options.num_bases = 2;
+  options.max_iterations = 8;
+  auto result = RunSvbrdf(options, mesh, capture.views, at_lens, capture.load, {}, {});
+  ASSERT_TRUE(result.ok()) << result.status();
+  const Eigen::Vector2d truth = capture.truth->flash->position_in_cam.head<2>();
+  const Eigen::Vector2d found = result->flash.position_in_cam.head<2>();
+  std::printf("flash offset found (%.4f, %.4f), truth (%.4f, %.4f); train RMSE %.6f -> %.6f\n",
+              found.x(), found.y(), truth.x(), truth.y(), result->flash_rmse_before,
+              result->flash_rmse_after);
+  EXPECT_TRUE(result->flash_calibrated);
+  EXPECT_LT((found - truth).norm(), 0.35 * truth.norm());
+  EXPECT_LT(result->flash_rmse_after, result->flash_rmse_before);
+  EXPECT_EQ(result->flash.position_in_cam.z(), 0.0);  // z is kept as given
+}
+
+// WithFlash moves the samples of one flash to another: they match the samples collected under
+// the other flash (same photos) to float precision.
+TEST(WithFlashTest, MatchesSamplesCollectedUnderThatFlash) {
+  TinyCapture capture = MakeTinyCapture();
+  const common::Mesh& mesh = *capture.truth->mesh;
+  common::Flash at_lens = *capture.truth->flash;
+  at_lens.position_in_cam.setZero();
+  auto under_truth =
+      CollectObservations({}, mesh, capture.views, *capture.truth->flash, capture.load, {}, {});
+  auto under_lens = CollectObservations({}, mesh, capture.views, at_lens, capture.load, {}, {});
+  ASSERT_TRUE(under_truth.ok() && under_lens.ok());
+  const Observations moved =
+      WithFlash(*under_lens, mesh, capture.views, at_lens, *capture.truth->flash);
+  std::map<std::pair<uint32_t, uint32_t>, const Observation*> expected;
+  for (const Observation& s : under_truth->samples) expected[{s.vertex, s.photo}] = &s;
+  size_t compared = 0;
+  for (const Observation& s : moved.samples) {
+    const auto it = expected.find({s.vertex, s.photo});
+    if (it == expected.end()) continue;  // a shadow edge: visible under one flash only
+    ++compared;
+    EXPECT_LT((s.radiance - it->second->radiance).norm(), 1e-5 * (1 + s.radiance.norm()));
+    EXPECT_LT((s.to_light - it->second->to_light).norm(), 1e-5);
+  }
+  EXPECT_GT(compared, moved.samples.size() * 9 / 10);
+}
+
+// The tiny shape given 2% too large (about 2 mm, 0.6 px): the photometric offsets of the
+// vertices point back to the true surface. Tolerance: the median offset within 30% of the median
+// true displacement along the normal (measured: 1.98 mm for 2.11), and 40% of the vertices
+// measured (57%; 12 photos see a vertex 4-6 times, the rest have fewer than min_samples).
+TEST(PhotometricOffsetsTest, PointBackToTheTrueSurface) {
+  TinyCapture capture = MakeTinyCapture();
+  common::Mesh mesh = *capture.truth->mesh;
+  mesh.vertex_properties.clear();
+  mesh.normals.clear();
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  for (const auto& p : mesh.positions) centre += p;
+  centre /= mesh.NumVertices();
+  for (auto& p : mesh.positions) p = centre + 1.02 * (p - centre);
+  const std::vector<Eigen::Vector3d> normals = common::ComputeVertexNormals(mesh);
+  auto observations =
+      CollectObservations({}, mesh, capture.views, *capture.truth->flash, capture.load, {}, {});
+  ASSERT_TRUE(observations.ok()) << observations.status();
+  const double metres_per_px = TypicalEdgeLength(mesh, capture.views, 1.0);
+  OffsetOptions options;
+  auto result = PhotometricOffsets(options, mesh, VertexNeighbours(mesh), metres_per_px,
+                                   *capture.truth->materials, *observations, normals, capture.views,
+                                   *capture.truth->flash, 1.0, capture.load, {}, {});
+  ASSERT_TRUE(result.ok()) << result.status();
+  std::vector<double> found, truth;
+  for (size_t v = 0; v < mesh.NumVertices(); ++v) {
+    found.push_back(result->offsets[v]);
+    // The true surface point is 1/1.02 of the way from the centre: that displacement on the normal.
+    truth.push_back(
+        ((centre + (mesh.positions[v] - centre) / 1.02) - mesh.positions[v]).dot(normals[v]));
+  }
+  const auto median = [](std::vector<double> x) {
+    std::nth_element(x.begin(), x.begin() + x.size() / 2, x.end());
+    return x[x.size() / 2];
+  };
+  std::printf("measured %d of %zu vertices; median offset %.5f m, truth %.5f m (%.2f px)\n",
+              result->measured, mesh.NumVertices(), median(found), median(truth),
+              median(truth) / metres_per_px);
+  EXPECT_GT(result->measured, static_cast<int>(mesh.NumVertices() * 4 / 10));
+  EXPECT_NEAR(median(found), median(truth), 0.3 * std::abs(median(truth)));
 }
 
 // CarryOver between two meshes of one sphere (the second turned, so that its vertices fall

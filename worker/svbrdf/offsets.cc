@@ -1,0 +1,196 @@
+#include "worker/svbrdf/offsets.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "common/status/status_macros.h"
+#include "worker/svbrdf/solvers.h"
+
+namespace svbrdf::worker {
+
+namespace {
+
+double Median(std::vector<double> values) {
+  if (values.empty()) return 0;
+  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+  return values[values.size() / 2];
+}
+
+}  // namespace
+
+absl::Status OffsetOptions::Check() const {
+  if (!(range_px >= 0 && range_px <= 20)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("offset_range_px must be in [0, 20], got ", range_px));
+  }
+  if (range_px > 0 && !(step_px > 0 && step_px <= range_px)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("offset_step_px must be in (0, offset_range_px], got ", step_px));
+  }
+  if (!(smoothness >= 0)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("offset_smoothness must be >= 0, got ", smoothness));
+  }
+  if (smoothing_iterations < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("offset smoothing_iterations must be >= 0, got ", smoothing_iterations));
+  }
+  if (min_samples < 2) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("offset min_samples must be >= 2, got ", min_samples));
+  }
+  return absl::OkStatus();
+}
+
+double ParabolaMinimum(double a, double b, double c) {
+  const double curvature = a - 2 * b + c;
+  if (!(curvature > 0)) return 0;
+  return std::clamp(0.5 * (a - c) / curvature, -0.5, 0.5);
+}
+
+absl::StatusOr<OffsetResult> PhotometricOffsets(
+    const OffsetOptions& options, const common::Mesh& mesh,
+    const std::vector<std::vector<int>>& neighbours, double metres_per_px,
+    const common::Materials& materials, const Observations& train,
+    const std::vector<Eigen::Vector3d>& normals, std::span<const PhotoView> views,
+    const common::Flash& flash, double radiance_scale, const PhotoLoader& load,
+    const common::Progress& progress, const common::CancelToken& cancel) {
+  SVBRDF_RETURN_IF_ERROR(options.Check());
+  const size_t nv = mesh.NumVertices();
+  if (train.NumVertices() != nv || normals.size() != nv || neighbours.size() != nv) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("offsets: ", nv, " vertices but ", train.NumVertices(), " observed, ",
+                     normals.size(), " normals, ", neighbours.size(), " neighbour lists"));
+  }
+  OffsetResult result;
+  result.offsets.assign(nv, 0.0);
+  if (options.range_px <= 0 || !(metres_per_px > 0) || nv == 0) return result;
+  const int nb = static_cast<int>(materials.bases.size());
+  const int half = static_cast<int>(std::floor(options.range_px / options.step_px + 1e-9));
+  const int num_candidates = 2 * half + 1;
+  const double step = options.step_px * metres_per_px;  // metres
+  const std::vector<Eigen::Vector3d> geometric = common::ComputeVertexNormals(mesh);
+
+  // Per vertex: the normal matrix Q = sum A^T A of its samples (the design does not change with
+  // the offset: same directions, same bases) and, per candidate, c = A^T y and y.y.
+  const size_t per_candidate = static_cast<size_t>(nb) + 1;
+  const size_t stride = static_cast<size_t>(nb * nb) + num_candidates * per_candidate;
+  std::vector<double> sums(nv * stride, 0.0);
+  std::vector<int> used(nv, 0);
+  // The samples of each photo (a vertex appears once per photo, so a photo's samples can be
+  // accumulated in parallel).
+  std::vector<std::vector<uint32_t>> by_photo(views.size());
+  for (uint32_t i = 0; i < train.samples.size(); ++i) {
+    const uint32_t k = train.samples[i].photo;
+    if (k >= views.size()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("offsets: a sample names photo ", k, " of ", views.size()));
+    }
+    by_photo[k].push_back(i);
+  }
+  const ObservationOptions lookup;  // same border and saturation tests as the observations
+  const float inverse_scale = static_cast<float>(1 / radiance_scale);
+  for (size_t k = 0; k < views.size(); ++k) {
+    if (by_photo[k].empty()) continue;
+    SVBRDF_RETURN_IF_ERROR(cancel.Check("offsets"));
+    SVBRDF_ASSIGN_OR_RETURN(const common::FloatImage image, load(k));
+    const common::PointLight light = common::FlashLight(flash, views[k].cam_from_world);
+    tbb::parallel_for(size_t{0}, by_photo[k].size(), [&](size_t j) {
+      const Observation& s = train.samples[by_photo[k][j]];
+      const size_t v = s.vertex;
+      std::vector<Eigen::Vector3f> y(num_candidates);
+      for (int t = 0; t < num_candidates; ++t) {
+        const Eigen::Vector3d p = mesh.positions[v] + ((t - half) * step) * geometric[v];
+        const auto radiance = NormalisedRadiance(lookup, image, views[k], light, p);
+        if (!radiance) return;  // a sample counts only where every candidate sees it
+        y[t] = *radiance * inverse_scale;
+      }
+      const auto a =
+          common::MakeBrdfAngles(normals[v], s.to_light.cast<double>(), s.to_viewer.cast<double>());
+      if (!a) return;
+      Eigen::MatrixXd row(3, nb);
+      for (int b = 0; b < nb; ++b) {
+        row.col(b) =
+            (common::EvalBasis(materials.bases[b], materials.model, *a) * a->cos_i).matrix();
+      }
+      double* out = sums.data() + v * stride;
+      Eigen::Map<Eigen::MatrixXd>(out, nb, nb) += row.transpose() * row;
+      for (int t = 0; t < num_candidates; ++t) {
+        double* c = out + nb * nb + t * per_candidate;
+        const Eigen::Vector3d yt = y[t].cast<double>();
+        Eigen::Map<Eigen::VectorXd>(c, nb) += row.transpose() * yt;
+        c[nb] += yt.squaredNorm();
+      }
+      ++used[v];
+    });
+    progress.Report("offsets", static_cast<double>(k + 1) / views.size(),
+                    absl::StrCat("[", k + 1, "/", views.size(), "] ", views[k].name));
+  }
+
+  // Per vertex: the residual at each candidate with the weights re-fitted, its minimum, and how
+  // sharp that minimum is (the confidence).
+  std::vector<double> measured(nv, 0.0), confidence(nv, 0.0);
+  tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
+    if (used[v] < options.min_samples) return;
+    const double* in = sums.data() + v * stride;
+    const Eigen::MatrixXd q = Eigen::Map<const Eigen::MatrixXd>(in, nb, nb);
+    std::vector<double> cost(num_candidates);
+    for (int t = 0; t < num_candidates; ++t) {
+      const double* c = in + nb * nb + t * per_candidate;
+      const Eigen::VectorXd ct = Eigen::Map<const Eigen::VectorXd>(c, nb);
+      const auto w = SimplexQp(q, ct, 1e-9);
+      if (!w.ok()) return;
+      // |A w - y|^2 = y.y - 2 c.w + w.Q w = y.y + 2 * objective.
+      cost[t] = c[nb] + 2 * w->objective;
+    }
+    const int best = static_cast<int>(std::min_element(cost.begin(), cost.end()) - cost.begin());
+    if (best == 0 || best == num_candidates - 1) return;  // out of range: left to neighbours
+    const double a = cost[best - 1], b = cost[best], c = cost[best + 1];
+    measured[v] = (best - half + ParabolaMinimum(a, b, c)) * step;
+    confidence[v] = std::max(0.0, a - 2 * b + c);
+  });
+
+  // The offset field: min sum_v conf_v (d_v - m_v)^2 + lambda sum_edges (d_u - d_v)^2 by Jacobi
+  // sweeps, lambda relative to the median confidence of the measured vertices.
+  std::vector<double> confident;
+  std::vector<double> abs_measured_px;
+  for (size_t v = 0; v < nv; ++v) {
+    if (confidence[v] > 0) {
+      confident.push_back(confidence[v]);
+      abs_measured_px.push_back(std::abs(measured[v]) / metres_per_px);
+    }
+  }
+  result.measured = static_cast<int>(confident.size());
+  if (confident.empty()) return result;
+  result.median_abs_measured_px = Median(abs_measured_px);
+  const double lambda = options.smoothness * Median(confident);
+  std::vector<double> field(nv, 0.0), next(nv, 0.0);
+  for (size_t v = 0; v < nv; ++v) field[v] = measured[v];
+  for (int it = 0; it < options.smoothing_iterations; ++it) {
+    tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
+      double num = confidence[v] * measured[v], den = confidence[v];
+      for (int u : neighbours[v]) {
+        num += lambda * field[u];
+        den += lambda;
+      }
+      next[v] = den > 0 ? num / den : 0.0;
+    });
+    field.swap(next);
+  }
+  std::vector<double> abs_px(nv);
+  for (size_t v = 0; v < nv; ++v) abs_px[v] = std::abs(field[v]) / metres_per_px;
+  result.median_abs_px = Median(abs_px);
+  result.offsets = std::move(field);
+  progress.Report(
+      "offsets", 1.0,
+      absl::StrFormat("%d of %zu vertices measured, median |offset| %.2f px "
+                      "(smoothed %.2f px)",
+                      result.measured, nv, result.median_abs_measured_px, result.median_abs_px));
+  return result;
+}
+
+}  // namespace svbrdf::worker
