@@ -6,11 +6,12 @@
 // the moved point and its weights re-fitted (simplex least squares, bases and shading normal
 // fixed); the offset with the least residual, refined by a parabola, is the measurement, and a
 // smoothness term fills the vertices whose residual does not tell (flat colour, holes).
-// On `demo` (svbrdf stage from one MVS mesh, flash calibrated) the offsets are small (median
-// 0.1-0.14 px measured, 0.02-0.08 smoothed) yet the held-out photos' RMSE after 3 geometry rounds
-// falls 3% more (0.003101 -> 0.003004), albedo_rmse_scaled 0.0357 -> 0.0329, lobe_err_rel 0.076 ->
-// 0.059, normal error 1.09 -> 0.96 deg, novel light 33.8 -> 34.4 dB; held-out PSNR against the
-// truth 34.33 -> 34.21 dB. Smoothness 0.3 instead of 1 gave the same.
+// Off by default (range_px 0): from one MVS mesh each, flash calibrated, 3 geometry rounds, it
+// lowers the held-out photos' RMSE on `demo` (0.003101 -> 0.003004) and albedo_rmse_scaled
+// (0.0357 -> 0.0329), lobe_err_rel 0.076 -> 0.059, normal error 1.09 -> 0.96 deg, but held-out
+// PSNR against the truth goes 34.33 -> 34.21 dB; on `small` it is worse in everything (held-out
+// 32.76 -> 31.90 dB, albedo 0.0342 -> 0.0363). The measured offsets are small (median 0.1-0.14 px
+// on `demo`, 0.02-0.08 after smoothing); smoothness 0.3 instead of 1 gave the same.
 #pragma once
 
 #include <Eigen/Core>
@@ -28,8 +29,9 @@
 namespace svbrdf::worker {
 
 struct OffsetOptions {
-  // Candidate offsets span +-range_px pixels of a typical photo in steps of step_px; 0 = off.
-  double range_px = 2.0;
+  // Candidate offsets span +-range_px pixels of a typical photo in steps of step_px; 0 = off
+  // (2 when on).
+  double range_px = 0;
   double step_px = 0.25;
   // Weight of the neighbours in the offset field, relative to the median confidence of a
   // measured vertex (the curvature of its residual at the minimum).

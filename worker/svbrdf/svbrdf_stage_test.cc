@@ -188,6 +188,7 @@ TEST(PhotometricOffsetsTest, PointBackToTheTrueSurface) {
   ASSERT_TRUE(observations.ok()) << observations.status();
   const double metres_per_px = TypicalEdgeLength(mesh, capture.views, 1.0);
   OffsetOptions options;
+  options.range_px = 2;
   auto result = PhotometricOffsets(options, mesh, VertexNeighbours(mesh), metres_per_px,
                                    *capture.truth->materials, *observations, normals, capture.views,
                                    *capture.truth->flash, 1.0, capture.load, {}, {});
