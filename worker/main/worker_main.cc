@@ -268,7 +268,9 @@ int main(int argc, char** argv) {
   run->add_option("--mesh", inputs.mesh_path, "PLY mesh to use as the initial geometry: skips mvs");
   run->add_option("--flash", inputs.flash_path,
                   "flash.json calibration (position in the camera frame, intensity); without it "
-                  "the flash is at the lens with unit intensity");
+                  "the flash starts at the lens with unit intensity. Its offset is then searched "
+                  "from the photos (svbrdf.calibrate_flash), since SfM's free scale leaves it "
+                  "unknown in the model's units");
   run->add_option("--stop-after", stop_after,
                   "last stage to run: ingest, sfm, mvs, svbrdf or export")
       ->capture_default_str();
