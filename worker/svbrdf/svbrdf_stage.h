@@ -46,7 +46,7 @@ struct SvbrdfOptions {
   // Fraction of photos held out (deterministic, spread over the capture); never used to fit.
   double test_fraction = 0.1;
   bool refine_normals = true;
-  // Flash calibration (cold starts): a phone's flash sits 1-2 cm beside the lens, and SfM's
+  // Flash calibration: a phone's flash sits 1-2 cm beside the lens, and SfM's
   // arbitrary scale leaves that offset unknown in the model's units even when it is known in
   // metres. Once B is chosen, the offset across the image plane (camera x, y; z is kept) is
   // searched from the given flash by a 2D quadratic through the training RMSE after one
