@@ -255,13 +255,15 @@ class Driver {
     if (!fit.ok()) return fit.status();
     // The outer loop: geometry rounds while the held-out RMSE falls. The report's iterations
     // table has every alternation of every round (round 0: the B trial's and the final fit's).
-    std::vector<std::map<std::string, double>> rounds = {
-        {{"round", 0.0},
-         {"vertices", static_cast<double>(fit->mesh.NumVertices())},
-         {"test_rmse", BestTestRmse(*fit)},
-         {"offset_median_px", fit->offsets.median_abs_px},
-         {"flash_x", fit->flash.position_in_cam.x()},
-         {"flash_y", fit->flash.position_in_cam.y()}}};
+    const auto round_row = [](const SvbrdfResult& f, int round) {
+      return std::map<std::string, double>{{"round", static_cast<double>(round)},
+                                           {"vertices", static_cast<double>(f.mesh.NumVertices())},
+                                           {"test_rmse", BestTestRmse(f)},
+                                           {"offset_median_px", f.offsets.median_abs_px},
+                                           {"flash_x", f.flash.position_in_cam.x()},
+                                           {"flash_y", f.flash.position_in_cam.y()}};
+    };
+    std::vector<std::map<std::string, double>> rounds = {round_row(*fit, 0)};
     std::vector<std::map<std::string, double>> iterations;
     const auto add_iterations = [&](const SvbrdfResult& f, int round) {
       for (const SvbrdfIteration& it : f.history) {
@@ -284,13 +286,8 @@ class Driver {
         break;
       }
       const bool better = BestTestRmse(*refined) < BestTestRmse(*fit);
-      rounds.push_back({{"round", static_cast<double>(round)},
-                        {"vertices", static_cast<double>(refined->mesh.NumVertices())},
-                        {"test_rmse", BestTestRmse(*refined)},
-                        {"offset_median_px", refined->offsets.median_abs_px},
-                        {"flash_x", refined->flash.position_in_cam.x()},
-                        {"flash_y", refined->flash.position_in_cam.y()},
-                        {"kept", better ? 1.0 : 0.0}});
+      rounds.push_back(round_row(*refined, round));
+      rounds.back()["kept"] = better ? 1.0 : 0.0;
       add_iterations(*refined, round);
       if (!better) break;
       fit = std::move(refined);

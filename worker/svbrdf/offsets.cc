@@ -53,9 +53,9 @@ double ParabolaMinimum(double a, double b, double c) {
 }
 
 absl::StatusOr<OffsetResult> PhotometricOffsets(
-    const OffsetOptions& options, const common::Mesh& mesh,
-    const std::vector<std::vector<int>>& neighbours, double metres_per_px,
-    const common::Materials& materials, const Observations& train,
+    const OffsetOptions& options, const ObservationOptions& lookup, const common::Mesh& mesh,
+    const std::vector<Eigen::Vector3d>& geometric, const std::vector<std::vector<int>>& neighbours,
+    double metres_per_px, const common::Materials& materials, const Observations& train,
     const std::vector<Eigen::Vector3d>& normals, std::span<const PhotoView> views,
     const common::Flash& flash, double radiance_scale, const PhotoLoader& load,
     const common::Progress& progress, const common::CancelToken& cancel) {
@@ -73,7 +73,6 @@ absl::StatusOr<OffsetResult> PhotometricOffsets(
   const int half = static_cast<int>(std::floor(options.range_px / options.step_px + 1e-9));
   const int num_candidates = 2 * half + 1;
   const double step = options.step_px * metres_per_px;  // metres
-  const std::vector<Eigen::Vector3d> geometric = common::ComputeVertexNormals(mesh);
 
   // Per vertex: the normal matrix Q = sum A^T A of its samples (the design does not change with
   // the offset: same directions, same bases) and, per candidate, c = A^T y and y.y.
@@ -92,7 +91,6 @@ absl::StatusOr<OffsetResult> PhotometricOffsets(
     }
     by_photo[k].push_back(i);
   }
-  const ObservationOptions lookup;  // same border and saturation tests as the observations
   const float inverse_scale = static_cast<float>(1 / radiance_scale);
   for (size_t k = 0; k < views.size(); ++k) {
     if (by_photo[k].empty()) continue;

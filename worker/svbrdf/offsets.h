@@ -48,13 +48,14 @@ struct OffsetResult {
   double median_abs_px = 0;           // of the smoothed field
 };
 
-// `train`: the training samples of `mesh` (their photos index `views`) with the radiance already
-// divided by `radiance_scale`; `normals` the vertices' shading normals; `metres_per_px` the size of
-// a pixel at the object (TypicalEdgeLength(.., 1)).
+// `lookup`: the observations' border and saturation tests; `geometric`: the mesh's vertex normals
+// (the direction of the offsets); `train`: the training samples of `mesh` (their photos index
+// `views`) with the radiance already divided by `radiance_scale`; `normals` the vertices' shading
+// normals; `metres_per_px` the size of a pixel at the object (TypicalEdgeLength(.., 1)).
 absl::StatusOr<OffsetResult> PhotometricOffsets(
-    const OffsetOptions& options, const common::Mesh& mesh,
-    const std::vector<std::vector<int>>& neighbours, double metres_per_px,
-    const common::Materials& materials, const Observations& train,
+    const OffsetOptions& options, const ObservationOptions& lookup, const common::Mesh& mesh,
+    const std::vector<Eigen::Vector3d>& geometric, const std::vector<std::vector<int>>& neighbours,
+    double metres_per_px, const common::Materials& materials, const Observations& train,
     const std::vector<Eigen::Vector3d>& normals, std::span<const PhotoView> views,
     const common::Flash& flash, double radiance_scale, const PhotoLoader& load,
     const common::Progress& progress, const common::CancelToken& cancel);

@@ -642,19 +642,19 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
   if (fit.best.iteration == 0) {
     return absl::InternalError("the svbrdf fit ran no iteration (max_iterations too small?)");
   }
-  // The weights were fitted to point lookups of blurred photos: one deconvolution step for that
-  // blur (DeblurWeights).
   if (options.offsets.range_px > 0) {
     SVBRDF_ASSIGN_OR_RETURN(
         result.offsets,
-        PhotometricOffsets(options.offsets, mesh, neighbours, metres_per_px, fit.best.materials,
-                           train, fit.best.normals, views, result.flash, result.radiance_scale,
-                           load, progress, cancel));
+        PhotometricOffsets(options.offsets, options.observations, mesh, geometric, neighbours,
+                           metres_per_px, fit.best.materials, train, fit.best.normals, views,
+                           result.flash, result.radiance_scale, load, progress, cancel));
     result.refined_positions = mesh.positions;
     for (size_t v = 0; v < mesh.NumVertices(); ++v) {
       result.refined_positions[v] += result.offsets.offsets[v] * geometric[v];
     }
   }
+  // The weights were fitted to point lookups of blurred photos: one deconvolution step for that
+  // blur (DeblurWeights).
   result.deblur_alpha = deblur_alpha;
   result.fitted_weights = fit.best.weights;
   DeblurWeights(neighbours, fit.best.weight_hole, result.deblur_alpha, &fit.best.weights);

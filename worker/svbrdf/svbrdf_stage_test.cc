@@ -189,9 +189,9 @@ TEST(PhotometricOffsetsTest, PointBackToTheTrueSurface) {
   const double metres_per_px = TypicalEdgeLength(mesh, capture.views, 1.0);
   OffsetOptions options;
   options.range_px = 2;
-  auto result = PhotometricOffsets(options, mesh, VertexNeighbours(mesh), metres_per_px,
-                                   *capture.truth->materials, *observations, normals, capture.views,
-                                   *capture.truth->flash, 1.0, capture.load, {}, {});
+  auto result = PhotometricOffsets(options, {}, mesh, normals, VertexNeighbours(mesh),
+                                   metres_per_px, *capture.truth->materials, *observations, normals,
+                                   capture.views, *capture.truth->flash, 1.0, capture.load, {}, {});
   ASSERT_TRUE(result.ok()) << result.status();
   std::vector<double> found, truth;
   for (size_t v = 0; v < mesh.NumVertices(); ++v) {
