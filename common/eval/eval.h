@@ -3,8 +3,10 @@
 // cameras onto T's (SfM fixes no scale, position or orientation).
 //
 // What is measured (every figure is also described in EvalReport below):
-//   alignment   Umeyama similarity with scale mapping R's camera centres onto T's, cameras matched
-//               by image name; applied to R's mesh, normals, cameras and flash before anything.
+//   alignment   Umeyama similarity with scale mapping R's cameras onto T's, cameras matched by
+//               image name: first their centres, then five points per camera at the object as
+//               each camera sees it (its pose errors largely keep the object at the same pixels);
+//               applied to R's mesh, normals, cameras and flash before anything.
 //   geometry    symmetric point-to-surface distances between area-uniform samples and the other
 //               mesh, and shading-normal angles, relative to T's bounding-box diagonal.
 //   materials   albedo sum_b w_b rho_d,b at sample points, raw and after the best per-channel

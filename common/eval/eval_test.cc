@@ -216,6 +216,33 @@ TEST(EvalTest, SimilarityTransformOfTheResultIsUndone) {
   EXPECT_GE(*r->env_psnr_db, 60.0);
 }
 
+// SfM's pose errors mostly keep the object where the photos saw it: a camera off sideways is
+// turned to still look at the object. Here the result is the truth with each camera moved 4 cm
+// sideways (2% of its distance, alternating left and right, alternately up) and turned back onto
+// the sphere's centre, the mesh untouched. The alignment must keep the object in place: the
+// centres alone would rotate and shift it by their errors' imbalance.
+TEST(EvalTest, AlignmentKeepsTheObjectWhereTheCamerasLook) {
+  const NativeModel t = MakeTruth();
+  NativeModel r_model = t;
+  int k = 0;
+  for (auto& [id, image] : r_model.cameras->images) {
+    const Rigid3d world_from_cam = image.cam_from_world.Inverse();
+    const Eigen::Vector3d right = world_from_cam.rotation * Eigen::Vector3d::UnitX();
+    const Eigen::Vector3d down = world_from_cam.rotation * Eigen::Vector3d::UnitY();
+    const Eigen::Vector3d moved = world_from_cam.translation + (k % 2 ? 0.04 : -0.04) * right +
+                                  (k % 3 == 0 ? 0.04 : 0.0) * down;
+    image.cam_from_world = LookAt(moved, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ());
+    ++k;
+  }
+  const auto r = Evaluate(t, r_model, nullptr, FastOptions());
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_TRUE(r->geo_mean_dist_rel);
+  std::printf("camera_center_err_rel %.5f, geo_mean_dist_rel %.6f\n", r->camera_center_err_rel,
+              *r->geo_mean_dist_rel);
+  EXPECT_GT(r->camera_center_err_rel, 0.005);  // the cameras really are off
+  EXPECT_LT(*r->geo_mean_dist_rel, 1e-3);
+}
+
 TEST(EvalTest, LargerSphereGivesTheExpectedDistance) {
   const NativeModel t = MakeTruth();
   NativeModel r_model = t;
