@@ -218,9 +218,10 @@ TEST(EvalTest, SimilarityTransformOfTheResultIsUndone) {
 
 // SfM's pose errors mostly keep the object where the photos saw it: a camera off sideways is
 // turned to still look at the object. Here the result is the truth with each camera moved 4 cm
-// sideways (2% of its distance, alternating left and right, alternately up) and turned back onto
-// the sphere's centre, the mesh untouched. The alignment must keep the object in place: the
-// centres alone would rotate and shift it by their errors' imbalance.
+// sideways (2% of its distance; alternately left and right, every third one also down) and
+// turned back onto the sphere's centre, the mesh untouched. The alignment must keep the object in
+// place: the centres alone shifted it by their errors' imbalance (geo_mean_dist_rel 0.0039; the
+// object-seen fit gives 0.0003).
 TEST(EvalTest, AlignmentKeepsTheObjectWhereTheCamerasLook) {
   const NativeModel t = MakeTruth();
   NativeModel r_model = t;
