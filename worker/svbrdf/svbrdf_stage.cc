@@ -518,7 +518,9 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
     const double current = common::MeanEdgeLength(mesh);
     // Irregular meshes (screened Poisson's) can have the right mean edge and 1.5x the vertices.
     const double expected = 2 * area / (std::sqrt(3.0) * edge * edge);
-    if (edge > 0 && (std::abs(current - edge) > 0.2 * edge ||
+    // A geometry round's mesh (screened Poisson's) is always remeshed: left as it was when
+    // its size happened to be right, its irregular triangles cost `small` 1 dB of held-out PSNR.
+    if (edge > 0 && (start != nullptr || std::abs(current - edge) > 0.2 * edge ||
                      std::abs(mesh.NumVertices() - expected) > 0.2 * expected)) {
       progress.Report("svbrdf", 0.0,
                       absl::StrFormat("vertex sampling: remeshing %zu vertices to edges of %.3g "
