@@ -256,12 +256,15 @@ class Driver {
     // The outer loop: geometry rounds while the held-out RMSE falls. The report's iterations
     // table has every alternation of every round (round 0: the B trial's and the final fit's).
     const auto round_row = [](const SvbrdfResult& f, int round) {
-      return std::map<std::string, double>{{"round", static_cast<double>(round)},
-                                           {"vertices", static_cast<double>(f.mesh.NumVertices())},
-                                           {"test_rmse", BestTestRmse(f)},
-                                           {"offset_median_px", f.offsets.median_abs_px},
-                                           {"flash_x", f.flash.position_in_cam.x()},
-                                           {"flash_y", f.flash.position_in_cam.y()}};
+      return std::map<std::string, double>{
+          {"round", static_cast<double>(round)},
+          {"vertices", static_cast<double>(f.mesh.NumVertices())},
+          {"test_rmse", BestTestRmse(f)},
+          // the vertices the photos moved, and by how much
+          {"offset_moved", static_cast<double>(f.offsets.significant)},
+          {"offset_moved_median_px", f.offsets.median_abs_measured_px},
+          {"flash_x", f.flash.position_in_cam.x()},
+          {"flash_y", f.flash.position_in_cam.y()}};
     };
     std::vector<std::map<std::string, double>> rounds = {round_row(*fit, 0)};
     std::vector<std::map<std::string, double>> iterations;

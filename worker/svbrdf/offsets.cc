@@ -39,6 +39,14 @@ absl::Status OffsetOptions::Check() const {
     return absl::InvalidArgumentError(
         absl::StrCat("offset smoothing_iterations must be >= 0, got ", smoothing_iterations));
   }
+  if (patch_rings < 0 || patch_rings > 5) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("offset patch_rings must be in [0, 5], got ", patch_rings));
+  }
+  if (!(significance >= 0)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("offset_significance must be >= 0, got ", significance));
+  }
   if (min_samples < 2) {
     return absl::InvalidArgumentError(
         absl::StrCat("offset min_samples must be >= 2, got ", min_samples));
@@ -129,45 +137,85 @@ absl::StatusOr<OffsetResult> PhotometricOffsets(
                     absl::StrCat("[", k + 1, "/", views.size(), "] ", views[k].name));
   }
 
-  // Per vertex: the residual at each candidate with the weights re-fitted, its minimum, and how
-  // sharp that minimum is (the confidence).
-  std::vector<double> measured(nv, 0.0), confidence(nv, 0.0);
+  // Per vertex: the residual at each candidate with the weights re-fitted.
+  std::vector<double> costs(nv * num_candidates, 0.0);
+  std::vector<char> has_cost(nv, 0);
   tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
     if (used[v] < options.min_samples) return;
     const double* in = sums.data() + v * stride;
     const Eigen::MatrixXd q = Eigen::Map<const Eigen::MatrixXd>(in, nb, nb);
-    std::vector<double> cost(num_candidates);
     for (int t = 0; t < num_candidates; ++t) {
       const double* c = in + nb * nb + t * per_candidate;
       const Eigen::VectorXd ct = Eigen::Map<const Eigen::VectorXd>(c, nb);
       const auto w = SimplexQp(q, ct, 1e-9);
       if (!w.ok()) return;
       // |A w - y|^2 = y.y - 2 c.w + w.Q w = y.y + 2 * objective.
-      cost[t] = c[nb] + 2 * w->objective;
+      costs[v * num_candidates + t] = c[nb] + 2 * w->objective;
     }
-    const int best = static_cast<int>(std::min_element(cost.begin(), cost.end()) - cost.begin());
+    has_cost[v] = 1;
+  });
+
+  // Per patch (the vertex and its neighbours up to patch_rings away): the summed residual curve,
+  // its minimum, how sharp that minimum is (the confidence), and whether the patch's photos
+  // say it is off at all. A patch on the surface still finds a minimum somewhere; with white
+  // noise of variance s2 per value the residual's drop from offset 0 to the best offset is
+  // about s2 times a chi-square of one degree of freedom, so a drop under `significance` times
+  // s2 is noise and the patch stays where it is.
+  std::vector<double> measured(nv, 0.0), confidence(nv, 0.0);
+  std::vector<char> significant(nv, 0);
+  tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
+    if (!has_cost[v]) return;
+    std::vector<int> patch = {static_cast<int>(v)};
+    size_t ring_begin = 0;
+    for (int ring = 0; ring < options.patch_rings; ++ring) {
+      const size_t ring_end = patch.size();
+      for (size_t i = ring_begin; i < ring_end; ++i) {
+        for (int u : neighbours[patch[i]]) {
+          if (std::find(patch.begin(), patch.end(), u) == patch.end()) patch.push_back(u);
+        }
+      }
+      ring_begin = ring_end;
+    }
+    std::vector<double> pooled(num_candidates, 0.0);
+    double values = 0;
+    int members = 0;
+    for (int u : patch) {
+      if (!has_cost[u]) continue;
+      for (int t = 0; t < num_candidates; ++t) pooled[t] += costs[u * num_candidates + t];
+      values += 3.0 * used[u] - (nb - 1);  // three channels per sample, less the free weights
+      ++members;
+    }
+    const int best =
+        static_cast<int>(std::min_element(pooled.begin(), pooled.end()) - pooled.begin());
     if (best == 0 || best == num_candidates - 1) return;  // out of range: left to neighbours
-    const double a = cost[best - 1], b = cost[best], c = cost[best + 1];
-    measured[v] = (best - half + ParabolaMinimum(a, b, c)) * step;
-    confidence[v] = std::max(0.0, a - 2 * b + c);
+    const double a = pooled[best - 1], b = pooled[best], c = pooled[best + 1];
+    confidence[v] = std::max(0.0, a - 2 * b + c) / members;
+    const double noise = b / std::max(1.0, values);
+    if (pooled[half] - b > options.significance * noise) {
+      significant[v] = 1;
+      measured[v] = (best - half + ParabolaMinimum(a, b, c)) * step;
+    }
   });
 
   // The offset field: min sum_v conf_v (d_v - m_v)^2 + lambda sum_edges (d_u - d_v)^2 by Jacobi
-  // sweeps, lambda relative to the median confidence of the measured vertices.
+  // sweeps from the measurements, lambda relative to the median confidence; m_v is 0 where the
+  // patch's drop was not significant.
   std::vector<double> confident;
-  std::vector<double> abs_measured_px;
+  std::vector<double> abs_measured_px, signed_measured_px;
   for (size_t v = 0; v < nv; ++v) {
-    if (confidence[v] > 0) {
-      confident.push_back(confidence[v]);
+    if (confidence[v] > 0) confident.push_back(confidence[v]);
+    if (significant[v]) {
       abs_measured_px.push_back(std::abs(measured[v]) / metres_per_px);
+      signed_measured_px.push_back(measured[v] / metres_per_px);
     }
   }
   result.measured = static_cast<int>(confident.size());
+  result.significant = static_cast<int>(abs_measured_px.size());
   if (confident.empty()) return result;
   result.median_abs_measured_px = Median(abs_measured_px);
+  result.median_measured_px = Median(signed_measured_px);
   const double lambda = options.smoothness * Median(confident);
-  std::vector<double> field(nv, 0.0), next(nv, 0.0);
-  for (size_t v = 0; v < nv; ++v) field[v] = measured[v];
+  std::vector<double> field = measured, next(nv, 0.0);
   for (int it = 0; it < options.smoothing_iterations; ++it) {
     tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
       double num = confidence[v] * measured[v], den = confidence[v];
@@ -185,9 +233,10 @@ absl::StatusOr<OffsetResult> PhotometricOffsets(
   result.offsets = std::move(field);
   progress.Report(
       "offsets", 1.0,
-      absl::StrFormat("%d of %zu vertices measured, median |offset| %.2f px "
-                      "(smoothed %.2f px)",
-                      result.measured, nv, result.median_abs_measured_px, result.median_abs_px));
+      absl::StrFormat("%d of %zu vertices measured, %d off significantly: median offset %.2f px, "
+                      "|offset| %.2f px (smoothed %.2f px)",
+                      result.measured, nv, result.significant, result.median_measured_px,
+                      result.median_abs_measured_px, result.median_abs_px));
   return result;
 }
 

@@ -4,14 +4,16 @@
 // photo to photo, which smears the material detail its weights are fitted to; at the right
 // depth the samples agree. For each candidate offset the vertex's photos are looked up again at
 // the moved point and its weights re-fitted (simplex least squares, bases and shading normal
-// fixed); the offset with the least residual, refined by a parabola, is the measurement, and a
-// smoothness term fills the vertices whose residual does not tell (flat colour, holes).
-// Off by default (range_px 0): from one MVS mesh each, flash calibrated, 3 geometry rounds, it
-// lowers the held-out photos' RMSE on `demo` (0.003101 -> 0.003004) and albedo_rmse_scaled
-// (0.0357 -> 0.0329), lobe_err_rel 0.076 -> 0.059, normal error 1.09 -> 0.96 deg, but held-out
-// PSNR against the truth goes 34.33 -> 34.21 dB; on `small` it is worse in everything (held-out
-// 32.76 -> 31.90 dB, albedo 0.0342 -> 0.0363). The measured offsets are small (median 0.1-0.14 px
-// on `demo`, 0.02-0.08 after smoothing); smoothness 0.3 instead of 1 gave the same.
+// fixed). A vertex is measured with its neighbours (a patch of patch_rings), and moved only where
+// the patch's residual drops significantly below its value at offset 0: noise always finds a
+// minimum somewhere, and measured one vertex at a time without that test every vertex moved a
+// little (median 0.1 px on `demo`), which cost 0.2 dB of held-out PSNR there. Moved patches are
+// those MVS left inside the surface; a smoothness term joins them to the rest. From one MVS mesh
+// each (flash calibrated, 3 geometry rounds): on `demo` 20% of the vertices move in round 1 (median
+// 0.21 px outward), 4% by round 3; held-out PSNR 34.50 -> 34.54 dB, albedo_rmse_scaled 0.0352 ->
+// 0.0319, normal error 1.09 -> 0.99 deg, lobe_err_rel 0.076 -> 0.062, the refined surface's mean
+// |distance| to the truth 0.26 -> 0.20 thousandths of the diagonal. On `small` 33.44 -> 33.39 dB,
+// albedo 0.0347 -> 0.0337.
 #pragma once
 
 #include <Eigen/Core>
@@ -29,22 +31,28 @@
 namespace svbrdf::worker {
 
 struct OffsetOptions {
-  // Candidate offsets span +-range_px pixels of a typical photo in steps of step_px; 0 = off
-  // (2 when on).
-  double range_px = 0;
+  // Candidate offsets span +-range_px pixels of a typical photo in steps of step_px; 0 = off.
+  double range_px = 2;
   double step_px = 0.25;
   // Weight of the neighbours in the offset field, relative to the median confidence of a
   // measured vertex (the curvature of its residual at the minimum).
   double smoothness = 1.0;
   int smoothing_iterations = 100;
+  // A vertex is measured with its neighbours up to patch_rings edges away, and moved only where
+  // that patch's residual drops by more than `significance` times its noise variance.
+  int patch_rings = 2;
+  double significance = 10;
   int min_samples = 4;  // vertices with fewer samples valid at every candidate are not measured
   absl::Status Check() const;  // names the bad field
 };
 
 struct OffsetResult {
   std::vector<double> offsets;        // per vertex, metres along the geometric normal
-  int measured = 0;                   // vertices whose residual had an interior minimum
-  double median_abs_measured_px = 0;  // of the measurements, in pixels of a typical photo
+  int measured = 0;                   // vertices whose patch's residual had an interior minimum
+  int significant = 0;                // of those, the ones whose patch's photos say it is off
+  // Of the significant measurements, in pixels of a typical photo (+ = outward).
+  double median_measured_px = 0;
+  double median_abs_measured_px = 0;
   double median_abs_px = 0;           // of the smoothed field
 };
 

@@ -93,8 +93,8 @@ struct SvbrdfOptions {
   common::LobeModel Lobe() const;
   ObservationOptions observations;
   // Photometric depth for the next geometry round (offsets.h): the points given to Poisson are
-  // the vertices moved along their normals to where their photos agree best. Off by default
-  // (mixed on `demo`, worse on `small`; figures in offsets.h).
+  // the vertices moved along their normals to where their photos agree best, where that is
+  // significant (figures in offsets.h).
   OffsetOptions offsets;
   BasisFitOptions basis_fit;
   WeightFitOptions weight_fit;
@@ -142,9 +142,12 @@ struct SvbrdfOptions {
       "one lobe table per basis for all channels (dielectrics); false for coloured highlights");
     f("offset_range_px", offsets.range_px,
       "geometry rounds move vertices along the normal by up to this (pixels) to where the photos "
-      "agree; 0 = off (2 to try it)");
+      "agree; 0 = off");
     f("offset_step_px", offsets.step_px, "step of that search (pixels)");
     f("offset_smoothness", offsets.smoothness, "pull of those offsets toward their neighbours'");
+    f("offset_patch_rings", offsets.patch_rings, "rings of neighbours measured with each vertex");
+    f("offset_significance", offsets.significance,
+      "residual drop, in noise variances, for a patch to move");
     f("min_cos", observations.min_cos, "samples more grazing than this cosine are dropped");
     f("saturation", observations.saturation, "linear value at which a sample is saturated");
     f("normal_geometric_weight", normal_fit.geometric_weight,

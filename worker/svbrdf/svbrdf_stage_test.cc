@@ -171,7 +171,7 @@ TEST(WithFlashTest, MatchesSamplesCollectedUnderThatFlash) {
 
 // The tiny shape given 2% too large (about 2 mm, 0.6 px): the photometric offsets of the
 // vertices point back to the true surface. Tolerance: the median offset within 30% of the median
-// true displacement along the normal (measured: 1.98 mm for 2.11), and 40% of the vertices
+// true displacement along the normal (measured: 1.99 mm for 2.11), and 40% of the vertices
 // measured (57%; 12 photos see a vertex 4-6 times, the rest have fewer than min_samples).
 TEST(PhotometricOffsetsTest, PointBackToTheTrueSurface) {
   TinyCapture capture = MakeTinyCapture();
@@ -209,6 +209,33 @@ TEST(PhotometricOffsetsTest, PointBackToTheTrueSurface) {
               median(truth) / metres_per_px);
   EXPECT_GT(result->measured, static_cast<int>(mesh.NumVertices() * 4 / 10));
   EXPECT_NEAR(median(found), median(truth), 0.3 * std::abs(median(truth)));
+}
+
+// The tiny shape where it is: the photos agree best there, so no patch is significantly off and
+// the vertices stay. Tolerance: under 5% of the measured vertices significant and the median
+// |offset| under 0.05 px (measured: 3 of 5977 and 0.000 px; each vertex alone, without the
+// significance test, 861 are moved).
+TEST(PhotometricOffsetsTest, LeaveTheTrueSurfaceWhereItIs) {
+  TinyCapture capture = MakeTinyCapture();
+  common::Mesh mesh = *capture.truth->mesh;
+  mesh.vertex_properties.clear();
+  mesh.normals.clear();
+  const std::vector<Eigen::Vector3d> normals = common::ComputeVertexNormals(mesh);
+  auto observations =
+      CollectObservations({}, mesh, capture.views, *capture.truth->flash, capture.load, {}, {});
+  ASSERT_TRUE(observations.ok()) << observations.status();
+  const double metres_per_px = TypicalEdgeLength(mesh, capture.views, 1.0);
+  OffsetOptions options;
+  options.range_px = 2;
+  auto result = PhotometricOffsets(options, {}, mesh, normals, VertexNeighbours(mesh),
+                                   metres_per_px, *capture.truth->materials, *observations, normals,
+                                   capture.views, *capture.truth->flash, 1.0, capture.load, {}, {});
+  ASSERT_TRUE(result.ok()) << result.status();
+  std::printf("measured %d of %zu vertices, %d significant; median |offset| %.3f px\n",
+              result->measured, mesh.NumVertices(), result->significant, result->median_abs_px);
+  EXPECT_GT(result->measured, static_cast<int>(mesh.NumVertices() * 4 / 10));
+  EXPECT_LT(result->significant, result->measured / 20);
+  EXPECT_LT(result->median_abs_px, 0.05);
 }
 
 // CarryOver between two meshes of one sphere (the second turned, so that its vertices fall
