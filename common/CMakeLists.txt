@@ -1,5 +1,6 @@
 # Pure C++ libraries (no gRPC). Each folder is one module with one library, svbrdf_<folder>.
 add_subdirectory(status)
+add_subdirectory(stats)
 add_subdirectory(logging)
 add_subdirectory(progress)
 add_subdirectory(subprocess)

@@ -4,7 +4,7 @@ svbrdf_library(
   NAME svbrdf_eval
   SOURCES eval.cc geometry.cc
   DEPS svbrdf_formats svbrdf_render svbrdf_mesh svbrdf_camera
-  PRIVATE_DEPS svbrdf_raytrace TBB::tbb nlohmann_json::nlohmann_json absl::str_format)
+  PRIVATE_DEPS svbrdf_raytrace svbrdf_stats TBB::tbb nlohmann_json::nlohmann_json absl::str_format)
 
 add_executable(svbrdf-eval eval_main.cc)
 target_link_libraries(svbrdf-eval PRIVATE svbrdf_eval CLI11::CLI11)

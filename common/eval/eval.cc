@@ -20,6 +20,7 @@
 #include "common/raytrace/raytrace.h"
 #include "common/render/render.h"
 #include "common/render/sky.h"
+#include "common/stats/stats.h"
 #include "common/status/status_macros.h"
 
 namespace svbrdf::common {
@@ -65,21 +66,6 @@ std::vector<int> EvenlySpread(int n, int count) {
   }
   for (int i = 0; i < count; ++i) out.push_back(static_cast<int>((i + 0.5) * n / count));
   return out;
-}
-
-// The q-quantile (q in [0, 1]) by the nearest-rank rule; `values` is reordered.
-double Quantile(std::vector<double>* values, double q) {
-  if (values->empty()) return 0;
-  const size_t n = values->size();
-  size_t rank = static_cast<size_t>(std::ceil(q * n));
-  rank = std::clamp<size_t>(rank, 1, n) - 1;
-  std::nth_element(values->begin(), values->begin() + rank, values->end());
-  return (*values)[rank];
-}
-
-double Mean(const std::vector<double>& v) {
-  if (v.empty()) return 0;
-  return std::accumulate(v.begin(), v.end(), 0.0) / v.size();
 }
 
 // 1 where at least `min_views` of `views` see the sample point: inside the image, in front of

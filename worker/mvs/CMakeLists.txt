@@ -4,7 +4,7 @@ svbrdf_library(
   NAME svbrdf_mvs
   SOURCES mvs.cc stereo.cc
   DEPS svbrdf_formats svbrdf_mesh svbrdf_camera svbrdf_image svbrdf_progress svbrdf_status
-  PRIVATE_DEPS svbrdf_subprocess TBB::tbb absl::str_format)
+  PRIVATE_DEPS svbrdf_subprocess svbrdf_stats TBB::tbb absl::str_format)
 
 add_executable(mvs_tool mvs_tool.cc)
 target_link_libraries(mvs_tool PRIVATE svbrdf_mvs CLI11::CLI11 nlohmann_json::nlohmann_json)

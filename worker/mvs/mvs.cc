@@ -14,6 +14,7 @@
 #include "absl/strings/str_format.h"
 #include "common/image/image_io.h"
 #include "common/mesh/ply.h"
+#include "common/stats/stats.h"
 #include "common/status/status_macros.h"
 #include "common/subprocess/subprocess.h"
 
@@ -28,19 +29,6 @@ double Deg(double rad) { return rad * 180.0 / kPi; }
 double AngleBetween(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   const double c = a.dot(b) / std::max(1e-300, a.norm() * b.norm());
   return std::acos(std::clamp(c, -1.0, 1.0));
-}
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0;
-  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
-  return values[values.size() / 2];
-}
-
-double Percentile(std::vector<double> values, double q) {
-  if (values.empty()) return 0;
-  std::sort(values.begin(), values.end());
-  const size_t i = std::min(values.size() - 1, static_cast<size_t>(q * (values.size() - 1)));
-  return values[i];
 }
 
 // The point closest (least squares) to every camera's optical axis: where the photographer aimed.
@@ -136,7 +124,7 @@ std::pair<double, double> DepthRange(const MvsOptions& options, const common::Sp
     depths.push_back(in_cam.z());
   }
   if (depths.size() >= 20) {
-    const double lo = Percentile(depths, 0.01), hi = Percentile(depths, 0.99);
+    const double lo = common::Quantile(&depths, 0.01), hi = common::Quantile(&depths, 0.99);
     const double margin = options.depth_margin * std::max(hi - lo, 0.05 * hi);
     return {std::max(lo - margin, 0.2 * lo), hi + margin};
   }
@@ -161,7 +149,7 @@ double SilhouetteRadius(const std::vector<StereoView>& views, const Eigen::Vecto
     }
     radii.push_back(aim_in_cam.norm() * std::sin(std::min(max_angle, kPi / 2)));
   }
-  return Median(radii);
+  return common::Median(radii);
 }
 
 // Removes triangles that repeat a corner or have (numerically) no area.
@@ -474,7 +462,7 @@ absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& inpu
       depths.push_back((image->CenterInWorld() - AimPoint(images)).norm() /
                        model.cameras.at(image->camera_id).FocalLength());
     }
-    spacing = Median(depths);
+    spacing = common::Median(depths);
   } else {
     // 1. Views.
     const int n = static_cast<int>(images.size());
@@ -562,7 +550,7 @@ absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& inpu
         if (maps[i].depth[p] > 0 && maps[i].cost[p] <= options.max_cost)
           depths.push_back(maps[i].depth[p]);
       }
-      if (!depths.empty()) footprints.push_back(Median(depths) / views[i].K(0, 0));
+      if (!depths.empty()) footprints.push_back(common::Median(depths) / views[i].K(0, 0));
     }
     FusionParams fusion;
     fusion.max_cost = static_cast<float>(options.max_cost);
@@ -570,7 +558,7 @@ absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& inpu
     fusion.max_reprojection_px = options.max_reprojection_px;
     fusion.max_relative_depth = options.max_relative_depth;
     fusion.max_normal_angle_deg = options.max_normal_angle_deg;
-    spacing = options.fusion_voxel_px * Median(footprints);
+    spacing = options.fusion_voxel_px * common::Median(footprints);
     fusion.voxel_size = spacing;
     if (spacing > 0) points = FuseDepthMaps(views, maps, neighbours, fusion);
   }
@@ -664,8 +652,8 @@ absl::StatusOr<common::Mesh> MeshFromSparsePoints(const MvsOptions& options,
   });
   if (cancel != nullptr) SVBRDF_RETURN_IF_ERROR(cancel->Check("sparse meshing"));
   const std::string ply = (std::filesystem::path(workspace_dir) / "sparse_points.ply").string();
-  return MeshPointCloud(options, points, Median(nn_distance), ply, workspace_dir, progress, cancel,
-                        nullptr);
+  return MeshPointCloud(options, points, common::Median(nn_distance), ply, workspace_dir, progress,
+                        cancel, nullptr);
 }
 
 }  // namespace svbrdf::worker

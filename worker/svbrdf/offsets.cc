@@ -7,20 +7,11 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "common/stats/stats.h"
 #include "common/status/status_macros.h"
 #include "worker/svbrdf/solvers.h"
 
 namespace svbrdf::worker {
-
-namespace {
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0;
-  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
-  return values[values.size() / 2];
-}
-
-}  // namespace
 
 absl::Status OffsetOptions::Check() const {
   if (!(range_px >= 0 && range_px <= 20)) {
@@ -212,9 +203,9 @@ absl::StatusOr<OffsetResult> PhotometricOffsets(
   result.measured = static_cast<int>(confident.size());
   result.significant = static_cast<int>(abs_measured_px.size());
   if (confident.empty()) return result;
-  result.median_abs_measured_px = Median(abs_measured_px);
-  result.median_measured_px = Median(signed_measured_px);
-  const double lambda = options.smoothness * Median(confident);
+  result.median_abs_measured_px = common::Median(abs_measured_px);
+  result.median_measured_px = common::Median(signed_measured_px);
+  const double lambda = options.smoothness * common::Median(confident);
   std::vector<double> field = measured, next(nv, 0.0);
   for (int it = 0; it < options.smoothing_iterations; ++it) {
     tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
@@ -229,7 +220,7 @@ absl::StatusOr<OffsetResult> PhotometricOffsets(
   }
   std::vector<double> abs_px(nv);
   for (size_t v = 0; v < nv; ++v) abs_px[v] = std::abs(field[v]) / metres_per_px;
-  result.median_abs_px = Median(abs_px);
+  result.median_abs_px = common::Median(abs_px);
   result.offsets = std::move(field);
   progress.Report(
       "offsets", 1.0,

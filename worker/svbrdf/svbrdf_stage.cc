@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "common/eval/geometry.h"
+#include "common/stats/stats.h"
 #include "common/status/status_macros.h"
 
 namespace svbrdf::worker {
@@ -255,12 +256,8 @@ void SummariseCoverage(const Observations& samples, const std::vector<Eigen::Vec
     near_peak += lo < 10;
   }
   if (lowest.empty()) return;
-  const auto median = [](std::vector<double>& x) {
-    std::nth_element(x.begin(), x.begin() + x.size() / 2, x.end());
-    return x[x.size() / 2];
-  };
-  result->coverage_min_theta_h_deg = median(lowest);
-  result->coverage_max_theta_h_deg = median(highest);
+  result->coverage_min_theta_h_deg = common::Median(lowest);
+  result->coverage_max_theta_h_deg = common::Median(highest);
   result->coverage_near_peak_fraction = static_cast<double>(near_peak) / lowest.size();
 }
 
@@ -335,9 +332,7 @@ double RadianceScale(const Observations& observations,
     if (cos_i > 0.3) estimate.push_back(s.radiance.maxCoeff() * kPi / cos_i);
   }
   if (estimate.empty()) return 1;
-  const size_t rank = estimate.size() / 2;
-  std::nth_element(estimate.begin(), estimate.begin() + rank, estimate.end());
-  const double median = estimate[rank];
+  const double median = common::Median(std::move(estimate));
   if (!(median > 0)) return 1;
   return median >= 0.01 && median <= 1 ? 1 : median / 0.4;
 }
@@ -371,8 +366,7 @@ Weights InitialClustering(const Observations& observations,
         const double cos_i = std::max(0.05, normals[v].dot(s.to_light.cast<double>()));
         channel.push_back(s.radiance[c] * kPi / cos_i);
       }
-      std::nth_element(channel.begin(), channel.begin() + channel.size() / 2, channel.end());
-      estimate[v][c] = channel[channel.size() / 2];
+      estimate[v][c] = common::Median(channel);
     }
   }
   std::vector<Eigen::Vector3d> points;
@@ -460,12 +454,10 @@ double TypicalEdgeLength(const common::Mesh& mesh, std::span<const PhotoView> vi
       if (z > 0) depths.push_back(z);
     }
     if (depths.empty() || !(view.camera.FocalLength() > 0)) continue;
-    std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
-    per_view.push_back(depths[depths.size() / 2] / view.camera.FocalLength());
+    per_view.push_back(common::Median(depths) / view.camera.FocalLength());
   }
   if (per_view.empty()) return 0;
-  std::nth_element(per_view.begin(), per_view.begin() + per_view.size() / 2, per_view.end());
-  return footprint_px * per_view[per_view.size() / 2];
+  return footprint_px * common::Median(std::move(per_view));
 }
 
 absl::Status CarryOver(const common::Mesh& from, const Weights& weights,
@@ -618,8 +610,7 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
     // a geometry round refines the offset it was given with the smaller step only.
     std::vector<double> focals;
     for (const PhotoView& v : views) focals.push_back(v.camera.FocalLength());
-    std::nth_element(focals.begin(), focals.begin() + focals.size() / 2, focals.end());
-    const double step = options.flash_search_step * metres_per_px * focals[focals.size() / 2];
+    const double step = options.flash_search_step * metres_per_px * common::Median(focals);
     std::vector<double> steps = {step, step / 3};
     if (start != nullptr) steps.erase(steps.begin());
     const FitState& from = start == nullptr ? fit.best : fit.current;

@@ -9,6 +9,7 @@
 #include <numbers>
 
 #include "common/shapes/shapes.h"
+#include "common/stats/stats.h"
 #include "tests/synth/synth.h"
 
 namespace svbrdf::worker {
@@ -200,15 +201,11 @@ TEST(PhotometricOffsetsTest, PointBackToTheTrueSurface) {
     truth.push_back(
         ((centre + (mesh.positions[v] - centre) / 1.02) - mesh.positions[v]).dot(normals[v]));
   }
-  const auto median = [](std::vector<double> x) {
-    std::nth_element(x.begin(), x.begin() + x.size() / 2, x.end());
-    return x[x.size() / 2];
-  };
   std::printf("measured %d of %zu vertices; median offset %.5f m, truth %.5f m (%.2f px)\n",
-              result->measured, mesh.NumVertices(), median(found), median(truth),
-              median(truth) / metres_per_px);
+              result->measured, mesh.NumVertices(), common::Median(found), common::Median(truth),
+              common::Median(truth) / metres_per_px);
   EXPECT_GT(result->measured, static_cast<int>(mesh.NumVertices() * 4 / 10));
-  EXPECT_NEAR(median(found), median(truth), 0.3 * std::abs(median(truth)));
+  EXPECT_NEAR(common::Median(found), common::Median(truth), 0.3 * std::abs(common::Median(truth)));
 }
 
 // The tiny shape where it is: the photos agree best there, so no patch is significantly off and
