@@ -294,19 +294,23 @@ absl::StatusOr<EvalReport> Evaluate(const NativeModel& truth, const NativeModel&
   // the centres alone leave the object shifted and turned by their errors' imbalance: on `demo`
   // the truth mesh reprojected 0.24 px off through the aligned SfM cameras, which cost the result
   // 0.3 dB of held-out PSNR. So the similarity is estimated again on what the cameras see: five
-  // points per camera in its frame at its truth distance d to the object's centre (T's mesh bbox
-  // centre, else T's camera centroid), on the optical axis and d/4 off it along x and y, taken
-  // to the world by each model's camera (R's at the centres' first estimate of the scale).
-  Eigen::Vector3d look_center = Eigen::Vector3d::Zero();
+  // points per camera in its frame at its truth distance d to the scene's centre, on the optical
+  // axis and d/4 off it along x and y, taken to the world by each model's camera (R's at the
+  // centres' first estimate of the scale). Scene size and centre: T's mesh bounding box, else T's
+  // camera centres'.
+  Aabb box;
   if (truth.mesh && truth.mesh->NumVertices() > 0) {
-    const Aabb b = BoundingBox(*truth.mesh);
-    look_center = 0.5 * (b.min + b.max);
+    box = BoundingBox(*truth.mesh);
   } else {
-    for (const Eigen::Vector3d& c : centers_truth) look_center += c / centers_truth.size();
+    for (const View& v : truth_views) {
+      box.min = box.min.cwiseMin(v.CenterInWorld());
+      box.max = box.max.cwiseMax(v.CenterInWorld());
+    }
   }
+  const Eigen::Vector3d box_center = 0.5 * (box.min + box.max);
   std::vector<Eigen::Vector3d> points_result, points_truth;
   for (const auto& [r, t] : matched) {
-    const double d = (t->CenterInWorld() - look_center).norm(), a = d / 4;
+    const double d = (t->CenterInWorld() - box_center).norm(), a = d / 4;
     for (const Eigen::Vector3d& q :
          {Eigen::Vector3d(0, 0, d), Eigen::Vector3d(a, 0, d), Eigen::Vector3d(-a, 0, d),
           Eigen::Vector3d(0, a, d), Eigen::Vector3d(0, -a, d)}) {
@@ -343,15 +347,7 @@ absl::StatusOr<EvalReport> Evaluate(const NativeModel& truth, const NativeModel&
     }
   }
 
-  // Scene size: T's mesh bounding box, else T's camera centres.
-  Aabb box;
-  if (truth_mesh) {
-    box = BoundingBox(*truth_mesh);
-  } else {
-    for (const View& v : truth_views) {
-      box.min = box.min.cwiseMin(v.CenterInWorld());
-      box.max = box.max.cwiseMax(v.CenterInWorld());
-    }
+  if (!truth_mesh) {
     report.warnings.push_back(
         "truth has no mesh.ply; distances are relative to the bounding box "
         "of its camera centres");
@@ -361,7 +357,6 @@ absl::StatusOr<EvalReport> Evaluate(const NativeModel& truth, const NativeModel&
     return absl::InvalidArgumentError(
         "truth bounding box has zero size (one point?); cannot make errors relative to it");
   }
-  const Eigen::Vector3d box_center = 0.5 * (box.min + box.max);
   {
     double sum = 0;
     for (size_t i = 0; i < centers_result.size(); ++i) {
