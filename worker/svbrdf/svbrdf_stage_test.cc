@@ -170,42 +170,61 @@ TEST(WithFlashTest, MatchesSamplesCollectedUnderThatFlash) {
   EXPECT_GT(compared, moved.samples.size() * 9 / 10);
 }
 
+// The tiny truth's mesh scaled by `scale` about its vertex centroid, and the photometric offsets
+// (default options, range 2 px) its vertices measure in the tiny capture's exact photos.
+struct MeasuredOffsets {
+  common::Mesh mesh;
+  Eigen::Vector3d centre;
+  std::vector<Eigen::Vector3d> normals;
+  double metres_per_px = 0;
+  OffsetResult result;
+};
+
+MeasuredOffsets MeasureOffsets(double scale) {
+  TinyCapture capture = MakeTinyCapture();
+  MeasuredOffsets m;
+  m.mesh = *capture.truth->mesh;
+  m.mesh.vertex_properties.clear();
+  m.mesh.normals.clear();
+  m.centre = Eigen::Vector3d::Zero();
+  for (const auto& p : m.mesh.positions) m.centre += p;
+  m.centre /= m.mesh.NumVertices();
+  for (auto& p : m.mesh.positions) p = m.centre + scale * (p - m.centre);
+  m.normals = common::ComputeVertexNormals(m.mesh);
+  auto observations =
+      CollectObservations({}, m.mesh, capture.views, *capture.truth->flash, capture.load, {}, {});
+  EXPECT_TRUE(observations.ok()) << observations.status();
+  if (!observations.ok()) return m;
+  m.metres_per_px = TypicalEdgeLength(m.mesh, capture.views, 1.0);
+  OffsetOptions options;
+  options.range_px = 2;
+  auto result =
+      PhotometricOffsets(options, {}, m.mesh, m.normals, VertexNeighbours(m.mesh), m.metres_per_px,
+                         *capture.truth->materials, *observations, m.normals, capture.views,
+                         *capture.truth->flash, 1.0, capture.load, {}, {});
+  EXPECT_TRUE(result.ok()) << result.status();
+  if (result.ok()) m.result = std::move(*result);
+  return m;
+}
+
 // The tiny shape given 2% too large (about 2 mm, 0.6 px): the photometric offsets of the
 // vertices point back to the true surface. Tolerance: the median offset within 30% of the median
 // true displacement along the normal (measured: 1.99 mm for 2.11), and 40% of the vertices
 // measured (57%; 12 photos see a vertex 4-6 times, the rest have fewer than min_samples).
 TEST(PhotometricOffsetsTest, PointBackToTheTrueSurface) {
-  TinyCapture capture = MakeTinyCapture();
-  common::Mesh mesh = *capture.truth->mesh;
-  mesh.vertex_properties.clear();
-  mesh.normals.clear();
-  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
-  for (const auto& p : mesh.positions) centre += p;
-  centre /= mesh.NumVertices();
-  for (auto& p : mesh.positions) p = centre + 1.02 * (p - centre);
-  const std::vector<Eigen::Vector3d> normals = common::ComputeVertexNormals(mesh);
-  auto observations =
-      CollectObservations({}, mesh, capture.views, *capture.truth->flash, capture.load, {}, {});
-  ASSERT_TRUE(observations.ok()) << observations.status();
-  const double metres_per_px = TypicalEdgeLength(mesh, capture.views, 1.0);
-  OffsetOptions options;
-  options.range_px = 2;
-  auto result = PhotometricOffsets(options, {}, mesh, normals, VertexNeighbours(mesh),
-                                   metres_per_px, *capture.truth->materials, *observations, normals,
-                                   capture.views, *capture.truth->flash, 1.0, capture.load, {}, {});
-  ASSERT_TRUE(result.ok()) << result.status();
-  std::vector<double> found, truth;
-  for (size_t v = 0; v < mesh.NumVertices(); ++v) {
-    found.push_back(result->offsets[v]);
+  const MeasuredOffsets m = MeasureOffsets(1.02);
+  ASSERT_EQ(m.result.offsets.size(), m.mesh.NumVertices());
+  std::vector<double> truth;
+  for (size_t v = 0; v < m.mesh.NumVertices(); ++v) {
     // The true surface point is 1/1.02 of the way from the centre: that displacement on the normal.
-    truth.push_back(
-        ((centre + (mesh.positions[v] - centre) / 1.02) - mesh.positions[v]).dot(normals[v]));
+    truth.push_back(((m.centre + (m.mesh.positions[v] - m.centre) / 1.02) - m.mesh.positions[v])
+                        .dot(m.normals[v]));
   }
+  const double found = common::Median(m.result.offsets), expected = common::Median(truth);
   std::printf("measured %d of %zu vertices; median offset %.5f m, truth %.5f m (%.2f px)\n",
-              result->measured, mesh.NumVertices(), common::Median(found), common::Median(truth),
-              common::Median(truth) / metres_per_px);
-  EXPECT_GT(result->measured, static_cast<int>(mesh.NumVertices() * 4 / 10));
-  EXPECT_NEAR(common::Median(found), common::Median(truth), 0.3 * std::abs(common::Median(truth)));
+              m.result.measured, m.mesh.NumVertices(), found, expected, expected / m.metres_per_px);
+  EXPECT_GT(m.result.measured, static_cast<int>(m.mesh.NumVertices() * 4 / 10));
+  EXPECT_NEAR(found, expected, 0.3 * std::abs(expected));
 }
 
 // The tiny shape where it is: the photos agree best there, so no patch is significantly off and
@@ -213,26 +232,13 @@ TEST(PhotometricOffsetsTest, PointBackToTheTrueSurface) {
 // |offset| under 0.05 px (measured: 3 of 5977 and 0.000 px; each vertex alone, without the
 // significance test, 861 are moved).
 TEST(PhotometricOffsetsTest, LeaveTheTrueSurfaceWhereItIs) {
-  TinyCapture capture = MakeTinyCapture();
-  common::Mesh mesh = *capture.truth->mesh;
-  mesh.vertex_properties.clear();
-  mesh.normals.clear();
-  const std::vector<Eigen::Vector3d> normals = common::ComputeVertexNormals(mesh);
-  auto observations =
-      CollectObservations({}, mesh, capture.views, *capture.truth->flash, capture.load, {}, {});
-  ASSERT_TRUE(observations.ok()) << observations.status();
-  const double metres_per_px = TypicalEdgeLength(mesh, capture.views, 1.0);
-  OffsetOptions options;
-  options.range_px = 2;
-  auto result = PhotometricOffsets(options, {}, mesh, normals, VertexNeighbours(mesh),
-                                   metres_per_px, *capture.truth->materials, *observations, normals,
-                                   capture.views, *capture.truth->flash, 1.0, capture.load, {}, {});
-  ASSERT_TRUE(result.ok()) << result.status();
+  const MeasuredOffsets m = MeasureOffsets(1.0);
+  const OffsetResult& result = m.result;
   std::printf("measured %d of %zu vertices, %d significant; median |offset| %.3f px\n",
-              result->measured, mesh.NumVertices(), result->significant, result->median_abs_px);
-  EXPECT_GT(result->measured, static_cast<int>(mesh.NumVertices() * 4 / 10));
-  EXPECT_LT(result->significant, result->measured / 20);
-  EXPECT_LT(result->median_abs_px, 0.05);
+              result.measured, m.mesh.NumVertices(), result.significant, result.median_abs_px);
+  EXPECT_GT(result.measured, static_cast<int>(m.mesh.NumVertices() * 4 / 10));
+  EXPECT_LT(result.significant, result.measured / 20);
+  EXPECT_LT(result.median_abs_px, 0.05);
 }
 
 // CarryOver between two meshes of one sphere (the second turned, so that its vertices fall
