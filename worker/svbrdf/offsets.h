@@ -13,7 +13,8 @@
 // 0.21 px outward), 4% by round 3; held-out PSNR 34.50 -> 34.54 dB, albedo_rmse_scaled 0.0352 ->
 // 0.0319, normal error 1.09 -> 0.99 deg, lobe_err_rel 0.076 -> 0.062, the refined surface's mean
 // |distance| to the truth 0.26 -> 0.20 thousandths of the diagonal. On `small` 33.44 -> 33.39 dB,
-// albedo 0.0347 -> 0.0337.
+// albedo 0.0347 -> 0.0337. On `demo` the settings hardly matter: patch_rings 3, significance
+// 0 / 5 / 30, smoothness 0.3 / 10, Poisson depth 9 all gave 34.48-34.56 dB, albedo 0.0316-0.0325.
 #pragma once
 
 #include <Eigen/Core>
