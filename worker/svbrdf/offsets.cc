@@ -32,7 +32,7 @@ absl::Status OffsetOptions::Check() const {
   }
   if (patch_rings < 0 || patch_rings > 5) {
     return absl::InvalidArgumentError(
-        absl::StrCat("offset patch_rings must be in [0, 5], got ", patch_rings));
+        absl::StrCat("offset_patch_rings must be in [0, 5], got ", patch_rings));
   }
   if (!(significance >= 0)) {
     return absl::InvalidArgumentError(
