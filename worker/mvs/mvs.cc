@@ -258,6 +258,8 @@ absl::Status MvsOptions::Check() const {
     return bad("poisson_depth", "in [5, 13]", poisson_depth);
   if (!(poisson_trim >= 0 && poisson_trim < 20))
     return bad("poisson_trim", "in [0, 20)", poisson_trim);
+  if (!(poisson_point_weight >= 0 && poisson_point_weight <= 1000))
+    return bad("poisson_point_weight", "in [0, 1000]", poisson_point_weight);
   if (!(max_face_distance_voxels >= 0))
     return bad("max_face_distance_voxels", ">= 0", max_face_distance_voxels);
   if (target_vertices != 0 && target_vertices < 100)
@@ -291,6 +293,7 @@ absl::StatusOr<common::Mesh> MeshPointCloud(
   sub.argv = {options.colmap, "poisson_mesher", "--input_path", ply_path, "--output_path", meshed,
               "--PoissonMeshing.depth", std::to_string(options.poisson_depth),
               "--PoissonMeshing.trim", absl::StrFormat("%g", options.poisson_trim),
+              "--PoissonMeshing.point_weight", absl::StrFormat("%g", options.poisson_point_weight),
               // Unset, colmap takes every core and its spinning OpenMP threads starve on a
               // shared box: a CI run with another test busy timed out at 600 s.
               "--PoissonMeshing.num_threads", std::to_string(options.poisson_num_threads)};

@@ -98,6 +98,11 @@ struct MvsOptions {
   // Density trim of colmap's poisson_mesher (--PoissonMeshing.trim); colmap's own default 10
   // returns an EMPTY mesh on our clouds. 0 = none. Default 5.
   double poisson_trim = 5.0;
+  // Screened Poisson's screening weight, how closely the surface keeps to the points against the
+  // smoothness of their normal field (colmap's --PoissonMeshing.point_weight). Default 1,
+  // colmap's. In a geometry round from `demo`'s true surface 10 gave the same held-out PSNR
+  // (35.10 dB), as did poisson_depth 9 and 10.
+  double poisson_point_weight = 1.0;
   // Faces whose centroid is farther than this from every fused point are removed, in multiples of
   // the fusion voxel. 0 keeps them all. Default 10.
   double max_face_distance_voxels = 10.0;
@@ -146,6 +151,8 @@ struct MvsOptions {
     f("min_points", min_points, "fewer fused points than this is an error");
     f("poisson_depth", poisson_depth, "screened Poisson octree depth");
     f("poisson_trim", poisson_trim, "poisson_mesher density trim (0 = none)");
+    f("poisson_point_weight", poisson_point_weight,
+      "screened Poisson's weight of the points against the normals' smoothness");
     f("max_face_distance_voxels", max_face_distance_voxels,
       "faces farther than this from every point are removed (fusion voxels; 0 keeps all)");
     f("target_vertices", target_vertices, "vertex count after remeshing (0 keeps Poisson's)");

@@ -21,6 +21,9 @@ TEST(MvsOptionsTest, DefaultsAreValidAndBadFieldsAreNamed) {
   options = MvsOptions();
   options.patch_step_px = options.patch_radius_px + 1;
   EXPECT_FALSE(options.Check().ok());
+  options = MvsOptions();
+  options.poisson_point_weight = -1;
+  EXPECT_NE(options.Check().message().find("poisson_point_weight"), std::string::npos);
 }
 
 TEST(MvsOptionsTest, VisitFieldsReachesEveryConfigurableField) {
@@ -37,7 +40,7 @@ TEST(MvsOptionsTest, VisitFieldsReachesEveryConfigurableField) {
   });
   EXPECT_TRUE(saw_poisson_threads);
   EXPECT_EQ(options.poisson_num_threads, 2);
-  EXPECT_EQ(count, 28);  // every field of MvsOptions: a new field needs a line in VisitFields
+  EXPECT_EQ(count, 29);  // every field of MvsOptions: a new field needs a line in VisitFields
 }
 
 TEST(MeshPointCloudTest, AnEmptyCloudIsAnErrorAndNeverReachesColmap) {
