@@ -251,20 +251,21 @@ class Driver {
           "scale (the flash's intensity)");
     }
     absl::StatusOr<SvbrdfResult> fit =
-        RunSvbrdf(options_.svbrdf, mesh_, views, flash, load, progress_, cancel_);
+        RunSvbrdf(RoundOptions(0), mesh_, views, flash, load, progress_, cancel_);
     if (!fit.ok()) return fit.status();
     // The outer loop: geometry rounds while the held-out RMSE falls. The report's iterations
     // table has every alternation of every round (round 0: the B trial's and the final fit's).
     const auto round_row = [](const SvbrdfResult& f, int round) {
-      return std::map<std::string, double>{
-          {"round", static_cast<double>(round)},
-          {"vertices", static_cast<double>(f.mesh.NumVertices())},
-          {"test_rmse", BestTestRmse(f)},
-          // the vertices the photos moved, and by how much
-          {"offset_moved", static_cast<double>(f.offsets.significant)},
-          {"offset_moved_median_px", f.offsets.median_abs_measured_px},
-          {"flash_x", f.flash.position_in_cam.x()},
-          {"flash_y", f.flash.position_in_cam.y()}};
+      std::map<std::string, double> row{{"round", static_cast<double>(round)},
+                                        {"vertices", static_cast<double>(f.mesh.NumVertices())},
+                                        {"test_rmse", BestTestRmse(f)},
+                                        {"flash_x", f.flash.position_in_cam.x()},
+                                        {"flash_y", f.flash.position_in_cam.y()}};
+      if (!f.offsets.offsets.empty()) {  // the vertices the photos moved, and by how much
+        row["offset_moved"] = static_cast<double>(f.offsets.significant);
+        row["offset_moved_median_px"] = f.offsets.median_abs_measured_px;
+      }
+      return row;
     };
     std::vector<std::map<std::string, double>> rounds = {round_row(*fit, 0)};
     std::vector<std::map<std::string, double>> iterations;
@@ -402,7 +403,16 @@ class Driver {
     start.weights = fit.fitted_weights;  // the fit's own, not the deblurred output
     start.normals = fit.normals;
     start.radiance_scale = fit.radiance_scale;
-    return RunSvbrdf(options_.svbrdf, mesh, views, flash, load, progress_, cancel_, &start);
+    return RunSvbrdf(RoundOptions(round), mesh, views, flash, load, progress_, cancel_, &start);
+  }
+
+  // The svbrdf options of geometry round `round` (0: the first fit). The photometric offsets
+  // only move the points of the next round's Poisson, so the last round does not measure them
+  // (3 s of the stage's 265 on `demo`, the same result).
+  SvbrdfOptions RoundOptions(int round) const {
+    SvbrdfOptions options = options_.svbrdf;
+    if (round >= options.geometry_rounds) options.offsets.range_px = 0;
+    return options;
   }
 
   // model.glb, obj/ and renders/ of OUT/result (renders of the held-out photos against the
