@@ -23,7 +23,8 @@ struct NormalFitOptions {
   // weight 0.005 / 0.02 / 0.05 / 0.1 / 0.2: held-out 32.70 / 33.10 / 33.38 / 33.47 / 33.43 dB,
   // normal error 2.84 / 2.72 / 2.59 / 2.40 / 2.18 deg. Smoothness 0.005 / 0.05 at 0.1: the same.
   // With the flash calibrated, the stage with its geometry rounds from one MVS mesh, 0.1 / 0.3 /
-  // 1.0: 34.54 / 34.60 / 34.46 dB, normal error 0.99 / 0.82 / 0.75 deg. On the TRUE mesh
+  // 1.0: 34.54 / 34.60 / 34.46 dB, normal error 0.99 / 0.82 / 0.75 deg; from a second MVS mesh
+  // 0.1 / 0.3: 34.66 / 34.64 dB, 1.00 / 0.83 deg (better normals, no PSNR). On the TRUE mesh
   // without rounds 1.0 is far better (36.04 -> 36.40 dB, 0.93 -> 0.37 deg; the true normals give
   // 36.50): the fitted normals carry ~0.9 deg of the weights' errors, but the rounds' Poisson
   // needs them to move an MVS surface.
