@@ -13,6 +13,7 @@
 #include "common/mesh/ply.h"
 #include "common/status/status_macros.h"
 #include "worker/export/export.h"
+#include "worker/svbrdf/heldout.h"
 
 namespace svbrdf::worker {
 namespace {
@@ -253,12 +254,25 @@ class Driver {
     absl::StatusOr<SvbrdfResult> fit =
         RunSvbrdf(RoundOptions(0), mesh_, views, flash, load, progress_, cancel_);
     if (!fit.ok()) return fit.status();
-    // The outer loop: geometry rounds while the held-out RMSE falls. The report's iterations
-    // table has every alternation of every round (round 0: the B trial's and the final fit's).
-    const auto round_row = [](const SvbrdfResult& f, int round) {
+    // The outer loop: geometry rounds while the held-out error falls, as rendered over the same
+    // pixels of the test photos (heldout.h: the samples' RMSE differs from mesh to mesh). The
+    // report's iterations table has every alternation of every round (round 0: the B trial's
+    // and the final fit's).
+    SVBRDF_ASSIGN_OR_RETURN(
+        HeldOutScorer scorer,
+        HeldOutScorer::Create(views, fit->test, load, options_.svbrdf.observations.saturation));
+    const auto rendered = [&](const SvbrdfResult& f) -> absl::StatusOr<double> {
+      if (scorer.Empty()) return BestTestRmse(f);  // no test photo: the samples' figure
+      progress_.Report("svbrdf", 1.0, "rendering the held-out photos");
+      SVBRDF_ASSIGN_OR_RETURN(const RenderedHeldOut scored, scorer.Score(f, cancel_));
+      return scored.pixels > 0 ? scored.rmse : BestTestRmse(f);
+    };
+    SVBRDF_ASSIGN_OR_RETURN(double fit_rendered, rendered(*fit));
+    const auto round_row = [](const SvbrdfResult& f, int round, double rendered_rmse) {
       std::map<std::string, double> row{{"round", static_cast<double>(round)},
                                         {"vertices", static_cast<double>(f.mesh.NumVertices())},
                                         {"test_rmse", BestTestRmse(f)},
+                                        {"test_rmse_rendered", rendered_rmse},
                                         {"flash_x", f.flash.position_in_cam.x()},
                                         {"flash_y", f.flash.position_in_cam.y()}};
       if (!f.offsets.offsets.empty()) {  // the vertices the photos moved, and by how much
@@ -267,7 +281,7 @@ class Driver {
       }
       return row;
     };
-    std::vector<std::map<std::string, double>> rounds = {round_row(*fit, 0)};
+    std::vector<std::map<std::string, double>> rounds = {round_row(*fit, 0, fit_rendered)};
     std::vector<std::map<std::string, double>> iterations;
     const auto add_iterations = [&](const SvbrdfResult& f, int round) {
       for (const SvbrdfIteration& it : f.history) {
@@ -289,24 +303,20 @@ class Driver {
                          " failed, the previous mesh is kept: ", refined.status().message()));
         break;
       }
-      const bool better = BestTestRmse(*refined) < BestTestRmse(*fit);
-      rounds.push_back(round_row(*refined, round));
+      SVBRDF_ASSIGN_OR_RETURN(const double refined_rendered, rendered(*refined));
+      const bool better = refined_rendered < fit_rendered;
+      rounds.push_back(round_row(*refined, round, refined_rendered));
       rounds.back()["kept"] = better ? 1.0 : 0.0;
       add_iterations(*refined, round);
       if (!better) break;
       fit = std::move(refined);
+      fit_rendered = refined_rendered;
     }
 
-    common::Mesh mesh = fit->mesh;  // resampled (vertex sampling), with the shading normals
-    mesh.vertex_properties.clear();
     const int num_bases = static_cast<int>(fit->materials.bases.size());
-    for (int b = 0; b < num_bases; ++b) {
-      common::VertexProperty w{absl::StrCat("w", b), std::vector<float>(mesh.NumVertices())};
-      for (size_t v = 0; v < mesh.NumVertices(); ++v) w.values[v] = fit->weights[v][b];
-      mesh.vertex_properties.push_back(std::move(w));
-    }
     common::NativeModel result;
-    result.mesh = std::move(mesh);
+    // Resampled (vertex sampling), with the shading normals and the weights.
+    result.mesh = MeshWithWeights(*fit);
     result.materials = fit->materials;
     result.cameras = sfm_.model;
     result.flash = fit->flash;  // calibrated (SvbrdfOptions::calibrate_flash) unless off

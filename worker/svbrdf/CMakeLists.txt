@@ -1,6 +1,7 @@
 # svbrdf_svbrdf: the alternating SVBRDF optimisation of issue 4: observations (visibility with
 # Embree, radiometric normalisation), the basis and weight fits, and their solvers.
 svbrdf_library(NAME svbrdf_svbrdf SOURCES solvers.cc observations.cc fit.cc normals.cc offsets.cc svbrdf_stage.cc
+                       heldout.cc
                DEPS Eigen3::Eigen svbrdf_status svbrdf_brdf svbrdf_camera svbrdf_image
                     svbrdf_mesh svbrdf_progress svbrdf_render
                PRIVATE_DEPS svbrdf_raytrace svbrdf_eval svbrdf_stats TBB::tbb)

@@ -11,6 +11,7 @@
 #include "common/shapes/shapes.h"
 #include "common/stats/stats.h"
 #include "tests/synth/synth.h"
+#include "worker/svbrdf/heldout.h"
 
 namespace svbrdf::worker {
 namespace {
@@ -274,6 +275,70 @@ TEST(CarryOverTest, InterpolatesWeightsAndNormalsAtTheClosestPoint) {
               worst_angle * 180 / std::numbers::pi);
   EXPECT_LT(worst_weight, 0.01);
   EXPECT_LT(worst_angle * 180 / std::numbers::pi, 1.0);
+}
+
+// The tiny truth as a fit: its own mesh, weights, normals, bases and flash.
+SvbrdfResult TruthAsFit(const TinyCapture& capture) {
+  SvbrdfResult fit;
+  fit.mesh = *capture.truth->mesh;
+  fit.materials = *capture.truth->materials;
+  fit.flash = *capture.truth->flash;
+  fit.normals = fit.mesh.normals;
+  const size_t num_bases = fit.materials.bases.size();
+  fit.weights.assign(fit.mesh.NumVertices(), std::vector<float>(num_bases, 0.f));
+  for (size_t b = 0; b < num_bases; ++b) {
+    const common::VertexProperty* w = fit.mesh.FindProperty("w" + std::to_string(b));
+    for (size_t v = 0; v < fit.mesh.NumVertices(); ++v) fit.weights[v][b] = w ? w->values[v] : 1.f;
+  }
+  return fit;
+}
+
+// The held-out renders: the truth scores its own (exact) photos to float precision; a mesh
+// shrunk by 2% and one rendered twice as bright score far worse, over the same pixels as the first
+// model.
+TEST(HeldOutScorerTest, ScoresModelsOnTheFirstModelsPixels) {
+  TinyCapture capture = MakeTinyCapture();
+  const std::vector<std::string> test = {capture.views[1].name, capture.views[4].name};
+  auto scorer = HeldOutScorer::Create(capture.views, test, capture.load, 0.98);
+  ASSERT_TRUE(scorer.ok()) << scorer.status();
+  ASSERT_FALSE(scorer->Empty());
+  const common::CancelToken cancel;
+  const SvbrdfResult truth = TruthAsFit(capture);
+  auto exact = scorer->Score(truth, cancel);
+  ASSERT_TRUE(exact.ok()) << exact.status();
+  // Most of a 160x120 view is the object; the silhouette's ring and saturated pixels are not.
+  EXPECT_GT(exact->pixels, 2000u);
+  EXPECT_LT(exact->rmse, 1e-6);
+
+  SvbrdfResult shrunk = truth;
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3d& p : shrunk.mesh.positions) centre += p;
+  centre /= static_cast<double>(shrunk.mesh.NumVertices());
+  for (Eigen::Vector3d& p : shrunk.mesh.positions) p = centre + 0.98 * (p - centre);
+  auto smaller = scorer->Score(shrunk, cancel);
+  ASSERT_TRUE(smaller.ok()) << smaller.status();
+  EXPECT_EQ(smaller->pixels, exact->pixels);
+
+  SvbrdfResult brighter = truth;
+  brighter.radiance_scale = 2;  // renders twice as bright
+  auto doubled = scorer->Score(brighter, cancel);
+  ASSERT_TRUE(doubled.ok()) << doubled.status();
+  EXPECT_EQ(doubled->pixels, exact->pixels);
+  std::printf(
+      "rendered held-out RMSE: truth %.2e, shrunk 2%% %.4f, twice as bright %.4f over %zu px\n",
+      exact->rmse, smaller->rmse, doubled->rmse, exact->pixels);
+  EXPECT_GT(smaller->rmse, 0.01);
+  EXPECT_GT(doubled->rmse, 0.01);
+}
+
+TEST(HeldOutScorerTest, NamesAMissingTestPhoto) {
+  TinyCapture capture = MakeTinyCapture();
+  auto scorer = HeldOutScorer::Create(capture.views, {"nope.jpg"}, capture.load, 0.98);
+  ASSERT_FALSE(scorer.ok());
+  EXPECT_NE(scorer.status().message().find("nope.jpg"), std::string::npos);
+  auto none = HeldOutScorer::Create(capture.views, {}, capture.load, 0.98);
+  ASSERT_TRUE(none.ok());
+  EXPECT_TRUE(none->Empty());
 }
 
 }  // namespace
