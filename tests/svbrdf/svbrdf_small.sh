@@ -54,9 +54,14 @@ for g in rounds:
         if i["test_rmse"] >= low:
             assert k == len(mine) - 1, f"round {g['round']} went on after its test RMSE rose"
         low = min(low, i["test_rmse"])
-kept = [g for g in rounds[1:] if g["kept"]]
+# Rounds are ranked by the held-out photos rendered over one set of pixels (test_rmse_rendered):
+# a round is kept exactly when it renders them better than the last kept one.
 assert all(g["kept"] for g in rounds[1:-1]), "a round ran after one that was not better"
-print("rounds:", ", ".join("%d: test %.5f%s" % (g["round"], g["test_rmse"], "" if g["round"] == 0 or g["kept"] else " (not better: stop)") for g in rounds))
+best = rounds[0]["test_rmse_rendered"]
+for g in rounds[1:]:
+    assert bool(g["kept"]) == (g["test_rmse_rendered"] < best), g
+    best = min(best, g["test_rmse_rendered"])
+print("rounds:", ", ".join("%d: rendered test %.5f (samples %.5f)%s" % (g["round"], g["test_rmse_rendered"], g["test_rmse"], "" if g["round"] == 0 or g["kept"] else " (not better: stop)") for g in rounds))
 PY
 "$eval" --truth "$truth" --result "$work/out/result" --json > "$work/eval.json" \
   || fail "svbrdf-eval failed: $(cat "$work/eval.json")"
@@ -79,7 +84,7 @@ if [ "$mode" = full ]; then
     || fail "svbrdf-eval of OUT/init failed"
   geo_init=$(json "$work/eval_init.json" 'r["geo_mean_dist_rel"]')
   echo "initial mesh: geo_mean_dist_rel = $geo_init"
-  json "$report" '"\n".join("geometry round %d: %d vertices, test %.5f" % (g["round"], g["vertices"], g["test_rmse"]) for g in r["svbrdf"]["geometry_rounds"])'
+  json "$report" '"\n".join("geometry round %d: %d vertices, rendered test %.5f" % (g["round"], g["vertices"], g["test_rmse_rendered"]) for g in r["svbrdf"]["geometry_rounds"])'
   check geo_mean_dist_rel '<=' "0.75 * $geo_init"
   # The export stage's model.glb passes the Khronos glTF validator with 0 errors.
   validator=$(cd "$(dirname "$0")/../export/validator" && pwd)

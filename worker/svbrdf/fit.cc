@@ -348,12 +348,19 @@ void ProjectOntoSimplex(Eigen::VectorXd* x) {
 
 void DeblurWeights(const std::vector<std::vector<int>>& neighbours,
                    const std::vector<uint8_t>& hole, double alpha, Weights* weights) {
-  if (!(alpha > 0) || weights->empty()) return;
+  if (!(alpha > 0)) return;
+  DeblurWeights(neighbours, hole, std::vector<double>(weights->size(), alpha), weights);
+}
+
+void DeblurWeights(const std::vector<std::vector<int>>& neighbours,
+                   const std::vector<uint8_t>& hole, const std::vector<double>& alpha,
+                   Weights* weights) {
+  if (weights->empty()) return;
   const size_t nb = (*weights)[0].size();
   const Weights blurred = *weights;
   const auto is_hole = [&](size_t v) { return !hole.empty() && hole[v]; };
   tbb::parallel_for(size_t{0}, blurred.size(), [&](size_t v) {
-    if (is_hole(v)) return;
+    if (is_hole(v) || !(alpha[v] > 0)) return;
     Eigen::VectorXd mean = Eigen::VectorXd::Zero(nb);
     int count = 0;
     for (int j : neighbours[v]) {
@@ -364,7 +371,8 @@ void DeblurWeights(const std::vector<std::vector<int>>& neighbours,
     if (count == 0) return;
     mean /= count;
     Eigen::VectorXd target(nb);
-    for (size_t b = 0; b < nb; ++b) target[b] = blurred[v][b] + alpha * (blurred[v][b] - mean[b]);
+    for (size_t b = 0; b < nb; ++b)
+      target[b] = blurred[v][b] + alpha[v] * (blurred[v][b] - mean[b]);
     ProjectOntoSimplex(&target);
     for (size_t b = 0; b < nb; ++b) (*weights)[v][b] = static_cast<float>(target[b]);
   });

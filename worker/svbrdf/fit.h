@@ -59,8 +59,7 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
                                            const common::LobeModel& model, int num_bases,
                                            const Observations& observations,
                                            const std::vector<Eigen::Vector3d>& normals,
-                                           const Weights& weights,
-                                           const Footprint& footprint = {});
+                                           const Weights& weights, const Footprint& footprint = {});
 
 struct WeightFitOptions {
   int min_samples = 3;  // vertices with fewer samples keep their previous weights (holes)
@@ -86,10 +85,15 @@ absl::StatusOr<WeightFitResult> FitWeights(const WeightFitOptions& options,
 // on the mesh is close to w -> (1 - alpha) w + alpha mean_neighbours(w). The Van Cittert step
 // w + alpha (w - mean_neighbours(w)), projected back onto the simplex, undoes it to first order.
 // alpha = 2 sigma^2 / d^2 for a blur of sigma pixels and neighbours d pixels apart. Holes (and
-// their neighbours' contributions) are left alone; an empty `hole` means none. (Iterating the step, projected Van Cittert,
-// was measured on the demo ceiling: +0.1 dB at alpha 0.41, -0.3 dB at 0.6; one step it is.)
+// their neighbours' contributions) are left alone; an empty `hole` means none. (Iterating the step,
+// projected Van Cittert, was measured on the demo ceiling: +0.1 dB at alpha 0.41, -0.3 dB at 0.6;
+// one step it is.)
 void DeblurWeights(const std::vector<std::vector<int>>& neighbours,
                    const std::vector<uint8_t>& hole, double alpha, Weights* weights);
+// The same with a strength per vertex (`alpha` has one entry per vertex).
+void DeblurWeights(const std::vector<std::vector<int>>& neighbours,
+                   const std::vector<uint8_t>& hole, const std::vector<double>& alpha,
+                   Weights* weights);
 
 // Root-mean-square error of the model over the samples (all channels), in units of L'.
 double ModelRmse(const common::Materials& materials, const Observations& observations,

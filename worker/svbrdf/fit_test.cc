@@ -331,6 +331,14 @@ TEST(DeblurWeightsTest, UndoesANeighbourBlurToFirstOrder) {
   Weights unchanged = blurred;
   DeblurWeights(neighbours, hole, 0.0, &unchanged);  // alpha 0: off
   EXPECT_EQ(unchanged, blurred);
+  // Per vertex: the same strength everywhere is the scalar step; 0 leaves a vertex alone.
+  std::vector<double> strengths(nv, alpha);
+  strengths[11] = 0;
+  Weights per_vertex = blurred;
+  DeblurWeights(neighbours, hole, strengths, &per_vertex);
+  for (size_t v = 0; v < nv; ++v) {
+    EXPECT_EQ(per_vertex[v], v == 11 ? blurred[v] : deblurred[v]) << v;
+  }
 }
 
 }  // namespace

@@ -444,6 +444,33 @@ Weights InitialClustering(const Observations& observations,
   return weights;
 }
 
+std::vector<double> DeblurStrengths(const Observations& train, const common::Mesh& mesh,
+                                    const std::vector<Eigen::Vector3d>& geometric,
+                                    std::span<const PhotoView> views,
+                                    const std::vector<std::vector<int>>& neighbours,
+                                    double blur_px) {
+  std::vector<double> alpha(mesh.NumVertices(), 0.0);
+  tbb::parallel_for(size_t{0}, mesh.NumVertices(), [&](size_t v) {
+    if (neighbours[v].empty()) return;
+    double spacing = 0;
+    for (int j : neighbours[v]) spacing += (mesh.positions[j] - mesh.positions[v]).norm();
+    spacing /= static_cast<double>(neighbours[v].size());
+    double sum = 0, weight = 0;
+    for (const Observation& s : train.OfVertex(v)) {
+      const PhotoView& view = views[s.photo];
+      const double metres_per_px =
+          (view.cam_from_world * mesh.positions[v]).z() / view.camera.FocalLength();
+      const double c = std::max(0.05, std::abs(geometric[v].dot(s.to_viewer.cast<double>())));
+      // The sample's weight c^2 times its blur's stretch (1 + 1/c^2) / 2.
+      sum += metres_per_px * metres_per_px * (c * c + 1) / 2;
+      weight += c * c;
+    }
+    if (!(weight > 0) || !(spacing > 0)) return;
+    alpha[v] = std::min(1.0, 2 * blur_px * blur_px * sum / weight / (spacing * spacing));
+  });
+  return alpha;
+}
+
 double TypicalEdgeLength(const common::Mesh& mesh, std::span<const PhotoView> views,
                          double footprint_px) {
   std::vector<double> per_view, depths;
@@ -648,9 +675,16 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
   }
   // The weights were fitted to point lookups of blurred photos: one deconvolution step for that
   // blur (DeblurWeights).
-  result.deblur_alpha = deblur_alpha;
   result.fitted_weights = fit.best.weights;
-  DeblurWeights(neighbours, fit.best.weight_hole, result.deblur_alpha, &fit.best.weights);
+  if (options.deblur_per_vertex && options.photo_blur_px > 0) {
+    const std::vector<double> alphas =
+        DeblurStrengths(train, mesh, geometric, views, neighbours, options.photo_blur_px);
+    DeblurWeights(neighbours, fit.best.weight_hole, alphas, &fit.best.weights);
+    result.deblur_alpha = common::Median(alphas);
+  } else {
+    result.deblur_alpha = deblur_alpha;
+    DeblurWeights(neighbours, fit.best.weight_hole, result.deblur_alpha, &fit.best.weights);
+  }
   // (Refitting the bases to the deblurred weights was tried: lobe_err_rel 0.218 -> 0.233 and
   // held-out PSNR -0.1 dB on `demo`, so the bases stay those of the blurred fit.)
   result.mesh = std::move(mesh);

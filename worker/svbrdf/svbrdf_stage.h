@@ -77,6 +77,8 @@ struct SvbrdfOptions {
   // from 35.2 dB to 36.9 at alpha 0.41 (0.8 px) and 37.25 at 0.6 (~1 px); from the MVS mesh, 0.8
   // -> 1.0 px gave 33.06 -> 33.19 dB and albedo_rmse_scaled 0.0368 -> 0.0360. 0 = off.
   double photo_blur_px = 1.0;
+  // The deblur's strength per vertex (DeblurStrengths) instead of one for the mesh.
+  bool deblur_per_vertex = false;
   // Fit the bases through the same blur (Footprint in fit.h): each sample is modelled as its
   // vertex and its neighbours seen together, with the deblurred weights. With the TRUE weights
   // and normals on `demo` it helps a lot (held-out PSNR 40.3 -> 45.7 dB, lobe_err_rel 0.137 ->
@@ -128,6 +130,9 @@ struct SvbrdfOptions {
       "rounds of Poisson from the shading normals and refit (kept while held-out RMSE falls)");
     f("photo_blur_px", photo_blur_px,
       "blur of the photos (sigma, pixels) the fitted weights are deblurred for; 0 = off");
+    f("deblur_per_vertex", deblur_per_vertex,
+      "deblur each vertex for the blur of its own samples (depth, obliquity) instead of one "
+      "strength for the mesh");
     f("basis_footprint", basis_footprint,
       "fit the bases through the photos' blur (photo_blur_px) with the deblurred weights");
     f("lobe_bins", lobe_model.num_bins, "entries of each basis' specular table");
@@ -202,6 +207,17 @@ struct SvbrdfResult {
 // L' pi / cos_i (brightest channel) is in [0.01, 1], i.e. the flash calibration is plausible,
 // else the factor that puts that median at 0.4.
 double RadianceScale(const Observations& observations, const std::vector<Eigen::Vector3d>& normals);
+
+// Per-vertex strength of DeblurWeights: alpha = 2 sigma^2 / d^2 for d the vertex's mean distance
+// to its neighbours and sigma^2 the photos' blur of `blur_px` pixels in metres squared at its
+// training samples: (depth / focal)^2, times (1 + 1/cos^2) / 2 for the stretch across an oblique
+// view (cos = geometric normal . view), averaged with each sample's weight in the vertex's least
+// squares (~cos^2, the flash being near the lens). Capped at 1; 0 where a vertex has no samples.
+std::vector<double> DeblurStrengths(const Observations& train, const common::Mesh& mesh,
+                                    const std::vector<Eigen::Vector3d>& geometric,
+                                    std::span<const PhotoView> views,
+                                    const std::vector<std::vector<int>>& neighbours,
+                                    double blur_px);
 
 // Edge length (metres) that spans `footprint_px` pixels of a typical view: footprint_px times
 // the median over views of (median depth of the vertices in front of the camera / focal length).

@@ -341,5 +341,52 @@ TEST(HeldOutScorerTest, NamesAMissingTestPhoto) {
   EXPECT_TRUE(none->Empty());
 }
 
+// DeblurStrengths against its closed form on one vertex of a sphere 1 m in front of a camera
+// (identity pose, focal 500 px): a frontal sample gives 2 sigma^2 (depth / f)^2 / d^2; one at
+// cos 0.5 is stretched by (1 + 1/0.25) / 2 = 2.5 and weighs 0.25 as much; a vertex without
+// samples gets 0, and the strength is capped at 1.
+TEST(DeblurStrengthsTest, FollowDepthObliquityAndSpacing) {
+  common::Mesh mesh = common::MakeIcosphere(0.1, 3);
+  for (Eigen::Vector3d& p : mesh.positions) p.z() += 1.0;
+  const std::vector<Eigen::Vector3d> geometric = common::ComputeVertexNormals(mesh);
+  const auto neighbours = VertexNeighbours(mesh);
+  size_t front = 0;  // the vertex nearest the camera, facing it
+  for (size_t v = 0; v < mesh.NumVertices(); ++v) {
+    if (mesh.positions[v].z() < mesh.positions[front].z()) front = v;
+  }
+  PhotoView view;
+  view.camera = common::Camera::Pinhole(1, 640, 480, 500);
+  const std::vector<PhotoView> views = {view};
+  double spacing = 0;
+  for (int j : neighbours[front]) spacing += (mesh.positions[j] - mesh.positions[front]).norm();
+  spacing /= static_cast<double>(neighbours[front].size());
+  const double depth = mesh.positions[front].z();
+  const double frontal = 2 * std::pow(0.8 * depth / 500, 2) / (spacing * spacing);
+
+  const Eigen::Vector3d n = geometric[front];
+  const Eigen::Vector3d tangent = n.unitOrthogonal();
+  const auto sample = [&](double c) {
+    Observation s;
+    s.vertex = static_cast<uint32_t>(front);
+    s.to_viewer = (c * n + std::sqrt(1 - c * c) * tangent).cast<float>();
+    return s;
+  };
+  const auto strengths = [&](std::vector<Observation> samples, double blur_px) {
+    Observations train;
+    train.samples = std::move(samples);
+    train.Index(mesh.NumVertices());
+    return DeblurStrengths(train, mesh, geometric, views, neighbours, blur_px);
+  };
+  const std::vector<double> one = strengths({sample(1.0)}, 0.8);
+  EXPECT_NEAR(one[front], frontal, 1e-6 * frontal);
+  EXPECT_EQ(one[(front + 1) % mesh.NumVertices()], 0.0);  // no samples
+  const std::vector<double> oblique = strengths({sample(0.5)}, 0.8);
+  EXPECT_NEAR(oblique[front], 2.5 * frontal, 1e-6 * frontal);
+  // Weighted by cos^2: (1 * 1 + 0.25 * 2.5) / (1 + 0.25) = 1.3 times the frontal strength.
+  const std::vector<double> both = strengths({sample(1.0), sample(0.5)}, 0.8);
+  EXPECT_NEAR(both[front], 1.3 * frontal, 1e-6 * frontal);
+  EXPECT_EQ(strengths({sample(1.0)}, 100.0)[front], 1.0);  // capped
+}
+
 }  // namespace
 }  // namespace svbrdf::worker
