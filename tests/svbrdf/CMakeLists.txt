@@ -14,8 +14,8 @@ add_test(NAME svbrdf_small_given
 set_tests_properties(svbrdf_small_given PROPERTIES LABELS "integration" TIMEOUT 900)
 
 # The whole pipeline from the photos: SfM, MVS, svbrdf (vertex sampling: 29.5k -> ~48k
-# vertices; the flash's offset calibrated; geometry rounds while the held-out RMSE falls), export
-# (~2.5 min). Measured with the flash calibration: B 2 = truth, held-out 31.9-33.1 dB, novel light
+# vertices; the flash's offset calibrated; geometry rounds while the held-out photos render
+# closer), export (~2.5 min). Measured with the flash calibration: B 2 = truth, held-out 31.9-33.1 dB, novel light
 # 31.2-32.2 dB, albedo_rmse_scaled 0.034-0.036, normals 1.7-1.8 deg (2.9-3.3 with the flash at
 # the lens), lobe_err_rel 0.100-0.125 (0.067-0.076 with the flash at the lens, and CI's runs came
 # out up to 0.035 higher than this machine's: SfM differs from run to run);

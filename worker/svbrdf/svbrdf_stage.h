@@ -67,8 +67,9 @@ struct SvbrdfOptions {
   int max_vertices = 150000;
   // Geometry refinement rounds (run by the pipeline driver, which has the mvs stage's Poisson):
   // the fitted vertices with their shading normals -> screened Poisson -> a new fit on the new
-  // mesh with B fixed, from the previous fit carried over; rounds go on while the held-out RMSE
-  // falls (the outer loop of the method), the last better one is kept. 0 = none.
+  // mesh with B fixed, from the previous fit carried over; rounds go on while the held-out
+  // photos, rendered over one fixed set of pixels, come closer (the outer loop of the method;
+  // heldout.h), the last better one is kept. 0 = none.
   int geometry_rounds = 3;
   // Blur of the photos, sigma in pixels (pixel area 1/12 px^2, bilinear lookup 1/6, JPEG 4:2:0
   // chroma, which carries most of what tells the materials apart, 1/3 plus its upsampling): the
@@ -127,7 +128,8 @@ struct SvbrdfOptions {
       "the mesh is remeshed to edges of about this many pixels of a typical photo");
     f("max_vertices", max_vertices, "vertex budget of that remeshing (0 keeps the mesh as given)");
     f("geometry_rounds", geometry_rounds,
-      "rounds of Poisson from the shading normals and refit (kept while held-out RMSE falls)");
+      "rounds of Poisson from the shading normals and refit (kept while the held-out photos' "
+      "rendered error falls)");
     f("photo_blur_px", photo_blur_px,
       "blur of the photos (sigma, pixels) the fitted weights are deblurred for; 0 = off");
     f("deblur_per_vertex", deblur_per_vertex,
