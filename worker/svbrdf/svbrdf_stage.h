@@ -78,8 +78,15 @@ struct SvbrdfOptions {
   // from 35.2 dB to 36.9 at alpha 0.41 (0.8 px) and 37.25 at 0.6 (~1 px); from the MVS mesh, 0.8
   // -> 1.0 px gave 33.06 -> 33.19 dB and albedo_rmse_scaled 0.0368 -> 0.0360. 0 = off.
   double photo_blur_px = 1.0;
-  // The deblur's strength per vertex (DeblurStrengths) instead of one for the mesh.
-  bool deblur_per_vertex = false;
+  // The deblur's strength per vertex (DeblurStrengths: the blur as the vertex's own samples see
+  // it, through their depth and obliquity) instead of one for the mesh from a typical photo's
+  // scale. svbrdf stage on `demo`, one for the mesh / per vertex: from one MVS mesh 34.54 /
+  // 34.53 dB, albedo_rmse_scaled 0.0322 / 0.0317 (median alpha 0.64 / 0.83); on the true mesh
+  // 36.04 / 36.01 dB, 0.0281 / 0.0274. For the mesh, photo_blur_px 1.1 / 1.2 there gave 35.93 /
+  // 35.68 dB, 0.0278 / 0.0276; per vertex 0.7 / 0.8 / 1.2 gave 35.63 / 35.87 / 35.78 dB.
+  // (The cotangent Laplacian in place of the neighbours' mean, against its drift on a remeshed
+  // Poisson surface's irregular layout, was tried: 35.00 against 35.04 dB there.)
+  bool deblur_per_vertex = true;
   // Fit the bases through the same blur (Footprint in fit.h): each sample is modelled as its
   // vertex and its neighbours seen together, with the deblurred weights. With the TRUE weights
   // and normals on `demo` it helps a lot (held-out PSNR 40.3 -> 45.7 dB, lobe_err_rel 0.137 ->
