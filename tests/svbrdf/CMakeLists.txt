@@ -5,9 +5,11 @@ set(_dir ${CMAKE_CURRENT_SOURCE_DIR})
 set(_work ${CMAKE_BINARY_DIR}/test-work)
 set(_tools $<TARGET_FILE:svbrdf-synth> $<TARGET_FILE:svbrdf-worker> $<TARGET_FILE:svbrdf-eval>)
 
-# True cameras, mesh and flash: the material fit alone (~70 s). Measured: B 2 = truth, held-out
-# 34.1-34.2 dB, novel light 33.3-33.5 dB, albedo_rmse_scaled 0.034, normals 1.5 deg, lobe_err_rel
-# 0.077-0.079 (0.20 before the grey lobes and the width-scaled flat top).
+# True cameras, mesh and flash: the material fit alone (~75 s). Measured: B 2 = truth, held-out
+# 37.1 dB (35.8 while the geometry rounds were ranked by their samples' RMSE and one Poisson round
+# replaced the true mesh; now round 1 renders the held-out photos worse, 0.02331 against 0.02229,
+# and is not kept), novel light 35.9 dB, albedo_rmse_scaled 0.031, normals 1.6 deg, lobe_err_rel
+# 0.094 (0.20 before the grey lobes and the width-scaled flat top).
 # Limits:                                                          heldout novel albedo normal lobe
 add_test(NAME svbrdf_small_given
          COMMAND ${_dir}/svbrdf_small.sh ${_tools} ${_work}/svbrdf_small_given given 32 31 0.045 2.5 0.15)
@@ -19,6 +21,9 @@ set_tests_properties(svbrdf_small_given PROPERTIES LABELS "integration" TIMEOUT 
 # 31.2-32.2 dB, albedo_rmse_scaled 0.034-0.036, normals 1.7-1.8 deg (2.9-3.3 with the flash at
 # the lens), lobe_err_rel 0.100-0.125 (0.067-0.076 with the flash at the lens, and CI's runs came
 # out up to 0.035 higher than this machine's: SfM differs from run to run);
+# At this version (rounds ranked by the rendered held-out photos, per-vertex deblur): 33.47 dB,
+# novel 32.94, albedo 0.0338, normals 1.77, lobe 0.116, all 3 rounds kept (rendered 0.02502,
+# 0.02421, 0.02404, 0.02396), geo 0.0041 -> 0.0016.
 # geo_mean_dist_rel 0.0041-0.0042 (initial MVS mesh) -> 0.0019-0.0021 after 3 geometry rounds
 # (required: <= 0.75 x the initial, issue 4's 25%). Figures are lower than `given` because the
 # MVS mesh is smoother than the truth and SfM's cameras are off by ~0.002 of the object's size,
