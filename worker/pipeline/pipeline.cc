@@ -7,6 +7,7 @@
 #include <system_error>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "common/formats/native_model.h"
 #include "common/image/image_io.h"
 #include "common/logging/logging.h"
@@ -265,7 +266,11 @@ class Driver {
       if (scorer.Empty()) return BestTestRmse(f);  // no test photo: the samples' figure
       progress_.Report("svbrdf", 1.0, "rendering the held-out photos");
       SVBRDF_ASSIGN_OR_RETURN(const RenderedHeldOut scored, scorer.Score(f, cancel_));
-      return scored.pixels > 0 ? scored.rmse : BestTestRmse(f);
+      if (scored.pixels == 0) return BestTestRmse(f);
+      progress_.Report("svbrdf", 1.0,
+                       absl::StrFormat("held-out photos rendered: RMSE %.5f over %d pixels",
+                                       scored.rmse, static_cast<int>(scored.pixels)));
+      return scored.rmse;
     };
     SVBRDF_ASSIGN_OR_RETURN(double fit_rendered, rendered(*fit));
     const auto round_row = [](const SvbrdfResult& f, int round, double rendered_rmse) {
