@@ -81,7 +81,7 @@ struct SvbrdfOptions {
   // The deblur's strength per vertex (DeblurStrengths: the blur as the vertex's own samples see
   // it, through their depth and obliquity) instead of one for the mesh from a typical photo's
   // scale. svbrdf stage on `demo`, one for the mesh / per vertex: from one MVS mesh 34.54 /
-  // 34.53 dB, albedo_rmse_scaled 0.0322 / 0.0317 (median alpha 0.64 / 0.83); on the true mesh
+  // 34.53 dB, albedo_rmse_scaled 0.0322 / 0.0317 (median alpha 0.64 / 0.79); on the true mesh
   // 36.04 / 36.01 dB, 0.0281 / 0.0274. For the mesh, photo_blur_px 1.1 / 1.2 there gave 35.93 /
   // 35.68 dB, 0.0278 / 0.0276; per vertex 0.7 / 0.8 / 1.2 gave 35.63 / 35.87 / 35.78 dB.
   // (The cotangent Laplacian in place of the neighbours' mean, against its drift on a remeshed
