@@ -321,7 +321,7 @@ class Driver {
     const int num_bases = static_cast<int>(fit->materials.bases.size());
     common::NativeModel result;
     // Resampled (vertex sampling), with the shading normals and the weights.
-    result.mesh = MeshWithWeights(*fit);
+    result.mesh = MeshWithWeights(fit->mesh, fit->weights);
     result.materials = fit->materials;
     result.cameras = sfm_.model;
     result.flash = fit->flash;  // calibrated (SvbrdfOptions::calibrate_flash) unless off

@@ -378,4 +378,16 @@ void DeblurWeights(const std::vector<std::vector<int>>& neighbours,
   });
 }
 
+common::Mesh MeshWithWeights(const common::Mesh& mesh, const Weights& weights) {
+  common::Mesh out = mesh;
+  out.vertex_properties.clear();
+  const size_t num_bases = weights.empty() ? 0 : weights[0].size();
+  for (size_t b = 0; b < num_bases; ++b) {
+    common::VertexProperty w{absl::StrCat("w", b), std::vector<float>(out.NumVertices())};
+    for (size_t v = 0; v < out.NumVertices(); ++v) w.values[v] = weights[v][b];
+    out.vertex_properties.push_back(std::move(w));
+  }
+  return out;
+}
+
 }  // namespace svbrdf::worker

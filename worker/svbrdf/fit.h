@@ -95,6 +95,10 @@ void DeblurWeights(const std::vector<std::vector<int>>& neighbours,
                    const std::vector<uint8_t>& hole, const std::vector<double>& alpha,
                    Weights* weights);
 
+// `mesh` with its vertex properties replaced by the weights as w0..w{B-1} (the native model's
+// and the renderer's layout).
+common::Mesh MeshWithWeights(const common::Mesh& mesh, const Weights& weights);
+
 // Root-mean-square error of the model over the samples (all channels), in units of L'.
 double ModelRmse(const common::Materials& materials, const Observations& observations,
                  const std::vector<Eigen::Vector3d>& normals, const Weights& weights);

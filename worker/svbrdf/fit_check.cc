@@ -271,13 +271,7 @@ int main(int argc, char** argv) {
     for (const auto& [name, w] : {std::pair{"sampled", &sampled}, {"fitted", &fitted->weights},
                                   {"deblurred", &deblurred}}) {
       common::NativeModel model = *truth;
-      model.mesh = *coarse;
-      for (int b = 0; b < num_bases; ++b) {
-        common::VertexProperty p{"w" + std::to_string(b),
-                                 std::vector<float>(coarse->NumVertices())};
-        for (size_t v = 0; v < coarse->NumVertices(); ++v) p.values[v] = (*w)[v][b];
-        model.mesh->vertex_properties.push_back(std::move(p));
-      }
+      model.mesh = worker::MeshWithWeights(*coarse, *w);
       const absl::Status written =
           common::WriteNativeModel((fs::path(ceiling_out) / name).string(), model);
       if (!written.ok()) return Fail(written);

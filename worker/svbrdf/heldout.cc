@@ -10,25 +10,12 @@
 
 namespace svbrdf::worker {
 
-common::Mesh MeshWithWeights(const SvbrdfResult& fit) {
-  common::Mesh mesh = fit.mesh;
-  mesh.vertex_properties.clear();
-  const size_t num_bases = fit.materials.bases.size();
-  for (size_t b = 0; b < num_bases; ++b) {
-    common::VertexProperty w{absl::StrCat("w", b), std::vector<float>(mesh.NumVertices())};
-    for (size_t v = 0; v < mesh.NumVertices(); ++v) w.values[v] = fit.weights[v][b];
-    mesh.vertex_properties.push_back(std::move(w));
-  }
-  return mesh;
-}
-
 absl::StatusOr<HeldOutScorer> HeldOutScorer::Create(std::span<const PhotoView> views,
                                                     const std::vector<std::string>& test,
                                                     const PhotoLoader& load, double saturation) {
   std::map<std::string, size_t> index;
   for (size_t k = 0; k < views.size(); ++k) index[views[k].name] = k;
   HeldOutScorer scorer;
-  scorer.saturation_ = saturation;
   for (const std::string& name : test) {
     const auto it = index.find(name);
     if (it == index.end()) {
@@ -79,8 +66,9 @@ absl::StatusOr<RenderedHeldOut> HeldOutScorer::Score(const SvbrdfResult& fit,
                                                      const common::CancelToken& cancel) {
   RenderedHeldOut scored;
   if (photos_.empty()) return scored;
-  SVBRDF_ASSIGN_OR_RETURN(std::unique_ptr<common::Renderer> renderer,
-                          common::Renderer::Create(MeshWithWeights(fit), fit.materials));
+  SVBRDF_ASSIGN_OR_RETURN(
+      std::unique_ptr<common::Renderer> renderer,
+      common::Renderer::Create(MeshWithWeights(fit.mesh, fit.weights), fit.materials));
   common::Flash flash = fit.flash;
   flash.intensity *= fit.radiance_scale;
   common::RenderOptions options;

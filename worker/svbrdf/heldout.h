@@ -22,9 +22,6 @@
 
 namespace svbrdf::worker {
 
-// The result's mesh: the fit's mesh (with its shading normals) carrying w0..w{B-1}.
-common::Mesh MeshWithWeights(const SvbrdfResult& fit);
-
 struct RenderedHeldOut {
   double rmse = 0;    // linear photo values, over the fixed pixels and 3 channels
   size_t pixels = 0;  // pixels compared (the same for every model scored)
@@ -48,7 +45,6 @@ class HeldOutScorer {
   std::vector<common::FloatImage> photos_;
   std::vector<std::vector<uint8_t>> unsaturated_;  // per photo and pixel
   std::vector<std::vector<uint8_t>> compared_;     // empty until the first Score
-  double saturation_ = 1;
 };
 
 }  // namespace svbrdf::worker
