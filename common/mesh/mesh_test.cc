@@ -314,8 +314,10 @@ Mesh MakeAttributedSphere(int levels) {
   return mesh;
 }
 
-void ExpectGoodSphereRemesh(const Mesh& input, double target) {
-  const absl::StatusOr<Mesh> result = RemeshToEdgeLength(input, target);
+// Checks a remesh of the unit sphere `input` by `options` (see the test below for the defaults').
+void ExpectGoodSphereRemesh(const Mesh& input, const RemeshOptions& options) {
+  const double target = options.target_edge_m;
+  const absl::StatusOr<Mesh> result = RemeshToEdgeLength(input, options);
   ASSERT_TRUE(result.ok()) << result.status();
   const Mesh& mesh = *result;
   ASSERT_TRUE(mesh.Validate().ok()) << mesh.Validate();
@@ -349,6 +351,38 @@ void ExpectGoodSphereRemesh(const Mesh& input, double target) {
     EXPECT_NEAR(w0, 0.5 + 0.5 * radial.z(), 0.01) << "vertex " << v;
     EXPECT_NEAR(w0 + w1, 1.0, 1e-5);
   }
+}
+
+void ExpectGoodSphereRemesh(const Mesh& input, double target) {
+  RemeshOptions options;
+  options.target_edge_m = target;
+  ExpectGoodSphereRemesh(input, options);
+}
+
+// Fraction of the vertices with six neighbours.
+double ValenceSixFraction(const Mesh& mesh) {
+  std::vector<int> valence(mesh.NumVertices(), 0);
+  for (const auto& [edge, count] : EdgeUse(mesh)) {
+    ++valence[edge.first];
+    ++valence[edge.second];
+  }
+  return static_cast<double>(std::count(valence.begin(), valence.end(), 6)) / valence.size();
+}
+
+TEST(RemeshTest, SemiRegularSphereHasValenceSixAlmostEverywhere) {
+  // An irregular start: the level-4 sphere coarsened isotropically (about 80% valence 6).
+  const absl::StatusOr<Mesh> irregular = RemeshToEdgeLength(MakeAttributedSphere(4), 0.13);
+  ASSERT_TRUE(irregular.ok()) << irregular.status();
+  RemeshOptions options;
+  options.target_edge_m = 0.05;
+  options.subdivision_levels = 2;
+  ExpectGoodSphereRemesh(*irregular, options);
+  const absl::StatusOr<Mesh> isotropic = RemeshToEdgeLength(*irregular, 0.05);
+  const absl::StatusOr<Mesh> semi_regular = RemeshToEdgeLength(*irregular, options);
+  ASSERT_TRUE(isotropic.ok() && semi_regular.ok());
+  // Only the coarse mesh's vertices (1 in 16) can have another valence.
+  EXPECT_LT(ValenceSixFraction(*isotropic), 0.9);
+  EXPECT_GT(ValenceSixFraction(*semi_regular), 0.97);
 }
 
 TEST(RemeshTest, RefinesSphereToTargetEdge) {
@@ -485,6 +519,9 @@ TEST(RemeshTest, OptionsValidateNamesTheField) {
   EXPECT_THAT(options.Validate().message(), HasSubstr("crease_angle_deg"));
   EXPECT_THAT(RemeshToEdgeLength(MakeCube(0), options).status().message(),
               HasSubstr("crease_angle_deg"));
+  options.crease_angle_deg = 60.0;
+  options.subdivision_levels = 5;
+  EXPECT_THAT(options.Validate().message(), HasSubstr("subdivision_levels"));
 }
 
 TEST(RemeshTest, HugeTargetOnTetrahedronKeepsAValidClosedMesh) {

@@ -232,7 +232,9 @@ double TriangleQuality(const Vector3d& a, const Vector3d& b, const Vector3d& c) 
 // of incident triangles. Removed vertices and triangles are only flagged and dropped at the end.
 class Remesher {
  public:
-  Remesher(const Mesh& input, const RemeshOptions& options)
+  // Works on a copy of `start`, projecting onto `input` (the surface to follow, whose normals and
+  // properties are interpolated); `start` has the same properties as `input`, in the same order.
+  Remesher(const Mesh& input, const Mesh& start, const RemeshOptions& options)
       : input_(input),
         bvh_(input),
         has_normals_(!input.normals.empty()),
@@ -242,21 +244,21 @@ class Remesher {
         crease_cosine_(options.crease_angle_deg >= 180.0
                            ? -2.0  // below any cosine: no creases
                            : std::cos(options.crease_angle_deg * std::numbers::pi / 180.0)) {
-    const int n = static_cast<int>(input.NumVertices());
-    pos_ = input.positions;
+    const int n = static_cast<int>(start.NumVertices());
+    pos_ = start.positions;
     attributes_.resize(static_cast<size_t>(n) * stride_);
     for (int v = 0; v < n; ++v) {
       double* out = Attributes(v);
       if (has_normals_) {
-        for (int k = 0; k < 3; ++k) *out++ = input.normals[v][k];
+        for (int k = 0; k < 3; ++k) *out++ = start.normals[v][k];
       }
-      for (const VertexProperty& property : input.vertex_properties) *out++ = property.values[v];
+      for (const VertexProperty& property : start.vertex_properties) *out++ = property.values[v];
     }
     vertex_alive_.assign(n, 1);
     dirty_.assign(n, 1);
-    faces_.reserve(input.NumTriangles());
+    faces_.reserve(start.NumTriangles());
     vertex_faces_.resize(n);
-    for (const Eigen::Vector3i& t : input.triangles) {
+    for (const Eigen::Vector3i& t : start.triangles) {
       // Triangles that repeat a corner carry no surface; drop them.
       if (t[0] == t[1] || t[1] == t[2] || t[2] == t[0]) continue;
       AddFace({t[0], t[1], t[2]});
@@ -271,6 +273,14 @@ class Remesher {
       FlipEdges();
       SmoothTangentially();
     }
+  }
+
+  // Tangential smoothing and projection only: the connectivity stays as it is.
+  void Relax(int iterations) {
+    for (int v = 0; v < static_cast<int>(pos_.size()); ++v) {
+      if (vertex_alive_[v] && !fixed_[v] && !vertex_faces_[v].empty()) Project(v);
+    }
+    for (int i = 0; i < iterations; ++i) SmoothTangentially();
   }
 
   Mesh Result() const {
@@ -872,6 +882,11 @@ absl::Status RemeshOptions::Validate() const {
     return absl::InvalidArgumentError(absl::StrCat("RemeshOptions.iterations = ", iterations,
                                                    ": pass at least 1 (5 is typical)"));
   }
+  if (subdivision_levels < 0 || subdivision_levels > 4) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "RemeshOptions.subdivision_levels = ", subdivision_levels,
+        ": pass 0 (isotropic remeshing alone) to 4 (the coarse mesh's edges 16x the target)"));
+  }
   if (!(crease_angle_deg > 0.0)) {
     return absl::InvalidArgumentError(
         absl::StrCat("RemeshOptions.crease_angle_deg = ", crease_angle_deg,
@@ -910,9 +925,22 @@ absl::StatusOr<Mesh> RemeshToEdgeLength(const Mesh& mesh, const RemeshOptions& o
                      static_cast<int64_t>(expected_triangles), " triangles (limit ",
                      static_cast<int64_t>(kMaxOutputTriangles), "); choose a longer target edge"));
   }
-  Remesher remesher(mesh, options);
-  remesher.Run(options.iterations);
-  return remesher.Result();
+  if (options.subdivision_levels == 0) {
+    Remesher remesher(mesh, mesh, options);
+    remesher.Run(options.iterations);
+    return remesher.Result();
+  }
+  // Semi-regular: a coarse isotropic mesh, split 1-to-4 `levels` times (every new vertex has
+  // valence 6), then relaxed on the input surface.
+  RemeshOptions coarse_options = options;
+  coarse_options.target_edge_m = std::ldexp(target_edge_m, options.subdivision_levels);
+  Remesher coarse(mesh, mesh, coarse_options);
+  coarse.Run(options.iterations);
+  Mesh fine = coarse.Result();
+  for (int level = 0; level < options.subdivision_levels; ++level) fine = SubdivideMidpoint(fine);
+  Remesher relaxed(mesh, fine, options);
+  relaxed.Relax(options.iterations);
+  return relaxed.Result();
 }
 
 }  // namespace svbrdf::common

@@ -284,6 +284,10 @@ absl::Status SvbrdfOptions::Check() const {
         absl::StrCat("vertex_footprint_px must be > 0 and max_vertices >= 0, got ",
                      vertex_footprint_px, " and ", max_vertices));
   }
+  if (remesh_subdivisions < 0 || remesh_subdivisions > 4) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "remesh_subdivisions must be 0 (isotropic remeshing) to 4, got ", remesh_subdivisions));
+  }
   if (!(bases_min_gain >= 0 && bases_min_gain < 1)) {
     return absl::InvalidArgumentError(
         absl::StrCat("bases_min_gain must be in [0, 1), got ", bases_min_gain));
@@ -545,7 +549,10 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
                       absl::StrFormat("vertex sampling: remeshing %zu vertices to edges of %.3g "
                                       "(was %.3g)",
                                       mesh.NumVertices(), edge, current));
-      SVBRDF_ASSIGN_OR_RETURN(mesh, common::RemeshToEdgeLength(mesh, edge));
+      common::RemeshOptions remesh;
+      remesh.target_edge_m = edge;
+      remesh.subdivision_levels = options.remesh_subdivisions;
+      SVBRDF_ASSIGN_OR_RETURN(mesh, common::RemeshToEdgeLength(mesh, remesh));
     }
   }
   SvbrdfResult result;
