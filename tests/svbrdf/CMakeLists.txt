@@ -9,7 +9,10 @@ set(_tools $<TARGET_FILE:svbrdf-synth> $<TARGET_FILE:svbrdf-worker> $<TARGET_FIL
 # 37.1 dB (35.8 while the geometry rounds were ranked by their samples' RMSE and one Poisson round
 # replaced the true mesh; now round 1 renders the held-out photos worse, 0.02331 against 0.02229,
 # and is not kept), novel light 35.9 dB, albedo_rmse_scaled 0.031, normals 1.6 deg, lobe_err_rel
-# 0.094 (0.20 before the grey lobes and the width-scaled flat top).
+# 0.094 (0.20 before the grey lobes and the width-scaled flat top). With the semi-regular vertex
+# sampling (svbrdf.remesh_subdivisions 2) the remeshed truth no longer shares the simulator's
+# vertex grid, which was worth 1.2 dB here (README): 35.9 dB, rounds 1-2 kept (rendered
+# 0.02354, 0.02343, 0.02323), novel 35.1, albedo 0.0299, normals 1.5, lobe 0.080.
 # Limits:                                                          heldout novel albedo normal lobe
 add_test(NAME svbrdf_small_given
          COMMAND ${_dir}/svbrdf_small.sh ${_tools} ${_work}/svbrdf_small_given given 32 31 0.045 2.5 0.15)
@@ -23,7 +26,8 @@ set_tests_properties(svbrdf_small_given PROPERTIES LABELS "integration" TIMEOUT 
 # out up to 0.035 higher than this machine's: SfM differs from run to run);
 # At this version (rounds ranked by the rendered held-out photos, per-vertex deblur): 33.47 dB,
 # novel 32.94, albedo 0.0338, normals 1.77, lobe 0.116, all 3 rounds kept (rendered 0.02502,
-# 0.02421, 0.02404, 0.02396), geo 0.0041 -> 0.0016.
+# 0.02421, 0.02404, 0.02396), geo 0.0041 -> 0.0016. Semi-regular vertex sampling: 33.26 dB,
+# novel 32.54, albedo 0.0335, normals 1.77, lobe 0.127, rounds 1-2 kept, geo 0.0041 -> 0.0024.
 # geo_mean_dist_rel 0.0041-0.0042 (initial MVS mesh) -> 0.0019-0.0021 after 3 geometry rounds
 # (required: <= 0.75 x the initial, issue 4's 25%). Figures are lower than `given` because the
 # MVS mesh is smoother than the truth and SfM's cameras are off by ~0.002 of the object's size,
