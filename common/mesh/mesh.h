@@ -99,6 +99,10 @@ Mesh SubdivideMidpoint(const Mesh& mesh);
 // iterations, one core).
 absl::StatusOr<Mesh> RemeshToEdgeLength(const Mesh& mesh, double target_edge_m, int iterations = 5);
 
+// The most levels of subdivision RemeshOptions accepts: at 4 the coarse mesh's edges are already
+// 16x the target, too coarse to follow most objects' shapes.
+inline constexpr int kMaxRemeshSubdivisionLevels = 4;
+
 // Options of the RemeshToEdgeLength overload below.
 struct RemeshOptions {
   // Target edge length in metres; must be > 0.
@@ -109,7 +113,7 @@ struct RemeshOptions {
   // they are (see above). 180 turns crease detection off; must be > 0.
   double crease_angle_deg = 60.0;
   // 0: isotropic remeshing alone; about 80% of its vertices have valence 6 on a screened Poisson
-  // mesh. k in 1..4: semi-regular instead. The input is remeshed isotropically to 2^k times the
+  // mesh. k in 1..kMaxRemeshSubdivisionLevels: semi-regular instead. The input is remeshed isotropically to 2^k times the
   // target edge, every triangle is split into 4, k times, and the vertices are relaxed
   // tangentially on the input surface (`iterations` rounds). Every vertex but the coarse mesh's
   // then has valence 6 (98.7% at k = 2 on `demo`).

@@ -314,7 +314,8 @@ Mesh MakeAttributedSphere(int levels) {
   return mesh;
 }
 
-// Checks a remesh of the unit sphere `input` by `options` (see the test below for the defaults').
+// Checks a remesh of the unit sphere `input` by `options`; the overload below uses the default
+// options at a given target edge.
 void ExpectGoodSphereRemesh(const Mesh& input, const RemeshOptions& options) {
   const double target = options.target_edge_m;
   const absl::StatusOr<Mesh> result = RemeshToEdgeLength(input, options);

@@ -1,6 +1,9 @@
 // Isotropic remeshing after Botsch & Kobbelt, "A Remeshing Approach to Multiresolution Modeling"
 // (SGP 2004): split long edges, collapse short ones, flip toward valence 6, relax tangentially and
 // project back onto the input surface. Boundary, crease and non-manifold vertices never move.
+// The semi-regular path (RemeshOptions::subdivision_levels > 0) remeshes isotropically at a
+// coarser edge, splits every triangle 1-to-4 that many times and relaxes the result on the input
+// surface, so that nearly every vertex has valence 6.
 
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -882,10 +885,11 @@ absl::Status RemeshOptions::Validate() const {
     return absl::InvalidArgumentError(absl::StrCat("RemeshOptions.iterations = ", iterations,
                                                    ": pass at least 1 (5 is typical)"));
   }
-  if (subdivision_levels < 0 || subdivision_levels > 4) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "RemeshOptions.subdivision_levels = ", subdivision_levels,
-        ": pass 0 (isotropic remeshing alone) to 4 (the coarse mesh's edges 16x the target)"));
+  if (subdivision_levels < 0 || subdivision_levels > kMaxRemeshSubdivisionLevels) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("RemeshOptions.subdivision_levels = ", subdivision_levels,
+                     ": pass 0 (isotropic remeshing alone) to ", kMaxRemeshSubdivisionLevels,
+                     " (semi-regular: the coarse mesh's edges 2^levels x the target)"));
   }
   if (!(crease_angle_deg > 0.0)) {
     return absl::InvalidArgumentError(

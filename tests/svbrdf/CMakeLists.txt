@@ -32,6 +32,13 @@ set_tests_properties(svbrdf_small_given PROPERTIES LABELS "integration" TIMEOUT 
 # (required: <= 0.75 x the initial, issue 4's 25%). Figures are lower than `given` because the
 # MVS mesh is smoother than the truth and SfM's cameras are off by ~0.002 of the object's size,
 # about 0.3 px.
+# Run to run spread at this version, 11 runs on this machine plus 3 in CI: held-out 32.5-34.1 dB,
+# albedo 0.0325-0.0343, lobe_err_rel 0.102-0.196 (median 0.12). The lobe is the widest: the cream
+# glaze's sharp lobe comes out 0.15-0.28 off, wider than the truth by the cameras' and normals'
+# errors. COLMAP does not repeat itself: its CPU matcher's kd-trees are randomised (the raw matches
+# differ between two runs on the same features even with --random_seed and one thread), and the
+# feature extractor numbers the photos in the order its threads finish. So the lobe limit is 0.25,
+# the rest sit below the worst run with margin.
 add_test(NAME svbrdf_small_full
-         COMMAND ${_dir}/svbrdf_small.sh ${_tools} ${_work}/svbrdf_small_full full 31 30 0.045 3 0.18)
+         COMMAND ${_dir}/svbrdf_small.sh ${_tools} ${_work}/svbrdf_small_full full 31 30 0.045 3 0.25)
 set_tests_properties(svbrdf_small_full PROPERTIES LABELS "integration;slow" TIMEOUT 1800)

@@ -284,9 +284,12 @@ absl::Status SvbrdfOptions::Check() const {
         absl::StrCat("vertex_footprint_px must be > 0 and max_vertices >= 0, got ",
                      vertex_footprint_px, " and ", max_vertices));
   }
-  if (remesh_subdivisions < 0 || remesh_subdivisions > 4) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "remesh_subdivisions must be 0 (isotropic remeshing) to 4, got ", remesh_subdivisions));
+  // Checked here too, although the remesher checks it: the error comes before any work, and the
+  // remesher runs only when max_vertices > 0.
+  if (remesh_subdivisions < 0 || remesh_subdivisions > common::kMaxRemeshSubdivisionLevels) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("remesh_subdivisions must be 0 (isotropic remeshing) to ",
+                     common::kMaxRemeshSubdivisionLevels, ", got ", remesh_subdivisions));
   }
   if (!(bases_min_gain >= 0 && bases_min_gain < 1)) {
     return absl::InvalidArgumentError(
