@@ -106,6 +106,74 @@ absl::Status CheckEnough(const SfmOptions& options, const SfmResult& result) {
   return absl::OkStatus();
 }
 
+// Step 4 (SfmOptions::refine_filter_factor): point_filtering at that many times the mean
+// reprojection error, then bundle_adjuster, from `model_dir` to `out`; the result replaces
+// result->model when it keeps every registered photo. A failure here is a warning: the mapper's
+// model stands.
+absl::Status RefineModel(const SfmOptions& options, const fs::path& model_dir, const fs::path& out,
+                         const std::string& workspace_dir, const common::Progress& progress,
+                         const common::CancelToken& cancel, SfmResult* result) {
+  const double threshold = std::min(
+      options.max_reproj_error_px, options.refine_filter_factor * MeanReprojectionError(result->model));
+  if (!(threshold > 0)) return absl::OkStatus();
+  std::error_code error;
+  fs::remove_all(out, error);
+  const fs::path filtered = out / "filtered", adjusted = out / "adjusted";
+  fs::create_directories(filtered, error);
+  fs::create_directories(adjusted, error);
+  progress.Report("sfm", 1.0,
+                  absl::StrFormat("refining: observations beyond %.2f px dropped, bundle "
+                                  "adjustment",
+                                  threshold));
+  Step filter;
+  filter.name = "point_filtering";
+  filter.args = {"--input_path", model_dir.string(), "--output_path", filtered.string(),
+                 "--max_reproj_error", absl::StrCat(threshold)};
+  filter.timeout_s = options.mapper_timeout_s;
+  Step adjust;
+  adjust.name = "bundle_adjuster";
+  adjust.args = {"--input_path",
+                 filtered.string(),
+                 "--output_path",
+                 adjusted.string(),
+                 "--BundleAdjustment.refine_principal_point",
+                 "0",
+                 "--BundleAdjustment.refine_extra_params",
+                 options.refine_distortion ? "1" : "0"};
+  adjust.timeout_s = options.mapper_timeout_s;
+  std::string failure;
+  for (const Step* step : {&filter, &adjust}) {
+    absl::StatusOr<double> seconds = RunColmap(options, *step, workspace_dir, cancel);
+    if (seconds.status().code() == absl::StatusCode::kCancelled) return seconds.status();
+    if (!seconds.ok()) {
+      failure = std::string(seconds.status().message());
+      break;
+    }
+    result->mapper_seconds += *seconds;
+  }
+  if (failure.empty()) {
+    absl::StatusOr<common::SparseModel> model = common::ReadColmapModel(adjusted.string());
+    if (!model.ok()) {
+      failure = absl::StrCat("its model is unreadable: ", model.status().message());
+    } else if (model->images.size() != result->model.images.size()) {
+      failure = absl::StrCat("it kept ", model->images.size(), " of ",
+                             result->model.images.size(), " photos");
+    } else {
+      common::GetLogger("sfm")->info(
+          "refined: observations beyond {:.2f} px dropped, {} -> {} points, reprojection error "
+          "{:.3f} -> {:.3f} px",
+          threshold, result->model.points3d.size(), model->points3d.size(),
+          MeanReprojectionError(result->model), MeanReprojectionError(*model));
+      result->model = *std::move(model);
+      return absl::OkStatus();
+    }
+  }
+  result->warnings.push_back(absl::StrCat(
+      "the SfM refinement (filtering at ", absl::StrFormat("%.2f", threshold),
+      " px, bundle adjustment) failed, the mapper's model is kept: ", failure));
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::Status SfmOptions::Check() const {
@@ -116,6 +184,9 @@ absl::Status SfmOptions::Check() const {
   if (colmap_binary.empty()) return bad("colmap_binary", "a program name or path", "\"\"");
   if (num_threads == 0 || num_threads < -1) {
     return bad("num_threads", "-1 or >= 1", absl::StrCat(num_threads));
+  }
+  if (!(refine_filter_factor == 0 || refine_filter_factor >= 1)) {
+    return bad("refine_filter_factor", "0 (off) or >= 1", absl::StrCat(refine_filter_factor));
   }
   if (max_image_size_px < 100) {
     return bad("max_image_size_px", ">= 100", absl::StrCat(max_image_size_px));
@@ -290,6 +361,7 @@ absl::StatusOr<SfmResult> RunSfm(const SfmOptions& options, const IngestResult& 
   if (options.retry_unregistered) attempts.push_back({options.init_min_tri_angle_deg / 2, 15});
   int best_registered = -1;
   int best_attempt_models = 0;  // how many models the attempt with the best one built
+  fs::path best_dir;            // COLMAP's binary model of the best one
   for (size_t a = 0; a < attempts.size(); ++a) {
     const fs::path out = sparse / absl::StrCat("attempt_", a);
     fs::create_directories(out, error);
@@ -352,6 +424,7 @@ absl::StatusOr<SfmResult> RunSfm(const SfmOptions& options, const IngestResult& 
       const int registered = static_cast<int>(model->images.size());
       if (registered > best_registered) {
         best_registered = registered;
+        best_dir = entry.path();
         result.model = *std::move(model);
         best_attempt_models = -1;  // this attempt holds the best: count its models
       }
@@ -364,6 +437,10 @@ absl::StatusOr<SfmResult> RunSfm(const SfmOptions& options, const IngestResult& 
   }
 
   result.num_models = best_attempt_models;
+  if (options.refine_filter_factor > 0 && !best_dir.empty()) {
+    SVBRDF_RETURN_IF_ERROR(
+        RefineModel(options, best_dir, sparse / "refined", workspace_dir, progress, cancel, &result));
+  }
   Summarise(photos, &result);
   if (result.num_models > 1) {
     result.warnings.push_back(absl::StrCat("COLMAP built ", result.num_models,

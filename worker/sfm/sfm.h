@@ -16,6 +16,9 @@
 //      beyond `max_reproj_error_px` filtered); when it leaves photos unregistered it is re-run
 //      with looser initialisation and registration thresholds (`retry_unregistered`), keeping
 //      the attempt that registers the most photos.
+//   4. `colmap point_filtering` and `colmap bundle_adjuster` on the kept model: observations
+//      beyond `refine_filter_factor` times its mean reprojection error are dropped and the model
+//      bundle-adjusted again (the mapper's fixed threshold is loose for accurate features).
 // If COLMAP builds several models (photos of unrelated scenes, a capture broken in two), the one
 // with the most registered images is kept and the others' photos are reported as unregistered.
 // The kept model is also written as a text model to `workspace_dir`/model/.
@@ -67,6 +70,14 @@ struct SfmOptions {
   // accurate to ~0.15 px (median epipolar error with the true poses). 1.5 took `small` from
   // camera_center_err_rel 0.0045 to 0.0028 (SIMPLE_RADIAL) and 0.0030 to 0.0018 (k held at 0).
   double max_reproj_error_px = 1.5;
+  // After mapping, observations beyond this times the model's mean reprojection error (at most
+  // max_reproj_error_px) are dropped and the model is bundle-adjusted again; 0 = off. At 1.5 px
+  // the mapper keeps observations that are not fixed to the surface (flash highlights that move
+  // with the camera), and they pull the focal length short: on `demo` 621.31 px against the
+  // true 622.22, the true surface's projections 0.264 px (mean) from where the true cameras put
+  // them. At twice the mean error (0.50 px there): 621.66 px, 0.163 px; on `small` 0.40 ->
+  // 0.21 px, on `bench` 0.127 -> 0.085 px, losing 3-5% of the points.
+  double refine_filter_factor = 2.0;
   // Re-run the mapper once with looser thresholds (init angle / 2, fewer pose inliers) when photos
   // stay unregistered; the better attempt is kept.
   bool retry_unregistered = true;
@@ -99,6 +110,9 @@ struct SfmOptions {
       "COLMAP Mapper.init_min_tri_angle (degrees)");
     f("max_reproj_error_px", max_reproj_error_px,
       "COLMAP Mapper.filter_max_reproj_error: observations beyond it are dropped (px)");
+    f("refine_filter_factor", refine_filter_factor,
+      "after mapping, drop observations beyond this times the mean reprojection error and "
+      "bundle-adjust again (0 = off)");
     f("retry_unregistered", retry_unregistered,
       "re-run the mapper with looser thresholds when photos stay unregistered");
     f("feature_timeout_s", feature_timeout_s, "time limit of feature extraction (s, 0 = none)");

@@ -46,19 +46,28 @@ class SfmTest : public ::testing::Test {
     fs::remove_all(root_);
     fs::create_directories(root_ / "images");
     fs::create_directories(root_ / "models");
-    // The fake colmap: prints progress like COLMAP 3.8 and copies $FAKE_MODELS/* to the mapper's
-    // --output_path.
+    // The fake colmap: prints progress like COLMAP 3.8, copies $FAKE_MODELS/* to the mapper's
+    // --output_path, and the refinement's input model to its output unchanged.
     fake_ = (root_ / "colmap").string();
     std::ofstream(fake_) << R"SH(#!/bin/sh
 step=$1; shift
 out=""
-while [ $# -gt 0 ]; do [ "$1" = "--output_path" ] && out=$2; shift; done
+in=""
+while [ $# -gt 0 ]; do
+  [ "$1" = "--output_path" ] && out=$2
+  [ "$1" = "--input_path" ] && in=$2
+  shift
+done
 case $step in
+  point_filtering|bundle_adjuster) cp -r "$in"/. "$out"/;;
   feature_extractor) echo "Processed file [1/2]"; echo "Processed file [2/2]";;
   exhaustive_matcher|sequential_matcher) echo "Matching block [1/1, 1/1] in 0.1s";;
   mapper) echo "Registering image #3 (3)"; cp -r "$FAKE_MODELS"/. "$out"/ 2>/dev/null;;
 esac
 [ -n "$FAKE_SLEEP" ] && sleep "$FAKE_SLEEP"
+if [ "$step" = bundle_adjuster ] && [ -n "$FAKE_REFINE_FAIL" ]; then
+  echo "ERROR: failed to read the reconstruction"; exit 1
+fi
 if [ "$step" = mapper ] && [ -n "$FAKE_MAPPER_FAIL" ]; then
   echo "WARNING: No images with matches found in the database."; exit 1
 fi
@@ -68,6 +77,7 @@ exit 0
     setenv("FAKE_MODELS", (root_ / "models").c_str(), 1);
     unsetenv("FAKE_SLEEP");
     unsetenv("FAKE_MAPPER_FAIL");
+    unsetenv("FAKE_REFINE_FAIL");
     photos_.images_dir = (root_ / "images").string();
     photos_.groups.push_back({"Make", "Model", 320, 240, 300.0, {}});
     for (int i = 0; i < 10; ++i) {
@@ -151,6 +161,59 @@ TEST_F(SfmTest, KeepsTheLargestModelAndListsTheRest) {
   EXPECT_TRUE(fs::exists(fs::path(result->model_dir) / "images.txt"));
 }
 
+// A model whose one point is seen by the first three photos with a reprojection error of
+// `error` pixels.
+common::SparseModel ModelWithAPoint(const std::vector<std::string>& names, double error) {
+  common::SparseModel model = ModelOf(names);
+  common::Point3D point;
+  point.point3d_id = 1;
+  point.error = error;
+  for (int id = 1; id <= 3; ++id) {
+    model.points2d[id] = {Eigen::Vector2d(100, 100)};
+    point.track.emplace_back(id, 0);
+  }
+  model.points3d = {point};
+  return model;
+}
+
+// Step 4: point_filtering at refine_filter_factor times the mean reprojection error (capped at
+// max_reproj_error_px), then bundle_adjuster; the refined model is the result.
+TEST_F(SfmTest, RefinesTheModelAtTwiceItsMeanError) {
+  ASSERT_TRUE(common::WriteColmapText((root_ / "models" / "0").string(),
+                                      ModelWithAPoint(Names(0, 10), 0.2))
+                  .ok());
+  absl::StatusOr<SfmResult> result = RunSfm(options_, photos_, (root_ / "ws").string(), {}, {});
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(result->registered, 10);
+  EXPECT_TRUE(result->warnings.empty()) << result->warnings[0];
+  std::ifstream log(root_ / "ws" / "point_filtering.log");
+  const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("--max_reproj_error 0.4"), std::string::npos) << text;
+  EXPECT_TRUE(fs::exists(root_ / "ws" / "bundle_adjuster.log"));
+
+  options_.max_reproj_error_px = 0.3;  // the cap
+  ASSERT_TRUE(RunSfm(options_, photos_, (root_ / "ws2").string(), {}, {}).ok());
+  std::ifstream capped(root_ / "ws2" / "point_filtering.log");
+  const std::string text2((std::istreambuf_iterator<char>(capped)),
+                          std::istreambuf_iterator<char>());
+  EXPECT_NE(text2.find("--max_reproj_error 0.3"), std::string::npos) << text2;
+}
+
+// A failed refinement keeps the mapper's model, with a warning that says so.
+TEST_F(SfmTest, FailedRefinementKeepsTheMappersModel) {
+  ASSERT_TRUE(common::WriteColmapText((root_ / "models" / "0").string(),
+                                      ModelWithAPoint(Names(0, 10), 0.2))
+                  .ok());
+  setenv("FAKE_REFINE_FAIL", "1", 1);
+  absl::StatusOr<SfmResult> result = RunSfm(options_, photos_, (root_ / "ws").string(), {}, {});
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(result->registered, 10);
+  EXPECT_EQ(result->points, 1);
+  ASSERT_EQ(result->warnings.size(), 1u);
+  EXPECT_NE(result->warnings[0].find("the mapper's model is kept"), std::string::npos)
+      << result->warnings[0];
+}
+
 TEST_F(SfmTest, TimeoutAndCancel) {
   setenv("FAKE_SLEEP", "5", 1);
   options_.feature_timeout_s = 0.3;
@@ -191,6 +254,11 @@ TEST(SfmOptionsTest, CheckNamesTheField) {
   options = SfmOptions{};
   options.min_registered_fraction = 2;
   EXPECT_NE(options.Check().message().find("sfm.min_registered_fraction"), std::string::npos);
+  options = SfmOptions{};
+  options.refine_filter_factor = 0.5;  // would drop most good observations
+  EXPECT_NE(options.Check().message().find("sfm.refine_filter_factor"), std::string::npos);
+  options.refine_filter_factor = 0;  // off
+  EXPECT_TRUE(options.Check().ok());
 }
 
 TEST(SfmOptionsTest, MeanReprojectionErrorWeighsByTrackLength) {
