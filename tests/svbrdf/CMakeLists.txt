@@ -18,27 +18,18 @@ add_test(NAME svbrdf_small_given
          COMMAND ${_dir}/svbrdf_small.sh ${_tools} ${_work}/svbrdf_small_given given 32 31 0.045 2.5 0.15)
 set_tests_properties(svbrdf_small_given PROPERTIES LABELS "integration" TIMEOUT 900)
 
-# The whole pipeline from the photos: SfM, MVS, svbrdf (vertex sampling: 29.5k -> ~48k
-# vertices; the flash's offset calibrated; geometry rounds while the held-out photos render
-# closer), export (~2.5 min). Measured with the flash calibration: B 2 = truth, held-out 31.9-33.1 dB, novel light
-# 31.2-32.2 dB, albedo_rmse_scaled 0.034-0.036, normals 1.7-1.8 deg (2.9-3.3 with the flash at
-# the lens), lobe_err_rel 0.100-0.125 (0.067-0.076 with the flash at the lens, and CI's runs came
-# out up to 0.035 higher than this machine's: SfM differs from run to run);
-# At this version (rounds ranked by the rendered held-out photos, per-vertex deblur): 33.47 dB,
-# novel 32.94, albedo 0.0338, normals 1.77, lobe 0.116, all 3 rounds kept (rendered 0.02502,
-# 0.02421, 0.02404, 0.02396), geo 0.0041 -> 0.0016. Semi-regular vertex sampling: 33.26 dB,
-# novel 32.54, albedo 0.0335, normals 1.77, lobe 0.127, rounds 1-2 kept, geo 0.0041 -> 0.0024.
-# geo_mean_dist_rel 0.0041-0.0042 (initial MVS mesh) -> 0.0019-0.0021 after 3 geometry rounds
-# (required: <= 0.75 x the initial, issue 4's 25%). Figures are lower than `given` because the
-# MVS mesh is smoother than the truth and SfM's cameras are off by ~0.002 of the object's size,
-# about 0.3 px.
-# Run to run spread at this version, 11 runs on this machine plus 3 in CI: held-out 32.5-34.1 dB,
-# albedo 0.0325-0.0343, lobe_err_rel 0.102-0.196 (median 0.12). The lobe is the widest: the cream
-# glaze's sharp lobe comes out 0.15-0.28 off, wider than the truth by the cameras' and normals'
-# errors. COLMAP does not repeat itself: its CPU matcher's kd-trees are randomised (the raw matches
-# differ between two runs on the same features even with --random_seed and one thread), and the
-# feature extractor numbers the photos in the order its threads finish. So the lobe limit is 0.25,
-# the rest sit below the worst run with margin.
+# The whole pipeline from the photos: SfM (its model refined, sfm.refine_filter_factor), MVS,
+# svbrdf (vertex sampling: 29.5k -> ~48k vertices; the flash's offset calibrated; geometry rounds
+# while the held-out photos render closer), export (~2.5 min). Measured, 6 runs at this version:
+# B 2 = truth, camera_center_err_rel 0.0014-0.0016, held-out 34.5-35.0 dB, novel light 33.6-34.1,
+# albedo_rmse_scaled 0.0326-0.0350, normals 1.73-1.83 deg, lobe_err_rel 0.062-0.129, rounds 1-2
+# kept, geo_mean_dist_rel 0.0040 -> 0.0020-0.0027 (required: <= 0.75 x the initial, issue 4's
+# 25%). Before the SfM refinement (14 runs, 3 of them in CI): camera 0.0019-0.0022, held-out
+# 32.5-34.1 dB, albedo 0.0325-0.0343, lobe 0.102-0.196 (the cream glaze's sharp lobe widened by
+# the cameras' errors). Figures are lower than `given` because the MVS mesh is smoother than the
+# truth and SfM's cameras are off by ~0.0015 of the object's size. COLMAP does not repeat itself
+# (its CPU matcher's kd-trees are randomised, and the feature extractor numbers the photos in the
+# order its threads finish), so the limits sit well below the worst run, the lobe's at 1.5x it.
 add_test(NAME svbrdf_small_full
-         COMMAND ${_dir}/svbrdf_small.sh ${_tools} ${_work}/svbrdf_small_full full 31 30 0.045 3 0.25)
+         COMMAND ${_dir}/svbrdf_small.sh ${_tools} ${_work}/svbrdf_small_full full 33 32 0.04 3 0.2)
 set_tests_properties(svbrdf_small_full PROPERTIES LABELS "integration;slow" TIMEOUT 1800)

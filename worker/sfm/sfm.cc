@@ -113,8 +113,9 @@ absl::Status CheckEnough(const SfmOptions& options, const SfmResult& result) {
 absl::Status RefineModel(const SfmOptions& options, const fs::path& model_dir, const fs::path& out,
                          const std::string& workspace_dir, const common::Progress& progress,
                          const common::CancelToken& cancel, SfmResult* result) {
-  const double threshold = std::min(
-      options.max_reproj_error_px, options.refine_filter_factor * MeanReprojectionError(result->model));
+  const double threshold =
+      std::min(options.max_reproj_error_px,
+               options.refine_filter_factor * MeanReprojectionError(result->model));
   if (!(threshold > 0)) return absl::OkStatus();
   std::error_code error;
   fs::remove_all(out, error);
@@ -127,8 +128,8 @@ absl::Status RefineModel(const SfmOptions& options, const fs::path& model_dir, c
                                   threshold));
   Step filter;
   filter.name = "point_filtering";
-  filter.args = {"--input_path", model_dir.string(), "--output_path", filtered.string(),
-                 "--max_reproj_error", absl::StrCat(threshold)};
+  filter.args = {"--input_path",    model_dir.string(),   "--output_path",
+                 filtered.string(), "--max_reproj_error", absl::StrCat(threshold)};
   filter.timeout_s = options.mapper_timeout_s;
   Step adjust;
   adjust.name = "bundle_adjuster";
@@ -156,8 +157,8 @@ absl::Status RefineModel(const SfmOptions& options, const fs::path& model_dir, c
     if (!model.ok()) {
       failure = absl::StrCat("its model is unreadable: ", model.status().message());
     } else if (model->images.size() != result->model.images.size()) {
-      failure = absl::StrCat("it kept ", model->images.size(), " of ",
-                             result->model.images.size(), " photos");
+      failure = absl::StrCat("it kept ", model->images.size(), " of ", result->model.images.size(),
+                             " photos");
     } else {
       common::GetLogger("sfm")->info(
           "refined: observations beyond {:.2f} px dropped, {} -> {} points, reprojection error "
@@ -168,9 +169,9 @@ absl::Status RefineModel(const SfmOptions& options, const fs::path& model_dir, c
       return absl::OkStatus();
     }
   }
-  result->warnings.push_back(absl::StrCat(
-      "the SfM refinement (filtering at ", absl::StrFormat("%.2f", threshold),
-      " px, bundle adjustment) failed, the mapper's model is kept: ", failure));
+  result->warnings.push_back(
+      absl::StrCat("the SfM refinement (filtering at ", absl::StrFormat("%.2f", threshold),
+                   " px, bundle adjustment) failed, the mapper's model is kept: ", failure));
   return absl::OkStatus();
 }
 
@@ -438,8 +439,8 @@ absl::StatusOr<SfmResult> RunSfm(const SfmOptions& options, const IngestResult& 
 
   result.num_models = best_attempt_models;
   if (options.refine_filter_factor > 0 && !best_dir.empty()) {
-    SVBRDF_RETURN_IF_ERROR(
-        RefineModel(options, best_dir, sparse / "refined", workspace_dir, progress, cancel, &result));
+    SVBRDF_RETURN_IF_ERROR(RefineModel(options, best_dir, sparse / "refined", workspace_dir,
+                                       progress, cancel, &result));
   }
   Summarise(photos, &result);
   if (result.num_models > 1) {

@@ -179,9 +179,9 @@ common::SparseModel ModelWithAPoint(const std::vector<std::string>& names, doubl
 // Step 4: point_filtering at refine_filter_factor times the mean reprojection error (capped at
 // max_reproj_error_px), then bundle_adjuster; the refined model is the result.
 TEST_F(SfmTest, RefinesTheModelAtTwiceItsMeanError) {
-  ASSERT_TRUE(common::WriteColmapText((root_ / "models" / "0").string(),
-                                      ModelWithAPoint(Names(0, 10), 0.2))
-                  .ok());
+  ASSERT_TRUE(
+      common::WriteColmapText((root_ / "models" / "0").string(), ModelWithAPoint(Names(0, 10), 0.2))
+          .ok());
   absl::StatusOr<SfmResult> result = RunSfm(options_, photos_, (root_ / "ws").string(), {}, {});
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_EQ(result->registered, 10);
@@ -201,9 +201,9 @@ TEST_F(SfmTest, RefinesTheModelAtTwiceItsMeanError) {
 
 // A failed refinement keeps the mapper's model, with a warning that says so.
 TEST_F(SfmTest, FailedRefinementKeepsTheMappersModel) {
-  ASSERT_TRUE(common::WriteColmapText((root_ / "models" / "0").string(),
-                                      ModelWithAPoint(Names(0, 10), 0.2))
-                  .ok());
+  ASSERT_TRUE(
+      common::WriteColmapText((root_ / "models" / "0").string(), ModelWithAPoint(Names(0, 10), 0.2))
+          .ok());
   setenv("FAKE_REFINE_FAIL", "1", 1);
   absl::StatusOr<SfmResult> result = RunSfm(options_, photos_, (root_ / "ws").string(), {}, {});
   ASSERT_TRUE(result.ok()) << result.status();
