@@ -63,8 +63,12 @@ struct SvbrdfOptions {
   // pixels of a typical photo (the median over photos of median depth / focal length), capped
   // at `max_vertices` (vertices carry the material, so their spacing is its resolution).
   // Skipped when the mesh is within 20% of that spacing already; max_vertices 0 keeps the mesh.
+  // On `demo` 1.5 px is 183-194k vertices: with a budget of 200000 (so the footprint decides
+  // there) held-out PSNR 34.76 -> 34.95 dB, lobe 0.081 -> 0.059, albedo 0.0315 -> 0.0318 against
+  // the budget of 150000, for 1.3x the stage's time. On `bench` (1024x768 photos) the budget
+  // decides: 300000 took the stage to 0.98 of SfM's time, too close to the benchmark's limit.
   double vertex_footprint_px = 1.5;
-  int max_vertices = 150000;
+  int max_vertices = 200000;
   // Levels of 1-to-4 subdivision in that remeshing (common::RemeshOptions::subdivision_levels;
   // 0 is isotropic remeshing alone). At 2, 99% of the vertices have valence 6 (80% isotropic)
   // and the budget is filled (demo: 148k vertices against 133k); from one demo MVS mesh the
