@@ -113,10 +113,10 @@ struct RemeshOptions {
   // they are (see above). 180 turns crease detection off; must be > 0.
   double crease_angle_deg = 60.0;
   // 0: isotropic remeshing alone; about 80% of its vertices have valence 6 on a screened Poisson
-  // mesh. k in 1..kMaxRemeshSubdivisionLevels: semi-regular instead. The input is remeshed isotropically to 2^k times the
-  // target edge, every triangle is split into 4, k times, and the vertices are relaxed
-  // tangentially on the input surface (`iterations` rounds). Every vertex but the coarse mesh's
-  // then has valence 6 (98.7% at k = 2 on `demo`).
+  // mesh. k in 1..kMaxRemeshSubdivisionLevels: semi-regular instead. The input is remeshed
+  // isotropically to 2^k times the target edge, every triangle is split into 4, k times, and the
+  // vertices are relaxed tangentially on the input surface (`iterations` rounds). Every vertex
+  // but the coarse mesh's then has valence 6 (98.7% at k = 2 on `demo`).
   int subdivision_levels = 0;
 
   // OK, or InvalidArgument naming the bad field.
