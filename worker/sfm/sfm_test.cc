@@ -161,6 +161,12 @@ TEST_F(SfmTest, KeepsTheLargestModelAndListsTheRest) {
   EXPECT_TRUE(fs::exists(fs::path(result->model_dir) / "images.txt"));
 }
 
+// The whole of a text file (a step's log).
+std::string ReadText(const fs::path& path) {
+  std::ifstream in(path);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
 // A model whose one point is seen by the first three photos with a reprojection error of
 // `error` pixels.
 common::SparseModel ModelWithAPoint(const std::vector<std::string>& names, double error) {
@@ -186,16 +192,13 @@ TEST_F(SfmTest, RefinesTheModelAtTwiceItsMeanError) {
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_EQ(result->registered, 10);
   EXPECT_TRUE(result->warnings.empty()) << result->warnings[0];
-  std::ifstream log(root_ / "ws" / "point_filtering.log");
-  const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+  const std::string text = ReadText(root_ / "ws" / "point_filtering.log");
   EXPECT_NE(text.find("--max_reproj_error 0.4"), std::string::npos) << text;
   EXPECT_TRUE(fs::exists(root_ / "ws" / "bundle_adjuster.log"));
 
   options_.max_reproj_error_px = 0.3;  // the cap
   ASSERT_TRUE(RunSfm(options_, photos_, (root_ / "ws2").string(), {}, {}).ok());
-  std::ifstream capped(root_ / "ws2" / "point_filtering.log");
-  const std::string text2((std::istreambuf_iterator<char>(capped)),
-                          std::istreambuf_iterator<char>());
+  const std::string text2 = ReadText(root_ / "ws2" / "point_filtering.log");
   EXPECT_NE(text2.find("--max_reproj_error 0.3"), std::string::npos) << text2;
 }
 
