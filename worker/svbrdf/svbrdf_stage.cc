@@ -6,6 +6,7 @@
 #include <cmath>
 #include <map>
 #include <numbers>
+#include <random>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -53,6 +54,35 @@ void FillWeightHoles(const std::vector<std::vector<int>>& neighbours, std::vecto
   }
 }
 
+int NearestCentre(const std::vector<Eigen::Vector3d>& centres, const Eigen::Vector3d& p) {
+  int best = 0;
+  for (int k = 1; k < static_cast<int>(centres.size()); ++k) {
+    if ((p - centres[k]).squaredNorm() < (p - centres[best]).squaredNorm()) best = k;
+  }
+  return best;
+}
+
+// Lloyd iterations from `centres`; returns the points' summed squared distance to their centres.
+double Lloyd(const std::vector<Eigen::Vector3d>& points, int iterations,
+             std::vector<Eigen::Vector3d>* centres) {
+  const size_t k = centres->size();
+  for (int round = 0; round < iterations; ++round) {
+    std::vector<Eigen::Vector3d> sum(k, Eigen::Vector3d::Zero());
+    std::vector<int> count(k, 0);
+    for (const auto& p : points) {
+      const int c = NearestCentre(*centres, p);
+      sum[c] += p;
+      ++count[c];
+    }
+    for (size_t c = 0; c < k; ++c) {
+      if (count[c] > 0) (*centres)[c] = sum[c] / count[c];
+    }
+  }
+  double sse = 0;
+  for (const auto& p : points) sse += (p - (*centres)[NearestCentre(*centres, p)]).squaredNorm();
+  return sse;
+}
+
 struct FitState {
   common::Materials materials;
   Weights weights;
@@ -75,11 +105,14 @@ struct FitRun {
 // A run from the k-means clustering (see InitialClustering).
 FitRun ClusteredRun(int num_bases, const Observations& train,
                     const std::vector<Eigen::Vector3d>& geometric,
-                    const std::vector<Eigen::Vector3d>& initial_normals) {
+                    const std::vector<Eigen::Vector3d>& initial_normals,
+                    const common::Progress& progress) {
   FitRun run;
   run.num_bases = num_bases;
   run.current.normals = initial_normals;
-  run.current.weights = InitialClustering(train, geometric, num_bases, &run.core);
+  std::string description;
+  run.current.weights = InitialClustering(train, geometric, num_bases, &run.core, &description);
+  progress.Report("svbrdf", 0, absl::StrCat("B=", num_bases, " start: ", description));
   return run;
 }
 
@@ -357,9 +390,58 @@ void SplitPhotos(const std::vector<std::string>& names, double test_fraction,
   }
 }
 
+std::vector<Eigen::Vector3d> ClusterCentres(const std::vector<Eigen::Vector3d>& points, int k) {
+  if (points.empty() || k < 1) return {};
+  // The restarts run on an even subsample; the winner is then refined on all the points.
+  constexpr size_t kSubsample = 20000;
+  constexpr int kRestarts = 8;
+  std::vector<Eigen::Vector3d> sample;
+  const size_t stride = std::max<size_t>(1, points.size() / kSubsample);
+  for (size_t i = 0; i < points.size(); i += stride) sample.push_back(points[i]);
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& p : sample) mean += p;
+  mean /= sample.size();
+  const auto min_distance = [](const std::vector<Eigen::Vector3d>& centres,
+                               const Eigen::Vector3d& p) {
+    double d = 1e300;
+    for (const auto& c : centres) d = std::min(d, (p - c).squaredNorm());
+    return d;
+  };
+  // Start 0: farthest-point seeding from the mean. Starts 1..kRestarts: k-means++ (seeds drawn
+  // with probability proportional to the squared distance), from fixed seeds.
+  std::vector<Eigen::Vector3d> best;
+  double best_sse = 1e300;
+  for (int start = 0; start <= kRestarts; ++start) {
+    std::mt19937 rng(start);
+    std::vector<Eigen::Vector3d> centres = {
+        start == 0 ? mean
+                   : sample[std::uniform_int_distribution<size_t>(0, sample.size() - 1)(rng)]};
+    std::vector<double> d2(sample.size());
+    while (static_cast<int>(centres.size()) < k) {
+      double total = 0;
+      for (size_t i = 0; i < sample.size(); ++i) total += d2[i] = min_distance(centres, sample[i]);
+      size_t pick = 0;
+      if (start == 0) {
+        pick = std::max_element(d2.begin(), d2.end()) - d2.begin();
+      } else {
+        double u = std::uniform_real_distribution<double>(0, total)(rng);
+        while (pick + 1 < sample.size() && u >= d2[pick]) u -= d2[pick++];
+      }
+      centres.push_back(sample[pick]);
+    }
+    const double sse = Lloyd(sample, 30, &centres);
+    if (sse < best_sse) {
+      best_sse = sse;
+      best = std::move(centres);
+    }
+  }
+  Lloyd(points, 30, &best);
+  return best;
+}
+
 Weights InitialClustering(const Observations& observations,
                           const std::vector<Eigen::Vector3d>& normals, int num_bases,
-                          std::vector<uint8_t>* core) {
+                          std::vector<uint8_t>* core, std::string* description) {
   const size_t nv = observations.NumVertices();
   // Per-vertex diffuse estimate: the per-channel median of L' pi / cos_i (robust to highlights).
   std::vector<Eigen::Vector3d> estimate(nv, Eigen::Vector3d::Constant(-1));
@@ -385,50 +467,21 @@ Weights InitialClustering(const Observations& observations,
     for (auto& w : weights) w[0] = 1.f;
     return weights;
   }
-  // Deterministic farthest-point seeding from the mean, then Lloyd iterations.
-  std::vector<Eigen::Vector3d> centres;
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (const auto& p : points) mean += p;
-  mean /= points.size();
-  centres.push_back(mean);
-  while (static_cast<int>(centres.size()) < num_bases) {
-    double far = -1;
-    Eigen::Vector3d pick = mean;
-    for (const auto& p : points) {
-      double d = 1e300;
-      for (const auto& c : centres) d = std::min(d, (p - c).squaredNorm());
-      if (d > far) {
-        far = d;
-        pick = p;
-      }
-    }
-    centres.push_back(pick);
-  }
-  const auto nearest = [&](const Eigen::Vector3d& p) {
-    int best = 0;
-    for (int k = 1; k < num_bases; ++k) {
-      if ((p - centres[k]).squaredNorm() < (p - centres[best]).squaredNorm()) best = k;
-    }
-    return best;
-  };
-  for (int round = 0; round < 30; ++round) {
-    std::vector<Eigen::Vector3d> sum(num_bases, Eigen::Vector3d::Zero());
-    std::vector<int> count(num_bases, 0);
-    for (const auto& p : points) {
-      const int k = nearest(p);
-      sum[k] += p;
-      ++count[k];
-    }
-    for (int k = 0; k < num_bases; ++k) {
-      if (count[k] > 0) centres[k] = sum[k] / count[k];
-    }
-  }
+  const std::vector<Eigen::Vector3d> centres = ClusterCentres(points, num_bases);
+  const auto nearest = [&](const Eigen::Vector3d& p) { return NearestCentre(centres, p); };
   std::vector<int> population(num_bases, 0);
   for (const auto& p : points) ++population[nearest(p)];
   const int common_cluster =
       static_cast<int>(std::max_element(population.begin(), population.end()) - population.begin());
   for (size_t v = 0; v < nv; ++v) {
     weights[v][estimate[v].x() >= 0 ? nearest(estimate[v]) : common_cluster] = 1.f;
+  }
+  if (description != nullptr) {
+    *description = absl::StrCat(num_bases, " cluster(s) of diffuse estimates:");
+    for (size_t k = 0; k < centres.size(); ++k) {
+      absl::StrAppendFormat(description, " (%.3f, %.3f, %.3f) %.1f%%", centres[k].x(),
+                            centres[k].y(), centres[k].z(), 100.0 * population[k] / points.size());
+    }
   }
   if (core != nullptr) {
     core->assign(nv, 0);
@@ -615,7 +668,7 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
     SVBRDF_RETURN_IF_ERROR(CarryOver(*start->mesh, start->weights, start->normals, mesh,
                                      &fit.current.weights, &fit.current.normals));
   } else if (options.num_bases > 0) {
-    fit = ClusteredRun(options.num_bases, train, geometric, initial);
+    fit = ClusteredRun(options.num_bases, train, geometric, initial, progress);
   } else {
     // B trials, each run until its held-out error stops falling by trial_converged_gain (so that
     // B is compared between converged fits, not between fits of different speeds); the chosen
@@ -623,7 +676,7 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
     std::vector<FitRun> trials;
     size_t chosen = 0;  // the last B that gained bases_min_gain over the one before
     for (int b = 1; b <= options.max_bases; ++b) {
-      FitRun trial = ClusteredRun(b, train, geometric, initial);
+      FitRun trial = ClusteredRun(b, train, geometric, initial, progress);
       SVBRDF_RETURN_IF_ERROR(Continue(options, options.iterations_per_trial,
                                       options.trial_converged_gain, deblur_alpha, mesh, neighbours,
                                       train, test, geometric, progress, cancel, &trial));

@@ -258,14 +258,26 @@ absl::Status CarryOver(const common::Mesh& from, const Weights& weights,
 void SplitPhotos(const std::vector<std::string>& names, double test_fraction,
                  std::vector<std::string>* train, std::vector<std::string>* test);
 
-// Initial weights: k-means (deterministic seeding) of per-vertex diffuse estimates into B
-// clusters, one-hot. Vertices without samples get the most common cluster. If `core` is not
-// null it marks, per cluster, the half of its vertices farthest from the other clusters (by the
-// margin d(other centre) - d(own centre)): blurred texture makes vertices near material edges
-// mixtures, and bases first fitted on them alone converge much more slowly.
+// K-means centres of `points` (k of them; fewer only if there are fewer points). Deterministic:
+// the lowest within-cluster sum of squares of Lloyd runs from farthest-point seeding and from 8
+// k-means++ seedings with fixed seeds (on a 20000-point subsample), refined on all the points.
+// Farthest-point seeding alone put a centre on outliers (9 bright vertices of 178k, or a dark 3%)
+// and merged two materials; the fit from there stalled at twice the training RMSE. svbrdf stage
+// on three `demo` surfaces (true cameras, B = 3, no rounds), that seeding / this: held-out PSNR
+// 30.84 / 35.19, 34.71 / 35.11 and 34.44 / 35.03 dB, albedo_rmse_scaled 0.0445 / 0.0311, 0.0322
+// / 0.0320 and 0.0297 / 0.0296. Where the old seeding had found the materials (the pipeline on
+// `demo` from its MVS mesh) the result is the same: 34.78 / 34.79 dB.
+std::vector<Eigen::Vector3d> ClusterCentres(const std::vector<Eigen::Vector3d>& points, int k);
+
+// Initial weights: k-means (ClusterCentres) of per-vertex diffuse estimates into B clusters,
+// one-hot. Vertices without samples get the most common cluster. If `core` is not null it
+// marks, per cluster, the half of its vertices farthest from the other clusters (by the margin
+// d(other centre) - d(own centre)): blurred texture makes vertices near material edges
+// mixtures, and bases first fitted on them alone converge much more slowly. `description`, if
+// not null, receives the centres and their shares of the vertices, for the log.
 Weights InitialClustering(const Observations& observations,
                           const std::vector<Eigen::Vector3d>& normals, int num_bases,
-                          std::vector<uint8_t>* core = nullptr);
+                          std::vector<uint8_t>* core = nullptr, std::string* description = nullptr);
 
 // A fit to go on from (geometry rounds): its materials, and the weights and shading normals of
 // the vertices of `mesh`, which RunSvbrdf carries over to its own (resampled) mesh by

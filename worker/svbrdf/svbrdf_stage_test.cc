@@ -7,6 +7,7 @@
 #include <map>
 #include <memory>
 #include <numbers>
+#include <random>
 
 #include "common/shapes/shapes.h"
 #include "common/stats/stats.h"
@@ -28,6 +29,41 @@ TEST(SplitPhotosTest, DeterministicAndSpread) {
   std::vector<std::string> train2, test2;
   SplitPhotos(names, 0.1, &train2, &test2);
   EXPECT_EQ(test, test2);
+}
+
+// Three materials' diffuse estimates (blurred by noise) and nine bright outliers, as a highlight
+// leaves on a few vertices: the centres are the three materials, none is spent on the outliers.
+TEST(ClusterCentresTest, SeparatesTheMaterialsDespiteOutliers) {
+  const std::vector<Eigen::Vector3d> truth = {
+      {0.78, 0.72, 0.60}, {0.10, 0.20, 0.55}, {0.60, 0.12, 0.08}};
+  const std::vector<int> counts = {6000, 5000, 4000};
+  std::mt19937 rng(7);
+  std::normal_distribution<double> noise(0, 0.03);
+  std::vector<Eigen::Vector3d> points;
+  std::vector<int> label;
+  for (int m = 0; m < 3; ++m) {
+    for (int i = 0; i < counts[m]; ++i) {
+      points.push_back(truth[m] + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)));
+      label.push_back(m);
+    }
+  }
+  for (int i = 0; i < 9; ++i) {
+    points.push_back(Eigen::Vector3d(1.7, 1.4, 1.7) + Eigen::Vector3d::Constant(0.01 * i));
+    label.push_back(-1);
+  }
+  const std::vector<Eigen::Vector3d> centres = ClusterCentres(points, 3);
+  ASSERT_EQ(centres.size(), 3u);
+  std::vector<int> matched(3, 0);
+  for (const Eigen::Vector3d& t : truth) {
+    int nearest = 0;
+    for (int k = 1; k < 3; ++k) {
+      if ((centres[k] - t).norm() < (centres[nearest] - t).norm()) nearest = k;
+    }
+    EXPECT_LT((centres[nearest] - t).norm(), 0.02) << "no centre near " << t.transpose();
+    ++matched[nearest];
+  }
+  EXPECT_EQ(matched, std::vector<int>({1, 1, 1}));
+  EXPECT_EQ(ClusterCentres(points, 3), centres);  // deterministic
 }
 
 // The simulator's tiny truth with exact (noise-free) renders as photos and the true cameras.
