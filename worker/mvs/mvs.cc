@@ -288,7 +288,8 @@ absl::StatusOr<common::Mesh> MeshPointCloud(
   std::filesystem::remove(meshed);
   progress.Report(kStage, 0.92,
                   absl::StrCat("screened Poisson on ", points.size(), " points (depth ",
-                               options.poisson_depth, ", trim ", options.poisson_trim, ")"));
+                               options.poisson_depth, ", trim ", options.poisson_trim,
+                               ", point weight ", options.poisson_point_weight, ")"));
   common::SubprocessOptions sub;
   sub.argv = {options.colmap, "poisson_mesher", "--input_path", ply_path, "--output_path", meshed,
               "--PoissonMeshing.depth", std::to_string(options.poisson_depth),

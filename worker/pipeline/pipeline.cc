@@ -406,6 +406,7 @@ class Driver {
     fs::create_directories(dir, error);
     MvsOptions mvs = options_.mvs;
     mvs.target_vertices = 0;  // the svbrdf stage's vertex sampling sets the resolution
+    mvs.poisson_point_weight = options_.svbrdf.refine_point_weight;
     std::vector<std::string> warnings;
     SVBRDF_ASSIGN_OR_RETURN(
         common::Mesh mesh,

@@ -308,6 +308,10 @@ absl::Status SvbrdfOptions::Check() const {
     return absl::InvalidArgumentError(
         absl::StrCat("geometry_rounds must be in 0..10, got ", geometry_rounds));
   }
+  if (!(refine_point_weight >= 0 && refine_point_weight <= 1000)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("refine_point_weight must be in [0, 1000], got ", refine_point_weight));
+  }
   if (!(photo_blur_px >= 0 && photo_blur_px <= 5)) {
     return absl::InvalidArgumentError(
         absl::StrCat("photo_blur_px must be in [0, 5], got ", photo_blur_px));

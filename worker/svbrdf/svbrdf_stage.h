@@ -81,6 +81,13 @@ struct SvbrdfOptions {
   // photos, rendered over one fixed set of pixels, come closer (the outer loop of the method;
   // heldout.h), the last better one is kept. 0 = none.
   int geometry_rounds = 3;
+  // Screened Poisson's point weight in those rounds (the mvs stage's poisson_point_weight, 1,
+  // is for its first mesh, whose normals are PCA estimates). The rounds' normals are the fitted
+  // shading normals, better than the points where few photos see the surface at a spread of
+  // angles: on `demo` the underside (below -30 deg of elevation) kept 0.30 px of error with 1.
+  // svbrdf stage from one `demo` MVS mesh, 3 rounds, 1 / 0.25 / 0.05 / 0.01: held-out PSNR
+  // 34.79 / 34.83 / 34.90 / 34.84 dB, albedo_rmse_scaled 0.0316 / 0.0311 / 0.0304 / 0.0305.
+  double refine_point_weight = 0.05;
   // Blur of the photos, sigma in pixels (pixel area 1/12 px^2, bilinear lookup 1/6, JPEG 4:2:0
   // chroma, which carries most of what tells the materials apart, 1/3 plus its upsampling): the
   // fitted weights get one deconvolution step for it (DeblurWeights), alpha = 2 sigma^2 / d^2 for
@@ -150,6 +157,8 @@ struct SvbrdfOptions {
     f("geometry_rounds", geometry_rounds,
       "rounds of Poisson from the shading normals and refit (kept while the held-out photos' "
       "rendered error falls)");
+    f("refine_point_weight", refine_point_weight,
+      "screened Poisson's point weight in the geometry rounds (against the shading normals)");
     f("photo_blur_px", photo_blur_px,
       "blur of the photos (sigma, pixels) the fitted weights are deblurred for; 0 = off");
     f("deblur_per_vertex", deblur_per_vertex,

@@ -31,6 +31,13 @@ TEST(SplitPhotosTest, DeterministicAndSpread) {
   EXPECT_EQ(test, test2);
 }
 
+TEST(SvbrdfOptionsTest, CheckNamesTheRoundsPointWeight) {
+  SvbrdfOptions options;
+  EXPECT_TRUE(options.Check().ok());
+  options.refine_point_weight = -0.5;
+  EXPECT_NE(options.Check().message().find("refine_point_weight"), std::string::npos);
+}
+
 // Three materials' diffuse estimates (blurred by noise) and nine bright outliers, as a highlight
 // leaves on a few vertices: the centres are the three materials, none is spent on the outliers.
 TEST(ClusterCentresTest, SeparatesTheMaterialsDespiteOutliers) {
