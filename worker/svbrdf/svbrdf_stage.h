@@ -267,15 +267,15 @@ absl::Status CarryOver(const common::Mesh& from, const Weights& weights,
 void SplitPhotos(const std::vector<std::string>& names, double test_fraction,
                  std::vector<std::string>* train, std::vector<std::string>* test);
 
-// K-means centres of `points` (k of them; fewer only if there are fewer points). Deterministic:
-// the lowest within-cluster sum of squares of Lloyd runs from farthest-point seeding and from 8
-// k-means++ seedings with fixed seeds (on a 20000-point subsample), refined on all the points.
-// Farthest-point seeding alone put a centre on outliers (9 bright vertices of 178k, or a dark 3%)
-// and merged two materials; the fit from there stalled at twice the training RMSE. svbrdf stage
-// on three `demo` surfaces (true cameras, B = 3, no rounds), that seeding / this: held-out PSNR
-// 30.84 / 35.19, 34.71 / 35.11 and 34.44 / 35.03 dB, albedo_rmse_scaled 0.0445 / 0.0311, 0.0322
-// / 0.0320 and 0.0297 / 0.0296. Where the old seeding had found the materials (the pipeline on
-// `demo` from its MVS mesh) the result is the same: 34.78 / 34.79 dB.
+// K-means centres of `points` (k of them, some equal if there are fewer distinct points).
+// Deterministic: the lowest within-cluster sum of squares of Lloyd runs from farthest-point seeding
+// and from 8 k-means++ seedings with fixed seeds (on a 20000-point subsample), refined on all the
+// points. Farthest-point seeding alone put a centre on outliers (9 bright vertices of 178k, or a
+// dark 3%) and merged two materials; the fit from there stalled at twice the training RMSE. svbrdf
+// stage on three `demo` surfaces (true cameras, B = 3, no rounds), that seeding / this: held-out
+// PSNR 30.84 / 35.19, 34.71 / 35.11 and 34.44 / 35.03 dB, albedo_rmse_scaled 0.0445 / 0.0311,
+// 0.0322 / 0.0320 and 0.0297 / 0.0296. Where the old seeding had found the materials (the pipeline
+// on `demo` from its MVS mesh) the result is the same: 34.78 / 34.79 dB.
 std::vector<Eigen::Vector3d> ClusterCentres(const std::vector<Eigen::Vector3d>& points, int k);
 
 // Initial weights: k-means (ClusterCentres) of per-vertex diffuse estimates into B clusters,
