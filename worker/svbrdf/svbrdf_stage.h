@@ -79,8 +79,11 @@ struct SvbrdfOptions {
   // the fitted vertices with their shading normals -> screened Poisson -> a new fit on the new
   // mesh with B fixed, from the previous fit carried over; rounds go on while the held-out
   // photos, rendered over one fixed set of pixels, come closer (the outer loop of the method;
-  // heldout.h), the last better one is kept. 0 = none.
-  int geometry_rounds = 3;
+  // heldout.h), the last better one is kept; this is the most run. 0 = none. From one `demo` MVS
+  // mesh (refine_point_weight 0.05) 3 / 5 allowed: all 3 kept / 4 of 5 kept, held-out 34.90 /
+  // 34.89 dB, albedo_rmse_scaled 0.0304 / 0.0301 (the underside's surface improves slowly), for
+  // 205 / 276 s.
+  int geometry_rounds = 5;
   // Screened Poisson's point weight in those rounds (the mvs stage's poisson_point_weight, 1,
   // is for its first mesh, whose normals are PCA estimates). The rounds' normals are the fitted
   // shading normals, better than the points where few photos see the surface at a spread of
