@@ -405,12 +405,6 @@ std::vector<Eigen::Vector3d> ClusterCentres(const std::vector<Eigen::Vector3d>& 
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   for (const auto& p : sample) mean += p;
   mean /= sample.size();
-  const auto min_distance = [](const std::vector<Eigen::Vector3d>& centres,
-                               const Eigen::Vector3d& p) {
-    double d = 1e300;
-    for (const auto& c : centres) d = std::min(d, (p - c).squaredNorm());
-    return d;
-  };
   // Start 0: farthest-point seeding from the mean. Starts 1..kRestarts: k-means++ (seeds drawn
   // with probability proportional to the squared distance), from fixed seeds.
   std::vector<Eigen::Vector3d> best;
@@ -420,10 +414,12 @@ std::vector<Eigen::Vector3d> ClusterCentres(const std::vector<Eigen::Vector3d>& 
     std::vector<Eigen::Vector3d> centres = {
         start == 0 ? mean
                    : sample[std::uniform_int_distribution<size_t>(0, sample.size() - 1)(rng)]};
-    std::vector<double> d2(sample.size());
+    std::vector<double> d2(sample.size(), 1e300);  // to the nearest centre so far
     while (static_cast<int>(centres.size()) < k) {
       double total = 0;
-      for (size_t i = 0; i < sample.size(); ++i) total += d2[i] = min_distance(centres, sample[i]);
+      for (size_t i = 0; i < sample.size(); ++i) {
+        total += d2[i] = std::min(d2[i], (sample[i] - centres.back()).squaredNorm());
+      }
       size_t pick = 0;
       if (start == 0) {
         pick = std::max_element(d2.begin(), d2.end()) - d2.begin();

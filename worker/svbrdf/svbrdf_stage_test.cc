@@ -47,16 +47,13 @@ TEST(ClusterCentresTest, SeparatesTheMaterialsDespiteOutliers) {
   std::mt19937 rng(7);
   std::normal_distribution<double> noise(0, 0.03);
   std::vector<Eigen::Vector3d> points;
-  std::vector<int> label;
   for (int m = 0; m < 3; ++m) {
     for (int i = 0; i < counts[m]; ++i) {
       points.push_back(truth[m] + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)));
-      label.push_back(m);
     }
   }
   for (int i = 0; i < 9; ++i) {
     points.push_back(Eigen::Vector3d(1.7, 1.4, 1.7) + Eigen::Vector3d::Constant(0.01 * i));
-    label.push_back(-1);
   }
   const std::vector<Eigen::Vector3d> centres = ClusterCentres(points, 3);
   ASSERT_EQ(centres.size(), 3u);
