@@ -317,6 +317,25 @@ class Driver {
       fit = std::move(refined);
       fit_rendered = refined_rendered;
     }
+    if (options_.svbrdf.polish_normal_geometric_weight > 0) {
+      SVBRDF_ASSIGN_OR_RETURN(SvbrdfResult polished, Polish(*fit, views, fit->flash, load));
+      SVBRDF_ASSIGN_OR_RETURN(const double polished_rendered, rendered(polished));
+      const int round = static_cast<int>(rounds.size());
+      const bool better = polished_rendered < fit_rendered;
+      progress_.Report(
+          "svbrdf", 1.0,
+          absl::StrFormat("polish (firmer shading normals): held-out rendered %.5f "
+                          "against %.5f, %s",
+                          polished_rendered, fit_rendered, better ? "kept" : "not kept"));
+      rounds.push_back(round_row(polished, round, polished_rendered));
+      rounds.back()["polish"] = 1.0;
+      rounds.back()["kept"] = better ? 1.0 : 0.0;
+      add_iterations(polished, round);
+      if (better) {
+        fit = std::move(polished);
+        fit_rendered = polished_rendered;
+      }
+    }
 
     const int num_bases = static_cast<int>(fit->materials.bases.size());
     common::NativeModel result;
@@ -365,8 +384,11 @@ class Driver {
     stage.figures["coverage_near_peak_fraction"] = fit->coverage_near_peak_fraction;
     stage.figures["geometry_rounds_kept"] =
         static_cast<double>(std::count_if(rounds.begin(), rounds.end(), [](const auto& r) {
-          return r.count("kept") && r.at("kept") > 0;
+          return r.count("kept") && r.at("kept") > 0 && !r.count("polish");
         }));
+    stage.figures["polish_kept"] = std::count_if(rounds.begin(), rounds.end(), [](const auto& r) {
+      return r.count("polish") && r.at("kept") > 0;
+    });
     stage.tables["iterations"] = iterations;
     stage.tables["geometry_rounds"] = rounds;
     auto& trials = stage.tables["bases_trials"];
@@ -420,6 +442,24 @@ class Driver {
     start.normals = fit.normals;
     start.radiance_scale = fit.radiance_scale;
     return RunSvbrdf(RoundOptions(round), mesh, views, flash, load, progress_, cancel_, &start);
+  }
+
+  // The kept fit once more on its own mesh, its shading normals pulled firmly toward the
+  // geometric ones (SvbrdfOptions::polish_normal_geometric_weight).
+  absl::StatusOr<SvbrdfResult> Polish(const SvbrdfResult& fit, std::span<const PhotoView> views,
+                                      const common::Flash& flash, const PhotoLoader& load) {
+    SvbrdfStart start;
+    start.mesh = &fit.mesh;
+    start.same_mesh = true;
+    start.materials = fit.materials;
+    start.weights = fit.fitted_weights;
+    start.normals = fit.normals;
+    start.radiance_scale = fit.radiance_scale;
+    SvbrdfOptions options = options_.svbrdf;
+    options.offsets.range_px = 0;
+    options.calibrate_flash = false;  // the rounds calibrated it
+    options.normal_fit.geometric_weight = options.polish_normal_geometric_weight;
+    return RunSvbrdf(options, fit.mesh, views, flash, load, progress_, cancel_, &start);
   }
 
   // The svbrdf options of geometry round `round` (0: the first fit). The photometric offsets

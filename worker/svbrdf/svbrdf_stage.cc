@@ -312,6 +312,10 @@ absl::Status SvbrdfOptions::Check() const {
     return absl::InvalidArgumentError(
         absl::StrCat("refine_point_weight must be in [0, 1000], got ", refine_point_weight));
   }
+  if (!(polish_normal_geometric_weight >= 0)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "polish_normal_geometric_weight must be >= 0, got ", polish_normal_geometric_weight));
+  }
   if (!(photo_blur_px >= 0 && photo_blur_px <= 5)) {
     return absl::InvalidArgumentError(
         absl::StrCat("photo_blur_px must be in [0, 5], got ", photo_blur_px));
@@ -588,7 +592,7 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
   // Metres per pixel of a typical photo at the object (median depth): sets the vertex spacing
   // and the deblur step.
   const double metres_per_px = TypicalEdgeLength(mesh, views, 1.0);
-  if (options.max_vertices > 0) {
+  if (options.max_vertices > 0 && !(start != nullptr && start->same_mesh)) {
     double edge = options.vertex_footprint_px * metres_per_px;
     // An equilateral mesh of edge e has 2 / (sqrt(3) e^2) vertices per unit area.
     const double area = common::SurfaceArea(mesh);
@@ -665,8 +669,13 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const commo
     // Geometry round: the previous fit carried over to this mesh, B fixed.
     fit.num_bases = static_cast<int>(start->materials.bases.size());
     fit.current.materials = start->materials;
-    SVBRDF_RETURN_IF_ERROR(CarryOver(*start->mesh, start->weights, start->normals, mesh,
-                                     &fit.current.weights, &fit.current.normals));
+    if (start->same_mesh) {
+      fit.current.weights = start->weights;
+      fit.current.normals = start->normals;
+    } else {
+      SVBRDF_RETURN_IF_ERROR(CarryOver(*start->mesh, start->weights, start->normals, mesh,
+                                       &fit.current.weights, &fit.current.normals));
+    }
   } else if (options.num_bases > 0) {
     fit = ClusteredRun(options.num_bases, train, geometric, initial, progress);
   } else {

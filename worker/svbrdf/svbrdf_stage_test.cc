@@ -185,6 +185,49 @@ TEST(RunSvbrdfTest, CalibratesTheFlashOffset) {
   EXPECT_EQ(result->flash.position_in_cam.z(), 0.0);  // z is kept as given
 }
 
+// The polish after the geometry rounds (SvbrdfStart::same_mesh): the fit goes on on its own
+// mesh, vertex for vertex, and a firm pull brings the shading normals to the geometric ones,
+// which on the true surface are the truth. Measured: mean angle to them 0.74 -> 0.05 deg at
+// weight 10 after a fit at 0.02.
+TEST(RunSvbrdfTest, PolishStaysOnItsMeshAndFirmsTheNormals) {
+  TinyCapture capture = MakeTinyCapture();
+  common::Mesh mesh = *capture.truth->mesh;
+  mesh.vertex_properties.clear();
+  mesh.normals.clear();
+  SvbrdfOptions options;
+  options.num_bases = 2;
+  options.max_iterations = 4;
+  options.calibrate_flash = false;
+  options.normal_fit.geometric_weight = 0.02;
+  auto fit = RunSvbrdf(options, mesh, capture.views, *capture.truth->flash, capture.load, {}, {});
+  ASSERT_TRUE(fit.ok()) << fit.status();
+  SvbrdfStart start;
+  start.mesh = &fit->mesh;
+  start.same_mesh = true;
+  start.materials = fit->materials;
+  start.weights = fit->fitted_weights;
+  start.normals = fit->normals;
+  start.radiance_scale = fit->radiance_scale;
+  options.normal_fit.geometric_weight = 10;
+  auto polished = RunSvbrdf(options, fit->mesh, capture.views, *capture.truth->flash, capture.load,
+                            {}, {}, &start);
+  ASSERT_TRUE(polished.ok()) << polished.status();
+  ASSERT_EQ(polished->mesh.positions, fit->mesh.positions);  // not remeshed
+  const std::vector<Eigen::Vector3d> geometric = common::ComputeVertexNormals(fit->mesh);
+  const auto mean_angle_deg = [&](const std::vector<Eigen::Vector3d>& normals) {
+    double sum = 0;
+    for (size_t v = 0; v < normals.size(); ++v) {
+      sum += std::acos(std::clamp(normals[v].dot(geometric[v]), -1.0, 1.0));
+    }
+    return sum / normals.size() * 180 / std::numbers::pi;
+  };
+  const double before = mean_angle_deg(fit->normals), after = mean_angle_deg(polished->normals);
+  std::printf("shading normals against the true surface's: %.2f deg, polished %.2f deg\n", before,
+              after);
+  EXPECT_LT(after, 0.5 * before);
+  EXPECT_EQ(polished->materials.bases.size(), 2u);
+}
+
 // WithFlash moves the samples of one flash to another: they match the samples collected under
 // the other flash (same photos) to float precision.
 TEST(WithFlashTest, MatchesSamplesCollectedUnderThatFlash) {
