@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <span>
 #include <system_error>
 
@@ -272,12 +273,39 @@ class Driver {
                                        scored.rmse, static_cast<int>(scored.pixels)));
       return scored.rmse;
     };
-    SVBRDF_ASSIGN_OR_RETURN(double fit_rendered, rendered(*fit));
-    const auto round_row = [](const SvbrdfResult& f, int round, double rendered_rmse) {
+    // Each geometry's fit is judged as it would be written: polished (Polish) when that renders
+    // the held-out photos closer. The rounds carry the unpolished fit, whose looser normals move
+    // the surface.
+    struct Judged {
+      std::optional<SvbrdfResult> polished;  // empty: the fit itself is the output
+      double rendered = 0;                   // of the output
+      double unpolished = 0;                 // of the fit itself
+    };
+    const auto judge = [&](const SvbrdfResult& f) -> absl::StatusOr<Judged> {
+      Judged judged;
+      SVBRDF_ASSIGN_OR_RETURN(judged.unpolished, rendered(f));
+      judged.rendered = judged.unpolished;
+      if (options_.svbrdf.polish_normal_geometric_weight <= 0) return judged;
+      SVBRDF_ASSIGN_OR_RETURN(SvbrdfResult polished, Polish(f, views, f.flash, load));
+      SVBRDF_ASSIGN_OR_RETURN(const double polished_rendered, rendered(polished));
+      progress_.Report("svbrdf", 1.0,
+                       absl::StrFormat("polished (firmer shading normals): held-out rendered "
+                                       "%.5f against %.5f unpolished",
+                                       polished_rendered, judged.unpolished));
+      if (polished_rendered < judged.unpolished) {
+        judged.polished = std::move(polished);
+        judged.rendered = polished_rendered;
+      }
+      return judged;
+    };
+    SVBRDF_ASSIGN_OR_RETURN(Judged best, judge(*fit));
+    const auto round_row = [](const SvbrdfResult& f, int round, const Judged& judged) {
       std::map<std::string, double> row{{"round", static_cast<double>(round)},
                                         {"vertices", static_cast<double>(f.mesh.NumVertices())},
                                         {"test_rmse", BestTestRmse(f)},
-                                        {"test_rmse_rendered", rendered_rmse},
+                                        {"test_rmse_rendered", judged.rendered},
+                                        {"test_rmse_rendered_unpolished", judged.unpolished},
+                                        {"polished", judged.polished ? 1.0 : 0.0},
                                         {"flash_x", f.flash.position_in_cam.x()},
                                         {"flash_y", f.flash.position_in_cam.y()}};
       if (!f.offsets.offsets.empty()) {  // the vertices the photos moved, and by how much
@@ -286,7 +314,7 @@ class Driver {
       }
       return row;
     };
-    std::vector<std::map<std::string, double>> rounds = {round_row(*fit, 0, fit_rendered)};
+    std::vector<std::map<std::string, double>> rounds = {round_row(*fit, 0, best)};
     std::vector<std::map<std::string, double>> iterations;
     const auto add_iterations = [&](const SvbrdfResult& f, int round) {
       for (const SvbrdfIteration& it : f.history) {
@@ -308,34 +336,17 @@ class Driver {
                          " failed, the previous mesh is kept: ", refined.status().message()));
         break;
       }
-      SVBRDF_ASSIGN_OR_RETURN(const double refined_rendered, rendered(*refined));
-      const bool better = refined_rendered < fit_rendered;
-      rounds.push_back(round_row(*refined, round, refined_rendered));
+      SVBRDF_ASSIGN_OR_RETURN(Judged judged, judge(*refined));
+      const bool better = judged.rendered < best.rendered;
+      rounds.push_back(round_row(*refined, round, judged));
       rounds.back()["kept"] = better ? 1.0 : 0.0;
       add_iterations(*refined, round);
       if (!better) break;
       fit = std::move(refined);
-      fit_rendered = refined_rendered;
+      best = std::move(judged);
     }
-    if (options_.svbrdf.polish_normal_geometric_weight > 0) {
-      SVBRDF_ASSIGN_OR_RETURN(SvbrdfResult polished, Polish(*fit, views, fit->flash, load));
-      SVBRDF_ASSIGN_OR_RETURN(const double polished_rendered, rendered(polished));
-      const int round = static_cast<int>(rounds.size());
-      const bool better = polished_rendered < fit_rendered;
-      progress_.Report(
-          "svbrdf", 1.0,
-          absl::StrFormat("polish (firmer shading normals): held-out rendered %.5f "
-                          "against %.5f, %s",
-                          polished_rendered, fit_rendered, better ? "kept" : "not kept"));
-      rounds.push_back(round_row(polished, round, polished_rendered));
-      rounds.back()["polish"] = 1.0;
-      rounds.back()["kept"] = better ? 1.0 : 0.0;
-      add_iterations(polished, round);
-      if (better) {
-        fit = std::move(polished);
-        fit_rendered = polished_rendered;
-      }
-    }
+    const bool polished = best.polished.has_value();
+    if (polished) fit = std::move(*best.polished);
 
     const int num_bases = static_cast<int>(fit->materials.bases.size());
     common::NativeModel result;
@@ -384,11 +395,9 @@ class Driver {
     stage.figures["coverage_near_peak_fraction"] = fit->coverage_near_peak_fraction;
     stage.figures["geometry_rounds_kept"] =
         static_cast<double>(std::count_if(rounds.begin(), rounds.end(), [](const auto& r) {
-          return r.count("kept") && r.at("kept") > 0 && !r.count("polish");
+          return r.count("kept") && r.at("kept") > 0;
         }));
-    stage.figures["polish_kept"] = std::count_if(rounds.begin(), rounds.end(), [](const auto& r) {
-      return r.count("polish") && r.at("kept") > 0;
-    });
+    stage.figures["polished"] = polished ? 1 : 0;
     stage.tables["iterations"] = iterations;
     stage.tables["geometry_rounds"] = rounds;
     auto& trials = stage.tables["bases_trials"];

@@ -27,8 +27,11 @@ struct NormalFitOptions {
   // 0.1 / 0.3: 34.66 / 34.64 dB, 1.00 / 0.83 deg (better normals, no PSNR). On the TRUE mesh
   // without rounds 1.0 is far better (36.04 -> 36.40 dB, 0.93 -> 0.37 deg; the true normals give
   // 36.50): the fitted normals carry ~0.9 deg of the weights' errors, but the rounds' Poisson
-  // needs them to move an MVS surface.
-  double geometric_weight = 0.1;
+  // needs them to move an MVS surface. Since the polish (SvbrdfOptions::
+  // polish_normal_geometric_weight, 1) firms them for the output, the rounds run looser: svbrdf
+  // stage from one MVS mesh, 0.1 / 0.05 / 0.02: 35.01 / 35.00 / 35.11 dB, albedo_rmse_scaled
+  // 0.0299 / 0.0295 / 0.0299; with each round judged polished, 0.02: 35.13 dB, 0.0296.
+  double geometric_weight = 0.02;
   double smoothness_weight = 0.02;
   int iterations = 8;             // Gauss-Newton steps per vertex
   int min_samples = 3;            // fewer: the normal stays as it was (a coverage hole)

@@ -91,17 +91,21 @@ struct SvbrdfOptions {
   // svbrdf stage from one `demo` MVS mesh, 3 rounds, 1 / 0.25 / 0.05 / 0.01: held-out PSNR
   // 34.79 / 34.83 / 34.90 / 34.84 dB, albedo_rmse_scaled 0.0316 / 0.0311 / 0.0304 / 0.0305.
   double refine_point_weight = 0.05;
-  // After the rounds, the kept fit goes on once more on its own mesh with the shading normals
-  // pulled this firmly toward the geometric ones (NormalFitOptions::geometric_weight), kept
-  // when the held-out photos render closer. The rounds need loose normals to move the surface;
+  // Each geometry's fit (the first and every round's) is judged, and written, polished: it goes
+  // on once more on its own mesh with the shading normals pulled this firmly toward the
+  // geometric ones (NormalFitOptions::geometric_weight), when that renders the held-out photos
+  // closer; the rounds carry the unpolished fit. The rounds need loose normals to move the surface;
   // once it stops moving, the Poisson surface's normals are the better ones where many photos
   // see it (demo, final surface of a whole run: geometric normals 0.70 deg off where >= 12
-  // cameras face it, fitted shading normals 1.09). svbrdf stage from one `demo` MVS mesh (4
-  // rounds kept), no polish / 0.5 / 1 / 3: held-out 34.89 / 34.99 / 35.01 dB / not kept (rendered
-  // 0.01765 against 0.01764), albedo_rmse_scaled 0.0301 / 0.0299 / 0.0299, normal error 1.01 /
-  // 0.81 / 0.72 deg, lobe_err_rel 0.069 / 0.085 / 0.085, novel light 34.75 / 34.99 / 35.05 dB;
-  // the stage took 283 s against 276. Looser normals in the rounds (normal_geometric_weight 0.05)
-  // with it: 35.00 dB, albedo 0.0295. 0 = no polish.
+  // cameras face it, fitted shading normals 1.09). Polished once after the rounds, svbrdf stage
+  // from one `demo` MVS mesh (4 rounds kept), no polish / 0.5 / 1 / 3: held-out 34.89 / 34.99
+  // / 35.01 dB / not kept (rendered 0.01765 against 0.01764), albedo_rmse_scaled 0.0301 / 0.0299 /
+  // 0.0299, normal error 1.01 / 0.81 / 0.72 deg, lobe_err_rel 0.069 / 0.085 / 0.085, novel
+  // light 34.75 / 34.99 / 35.05 dB; the stage took 283 s against 276. Looser normals in the rounds
+  // (normal_geometric_weight 0.05) with it: 35.00 dB, albedo 0.0295; at 0.02 and each round judged
+  // polished (all 5 kept, the polished rendered RMSE 0.01822 (MVS mesh, unpolished) -> 0.01787 ->
+  // 0.01772 -> 0.01760 -> 0.01748 -> 0.01745): 35.13 dB, albedo 0.0296, lobe 0.075, the stage 377
+  // s. 0 = no polish.
   double polish_normal_geometric_weight = 1.0;
   // Blur of the photos, sigma in pixels (pixel area 1/12 px^2, bilinear lookup 1/6, JPEG 4:2:0
   // chroma, which carries most of what tells the materials apart, 1/3 plus its upsampling): the
