@@ -12,7 +12,9 @@ set(_tools $<TARGET_FILE:svbrdf-synth> $<TARGET_FILE:svbrdf-worker> $<TARGET_FIL
 # 0.094 (0.20 before the grey lobes and the width-scaled flat top). With the semi-regular vertex
 # sampling (svbrdf.remesh_subdivisions 2) the remeshed truth no longer shares the simulator's
 # vertex grid, which was worth 1.2 dB here (README): 35.9 dB, rounds 1-2 kept (rendered
-# 0.02354, 0.02343, 0.02323), novel 35.1, albedo 0.0299, normals 1.5, lobe 0.080.
+# 0.02354, 0.02343, 0.02323), novel 35.1, albedo 0.0299, normals 1.5, lobe 0.080. With each fit
+# judged polished (svbrdf.polish_normal_geometric_weight): 36.4 dB, novel 36.0, albedo 0.0287,
+# normals 0.85, lobe 0.073, round 1 kept, both polished.
 # Limits:                                                          heldout novel albedo normal lobe
 add_test(NAME svbrdf_small_given
          COMMAND ${_dir}/svbrdf_small.sh ${_tools} ${_work}/svbrdf_small_given given 32 31 0.045 2.5 0.15)
@@ -30,6 +32,11 @@ set_tests_properties(svbrdf_small_given PROPERTIES LABELS "integration" TIMEOUT 
 # truth and SfM's cameras are off by ~0.0015 of the object's size. COLMAP does not repeat itself
 # (its CPU matcher's kd-trees are randomised, and the feature extractor numbers the photos in the
 # order its threads finish), so the limits sit well below the worst run, the lobe's at 1.5x it.
+# With each fit judged polished and the rounds' shading normals looser (normal_geometric_weight
+# 0.02; one run): 34.17 dB, novel 33.10, albedo 0.0341, normals 2.13, lobe 0.078, geo 0.0040 ->
+# 0.0022, 2 rounds kept, none polished: at 320x240 the polish never renders the held-out photos
+# closer, so the looser normals stay in the output. From that run's init the stage alone at 0.05
+# / 0.1 gave 34.50 / 34.73 dB (normals 1.92 / 1.73); `demo` is the other way (README).
 add_test(NAME svbrdf_small_full
          COMMAND ${_dir}/svbrdf_small.sh ${_tools} ${_work}/svbrdf_small_full full 33 32 0.04 3 0.2)
 set_tests_properties(svbrdf_small_full PROPERTIES LABELS "integration;slow" TIMEOUT 1800)
