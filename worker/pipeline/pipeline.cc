@@ -286,14 +286,20 @@ class Driver {
       SVBRDF_ASSIGN_OR_RETURN(judged.unpolished, rendered(f));
       judged.rendered = judged.unpolished;
       if (options_.svbrdf.polish_normal_geometric_weight <= 0) return judged;
-      SVBRDF_ASSIGN_OR_RETURN(SvbrdfResult polished, Polish(f, views, f.flash, load));
-      SVBRDF_ASSIGN_OR_RETURN(const double polished_rendered, rendered(polished));
+      absl::StatusOr<SvbrdfResult> polished = Polish(f, views, f.flash, load);
+      if (!polished.ok()) {
+        if (polished.status().code() == absl::StatusCode::kCancelled) return polished.status();
+        report_.warnings.push_back(absl::StrCat("the polish failed, the fit is kept unpolished: ",
+                                                polished.status().message()));
+        return judged;
+      }
+      SVBRDF_ASSIGN_OR_RETURN(const double polished_rendered, rendered(*polished));
       progress_.Report("svbrdf", 1.0,
                        absl::StrFormat("polished (firmer shading normals): held-out rendered "
                                        "%.5f against %.5f unpolished",
                                        polished_rendered, judged.unpolished));
       if (polished_rendered < judged.unpolished) {
-        judged.polished = std::move(polished);
+        judged.polished = std::move(*polished);
         judged.rendered = polished_rendered;
       }
       return judged;
@@ -453,8 +459,8 @@ class Driver {
     return RunSvbrdf(RoundOptions(round), mesh, views, flash, load, progress_, cancel_, &start);
   }
 
-  // The kept fit once more on its own mesh, its shading normals pulled firmly toward the
-  // geometric ones (SvbrdfOptions::polish_normal_geometric_weight).
+  // A fit once more on its own mesh, its shading normals pulled firmly toward the geometric ones
+  // (SvbrdfOptions::polish_normal_geometric_weight); the flash and the offsets stay as they are.
   absl::StatusOr<SvbrdfResult> Polish(const SvbrdfResult& fit, std::span<const PhotoView> views,
                                       const common::Flash& flash, const PhotoLoader& load) {
     SvbrdfStart start;
