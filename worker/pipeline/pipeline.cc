@@ -450,12 +450,7 @@ class Driver {
         MeshPointCloud(mvs, points, common::MeanEdgeLength(fit.mesh), (dir / "points.ply").string(),
                        dir.string(), progress_, &cancel_, &warnings));
     AddWarnings(warnings);
-    SvbrdfStart start;  // the fit goes on from its materials, weights and normals
-    start.mesh = &fit.mesh;
-    start.materials = fit.materials;
-    start.weights = fit.fitted_weights;  // the fit's own, not the deblurred output
-    start.normals = fit.normals;
-    start.radiance_scale = fit.radiance_scale;
+    const SvbrdfStart start = StartFrom(fit, /*same_mesh=*/false);
     return RunSvbrdf(RoundOptions(round), mesh, views, flash, load, progress_, cancel_, &start);
   }
 
@@ -463,13 +458,7 @@ class Driver {
   // (SvbrdfOptions::polish_normal_geometric_weight); the flash and the offsets stay as they are.
   absl::StatusOr<SvbrdfResult> Polish(const SvbrdfResult& fit, std::span<const PhotoView> views,
                                       const common::Flash& flash, const PhotoLoader& load) {
-    SvbrdfStart start;
-    start.mesh = &fit.mesh;
-    start.same_mesh = true;
-    start.materials = fit.materials;
-    start.weights = fit.fitted_weights;
-    start.normals = fit.normals;
-    start.radiance_scale = fit.radiance_scale;
+    const SvbrdfStart start = StartFrom(fit, /*same_mesh=*/true);
     SvbrdfOptions options = options_.svbrdf;
     options.offsets.range_px = 0;
     options.calibrate_flash = false;  // the rounds calibrated it

@@ -577,6 +577,17 @@ absl::Status CarryOver(const common::Mesh& from, const Weights& weights,
   return absl::OkStatus();
 }
 
+SvbrdfStart StartFrom(const SvbrdfResult& fit, bool same_mesh) {
+  SvbrdfStart start;
+  start.mesh = &fit.mesh;
+  start.same_mesh = same_mesh;
+  start.materials = fit.materials;
+  start.weights = fit.fitted_weights;
+  start.normals = fit.normals;
+  start.radiance_scale = fit.radiance_scale;
+  return start;
+}
+
 absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const common::Mesh& input_mesh,
                                        std::span<const PhotoView> views, const common::Flash& flash,
                                        const PhotoLoader& load, const common::Progress& progress,

@@ -179,8 +179,8 @@ struct SvbrdfOptions {
     f("refine_point_weight", refine_point_weight,
       "screened Poisson's point weight in the geometry rounds (against the shading normals)");
     f("polish_normal_geometric_weight", polish_normal_geometric_weight,
-      "after the geometry rounds, refit on the kept mesh with this pull of the shading normals "
-      "toward the geometric normal (kept if the held-out photos render closer); 0 = off");
+      "each geometry's fit is refitted on its own mesh with this pull of the shading normals "
+      "toward the geometric normal, and written so if the held-out photos render closer; 0 = off");
     f("photo_blur_px", photo_blur_px,
       "blur of the photos (sigma, pixels) the fitted weights are deblurred for; 0 = off");
     f("deblur_per_vertex", deblur_per_vertex,
@@ -319,9 +319,13 @@ struct SvbrdfStart {
   Weights weights;
   std::vector<Eigen::Vector3d> normals;
   double radiance_scale = 1;  // the samples' scale of that fit (SvbrdfResult::radiance_scale)
-  // The new mesh is `mesh` itself (the polish after the geometry rounds): not remeshed.
+  // The new mesh is `mesh` itself (the polish of each geometry's fit): not remeshed.
   bool same_mesh = false;
 };
+
+// `fit` to go on from: its mesh (which must outlive the start), materials, own weights (not the
+// deblurred output), shading normals and radiance scale.
+SvbrdfStart StartFrom(const SvbrdfResult& fit, bool same_mesh);
 
 // `start` (optional) replaces the B trials and the clustering.
 absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const common::Mesh& mesh,

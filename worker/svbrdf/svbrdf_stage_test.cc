@@ -185,7 +185,7 @@ TEST(RunSvbrdfTest, CalibratesTheFlashOffset) {
   EXPECT_EQ(result->flash.position_in_cam.z(), 0.0);  // z is kept as given
 }
 
-// The polish after the geometry rounds (SvbrdfStart::same_mesh): the fit goes on on its own
+// The polish of a geometry's fit (SvbrdfStart::same_mesh): the fit goes on on its own
 // mesh, vertex for vertex, and a firm pull brings the shading normals to the geometric ones,
 // which on the true surface are the truth. Measured: mean angle to them 0.74 -> 0.05 deg at
 // weight 10 after a fit at 0.02.
@@ -201,13 +201,7 @@ TEST(RunSvbrdfTest, PolishStaysOnItsMeshAndFirmsTheNormals) {
   options.normal_fit.geometric_weight = 0.02;
   auto fit = RunSvbrdf(options, mesh, capture.views, *capture.truth->flash, capture.load, {}, {});
   ASSERT_TRUE(fit.ok()) << fit.status();
-  SvbrdfStart start;
-  start.mesh = &fit->mesh;
-  start.same_mesh = true;
-  start.materials = fit->materials;
-  start.weights = fit->fitted_weights;
-  start.normals = fit->normals;
-  start.radiance_scale = fit->radiance_scale;
+  const SvbrdfStart start = StartFrom(*fit, /*same_mesh=*/true);
   options.normal_fit.geometric_weight = 10;
   auto polished = RunSvbrdf(options, fit->mesh, capture.views, *capture.truth->flash, capture.load,
                             {}, {}, &start);
