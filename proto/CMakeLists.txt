@@ -1,4 +1,5 @@
-# svbrdf_proto: C++ messages and gRPC stubs of proto/svbrdf/v1/*.proto. Only code that talks gRPC
+# svbrdf_proto: C++ messages and gRPC stubs of proto/svbrdf/v1/*.proto (and of grpc.reflection.v1,
+# which Debian's gRPC does not serve). Only code that talks gRPC
 # (server/api, worker/agent, client) links it: the generated headers cost seconds per file.
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
@@ -7,7 +8,7 @@ find_program(SVBRDF_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 set(_proto_dir ${CMAKE_CURRENT_SOURCE_DIR})
 set(_gen_dir ${CMAKE_CURRENT_BINARY_DIR}/gen)
 file(MAKE_DIRECTORY ${_gen_dir})
-set(_protos svbrdf/v1/reconstruction.proto svbrdf/v1/worker.proto)
+set(_protos svbrdf/v1/reconstruction.proto svbrdf/v1/worker.proto grpc/reflection/v1/reflection.proto)
 
 set(_srcs)
 foreach(_proto ${_protos})

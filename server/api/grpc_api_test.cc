@@ -1,14 +1,17 @@
 // The gRPC layer end to end in one process: real server on a loopback port, in-memory stores,
 // a fake worker driving a job through WorkerService.
+#include <google/protobuf/descriptor.pb.h>
 #include <grpcpp/generic/generic_stub.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
 #include <future>
 #include <iostream>
+#include <set>
 #include <thread>
 
 #include "common/hash/sha256.h"
+#include "grpc/reflection/v1/reflection.grpc.pb.h"
 #include "server/api/grpc_server.h"
 #include "server/blobs/memory_blob_store.h"
 #include "server/jobs/memory_job_store.h"
@@ -159,6 +162,138 @@ TEST_F(GrpcApiTest, HealthAndReflectionAreOn) {
   std::string bytes;
   for (const auto& s : slices) bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
   EXPECT_EQ(bytes, std::string("\x08\x01", 2));  // status: SERVING
+}
+
+// Calls `method` with raw request bytes through a generic stub.
+grpc::Status RawCall(const std::shared_ptr<grpc::Channel>& channel, const std::string& method,
+                     const std::string& token, const std::string& bytes, std::string* reply) {
+  grpc::GenericStub generic(channel);
+  grpc::Slice slice(bytes);
+  grpc::ByteBuffer request(&slice, 1);
+  grpc::ByteBuffer response;
+  grpc::ClientContext context;
+  if (!token.empty()) context.AddMetadata("authorization", "Bearer " + token);
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+  std::promise<grpc::Status> done;
+  generic.UnaryCall(&context, method, grpc::StubOptions(), &request, &response,
+                    [&](grpc::Status s) { done.set_value(s); });
+  grpc::Status status = done.get_future().get();
+  if (status.ok() && reply != nullptr) {
+    std::vector<grpc::Slice> slices;
+    (void)response.Dump(&slices);
+    reply->clear();
+    for (const auto& s : slices) reply->append(reinterpret_cast<const char*>(s.begin()), s.size());
+  }
+  return status;
+}
+
+TEST_F(GrpcApiTest, HealthAnswersForEachServiceByName) {
+  for (const std::string service :
+       {"svbrdf.v1.Reconstruction", "svbrdf.v1.WorkerService", "svbrdf.v1.Admin"}) {
+    std::string request = "\x0a";
+    request.push_back(static_cast<char>(service.size()));
+    request += service;  // HealthCheckRequest{service}
+    std::string reply;
+    const grpc::Status status =
+        RawCall(channel_, "/grpc.health.v1.Health/Check", "", request, &reply);
+    ASSERT_TRUE(status.ok()) << service << ": " << status.error_message();
+    EXPECT_EQ(reply, std::string("\x08\x01", 2)) << service;  // SERVING
+  }
+  EXPECT_EQ(
+      RawCall(channel_, "/grpc.health.v1.Health/Check", "", std::string("\x0a\x03xyz", 5), nullptr)
+          .error_code(),
+      grpc::StatusCode::NOT_FOUND);
+}
+
+TEST_F(GrpcApiTest, ReflectionV1ListsServicesAndServesTheirFiles) {
+  namespace refl = ::grpc::reflection::v1;
+  auto stub = refl::ServerReflection::NewStub(channel_);
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+  auto stream = stub->ServerReflectionInfo(&context);
+  refl::ServerReflectionRequest list;
+  list.set_list_services("");
+  ASSERT_TRUE(stream->Write(list));
+  refl::ServerReflectionResponse listed;
+  ASSERT_TRUE(stream->Read(&listed));
+  std::set<std::string> names;
+  for (const auto& service : listed.list_services_response().service()) {
+    names.insert(service.name());
+  }
+  for (const char* name : {"svbrdf.v1.Reconstruction", "svbrdf.v1.WorkerService", "svbrdf.v1.Admin",
+                           "grpc.reflection.v1.ServerReflection"}) {
+    EXPECT_TRUE(names.count(name)) << name;
+  }
+  refl::ServerReflectionRequest by_symbol;
+  by_symbol.set_file_containing_symbol("svbrdf.v1.Reconstruction.UploadPhoto");
+  ASSERT_TRUE(stream->Write(by_symbol));
+  refl::ServerReflectionResponse files;
+  ASSERT_TRUE(stream->Read(&files));
+  ASSERT_GE(files.file_descriptor_response().file_descriptor_proto_size(), 1);
+  google::protobuf::FileDescriptorProto file;
+  ASSERT_TRUE(file.ParseFromString(files.file_descriptor_response().file_descriptor_proto(0)));
+  EXPECT_EQ(file.name(), "svbrdf/v1/reconstruction.proto");
+  EXPECT_EQ(file.package(), "svbrdf.v1");
+  refl::ServerReflectionRequest unknown;
+  unknown.set_file_by_filename("no/such.proto");
+  ASSERT_TRUE(stream->Write(unknown));
+  refl::ServerReflectionResponse error;
+  ASSERT_TRUE(stream->Read(&error));
+  EXPECT_EQ(error.error_response().error_code(), static_cast<int>(grpc::StatusCode::NOT_FOUND));
+  stream->WritesDone();
+  EXPECT_TRUE(stream->Finish().ok());
+}
+
+TEST_F(GrpcApiTest, GarbageRequestBytesAreInvalidArgument) {
+  const grpc::Status status = RawCall(channel_, "/svbrdf.v1.Reconstruction/GetJob", alice_token_,
+                                      std::string("\xff\xff\xff\xff\xff", 5), nullptr);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << status.error_message();
+  EXPECT_NE(status.error_message().find("GetJob"), std::string::npos) << status.error_message();
+}
+
+TEST_F(GrpcApiTest, AWorkerTokenCannotCallTheUserApi) {
+  v1::CreateJobRequest create;
+  v1::Job job;
+  auto c1 = Ctx(worker_token_);
+  EXPECT_EQ(api_->CreateJob(c1.get(), create, &job).error_code(),
+            grpc::StatusCode::PERMISSION_DENIED);
+  v1::ListJobsRequest list;
+  v1::ListJobsResponse jobs;
+  auto c2 = Ctx(worker_token_);
+  EXPECT_EQ(api_->ListJobs(c2.get(), list, &jobs).error_code(),
+            grpc::StatusCode::PERMISSION_DENIED);
+  v1::ServerInfoRequest info;
+  v1::ServerInfoResponse info_response;
+  auto c3 = Ctx(worker_token_);
+  EXPECT_EQ(api_->ServerInfo(c3.get(), info, &info_response).error_code(),
+            grpc::StatusCode::PERMISSION_DENIED);
+}
+
+TEST_F(GrpcApiTest, AHeaderCopiedFromAnotherUsersPhotoGetsNoBytes) {
+  const v1::Job alices = CreateJob(alice_token_);
+  const std::string photo = Bytes(150'000, 7);
+  const std::string sha = common::Sha256Hex(photo);
+  ASSERT_TRUE(UploadAll(alice_token_, alices.job_id(), "IMG_0001.jpg", photo).ok());
+
+  // Bob's stream carries only the header of Alice's photo.
+  const v1::Job bobs = CreateJob(bob_token_);
+  v1::UploadPhotoResponse response;
+  ASSERT_TRUE(Upload(bob_token_, bobs.job_id(), "IMG_0001.jpg", photo, sha, 0, 0, &response).ok());
+  EXPECT_FALSE(response.deduplicated());
+  EXPECT_FALSE(response.photo().complete());
+  EXPECT_EQ(response.photo().committed_bytes(), 0);
+  v1::CommitJobRequest commit;
+  commit.set_job_id(bobs.job_id());
+  v1::Job committed;
+  auto context = Ctx(bob_token_);
+  EXPECT_EQ(api_->CommitJob(context.get(), commit, &committed).error_code(),
+            grpc::StatusCode::FAILED_PRECONDITION);
+  // Alice's own second copy is deduplicated: her bytes are stored.
+  const v1::Job alices2 = CreateJob(alice_token_);
+  ASSERT_TRUE(
+      Upload(alice_token_, alices2.job_id(), "again.jpg", photo, sha, 0, 0, &response).ok());
+  EXPECT_TRUE(response.deduplicated());
+  EXPECT_TRUE(response.photo().complete());
 }
 
 TEST_F(GrpcApiTest, UploadCommitAndIsolation) {

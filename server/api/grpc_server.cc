@@ -4,6 +4,7 @@
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
 #include <grpcpp/impl/service_type.h>
+#include <grpcpp/support/server_interceptor.h>
 
 #include <fstream>
 #include <sstream>
@@ -12,6 +13,7 @@
 #include "common/logging/logging.h"
 #include "common/status/status_macros.h"
 #include "server/api/grpc_services.h"
+#include "server/api/reflection_v1.h"
 
 namespace svbrdf::server {
 
@@ -26,6 +28,41 @@ absl::StatusOr<std::string> ReadPem(const std::string& path, const char* what) {
   text << in.rdbuf();
   return text.str();
 }
+
+// gRPC answers a request that does not parse as its message with INTERNAL and an empty message
+// (grpcpp's proto deserializer). That is the client's fault: say so, as INVALID_ARGUMENT. Our
+// own handlers never send an INTERNAL without a message (ToGrpcStatus keeps the core's text).
+class UnparsableRequestInterceptor final : public grpc::experimental::Interceptor {
+ public:
+  explicit UnparsableRequestInterceptor(std::string method) : method_(std::move(method)) {}
+
+  void Intercept(grpc::experimental::InterceptorBatchMethods* methods) override {
+    using Hook = grpc::experimental::InterceptionHookPoints;
+    if (methods->QueryInterceptionHookPoint(Hook::PRE_SEND_STATUS)) {
+      const grpc::Status status = methods->GetSendStatus();
+      if (status.error_code() == grpc::StatusCode::INTERNAL && status.error_message().empty()) {
+        methods->ModifySendStatus(grpc::Status(
+            grpc::StatusCode::INVALID_ARGUMENT,
+            absl::StrCat("the request to ", method_,
+                         " is not a valid protobuf message of its type; build it with stubs "
+                         "generated from proto/svbrdf/v1")));
+      }
+    }
+    methods->Proceed();
+  }
+
+ private:
+  std::string method_;
+};
+
+class UnparsableRequestInterceptorFactory final
+    : public grpc::experimental::ServerInterceptorFactoryInterface {
+ public:
+  grpc::experimental::Interceptor* CreateServerInterceptor(
+      grpc::experimental::ServerRpcInfo* info) override {
+    return new UnparsableRequestInterceptor(info->method() ? info->method() : "this method");
+  }
+};
 
 }  // namespace
 
@@ -48,9 +85,19 @@ absl::StatusOr<std::unique_ptr<GrpcServer>> GrpcServer::Start(ServiceCore* core,
   std::unique_ptr<GrpcServer> server(new GrpcServer());
   server->core_ = core;
   server->services_ = MakeGrpcServices(core);
+  const std::vector<std::string> names = GrpcServiceNames();
+  std::vector<std::string> listed = names;
+  for (const char* other : {"grpc.health.v1.Health", "grpc.reflection.v1.ServerReflection",
+                            "grpc.reflection.v1alpha.ServerReflection"}) {
+    listed.push_back(other);
+  }
+  server->services_.push_back(MakeReflectionV1Service(listed));
   grpc::ServerBuilder builder;
   builder.AddListeningPort(address, credentials, &server->port_);
   for (auto& service : server->services_) builder.RegisterService(service.get());
+  std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> interceptors;
+  interceptors.push_back(std::make_unique<UnparsableRequestInterceptorFactory>());
+  builder.experimental().SetInterceptorCreators(std::move(interceptors));
   // A chunk is at most 1 MiB; leave room for the other fields.
   builder.SetMaxReceiveMessageSize(2 << 20);
   server->server_ = builder.BuildAndStart();
@@ -58,7 +105,10 @@ absl::StatusOr<std::unique_ptr<GrpcServer>> GrpcServer::Start(ServiceCore* core,
     return absl::UnavailableError(absl::StrCat(
         "cannot listen on ", address, "; is another server running there? pick another port"));
   }
-  server->server_->GetHealthCheckService()->SetServingStatus(true);
+  // Health answers for "" (the whole server) and for each svbrdf service by name.
+  auto* health = server->server_->GetHealthCheckService();
+  for (const std::string& name : names) health->SetServingStatus(name, true);
+  health->SetServingStatus(true);
   common::GetLogger("api")->info("gRPC listening on {} (port {})", address, server->port_);
   return server;
 }

@@ -253,6 +253,7 @@ class ReconstructionService final : public v1::Reconstruction::Service {
                           v1::ServerInfoResponse* response) override {
     return Handle([&]() -> absl::Status {
       SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_RETURN_IF_ERROR(core_.CheckClient(caller));
       SVBRDF_ASSIGN_OR_RETURN(ServiceStats stats, core_.Stats());
       const ServiceLimits& limits = core_.limits();
       response->set_version(SVBRDF_VERSION);
@@ -481,6 +482,11 @@ std::vector<std::unique_ptr<grpc::Service>> MakeGrpcServices(ServiceCore* core) 
   services.push_back(std::make_unique<AdminService>(core));
   services.push_back(std::make_unique<WorkerService>(core));
   return services;
+}
+
+std::vector<std::string> GrpcServiceNames() {
+  return {v1::Reconstruction::service_full_name(), v1::Admin::service_full_name(),
+          v1::WorkerService::service_full_name()};
 }
 
 }  // namespace svbrdf::server

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "server/service/service_core.h"
@@ -14,5 +15,7 @@ class Service;
 namespace svbrdf::server {
 
 std::vector<std::unique_ptr<grpc::Service>> MakeGrpcServices(ServiceCore* core);
+// The fully-qualified names of those services, e.g. "svbrdf.v1.Reconstruction".
+std::vector<std::string> GrpcServiceNames();
 
 }  // namespace svbrdf::server

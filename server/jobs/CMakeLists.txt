@@ -3,4 +3,4 @@ svbrdf_library(NAME svbrdf_server_jobs
                DEPS svbrdf_status
                PRIVATE_DEPS SQLite::SQLite3 nlohmann_json::nlohmann_json)
 svbrdf_test(NAME job_store_test SOURCES job_store_test.cc
-            LIBS svbrdf_server_jobs nlohmann_json::nlohmann_json)
+            LIBS svbrdf_server_jobs nlohmann_json::nlohmann_json SQLite::SQLite3)

@@ -146,6 +146,14 @@ struct QueueStats {
   int running = 0;
 };
 
+// Per-user limits that the store checks inside the transaction of the write they guard, so that
+// two concurrent calls cannot both pass. A breach is RESOURCE_EXHAUSTED naming the limit.
+struct UserLimits {
+  int max_photos_per_job = 500;
+  int64_t max_user_bytes = 50ll << 30;  // declared photo bytes over all of the user's jobs
+  int max_active_jobs = 20;             // QUEUED + RUNNING jobs of the user
+};
+
 struct UserUsage {
   int64_t photo_bytes = 0;  // declared photo bytes over the user's jobs
   int active_jobs = 0;      // QUEUED + RUNNING
@@ -171,30 +179,41 @@ class JobStore {
   virtual absl::Status RevokeToken(int64_t token_id) = 0;
 
   // ---- Jobs ----
-  // A new job in UPLOADING with a "state" event (from "").
+  // A new job in UPLOADING with a "state" event (from ""). Job ids are never handed out twice,
+  // not even after the newest job is deleted.
   virtual absl::StatusOr<Job> CreateJob(const NewJob& new_job) = 0;
   virtual absl::StatusOr<Job> GetJob(int64_t job_id) = 0;
   virtual absl::StatusOr<JobPage> ListJobs(const JobQuery& query) = 0;
-  // UPLOADING -> QUEUED; needs at least one photo, all complete.
-  virtual absl::StatusOr<Job> CommitJob(int64_t job_id) = 0;
+  // UPLOADING -> QUEUED; needs at least one photo, all complete, and the owner under
+  // limits.max_active_jobs.
+  virtual absl::StatusOr<Job> CommitJob(int64_t job_id, const UserLimits& limits) = 0;
   // UPLOADING, QUEUED or RUNNING -> CANCELLED at once. A RUNNING job's worker learns it on its
   // next heartbeat (RenewLease returns the job in CANCELLED).
   virtual absl::StatusOr<Job> CancelJob(int64_t job_id, const std::string& reason) = 0;
-  // FAILED or CANCELLED -> QUEUED with a fresh retry budget (max_attempts = attempt + retry_cap).
-  virtual absl::StatusOr<Job> RetryJob(int64_t job_id) = 0;
+  // FAILED or CANCELLED -> QUEUED with a fresh retry budget (max_attempts = attempt + retry_cap);
+  // the owner must be under limits.max_active_jobs.
+  virtual absl::StatusOr<Job> RetryJob(int64_t job_id, const UserLimits& limits) = 0;
   // Removes a job that is UPLOADING or terminal, with its photos, events and artifacts. Returns
-  // the sha256 of the blobs that no remaining photo or artifact references (the caller may remove
-  // them from the blob store).
+  // the sha256 of the blobs that no remaining photo or artifact references at that moment (the
+  // caller may remove them from the blob store after checking BlobReferenced again under its own
+  // lock, since an upload may take the same hash meanwhile).
   virtual absl::StatusOr<std::vector<std::string>> DeleteJob(int64_t job_id) = 0;
+  // True when any photo (complete or not) or artifact refers to the blob.
+  virtual absl::StatusOr<bool> BlobReferenced(const std::string& sha256) = 0;
   virtual absl::StatusOr<QueueStats> GetQueueStats() = 0;
   virtual absl::StatusOr<UserUsage> GetUserUsage(int64_t user_id) = 0;
 
   // ---- Photos (only while the job is UPLOADING) ----
   // Declares a photo. The same name with the same size and hash returns the existing photo (a
   // resumed upload); a different one replaces an incomplete photo, and is ALREADY_EXISTS for a
-  // complete one.
+  // complete one. A new or replacing photo must keep the job under limits.max_photos_per_job and
+  // the owner under limits.max_user_bytes.
+  // Deduplication: when the job's OWNER already has a complete photo with the same hash and size
+  // (so the owner's own bytes are verified and stored), the photo comes back complete at once.
+  // Another user's photos never count: a declared hash grants no access to bytes.
   virtual absl::StatusOr<Photo> DeclarePhoto(int64_t job_id, const std::string& name,
-                                             int64_t size_bytes, const std::string& sha256) = 0;
+                                             int64_t size_bytes, const std::string& sha256,
+                                             const UserLimits& limits) = 0;
   // Marks the photo complete (its bytes are in the blob store).
   virtual absl::StatusOr<Photo> CompletePhoto(int64_t job_id, const std::string& name) = 0;
   virtual absl::StatusOr<Photo> GetPhoto(int64_t job_id, const std::string& name) = 0;
@@ -245,6 +264,13 @@ absl::Status CheckCancel(const Job& job);
 absl::Status CheckRetry(const Job& job);
 absl::Status CheckDelete(const Job& job);
 absl::Status CheckUploading(const Job& job);  // photos may be declared
+// RESOURCE_EXHAUSTED when a user with `active_jobs` QUEUED + RUNNING jobs may not queue another.
+absl::Status CheckActiveJobs(const Job& job, int active_jobs, const UserLimits& limits);
+// RESOURCE_EXHAUSTED when declaring a photo of `size_bytes` (replacing one of `replaced_bytes`, 0
+// for a new name) breaks a limit; `photo_count` is the job's count before, `user_bytes` the
+// owner's declared bytes before.
+absl::Status CheckPhotoQuota(const Job& job, bool new_name, int photo_count, int64_t user_bytes,
+                             int64_t replaced_bytes, int64_t size_bytes, const UserLimits& limits);
 // Fencing: `attempt` must be the job's current lease and the job RUNNING (or CANCELLED, when
 // `allow_cancelled`, for the heartbeat that tells the worker to stop).
 absl::Status CheckFence(const Job& job, int attempt, bool allow_cancelled);

@@ -1,5 +1,7 @@
 // One suite for every JobStore implementation (typed tests), plus SQLite-only durability tests.
 #include <gtest/gtest.h>
+#include <sqlite3.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -14,6 +16,9 @@ namespace svbrdf::server {
 namespace {
 
 namespace fs = std::filesystem;
+
+// Limits that the tests below never reach, unless a test says otherwise.
+const UserLimits kLimits{1000, int64_t{1} << 40, 1000};
 
 // A manual clock shared by the store under test and the test.
 struct FakeClock {
@@ -68,14 +73,14 @@ class JobStoreTest : public testing::Test {
     spec.retry_cap = retry_cap;
     Job job = store_->CreateJob(spec).value();
     const std::string hash = sha.empty() ? std::string(63, 'a') + char('0' + job.id % 10) : sha;
-    EXPECT_TRUE(store_->DeclarePhoto(job.id, "IMG_0001.jpg", 100, hash).ok());
+    EXPECT_TRUE(store_->DeclarePhoto(job.id, "IMG_0001.jpg", 100, hash, kLimits).ok());
     EXPECT_TRUE(store_->CompletePhoto(job.id, "IMG_0001.jpg").ok());
     return store_->GetJob(job.id).value();
   }
   Job QueuedJob(const User& owner, int priority = 0, int retry_cap = 3) {
     Job job = UploadedJob(owner, priority, retry_cap);
     clock_.Advance(1);
-    return store_->CommitJob(job.id).value();
+    return store_->CommitJob(job.id, kLimits).value();
   }
   Job Lease(const std::string& worker = "w1", int64_t lease_ms = 10'000) {
     auto lease = store_->AcquireLease(worker, lease_ms);
@@ -126,24 +131,25 @@ TYPED_TEST(JobStoreTest, CreateCommitAndPhotoRules) {
   EXPECT_EQ(store.GetJob(job.id + 100).status().code(), absl::StatusCode::kNotFound);
 
   // No photos yet.
-  EXPECT_EQ(store.CommitJob(job.id).status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(store.CommitJob(job.id, kLimits).status().code(),
+            absl::StatusCode::kFailedPrecondition);
   const std::string sha_a(64, 'a'), sha_b(64, 'b');
-  Photo photo = store.DeclarePhoto(job.id, "a.jpg", 10, sha_a).value();
+  Photo photo = store.DeclarePhoto(job.id, "a.jpg", 10, sha_a, kLimits).value();
   EXPECT_FALSE(photo.complete());
   // Incomplete photo blocks the commit, with a message naming it.
-  absl::Status commit = store.CommitJob(job.id).status();
+  absl::Status commit = store.CommitJob(job.id, kLimits).status();
   EXPECT_EQ(commit.code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_NE(commit.message().find("a.jpg"), std::string::npos) << commit;
   // Same declaration again = resume; another one replaces the incomplete photo.
-  EXPECT_EQ(store.DeclarePhoto(job.id, "a.jpg", 10, sha_a).value().sha256, sha_a);
-  EXPECT_EQ(store.DeclarePhoto(job.id, "a.jpg", 12, sha_b).value().size_bytes, 12);
+  EXPECT_EQ(store.DeclarePhoto(job.id, "a.jpg", 10, sha_a, kLimits).value().sha256, sha_a);
+  EXPECT_EQ(store.DeclarePhoto(job.id, "a.jpg", 12, sha_b, kLimits).value().size_bytes, 12);
   EXPECT_TRUE(store.CompletePhoto(job.id, "a.jpg").value().complete());
   // A complete photo cannot be replaced by other contents.
-  EXPECT_EQ(store.DeclarePhoto(job.id, "a.jpg", 10, sha_a).status().code(),
+  EXPECT_EQ(store.DeclarePhoto(job.id, "a.jpg", 10, sha_a, kLimits).status().code(),
             absl::StatusCode::kAlreadyExists);
   EXPECT_EQ(store.CompletePhoto(job.id, "missing.jpg").status().code(),
             absl::StatusCode::kNotFound);
-  ASSERT_TRUE(store.DeclarePhoto(job.id, "b.jpg", 20, sha_b).ok());
+  ASSERT_TRUE(store.DeclarePhoto(job.id, "b.jpg", 20, sha_b, kLimits).ok());
   ASSERT_TRUE(store.CompletePhoto(job.id, "b.jpg").ok());
 
   job = store.GetJob(job.id).value();
@@ -155,14 +161,15 @@ TYPED_TEST(JobStoreTest, CreateCommitAndPhotoRules) {
   EXPECT_EQ(photos[0].name, "a.jpg");
   EXPECT_EQ(photos[1].name, "b.jpg");
 
-  job = store.CommitJob(job.id).value();
+  job = store.CommitJob(job.id, kLimits).value();
   EXPECT_EQ(job.state, JobState::kQueued);
   EXPECT_GT(job.queued_ms, 0);
   // Wrong states are refused.
-  EXPECT_EQ(store.CommitJob(job.id).status().code(), absl::StatusCode::kFailedPrecondition);
-  EXPECT_EQ(store.DeclarePhoto(job.id, "c.jpg", 1, sha_a).status().code(),
+  EXPECT_EQ(store.CommitJob(job.id, kLimits).status().code(),
             absl::StatusCode::kFailedPrecondition);
-  EXPECT_EQ(store.RetryJob(job.id).status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(store.DeclarePhoto(job.id, "c.jpg", 1, sha_a, kLimits).status().code(),
+            absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(store.RetryJob(job.id, kLimits).status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_EQ(store.DeleteJob(job.id).status().code(), absl::StatusCode::kFailedPrecondition);
 }
 
@@ -173,10 +180,11 @@ TYPED_TEST(JobStoreTest, TerminalStatesRefuseTransitions) {
   ASSERT_EQ(leased.id, queued.id);
   EXPECT_EQ(store.CancelJob(leased.id, "x").value().state, JobState::kCancelled);
   EXPECT_EQ(store.CancelJob(leased.id, "x").status().code(), absl::StatusCode::kFailedPrecondition);
-  EXPECT_EQ(store.CommitJob(leased.id).status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(store.CommitJob(leased.id, kLimits).status().code(),
+            absl::StatusCode::kFailedPrecondition);
 
   // Retry: back to QUEUED with a fresh budget; then it can succeed; SUCCEEDED refuses everything.
-  Job retried = store.RetryJob(leased.id).value();
+  Job retried = store.RetryJob(leased.id, kLimits).value();
   EXPECT_EQ(retried.state, JobState::kQueued);
   EXPECT_EQ(retried.max_attempts, 1 + 3);
   EXPECT_TRUE(retried.failure_reason.empty());
@@ -184,7 +192,8 @@ TYPED_TEST(JobStoreTest, TerminalStatesRefuseTransitions) {
   EXPECT_EQ(leased.attempt, 2);
   EXPECT_EQ(store.CompleteJob(leased.id, 2).value().state, JobState::kSucceeded);
   EXPECT_EQ(store.CancelJob(leased.id, "x").status().code(), absl::StatusCode::kFailedPrecondition);
-  EXPECT_EQ(store.RetryJob(leased.id).status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(store.RetryJob(leased.id, kLimits).status().code(),
+            absl::StatusCode::kFailedPrecondition);
   EXPECT_EQ(store.CompleteJob(leased.id, 2).status().code(), absl::StatusCode::kAborted);
   EXPECT_TRUE(store.DeleteJob(leased.id).ok());
   EXPECT_EQ(store.GetJob(leased.id).status().code(), absl::StatusCode::kNotFound);
@@ -410,7 +419,116 @@ TYPED_TEST(JobStoreTest, DeleteReportsBlobsNoLongerReferenced) {
   EXPECT_EQ(store.DeleteJob(b.id).status().code(), absl::StatusCode::kNotFound);
 }
 
+TYPED_TEST(JobStoreTest, JobIdsAreNeverHandedOutTwice) {
+  auto& store = *this->store_;
+  const Job first = store.CreateJob(NewJob{this->alice_.id, "a", "{}", 0, 3}).value();
+  const Job newest = store.CreateJob(NewJob{this->alice_.id, "b", "{}", 0, 3}).value();
+  ASSERT_TRUE(store.DeleteJob(newest.id).ok());
+  const Job next = store.CreateJob(NewJob{this->bob_.id, "c", "{}", 0, 3}).value();
+  EXPECT_GT(next.id, newest.id);
+  EXPECT_GT(newest.id, first.id);
+  EXPECT_EQ(store.GetJob(newest.id).status().code(), absl::StatusCode::kNotFound);
+}
+
+TYPED_TEST(JobStoreTest, DeduplicatesOnlyTheOwnersOwnCompleteBytes) {
+  auto& store = *this->store_;
+  const std::string sha(64, 'c');
+  const Job alice_job = this->UploadedJob(this->alice_, 0, 3, sha);  // IMG_0001.jpg, 100 bytes
+
+  // Bob declares Alice's hash and size: nothing is complete, the bytes must come.
+  const Job bob_job = store.CreateJob(NewJob{this->bob_.id, "b", "{}", 0, 3}).value();
+  const Photo bobs = store.DeclarePhoto(bob_job.id, "x.jpg", 100, sha, kLimits).value();
+  EXPECT_FALSE(bobs.complete());
+  EXPECT_EQ(bobs.committed_bytes, 0);
+  // Declaring it again does not complete it either.
+  EXPECT_FALSE(store.DeclarePhoto(bob_job.id, "x.jpg", 100, sha, kLimits).value().complete());
+
+  // Alice's second job takes her own stored bytes at once, but only with the same size.
+  const Job alice2 = store.CreateJob(NewJob{this->alice_.id, "a2", "{}", 0, 3}).value();
+  EXPECT_TRUE(store.DeclarePhoto(alice2.id, "copy.jpg", 100, sha, kLimits).value().complete());
+  EXPECT_FALSE(store.DeclarePhoto(alice2.id, "other.jpg", 99, sha, kLimits).value().complete());
+  // An incomplete photo of Alice's does not count as her bytes.
+  const std::string pending(64, 'd');
+  ASSERT_FALSE(store.DeclarePhoto(alice2.id, "p1.jpg", 10, pending, kLimits).value().complete());
+  EXPECT_FALSE(store.DeclarePhoto(alice2.id, "p2.jpg", 10, pending, kLimits).value().complete());
+  (void)alice_job;
+}
+
+TYPED_TEST(JobStoreTest, QuotasAreCheckedInTheWrite) {
+  auto& store = *this->store_;
+  const UserLimits tight{2, 250, 1};
+  const Job job = store.CreateJob(NewJob{this->alice_.id, "a", "{}", 0, 3}).value();
+  ASSERT_TRUE(store.DeclarePhoto(job.id, "1.jpg", 100, std::string(64, '1'), tight).ok());
+  ASSERT_TRUE(store.DeclarePhoto(job.id, "2.jpg", 100, std::string(64, '2'), tight).ok());
+  const absl::Status third =
+      store.DeclarePhoto(job.id, "3.jpg", 10, std::string(64, '3'), tight).status();
+  EXPECT_EQ(third.code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(third.message().find("max_photos_per_job"), std::string::npos) << third;
+  // Replacing an incomplete photo counts its new size instead of the old one.
+  EXPECT_TRUE(store.DeclarePhoto(job.id, "2.jpg", 150, std::string(64, '4'), tight).ok());
+  const absl::Status bytes =
+      store.DeclarePhoto(job.id, "2.jpg", 151, std::string(64, '5'), tight).status();
+  EXPECT_EQ(bytes.code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(bytes.message().find("max_user_bytes"), std::string::npos) << bytes;
+
+  ASSERT_TRUE(store.CompletePhoto(job.id, "1.jpg").ok());
+  ASSERT_TRUE(store.CompletePhoto(job.id, "2.jpg").ok());
+  ASSERT_TRUE(store.CommitJob(job.id, tight).ok());
+  const Job second = this->UploadedJob(this->alice_);
+  const absl::Status active = store.CommitJob(second.id, tight).status();
+  EXPECT_EQ(active.code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(active.message().find("max_active_jobs_per_user"), std::string::npos) << active;
+  EXPECT_EQ(store.GetJob(second.id).value().state, JobState::kUploading);
+  // Another user is not held back by Alice's jobs.
+  const Job bobs = this->UploadedJob(this->bob_);
+  EXPECT_TRUE(store.CommitJob(bobs.id, tight).ok());
+  // RetryJob is held to the same limit.
+  ASSERT_TRUE(store.CancelJob(second.id, "x").ok());
+  EXPECT_EQ(store.RetryJob(second.id, tight).status().code(), absl::StatusCode::kResourceExhausted);
+}
+
+TYPED_TEST(JobStoreTest, BlobReferencedSeesPendingPhotosAndArtifacts) {
+  auto& store = *this->store_;
+  const std::string pending(64, 'e'), result(64, 'f');
+  EXPECT_FALSE(store.BlobReferenced(pending).value());
+  const Job job = store.CreateJob(NewJob{this->alice_.id, "a", "{}", 0, 3}).value();
+  ASSERT_TRUE(store.DeclarePhoto(job.id, "p.jpg", 10, pending, kLimits).ok());
+  EXPECT_TRUE(store.BlobReferenced(pending).value());
+  this->QueuedJob(this->bob_);
+  const Job leased = this->Lease();
+  ASSERT_TRUE(
+      store.AddArtifact({leased.id, leased.attempt, "r.json", "application/json", 1, result}).ok());
+  EXPECT_TRUE(store.BlobReferenced(result).value());
+}
+
 // ---- SQLite only ----
+
+TEST(SqliteJobStoreTest, DatabaseIsOwnerOnly) {
+  const std::string path = TempDbPath();
+  auto store = SqliteJobStore::Open(path).value();
+  ASSERT_TRUE(store->CreateUser("alice", Role::kUser).ok());
+  for (const std::string& file : {path, path + "-wal"}) {
+    struct stat st {};
+    ASSERT_EQ(::stat(file.c_str(), &st), 0) << file;
+    EXPECT_EQ(st.st_mode & 0777, 0600u) << file;
+  }
+}
+
+TEST(SqliteJobStoreTest, IdsStayUniqueAcrossRestartsAfterDeletingTheNewest) {
+  FakeClock clock;
+  const std::string path = TempDbPath();
+  int64_t deleted = 0;
+  {
+    auto store = SqliteJobStore::Open(path, clock.AsFunction()).value();
+    const User alice = store->CreateUser("alice", Role::kUser).value();
+    ASSERT_TRUE(store->CreateJob(NewJob{alice.id, "a", "{}", 0, 3}).ok());
+    deleted = store->CreateJob(NewJob{alice.id, "b", "{}", 0, 3}).value().id;
+    ASSERT_TRUE(store->DeleteJob(deleted).ok());
+  }
+  auto store = SqliteJobStore::Open(path, clock.AsFunction()).value();
+  const User bob = store->CreateUser("bob", Role::kUser).value();
+  EXPECT_GT(store->CreateJob(NewJob{bob.id, "c", "{}", 0, 3}).value().id, deleted);
+}
 
 TEST(SqliteJobStoreTest, ReopenLosesNothing) {
   FakeClock clock;
@@ -418,14 +536,14 @@ TEST(SqliteJobStoreTest, ReopenLosesNothing) {
   int64_t job_id = 0;
   {
     auto store = SqliteJobStore::Open(path, clock.AsFunction()).value();
-    EXPECT_EQ(store->schema_version(), 1);
+    EXPECT_EQ(store->schema_version(), 2);
     const User alice = store->CreateUser("alice", Role::kAdmin).value();
     ASSERT_TRUE(store->AddToken(alice.id, std::string(64, '1'), "t").ok());
     const Job job = store->CreateJob(NewJob{alice.id, "cup", "{}", 0, 3}).value();
     job_id = job.id;
-    ASSERT_TRUE(store->DeclarePhoto(job.id, "a.jpg", 5, std::string(64, '2')).ok());
+    ASSERT_TRUE(store->DeclarePhoto(job.id, "a.jpg", 5, std::string(64, '2'), kLimits).ok());
     ASSERT_TRUE(store->CompletePhoto(job.id, "a.jpg").ok());
-    ASSERT_TRUE(store->CommitJob(job.id).ok());
+    ASSERT_TRUE(store->CommitJob(job.id, kLimits).ok());
     ASSERT_TRUE(store->AcquireLease("w1", 60'000).value().has_value());
     ASSERT_TRUE(store->AppendEvent(job.id, kEventLog, R"({"message":"hi"})").ok());
     ASSERT_TRUE(
@@ -433,7 +551,7 @@ TEST(SqliteJobStoreTest, ReopenLosesNothing) {
             .ok());
   }
   auto store = SqliteJobStore::Open(path, clock.AsFunction()).value();
-  EXPECT_EQ(store->schema_version(), 1);
+  EXPECT_EQ(store->schema_version(), 2);
   EXPECT_EQ(store->Authenticate(std::string(64, '1')).value().role, Role::kAdmin);
   const Job job = store->GetJob(job_id).value();
   EXPECT_EQ(job.state, JobState::kRunning);
@@ -447,6 +565,31 @@ TEST(SqliteJobStoreTest, ReopenLosesNothing) {
   // The lease keeps running after a restart: the worker's heartbeat still works.
   EXPECT_TRUE(store->RenewLease(job_id, 1, 60'000).ok());
   EXPECT_TRUE(store->CompleteJob(job_id, 1).ok());
+}
+
+TEST(SqliteJobStoreTest, UpgradeFromSchema1ContinuesAfterTheExistingIds) {
+  const std::string path = TempDbPath();
+  {
+    auto store = SqliteJobStore::Open(path).value();
+    const User alice = store->CreateUser("alice", Role::kUser).value();
+    for (int i = 0; i < 3; ++i)
+      ASSERT_TRUE(store->CreateJob(NewJob{alice.id, "a", "{}", 0, 3}).ok());
+  }
+  {
+    // Back to what a schema-1 server left: no job_id counter.
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(db,
+                           "DELETE FROM counters WHERE name = 'job_id'; "
+                           "DELETE FROM schema_migrations WHERE version = 2;",
+                           nullptr, nullptr, nullptr),
+              SQLITE_OK);
+    sqlite3_close(db);
+  }
+  auto store = SqliteJobStore::Open(path).value();
+  EXPECT_EQ(store->schema_version(), 2);
+  const User alice = store->FindUser("alice").value();
+  EXPECT_EQ(store->CreateJob(NewJob{alice.id, "d", "{}", 0, 3}).value().id, 4);
 }
 
 TEST(SqliteJobStoreTest, OpenFailsClearlyOnAnUnwritablePath) {

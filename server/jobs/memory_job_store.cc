@@ -162,12 +162,14 @@ absl::StatusOr<JobPage> MemoryJobStore::ListJobs(const JobQuery& query) {
   return page;
 }
 
-absl::StatusOr<Job> MemoryJobStore::CommitJob(int64_t job_id) {
+absl::StatusOr<Job> MemoryJobStore::CommitJob(int64_t job_id, const UserLimits& limits) {
   std::lock_guard lock(mutex_);
   SVBRDF_ASSIGN_OR_RETURN(JobRow * row, FindJobLocked(job_id));
   std::vector<Photo> photos;
   for (const auto& [name, photo] : row->photos) photos.push_back(photo);
   SVBRDF_RETURN_IF_ERROR(job_rules::CheckCommit(row->job, photos));
+  SVBRDF_RETURN_IF_ERROR(
+      job_rules::CheckActiveJobs(row->job, UsageLocked(row->job.owner_id).active_jobs, limits));
   SetStateLocked(*row, JobState::kQueued, "committed");
   return WithAggregates(*row);
 }
@@ -180,10 +182,12 @@ absl::StatusOr<Job> MemoryJobStore::CancelJob(int64_t job_id, const std::string&
   return WithAggregates(*row);
 }
 
-absl::StatusOr<Job> MemoryJobStore::RetryJob(int64_t job_id) {
+absl::StatusOr<Job> MemoryJobStore::RetryJob(int64_t job_id, const UserLimits& limits) {
   std::lock_guard lock(mutex_);
   SVBRDF_ASSIGN_OR_RETURN(JobRow * row, FindJobLocked(job_id));
   SVBRDF_RETURN_IF_ERROR(job_rules::CheckRetry(row->job));
+  SVBRDF_RETURN_IF_ERROR(
+      job_rules::CheckActiveJobs(row->job, UsageLocked(row->job.owner_id).active_jobs, limits));
   row->job.max_attempts = row->job.attempt + row->job.retry_cap;
   row->job.failure_reason.clear();
   row->job.finished_ms = 0;
@@ -218,6 +222,11 @@ absl::StatusOr<std::vector<std::string>> MemoryJobStore::DeleteJob(int64_t job_i
   return unreferenced;
 }
 
+absl::StatusOr<bool> MemoryJobStore::BlobReferenced(const std::string& sha256) {
+  std::lock_guard lock(mutex_);
+  return BlobReferencedLocked(sha256);
+}
+
 absl::StatusOr<QueueStats> MemoryJobStore::GetQueueStats() {
   std::lock_guard lock(mutex_);
   QueueStats stats;
@@ -230,6 +239,10 @@ absl::StatusOr<QueueStats> MemoryJobStore::GetQueueStats() {
 
 absl::StatusOr<UserUsage> MemoryJobStore::GetUserUsage(int64_t user_id) {
   std::lock_guard lock(mutex_);
+  return UsageLocked(user_id);
+}
+
+UserUsage MemoryJobStore::UsageLocked(int64_t user_id) const {
   UserUsage usage;
   for (const auto& [id, row] : jobs_) {
     if (row.job.owner_id != user_id) continue;
@@ -240,24 +253,47 @@ absl::StatusOr<UserUsage> MemoryJobStore::GetUserUsage(int64_t user_id) {
 }
 
 absl::StatusOr<Photo> MemoryJobStore::DeclarePhoto(int64_t job_id, const std::string& name,
-                                                   int64_t size_bytes, const std::string& sha256) {
+                                                   int64_t size_bytes, const std::string& sha256,
+                                                   const UserLimits& limits) {
   std::lock_guard lock(mutex_);
   SVBRDF_ASSIGN_OR_RETURN(JobRow * row, FindJobLocked(job_id));
   SVBRDF_RETURN_IF_ERROR(job_rules::CheckUploading(row->job));
   auto it = row->photos.find(name);
+  int64_t replaced_bytes = 0;
   if (it != row->photos.end()) {
-    const Photo& existing = it->second;
-    if (existing.size_bytes == size_bytes && existing.sha256 == sha256) return existing;
+    Photo& existing = it->second;
+    if (existing.size_bytes == size_bytes && existing.sha256 == sha256) {
+      if (!existing.complete() && OwnerHasBytesLocked(row->job.owner_id, sha256, size_bytes)) {
+        existing.committed_bytes = size_bytes;
+      }
+      return existing;
+    }
     if (existing.complete()) {
       return absl::AlreadyExistsError(absl::StrCat(
           "photo ", name, " of job ", job_id,
           " is already uploaded with other contents; give the new photo another name"));
     }
+    replaced_bytes = existing.size_bytes;
   }
-  Photo photo{job_id, name, size_bytes, sha256, 0};
+  SVBRDF_RETURN_IF_ERROR(job_rules::CheckPhotoQuota(
+      row->job, it == row->photos.end(), static_cast<int>(row->photos.size()),
+      UsageLocked(row->job.owner_id).photo_bytes, replaced_bytes, size_bytes, limits));
+  const bool stored = OwnerHasBytesLocked(row->job.owner_id, sha256, size_bytes);
+  Photo photo{job_id, name, size_bytes, sha256, stored ? size_bytes : 0};
   row->photos[name] = photo;
   row->job.updated_ms = clock_();
   return photo;
+}
+
+bool MemoryJobStore::OwnerHasBytesLocked(int64_t owner_id, const std::string& sha256,
+                                         int64_t size_bytes) const {
+  for (const auto& [id, row] : jobs_) {
+    if (row.job.owner_id != owner_id) continue;
+    for (const auto& [name, photo] : row.photos) {
+      if (photo.sha256 == sha256 && photo.size_bytes == size_bytes && photo.complete()) return true;
+    }
+  }
+  return false;
 }
 
 absl::StatusOr<Photo> MemoryJobStore::CompletePhoto(int64_t job_id, const std::string& name) {

@@ -26,15 +26,16 @@ class MemoryJobStore : public JobStore {
   absl::StatusOr<Job> CreateJob(const NewJob& new_job) override;
   absl::StatusOr<Job> GetJob(int64_t job_id) override;
   absl::StatusOr<JobPage> ListJobs(const JobQuery& query) override;
-  absl::StatusOr<Job> CommitJob(int64_t job_id) override;
+  absl::StatusOr<Job> CommitJob(int64_t job_id, const UserLimits& limits) override;
   absl::StatusOr<Job> CancelJob(int64_t job_id, const std::string& reason) override;
-  absl::StatusOr<Job> RetryJob(int64_t job_id) override;
+  absl::StatusOr<Job> RetryJob(int64_t job_id, const UserLimits& limits) override;
   absl::StatusOr<std::vector<std::string>> DeleteJob(int64_t job_id) override;
+  absl::StatusOr<bool> BlobReferenced(const std::string& sha256) override;
   absl::StatusOr<QueueStats> GetQueueStats() override;
   absl::StatusOr<UserUsage> GetUserUsage(int64_t user_id) override;
 
   absl::StatusOr<Photo> DeclarePhoto(int64_t job_id, const std::string& name, int64_t size_bytes,
-                                     const std::string& sha256) override;
+                                     const std::string& sha256, const UserLimits& limits) override;
   absl::StatusOr<Photo> CompletePhoto(int64_t job_id, const std::string& name) override;
   absl::StatusOr<Photo> GetPhoto(int64_t job_id, const std::string& name) override;
   absl::StatusOr<std::vector<Photo>> ListPhotos(int64_t job_id) override;
@@ -73,6 +74,9 @@ class MemoryJobStore : public JobStore {
   void AppendEventLocked(JobRow& row, std::string_view kind, const std::string& payload_json);
   void SetStateLocked(JobRow& row, JobState to, const std::string& reason);
   bool BlobReferencedLocked(const std::string& sha256) const;
+  UserUsage UsageLocked(int64_t user_id) const;
+  // True when a job of `owner_id` has a complete photo with this hash and size.
+  bool OwnerHasBytesLocked(int64_t owner_id, const std::string& sha256, int64_t size_bytes) const;
 
   Clock clock_;
   std::mutex mutex_;

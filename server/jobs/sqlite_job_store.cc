@@ -1,7 +1,13 @@
 #include "server/jobs/sqlite_job_store.h"
 
+#include <fcntl.h>
 #include <sqlite3.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
+#include <cerrno>
+#include <cstring>
+#include <optional>
 #include <set>
 #include <utility>
 
@@ -89,6 +95,11 @@ CREATE TABLE counters (
   value INTEGER NOT NULL
 );
 INSERT INTO counters VALUES ('lease_seq', 0);
+)sql",
+    // Job ids come from a counter that never goes back: a rowid alone would hand the id of a
+    // deleted newest job to the next one.
+    R"sql(
+INSERT INTO counters (name, value) SELECT 'job_id', COALESCE(MAX(id), 0) FROM jobs;
 )sql",
 };
 
@@ -220,6 +231,23 @@ constexpr const char* kArtifactColumns = "job_id, attempt, name, media_type, siz
 
 absl::StatusOr<std::unique_ptr<SqliteJobStore>> SqliteJobStore::Open(const std::string& path,
                                                                      Clock clock) {
+  // The database holds token hashes and every user's jobs: owner-only, like the blobs. SQLite
+  // gives its -wal and -shm files the database file's mode.
+  const bool on_disk = !path.empty() && path != ":memory:";
+  if (on_disk) {
+    const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0600);
+    if (fd < 0) {
+      return absl::PermissionDeniedError(absl::StrCat("cannot open the job database ", path, ": ",
+                                                      std::strerror(errno),
+                                                      "; check the data directory's owner"));
+    }
+    const bool private_mode = ::fchmod(fd, 0600) == 0;
+    ::close(fd);
+    if (!private_mode) {
+      return absl::PermissionDeniedError(absl::StrCat(
+          "cannot make the job database ", path, " private (chmod 0600): ", std::strerror(errno)));
+    }
+  }
   sqlite3* db = nullptr;
   const int rc = sqlite3_open_v2(
       path.c_str(), &db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX, nullptr);
@@ -231,6 +259,10 @@ absl::StatusOr<std::unique_ptr<SqliteJobStore>> SqliteJobStore::Open(const std::
   std::unique_ptr<SqliteJobStore> store(new SqliteJobStore(db, std::move(clock)));
   sqlite3_busy_timeout(db, 5000);
   SVBRDF_RETURN_IF_ERROR(store->Exec("PRAGMA journal_mode = WAL"));
+  if (on_disk) {
+    // Files left by an older server that created them 0644.
+    for (const char* suffix : {"-wal", "-shm"}) (void)::chmod((path + suffix).c_str(), 0600);
+  }
   SVBRDF_RETURN_IF_ERROR(store->Exec("PRAGMA synchronous = FULL"));
   SVBRDF_RETURN_IF_ERROR(store->Exec("PRAGMA foreign_keys = ON"));
   SVBRDF_RETURN_IF_ERROR(common::Annotate(store->Migrate(), path));
@@ -450,13 +482,22 @@ absl::StatusOr<Job> SqliteJobStore::CreateJob(const NewJob& new_job) {
     }
     const int64_t now = clock_();
     SVBRDF_RETURN_IF_ERROR(
+        Stmt(db_, "UPDATE counters SET value = value + 1 WHERE name = 'job_id'").Run());
+    int64_t id = 0;
+    {
+      Stmt s(db_, "SELECT value FROM counters WHERE name = 'job_id'");
+      SVBRDF_ASSIGN_OR_RETURN(bool row, s.Step());
+      if (!row) return absl::InternalError("job database: the job_id counter is missing");
+      id = s.Int(0);
+    }
+    SVBRDF_RETURN_IF_ERROR(
         Stmt(db_,
-             "INSERT INTO jobs (owner_id, name, state, options_json, priority, retry_cap, "
-             "max_attempts, created_ms, updated_ms) VALUES (?, ?, 'UPLOADING', ?, ?, ?, ?, ?, ?)")
-            .Bind(new_job.owner_id, new_job.name, new_job.options_json, new_job.priority,
+             "INSERT INTO jobs (id, owner_id, name, state, options_json, priority, retry_cap, "
+             "max_attempts, created_ms, updated_ms) VALUES (?, ?, ?, 'UPLOADING', ?, ?, ?, ?, ?, "
+             "?)")
+            .Bind(id, new_job.owner_id, new_job.name, new_job.options_json, new_job.priority,
                   new_job.retry_cap, new_job.retry_cap, now, now)
             .Run());
-    const int64_t id = sqlite3_last_insert_rowid(db_);
     SVBRDF_RETURN_IF_ERROR(
         AppendEventLocked(id, kEventState,
                           job_rules::StatePayload(std::nullopt, JobState::kUploading, 0, "created"))
@@ -498,7 +539,7 @@ absl::StatusOr<JobPage> SqliteJobStore::ListJobs(const JobQuery& query) {
   return page;
 }
 
-absl::StatusOr<Job> SqliteJobStore::CommitJob(int64_t job_id) {
+absl::StatusOr<Job> SqliteJobStore::CommitJob(int64_t job_id, const UserLimits& limits) {
   std::lock_guard lock(mutex_);
   return WriteTxn([&]() -> absl::StatusOr<Job> {
     SVBRDF_ASSIGN_OR_RETURN(Job job, LoadJobLocked(job_id));
@@ -515,6 +556,8 @@ absl::StatusOr<Job> SqliteJobStore::CommitJob(int64_t job_id) {
       }
     }
     SVBRDF_RETURN_IF_ERROR(job_rules::CheckCommit(job, photos));
+    SVBRDF_ASSIGN_OR_RETURN(UserUsage usage, UsageLocked(job.owner_id));
+    SVBRDF_RETURN_IF_ERROR(job_rules::CheckActiveJobs(job, usage.active_jobs, limits));
     SVBRDF_RETURN_IF_ERROR(SetStateLocked(job, JobState::kQueued, "committed"));
     return LoadJobLocked(job_id);
   });
@@ -530,11 +573,13 @@ absl::StatusOr<Job> SqliteJobStore::CancelJob(int64_t job_id, const std::string&
   });
 }
 
-absl::StatusOr<Job> SqliteJobStore::RetryJob(int64_t job_id) {
+absl::StatusOr<Job> SqliteJobStore::RetryJob(int64_t job_id, const UserLimits& limits) {
   std::lock_guard lock(mutex_);
   return WriteTxn([&]() -> absl::StatusOr<Job> {
     SVBRDF_ASSIGN_OR_RETURN(Job job, LoadJobLocked(job_id));
     SVBRDF_RETURN_IF_ERROR(job_rules::CheckRetry(job));
+    SVBRDF_ASSIGN_OR_RETURN(UserUsage usage, UsageLocked(job.owner_id));
+    SVBRDF_RETURN_IF_ERROR(job_rules::CheckActiveJobs(job, usage.active_jobs, limits));
     SVBRDF_RETURN_IF_ERROR(Stmt(db_,
                                 "UPDATE jobs SET max_attempts = attempt + retry_cap, "
                                 "failure_reason = '', finished_ms = 0 WHERE id = ?")
@@ -575,6 +620,15 @@ absl::StatusOr<std::vector<std::string>> SqliteJobStore::DeleteJob(int64_t job_i
   });
 }
 
+absl::StatusOr<bool> SqliteJobStore::BlobReferenced(const std::string& sha256) {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_,
+         "SELECT EXISTS (SELECT 1 FROM photos WHERE sha256 = ?1) OR "
+         "EXISTS (SELECT 1 FROM artifacts WHERE sha256 = ?1)");
+  SVBRDF_ASSIGN_OR_RETURN(bool row, s.Bind(sha256).Step());
+  return row && s.Int(0) != 0;
+}
+
 absl::StatusOr<QueueStats> SqliteJobStore::GetQueueStats() {
   std::lock_guard lock(mutex_);
   Stmt s(db_,
@@ -587,6 +641,10 @@ absl::StatusOr<QueueStats> SqliteJobStore::GetQueueStats() {
 
 absl::StatusOr<UserUsage> SqliteJobStore::GetUserUsage(int64_t user_id) {
   std::lock_guard lock(mutex_);
+  return UsageLocked(user_id);
+}
+
+absl::StatusOr<UserUsage> SqliteJobStore::UsageLocked(int64_t user_id) {
   Stmt s(db_,
          "SELECT (SELECT COALESCE(SUM(p.size_bytes), 0) FROM photos p JOIN jobs j ON j.id = "
          "p.job_id WHERE j.owner_id = ?1), (SELECT COUNT(*) FROM jobs WHERE owner_id = ?1 AND "
@@ -599,37 +657,63 @@ absl::StatusOr<UserUsage> SqliteJobStore::GetUserUsage(int64_t user_id) {
 // ---- Photos ----
 
 absl::StatusOr<Photo> SqliteJobStore::DeclarePhoto(int64_t job_id, const std::string& name,
-                                                   int64_t size_bytes, const std::string& sha256) {
+                                                   int64_t size_bytes, const std::string& sha256,
+                                                   const UserLimits& limits) {
   std::lock_guard lock(mutex_);
   return WriteTxn([&]() -> absl::StatusOr<Photo> {
     SVBRDF_ASSIGN_OR_RETURN(Job job, LoadJobLocked(job_id));
     SVBRDF_RETURN_IF_ERROR(job_rules::CheckUploading(job));
+    std::optional<Photo> existing;
     {
       Stmt s(db_,
              absl::StrCat("SELECT ", kPhotoColumns, " FROM photos WHERE job_id = ? AND name = ?")
                  .c_str());
       SVBRDF_ASSIGN_OR_RETURN(bool exists, s.Bind(job_id, name).Step());
-      if (exists) {
-        Photo existing = ReadPhoto(s);
-        if (existing.size_bytes == size_bytes && existing.sha256 == sha256) return existing;
-        if (existing.complete()) {
-          return absl::AlreadyExistsError(absl::StrCat(
-              "photo ", name, " of job ", job_id,
-              " is already uploaded with other contents; give the new photo another name"));
-        }
-      }
+      if (exists) existing = ReadPhoto(s);
     }
+    SVBRDF_ASSIGN_OR_RETURN(bool stored, OwnerHasBytesLocked(job.owner_id, sha256, size_bytes));
     const int64_t now = clock_();
+    if (existing && existing->size_bytes == size_bytes && existing->sha256 == sha256) {
+      if (!existing->complete() && stored) {
+        SVBRDF_RETURN_IF_ERROR(
+            Stmt(db_,
+                 "UPDATE photos SET committed_bytes = size_bytes WHERE job_id = ? AND name = ?")
+                .Bind(job_id, name)
+                .Run());
+        existing->committed_bytes = size_bytes;
+      }
+      return *existing;
+    }
+    if (existing && existing->complete()) {
+      return absl::AlreadyExistsError(absl::StrCat(
+          "photo ", name, " of job ", job_id,
+          " is already uploaded with other contents; give the new photo another name"));
+    }
+    SVBRDF_ASSIGN_OR_RETURN(UserUsage usage, UsageLocked(job.owner_id));
+    SVBRDF_RETURN_IF_ERROR(
+        job_rules::CheckPhotoQuota(job, !existing, job.photo_count, usage.photo_bytes,
+                                   existing ? existing->size_bytes : 0, size_bytes, limits));
+    const int64_t committed = stored ? size_bytes : 0;
     SVBRDF_RETURN_IF_ERROR(
         Stmt(db_,
              "INSERT OR REPLACE INTO photos (job_id, name, size_bytes, sha256, committed_bytes, "
-             "created_ms) VALUES (?, ?, ?, ?, 0, ?)")
-            .Bind(job_id, name, size_bytes, sha256, now)
+             "created_ms) VALUES (?, ?, ?, ?, ?, ?)")
+            .Bind(job_id, name, size_bytes, sha256, committed, now)
             .Run());
     SVBRDF_RETURN_IF_ERROR(
         Stmt(db_, "UPDATE jobs SET updated_ms = ? WHERE id = ?").Bind(now, job_id).Run());
-    return Photo{job_id, name, size_bytes, sha256, 0};
+    return Photo{job_id, name, size_bytes, sha256, committed};
   });
+}
+
+absl::StatusOr<bool> SqliteJobStore::OwnerHasBytesLocked(int64_t owner_id,
+                                                         const std::string& sha256,
+                                                         int64_t size_bytes) {
+  Stmt s(db_,
+         "SELECT EXISTS (SELECT 1 FROM photos p JOIN jobs j ON j.id = p.job_id WHERE p.sha256 = ? "
+         "AND p.size_bytes = ? AND p.committed_bytes = p.size_bytes AND j.owner_id = ?)");
+  SVBRDF_ASSIGN_OR_RETURN(bool row, s.Bind(sha256, size_bytes, owner_id).Step());
+  return row && s.Int(0) != 0;
 }
 
 absl::StatusOr<Photo> SqliteJobStore::CompletePhoto(int64_t job_id, const std::string& name) {

@@ -41,15 +41,16 @@ class SqliteJobStore : public JobStore {
   absl::StatusOr<Job> CreateJob(const NewJob& new_job) override;
   absl::StatusOr<Job> GetJob(int64_t job_id) override;
   absl::StatusOr<JobPage> ListJobs(const JobQuery& query) override;
-  absl::StatusOr<Job> CommitJob(int64_t job_id) override;
+  absl::StatusOr<Job> CommitJob(int64_t job_id, const UserLimits& limits) override;
   absl::StatusOr<Job> CancelJob(int64_t job_id, const std::string& reason) override;
-  absl::StatusOr<Job> RetryJob(int64_t job_id) override;
+  absl::StatusOr<Job> RetryJob(int64_t job_id, const UserLimits& limits) override;
   absl::StatusOr<std::vector<std::string>> DeleteJob(int64_t job_id) override;
+  absl::StatusOr<bool> BlobReferenced(const std::string& sha256) override;
   absl::StatusOr<QueueStats> GetQueueStats() override;
   absl::StatusOr<UserUsage> GetUserUsage(int64_t user_id) override;
 
   absl::StatusOr<Photo> DeclarePhoto(int64_t job_id, const std::string& name, int64_t size_bytes,
-                                     const std::string& sha256) override;
+                                     const std::string& sha256, const UserLimits& limits) override;
   absl::StatusOr<Photo> CompletePhoto(int64_t job_id, const std::string& name) override;
   absl::StatusOr<Photo> GetPhoto(int64_t job_id, const std::string& name) override;
   absl::StatusOr<std::vector<Photo>> ListPhotos(int64_t job_id) override;
@@ -82,6 +83,10 @@ class SqliteJobStore : public JobStore {
   absl::Status SetStateLocked(const Job& job, JobState to, const std::string& reason);
   absl::StatusOr<int64_t> AppendEventLocked(int64_t job_id, std::string_view kind,
                                             const std::string& payload_json);
+  absl::StatusOr<UserUsage> UsageLocked(int64_t user_id);
+  // True when a job of `owner_id` has a complete photo with this hash and size.
+  absl::StatusOr<bool> OwnerHasBytesLocked(int64_t owner_id, const std::string& sha256,
+                                           int64_t size_bytes);
 
   sqlite3* db_;
   Clock clock_;

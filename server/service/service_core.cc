@@ -1,8 +1,11 @@
 #include "server/service/service_core.h"
 
+#include <sys/random.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
-#include <fstream>
+#include <cstring>
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/match.h"
@@ -14,10 +17,19 @@
 namespace svbrdf::server {
 namespace {
 
-std::string RandomHex(size_t bytes) {
-  std::ifstream urandom("/dev/urandom", std::ios::binary);
+// `bytes` bytes from the kernel's CSPRNG as hex. An error, never a weak token, when it fails.
+absl::StatusOr<std::string> RandomHex(size_t bytes) {
   std::string raw(bytes, '\0');
-  urandom.read(raw.data(), static_cast<std::streamsize>(bytes));
+  size_t filled = 0;
+  while (filled < bytes) {
+    const ssize_t n = ::getrandom(raw.data() + filled, bytes - filled, 0);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      return absl::InternalError(absl::StrCat("getrandom failed (", std::strerror(errno),
+                                              "): no secure random bytes for a token"));
+    }
+    filled += static_cast<size_t>(n);
+  }
   static constexpr char kHex[] = "0123456789abcdef";
   std::string hex;
   for (unsigned char c : raw) {
@@ -25,6 +37,19 @@ std::string RandomHex(size_t bytes) {
     hex.push_back(kHex[c & 15]);
   }
   return hex;
+}
+
+absl::StatusOr<std::string> NewTokenSecret() {
+  SVBRDF_ASSIGN_OR_RETURN(std::string hex, RandomHex(32));
+  return absl::StrCat("svb_", hex);
+}
+
+UserLimits UserLimitsOf(const ServiceLimits& limits) {
+  UserLimits user;
+  user.max_photos_per_job = limits.max_photos_per_job;
+  user.max_user_bytes = limits.max_user_bytes;
+  user.max_active_jobs = limits.max_active_jobs_per_user;
+  return user;
 }
 
 std::string UploadIdFor(int64_t job_id, const std::string& name, const std::string& sha256) {
@@ -192,9 +217,10 @@ void ServiceCore::MaintenanceLoop(int64_t period_ms) {
       log->error("expiring leases: {}", expired.status().ToString());
     } else if (!expired->empty()) {
       for (const Job& job : *expired) {
-        log->warn("job {}: {} -> {}", job.id,
-                  job.failure_reason.empty() ? "lease expired" : job.failure_reason,
-                  JobStateName(job.state));
+        log->warn(
+            "job {}: {} -> {}", job.id,
+            common::LogSafe(job.failure_reason.empty() ? "lease expired" : job.failure_reason),
+            JobStateName(job.state));
       }
       Notify();
     }
@@ -220,7 +246,7 @@ absl::StatusOr<User> ServiceCore::Authenticate(const std::string& authorization)
 }
 
 absl::StatusOr<std::string> ServiceCore::IssueToken(int64_t user_id, const std::string& label) {
-  const std::string token = absl::StrCat("svb_", RandomHex(32));
+  SVBRDF_ASSIGN_OR_RETURN(const std::string token, NewTokenSecret());
   SVBRDF_RETURN_IF_ERROR(jobs_->AddToken(user_id, common::Sha256Hex(token), label).status());
   return token;
 }
@@ -229,6 +255,15 @@ absl::Status ServiceCore::CheckAdmin(const User& caller) const {
   if (caller.role != Role::kAdmin) {
     return absl::PermissionDeniedError(
         absl::StrCat("user '", caller.name, "' is not an admin; ask an admin to do this"));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ServiceCore::CheckClient(const User& caller) const {
+  if (caller.role == Role::kWorker) {
+    return absl::PermissionDeniedError(absl::StrCat(
+        "user '", caller.name,
+        "' is a worker: a worker token may only call WorkerService; use a user token"));
   }
   return absl::OkStatus();
 }
@@ -246,7 +281,7 @@ absl::StatusOr<std::pair<std::string, TokenInfo>> ServiceCore::CreateToken(
   SVBRDF_RETURN_IF_ERROR(CheckAdmin(caller));
   if (label.size() > 200) return absl::InvalidArgumentError("token label is over 200 characters");
   SVBRDF_ASSIGN_OR_RETURN(User user, jobs_->FindUser(user_name));
-  const std::string token = absl::StrCat("svb_", RandomHex(32));
+  SVBRDF_ASSIGN_OR_RETURN(const std::string token, NewTokenSecret());
   SVBRDF_ASSIGN_OR_RETURN(TokenInfo info,
                           jobs_->AddToken(user.id, common::Sha256Hex(token), label));
   return std::make_pair(token, info);
@@ -271,6 +306,7 @@ absl::Status ServiceCore::RevokeToken(const User& caller, int64_t token_id) {
 // ---- Jobs ----
 
 absl::StatusOr<Job> ServiceCore::OwnedJob(const User& caller, int64_t job_id) {
+  SVBRDF_RETURN_IF_ERROR(CheckClient(caller));
   absl::StatusOr<Job> job = jobs_->GetJob(job_id);
   // Another user's job looks exactly like a missing one.
   if (job.ok() && job->owner_id != caller.id && caller.role != Role::kAdmin) {
@@ -281,6 +317,7 @@ absl::StatusOr<Job> ServiceCore::OwnedJob(const User& caller, int64_t job_id) {
 
 absl::StatusOr<Job> ServiceCore::CreateJob(const User& caller, const std::string& name,
                                            const JobOptions& options, int priority) {
+  SVBRDF_RETURN_IF_ERROR(CheckClient(caller));
   if (name.size() > 200) return absl::InvalidArgumentError("job name is over 200 characters");
   if (priority < -100 || priority > 100) {
     return absl::InvalidArgumentError("priority must be in [-100, 100]");
@@ -293,7 +330,8 @@ absl::StatusOr<Job> ServiceCore::CreateJob(const User& caller, const std::string
   spec.priority = priority;
   spec.retry_cap = limits_.retry_cap;
   SVBRDF_ASSIGN_OR_RETURN(Job job, jobs_->CreateJob(spec));
-  common::GetLogger("server")->info("job {}: created by {} ('{}')", job.id, caller.name, name);
+  common::GetLogger("server")->info("job {}: created by {} ('{}')", job.id, caller.name,
+                                    common::LogSafe(name));
   Notify();
   return job;
 }
@@ -308,6 +346,7 @@ absl::StatusOr<std::vector<Photo>> ServiceCore::ListPhotos(const User& caller, i
 }
 
 absl::StatusOr<JobPage> ServiceCore::ListJobs(const User& caller, JobQuery query, bool all_users) {
+  SVBRDF_RETURN_IF_ERROR(CheckClient(caller));
   if (all_users) {
     SVBRDF_RETURN_IF_ERROR(CheckAdmin(caller));
     query.owner_id.reset();
@@ -324,13 +363,7 @@ absl::StatusOr<Job> ServiceCore::CommitJob(const User& caller, int64_t job_id) {
                                                       " photos; at least ",
                                                       limits_.min_photos_per_job, " are needed"));
   }
-  SVBRDF_ASSIGN_OR_RETURN(UserUsage usage, jobs_->GetUserUsage(job.owner_id));
-  if (usage.active_jobs >= limits_.max_active_jobs_per_user) {
-    return absl::ResourceExhaustedError(
-        absl::StrCat("limit max_active_jobs_per_user (", limits_.max_active_jobs_per_user,
-                     ") reached: wait for a queued or running job to finish, or cancel one"));
-  }
-  SVBRDF_ASSIGN_OR_RETURN(job, jobs_->CommitJob(job_id));
+  SVBRDF_ASSIGN_OR_RETURN(job, jobs_->CommitJob(job_id, UserLimitsOf(limits_)));
   common::GetLogger("server")->info("job {}: committed with {} photos", job_id, job.photo_count);
   Notify();
   return job;
@@ -346,14 +379,8 @@ absl::StatusOr<Job> ServiceCore::CancelJob(const User& caller, int64_t job_id) {
 }
 
 absl::StatusOr<Job> ServiceCore::RetryJob(const User& caller, int64_t job_id) {
-  SVBRDF_ASSIGN_OR_RETURN(Job job, OwnedJob(caller, job_id));
-  SVBRDF_ASSIGN_OR_RETURN(UserUsage usage, jobs_->GetUserUsage(job.owner_id));
-  if (usage.active_jobs >= limits_.max_active_jobs_per_user) {
-    return absl::ResourceExhaustedError(
-        absl::StrCat("limit max_active_jobs_per_user (", limits_.max_active_jobs_per_user,
-                     ") reached: wait for a queued or running job to finish, or cancel one"));
-  }
-  SVBRDF_ASSIGN_OR_RETURN(job, jobs_->RetryJob(job_id));
+  SVBRDF_RETURN_IF_ERROR(OwnedJob(caller, job_id).status());
+  SVBRDF_ASSIGN_OR_RETURN(Job job, jobs_->RetryJob(job_id, UserLimitsOf(limits_)));
   Notify();
   return job;
 }
@@ -361,18 +388,30 @@ absl::StatusOr<Job> ServiceCore::RetryJob(const User& caller, int64_t job_id) {
 absl::Status ServiceCore::DeleteJob(const User& caller, int64_t job_id) {
   SVBRDF_RETURN_IF_ERROR(OwnedJob(caller, job_id).status());
   std::vector<Photo> photos = jobs_->ListPhotos(job_id).value_or(std::vector<Photo>{});
-  SVBRDF_ASSIGN_OR_RETURN(std::vector<std::string> unreferenced, jobs_->DeleteJob(job_id));
+  SVBRDF_ASSIGN_OR_RETURN(std::vector<std::string> candidates, jobs_->DeleteJob(job_id));
   for (const Photo& photo : photos) {
     (void)blobs_->RemoveUpload(UploadIdFor(job_id, photo.name, photo.sha256));
   }
-  for (const std::string& sha : unreferenced) {
-    absl::Status removed = blobs_->Remove(sha);
-    if (!removed.ok()) common::GetLogger("server")->warn("job {}: {}", job_id, removed.ToString());
-  }
+  int freed = 0;
+  for (const std::string& sha : candidates) freed += RemoveIfUnreferenced(sha) ? 1 : 0;
   common::GetLogger("server")->info("job {}: deleted by {} ({} blobs freed)", job_id, caller.name,
-                                    unreferenced.size());
+                                    freed);
   Notify();
   return absl::OkStatus();
+}
+
+bool ServiceCore::RemoveIfUnreferenced(const std::string& sha256) {
+  // Under blob_mutex_, no upload can make the blob visible and claim it between the check and
+  // the removal (FinishPhotoUpload and FinishArtifactUpload hold it too).
+  std::lock_guard lock(blob_mutex_);
+  absl::StatusOr<bool> referenced = jobs_->BlobReferenced(sha256);
+  if (!referenced.ok() || *referenced) return false;
+  absl::Status removed = blobs_->Remove(sha256);
+  if (!removed.ok()) {
+    common::GetLogger("server")->warn("blob {}: {}", sha256, removed.ToString());
+    return false;
+  }
+  return true;
 }
 
 absl::StatusOr<ServiceStats> ServiceCore::Stats() {
@@ -413,34 +452,12 @@ absl::StatusOr<PhotoUpload> ServiceCore::BeginPhotoUpload(const User& caller, in
   }
   SVBRDF_ASSIGN_OR_RETURN(Job job, OwnedJob(caller, job_id));
   SVBRDF_RETURN_IF_ERROR(job_rules::CheckUploading(job));
-  absl::StatusOr<Photo> existing = jobs_->GetPhoto(job_id, name);
-  const bool same =
-      existing.ok() && existing->sha256 == sha256 && existing->size_bytes == size_bytes;
-  if (!existing.ok()) {
-    if (job.photo_count >= limits_.max_photos_per_job) {
-      return absl::ResourceExhaustedError(
-          absl::StrCat("job ", job_id, " has ", job.photo_count,
-                       " photos, the limit max_photos_per_job; commit it or start another job"));
-    }
-  }
-  if (!same) {
-    SVBRDF_ASSIGN_OR_RETURN(UserUsage usage, jobs_->GetUserUsage(job.owner_id));
-    const int64_t replaced = existing.ok() ? existing->size_bytes : 0;
-    if (usage.photo_bytes - replaced + size_bytes > limits_.max_user_bytes) {
-      return absl::ResourceExhaustedError(absl::StrCat(
-          "limit max_user_bytes (", limits_.max_user_bytes, ") reached: user '", caller.name,
-          "' stores ", usage.photo_bytes, " bytes of photos; delete old jobs to make room"));
-    }
-  }
   PhotoUpload upload;
-  SVBRDF_ASSIGN_OR_RETURN(upload.photo, jobs_->DeclarePhoto(job_id, name, size_bytes, sha256));
+  // The store checks the quotas in the declaring transaction, and completes the photo at once
+  // only when the job's owner has these very bytes already (never on another user's hash).
+  SVBRDF_ASSIGN_OR_RETURN(
+      upload.photo, jobs_->DeclarePhoto(job_id, name, size_bytes, sha256, UserLimitsOf(limits_)));
   if (upload.photo.complete()) {
-    upload.deduplicated = true;
-    return upload;
-  }
-  if (blobs_->Stat(sha256).ok()) {
-    // The same bytes are stored already (another photo or job): nothing to transfer.
-    SVBRDF_ASSIGN_OR_RETURN(upload.photo, jobs_->CompletePhoto(job_id, name));
     (void)blobs_->RemoveUpload(UploadIdFor(job_id, name, sha256));
     upload.deduplicated = true;
     Notify();
@@ -470,6 +487,7 @@ absl::Status ServiceCore::CheckChunk(const PhotoUpload& upload, size_t chunk_byt
 
 absl::StatusOr<Photo> ServiceCore::FinishPhotoUpload(PhotoUpload& upload) {
   if (upload.deduplicated) return upload.photo;
+  std::lock_guard blob_lock(blob_mutex_);
   absl::StatusOr<BlobInfo> stored = upload.writer->Finish();
   upload.writer.reset();
   if (!stored.ok()) {
@@ -554,8 +572,8 @@ absl::StatusOr<std::optional<Job>> ServiceCore::AcquireLease(const User& caller,
     SVBRDF_ASSIGN_OR_RETURN(std::optional<Job> job,
                             jobs_->AcquireLease(worker_id, limits_.lease_ms));
     if (job) {
-      common::GetLogger("server")->info("job {}: leased to {} (attempt {})", job->id, worker_id,
-                                        job->attempt);
+      common::GetLogger("server")->info("job {}: leased to {} (attempt {})", job->id,
+                                        common::LogSafe(worker_id), job->attempt);
       Notify();
       return job;
     }
@@ -609,21 +627,20 @@ absl::StatusOr<ArtifactUpload> ServiceCore::BeginArtifactUpload(const User& call
   SVBRDF_RETURN_IF_ERROR(job_rules::CheckFence(job, artifact.attempt, /*allow_cancelled=*/false));
   ArtifactUpload upload;
   upload.artifact = artifact;
-  if (!blobs_->Stat(artifact.sha256).ok()) {
-    SVBRDF_ASSIGN_OR_RETURN(
-        upload.writer,
-        blobs_->OpenUpload(ArtifactUploadId(artifact), artifact.size_bytes, artifact.sha256, 0));
-  }
+  // The bytes always travel: a declared hash alone would let a worker attach any stored blob
+  // (another user's photo) to a job as its result.
+  SVBRDF_ASSIGN_OR_RETURN(
+      upload.writer,
+      blobs_->OpenUpload(ArtifactUploadId(artifact), artifact.size_bytes, artifact.sha256, 0));
   return upload;
 }
 
 absl::StatusOr<Artifact> ServiceCore::FinishArtifactUpload(ArtifactUpload& upload) {
-  if (upload.writer) {
-    absl::StatusOr<BlobInfo> stored = upload.writer->Finish();
-    upload.writer.reset();
-    if (!stored.ok()) {
-      return common::Annotate(stored.status(), absl::StrCat("artifact ", upload.artifact.name));
-    }
+  std::lock_guard blob_lock(blob_mutex_);
+  absl::StatusOr<BlobInfo> stored = upload.writer->Finish();
+  upload.writer.reset();
+  if (!stored.ok()) {
+    return common::Annotate(stored.status(), absl::StrCat("artifact ", upload.artifact.name));
   }
   SVBRDF_ASSIGN_OR_RETURN(Artifact artifact, jobs_->AddArtifact(upload.artifact));
   Notify();
@@ -642,8 +659,8 @@ absl::Status ServiceCore::FailJob(const User& caller, int64_t job_id, int attemp
                                   const std::string& reason, bool retryable) {
   SVBRDF_RETURN_IF_ERROR(CheckWorker(caller));
   SVBRDF_ASSIGN_OR_RETURN(Job job, jobs_->FailJob(job_id, attempt, reason, retryable));
-  common::GetLogger("server")->warn("job {}: attempt {} failed ({}) -> {}", job_id, attempt, reason,
-                                    JobStateName(job.state));
+  common::GetLogger("server")->warn("job {}: attempt {} failed ({}) -> {}", job_id, attempt,
+                                    common::LogSafe(reason), JobStateName(job.state));
   Notify();
   return absl::OkStatus();
 }

@@ -51,14 +51,16 @@ struct JobOptions {
 
 // A photo upload in progress: the gRPC layer feeds chunks, then calls FinishPhotoUpload.
 struct PhotoUpload {
-  Photo photo;                         // as declared; complete when deduplicated
-  bool deduplicated = false;           // the bytes were already stored: send nothing more
+  Photo photo;  // as declared; complete when deduplicated
+  // The owner's own verified bytes with this hash and size are stored already (or this very
+  // photo is complete): send nothing more. Never set on the strength of another user's photo.
+  bool deduplicated = false;
   std::unique_ptr<BlobWriter> writer;  // null when deduplicated
 };
 
 struct ArtifactUpload {
   Artifact artifact;
-  std::unique_ptr<BlobWriter> writer;
+  std::unique_ptr<BlobWriter> writer;  // always open: an artifact's bytes are always sent
 };
 
 struct ServiceStats {
@@ -92,6 +94,9 @@ class ServiceCore {
   absl::StatusOr<User> CreateUser(const User& caller, const std::string& name, Role role);
   absl::StatusOr<std::vector<User>> ListUsers(const User& caller);
   absl::Status RevokeToken(const User& caller, int64_t token_id);
+  // PERMISSION_DENIED for a worker token: a worker may only call the worker side. Every client
+  // call below checks it; the API layer checks it for calls that need no job.
+  absl::Status CheckClient(const User& caller) const;
 
   // ---- Jobs (caller must own the job, or be admin) ----
   absl::StatusOr<Job> CreateJob(const User& caller, const std::string& name,
@@ -150,6 +155,8 @@ class ServiceCore {
  private:
   absl::StatusOr<Job> OwnedJob(const User& caller, int64_t job_id);
   absl::Status CheckWorker(const User& caller) const;
+  // Removes the blob when no photo or artifact refers to it any more; true when removed.
+  bool RemoveIfUnreferenced(const std::string& sha256);
   absl::Status CheckAdmin(const User& caller) const;
   void Notify();
   void MaintenanceLoop(int64_t period_ms);
@@ -159,6 +166,8 @@ class ServiceCore {
   ServiceLimits limits_;
   JobStore::Clock clock_;
 
+  // Held while a blob becomes visible and is registered, and while one is checked and removed.
+  std::mutex blob_mutex_;
   mutable std::mutex mutex_;
   std::condition_variable changed_;
   uint64_t generation_ = 0;  // bumped by every write that may interest a waiter

@@ -114,6 +114,81 @@ TEST_F(ServiceCoreTest, UploadVerifyDedupAndQuotas) {
   EXPECT_NE(second.status().message().find("max_active_jobs_per_user"), std::string::npos);
 }
 
+TEST_F(ServiceCoreTest, AnotherUsersHashClaimsNothing) {
+  const std::string photo(700, 'p');
+  const std::string sha = common::Sha256Hex(photo);
+  const Job alices = core_->CreateJob(alice_, "cup", {}, 0).value();
+  ASSERT_TRUE(Upload(alice_, alices.id, "IMG_0001.jpg", photo).value().complete());
+
+  // Bob copies the header of Alice's photo and sends no bytes.
+  const Job bobs = core_->CreateJob(bob_, "mine", {}, 0).value();
+  auto claim = core_->BeginPhotoUpload(bob_, bobs.id, "IMG_0001.jpg", 700, sha, 0);
+  ASSERT_TRUE(claim.ok()) << claim.status();
+  EXPECT_FALSE(claim->deduplicated);
+  EXPECT_FALSE(claim->photo.complete());
+  EXPECT_EQ(claim->photo.committed_bytes, 0);
+  ASSERT_NE(claim->writer, nullptr);
+  EXPECT_EQ(claim->writer->committed_bytes(), 0);
+  claim->writer.reset();  // the stream closes
+  EXPECT_EQ(core_->CommitJob(bob_, bobs.id).status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(core_->QueryUpload(bob_, bobs.id, "IMG_0001.jpg").value().committed_bytes, 0);
+  // The declared size counts against Bob's quota: a claimed hash is no way around it.
+  EXPECT_EQ(jobs_.GetUserUsage(bob_.id).value().photo_bytes, 700);
+  ASSERT_TRUE(
+      core_->BeginPhotoUpload(bob_, bobs.id, "big1.jpg", 1000, common::Sha256Hex("1"), 0).ok());
+  EXPECT_EQ(core_->BeginPhotoUpload(bob_, bobs.id, "big2.jpg", 1000, common::Sha256Hex("2"), 0)
+                .status()
+                .code(),
+            absl::StatusCode::kResourceExhausted);  // 700 + 1000 + 1000 > 2500
+  // With the real bytes Bob's upload completes like any other.
+  EXPECT_TRUE(Upload(bob_, bobs.id, "IMG_0001.jpg", photo).value().complete());
+}
+
+TEST_F(ServiceCoreTest, AWorkerTokenIsNoUser) {
+  for (const absl::Status& status :
+       {core_->CreateJob(worker_, "x", {}, 0).status(),
+        core_->ListJobs(worker_, JobQuery{}, false).status(), core_->CheckClient(worker_)}) {
+    EXPECT_EQ(status.code(), absl::StatusCode::kPermissionDenied) << status;
+    EXPECT_NE(status.message().find("WorkerService"), std::string::npos) << status;
+  }
+  const Job job = core_->CreateJob(alice_, "cup", {}, 0).value();
+  EXPECT_EQ(core_->GetJob(worker_, job.id).status().code(), absl::StatusCode::kPermissionDenied);
+  EXPECT_TRUE(core_->CheckClient(alice_).ok());
+  EXPECT_TRUE(core_->CheckClient(admin_).ok());
+}
+
+TEST_F(ServiceCoreTest, AnArtifactNeedsItsBytesNotJustAHash) {
+  const Job bobs = core_->CreateJob(bob_, "secret", {}, 0).value();
+  const std::string secret(500, 's');
+  ASSERT_TRUE(Upload(bob_, bobs.id, "s.jpg", secret).ok());
+  const Job job = core_->CreateJob(alice_, "cup", {}, 0).value();
+  ASSERT_TRUE(Upload(alice_, job.id, "a.jpg", "photo-bytes").ok());
+  ASSERT_TRUE(core_->CommitJob(alice_, job.id).ok());
+  const Job leased = core_->AcquireLease(worker_, "w", 0).value().value();
+  // A worker names Bob's photo as Alice's result and sends nothing.
+  Artifact claim{leased.id, leased.attempt,           "renders/x.png", "image/png",
+                 500,       common::Sha256Hex(secret)};
+  auto upload = core_->BeginArtifactUpload(worker_, claim).value();
+  ASSERT_NE(upload.writer, nullptr);
+  EXPECT_FALSE(core_->FinishArtifactUpload(upload).ok());
+  EXPECT_EQ(core_->GetArtifact(alice_, job.id, "renders/x.png").status().code(),
+            absl::StatusCode::kNotFound);
+}
+
+TEST_F(ServiceCoreTest, DeleteKeepsBlobsThatAnotherPhotoStillUses) {
+  const std::string photo(300, 'k');
+  const Job first = core_->CreateJob(alice_, "a", {}, 0).value();
+  ASSERT_TRUE(Upload(alice_, first.id, "a.jpg", photo).ok());
+  const Job second = core_->CreateJob(alice_, "b", {}, 0).value();
+  // Declared, not yet uploaded: the blob is still wanted.
+  auto pending = core_->BeginPhotoUpload(bob_, core_->CreateJob(bob_, "c", {}, 0).value().id,
+                                         "b.jpg", 300, common::Sha256Hex(photo), 0);
+  ASSERT_TRUE(pending.ok());
+  ASSERT_TRUE(core_->DeleteJob(alice_, first.id).ok());
+  EXPECT_TRUE(blobs_.Stat(common::Sha256Hex(photo)).ok());
+  (void)second;
+}
+
 TEST_F(ServiceCoreTest, ChunkLimits) {
   const Job job = core_->CreateJob(alice_, "cup", {}, 0).value();
   auto upload =
