@@ -2,6 +2,7 @@
 add_subdirectory(status)
 add_subdirectory(stats)
 add_subdirectory(logging)
+add_subdirectory(names)
 add_subdirectory(progress)
 add_subdirectory(subprocess)
 add_subdirectory(hash)

@@ -15,6 +15,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "common/status/status_macros.h"
 
 namespace svbrdf::common {
 
@@ -36,11 +37,25 @@ absl::StatusOr<SubprocessResult> RunSubprocess(const SubprocessOptions& options)
   std::vector<char*> argv;
   for (const std::string& a : options.argv) argv.push_back(const_cast<char*>(a.c_str()));
   argv.push_back(nullptr);
+  // The child's environment, built before fork (setenv is not safe in a forked child).
+  std::vector<std::string> env_storage;
+  for (char** e = environ; *e != nullptr; ++e) {
+    const std::string entry = *e;
+    const std::string name = entry.substr(0, entry.find('='));
+    bool overridden = false;
+    for (const std::string& set : options.env) overridden |= set.substr(0, set.find('=')) == name;
+    if (!overridden) env_storage.push_back(entry);
+  }
+  env_storage.insert(env_storage.end(), options.env.begin(), options.env.end());
+  std::vector<char*> envp;
+  for (const std::string& e : env_storage) envp.push_back(const_cast<char*>(e.c_str()));
+  envp.push_back(nullptr);
   const auto start = std::chrono::steady_clock::now();
   const pid_t parent = getpid();
   const pid_t pid = fork();
   if (pid < 0) {
-    return absl::ResourceExhaustedError(absl::StrCat("fork failed: ", std::strerror(errno)));
+    return MarkRetryable(
+        absl::ResourceExhaustedError(absl::StrCat("fork failed: ", std::strerror(errno))));
   }
   if (pid == 0) {
     setpgid(0, 0);  // own process group, so that cancel reaches the program's children too
@@ -55,7 +70,7 @@ absl::StatusOr<SubprocessResult> RunSubprocess(const SubprocessOptions& options)
       (void)!write(exec_fds[1], &err, sizeof(err));
       _exit(127);
     }
-    execvp(argv[0], argv.data());
+    execvpe(argv[0], argv.data(), envp.data());
     const int err = errno;
     (void)!write(exec_fds[1], &err, sizeof(err));
     _exit(127);

@@ -5,6 +5,7 @@
 // are not covered).
 #pragma once
 
+#include <csignal>
 #include <functional>
 #include <string>
 #include <vector>
@@ -17,9 +18,12 @@ namespace svbrdf::common {
 struct SubprocessOptions {
   std::vector<std::string> argv;  // argv[0] is looked up on PATH
   std::string working_dir;        // empty: inherit
-  double timeout_s = 0;           // wall-clock limit in seconds; 0 = none
-  double kill_grace_s = 2;        // SIGTERM -> SIGKILL delay, seconds
-  std::string log_path;           // if set, stdout+stderr are appended to this file
+  // "NAME=value" entries set in the child's environment on top of this process's (same NAME:
+  // this one wins).
+  std::vector<std::string> env;
+  double timeout_s = 0;     // wall-clock limit in seconds; 0 = none
+  double kill_grace_s = 2;  // SIGTERM -> SIGKILL delay, seconds
+  std::string log_path;     // if set, stdout+stderr are appended to this file
   std::function<void(const std::string& line)> on_line;  // each output line (stdout+stderr)
   const CancelToken* cancel = nullptr;                   // polled every 50 ms
   int tail_lines = 30;  // how many last lines to keep in the result
@@ -33,8 +37,15 @@ struct SubprocessResult {
   double seconds = 0;
   std::vector<std::string> tail;  // last output lines, for error messages
   bool Succeeded() const { return exit_code == 0 && !timed_out && !cancelled && term_signal == 0; }
+  // Ended by SIGKILL from outside (the kernel's out-of-memory killer, an operator), not by our
+  // timeout or cancel: a machine fault that another attempt may not meet.
+  bool KilledFromOutside() const { return term_signal == SIGKILL && !timed_out && !cancelled; }
   std::string TailText() const;  // the tail joined by newlines
 };
+
+// For programs that log with glog (COLMAP): to stderr, which RunSubprocess captures, instead of
+// a file per run in $TMPDIR that nobody removes.
+inline const std::vector<std::string> kGlogToStderrEnv = {"GLOG_logtostderr=1"};
 
 // Fails only when the program cannot be started (not found, fork failure); a non-zero exit,
 // a timeout or a cancel are reported in the result.

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include <cstdlib>
 #include <fstream>
 #include <thread>
 
@@ -35,6 +36,18 @@ TEST(SubprocessTest, StreamsLinesAndExitCode) {
   ASSERT_EQ(lines.size(), 2u);
   EXPECT_EQ(lines[0], "one");
   EXPECT_EQ(r->TailText(), "one\ntwo");
+}
+
+TEST(SubprocessTest, EnvEntriesReachTheChildAndWinOverInheritedOnes) {
+  ::setenv("SVBRDF_SUBPROCESS_TEST", "inherited", 1);
+  ::setenv("SVBRDF_SUBPROCESS_KEPT", "kept", 1);
+  SubprocessOptions o;
+  o.argv = {"sh", "-c", "echo $SVBRDF_SUBPROCESS_TEST $SVBRDF_SUBPROCESS_KEPT $GLOG_logtostderr"};
+  o.env = {"SVBRDF_SUBPROCESS_TEST=given"};
+  o.env.insert(o.env.end(), kGlogToStderrEnv.begin(), kGlogToStderrEnv.end());
+  auto r = RunSubprocess(o);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_EQ(r->TailText(), "given kept 1");
 }
 
 TEST(SubprocessTest, MissingProgramIsNotFound) {

@@ -12,6 +12,7 @@
 #include "absl/strings/str_cat.h"
 #include "common/hash/sha256.h"
 #include "common/logging/logging.h"
+#include "common/names/names.h"
 #include "common/status/status_macros.h"
 
 namespace svbrdf::server {
@@ -131,44 +132,6 @@ JobOptions JobOptions::FromJson(const std::string& json) {
     options.overrides_json = j["overrides"].dump();
   }
   return options;
-}
-
-absl::Status CheckPhotoName(const std::string& name) {
-  if (name.empty() || name.size() > 255) {
-    return absl::InvalidArgumentError("photo name must be 1-255 characters");
-  }
-  if (name == "." || name == "..")
-    return absl::InvalidArgumentError("photo name may not be . or ..");
-  for (unsigned char c : name) {
-    if (c == '/' || c == '\\' || c < 0x20 || c == 0x7f) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("photo name '", name, "' may not contain '/', '\\' or control characters"));
-    }
-  }
-  return absl::OkStatus();
-}
-
-absl::Status CheckArtifactName(const std::string& name) {
-  if (name.empty() || name.size() > 255) {
-    return absl::InvalidArgumentError("artifact name must be 1-255 characters");
-  }
-  size_t start = 0;
-  while (start <= name.size()) {
-    const size_t end = std::min(name.find('/', start), name.size());
-    const std::string part = name.substr(start, end - start);
-    if (part.empty() || part == "." || part == "..") {
-      return absl::InvalidArgumentError(
-          absl::StrCat("artifact name '", name, "' must be a relative path without . or .."));
-    }
-    for (unsigned char c : part) {
-      if (c == '\\' || c < 0x20) {
-        return absl::InvalidArgumentError(
-            absl::StrCat("artifact name '", name, "' has a forbidden character"));
-      }
-    }
-    start = end + 1;
-  }
-  return absl::OkStatus();
 }
 
 ServiceCore::ServiceCore(JobStore* jobs, BlobStore* blobs, ServiceLimits limits,
@@ -435,7 +398,7 @@ absl::StatusOr<PhotoUpload> ServiceCore::BeginPhotoUpload(const User& caller, in
                                                           int64_t size_bytes,
                                                           const std::string& sha256,
                                                           int64_t write_offset) {
-  SVBRDF_RETURN_IF_ERROR(CheckPhotoName(name));
+  SVBRDF_RETURN_IF_ERROR(common::CheckPhotoName(name));
   SVBRDF_RETURN_IF_ERROR(CheckSha256(sha256));
   if (size_bytes < 1) {
     return absl::InvalidArgumentError(
@@ -620,7 +583,7 @@ absl::StatusOr<Job> ServiceCore::Heartbeat(const User& caller, int64_t job_id, i
 absl::StatusOr<ArtifactUpload> ServiceCore::BeginArtifactUpload(const User& caller,
                                                                 const Artifact& artifact) {
   SVBRDF_RETURN_IF_ERROR(CheckWorker(caller));
-  SVBRDF_RETURN_IF_ERROR(CheckArtifactName(artifact.name));
+  SVBRDF_RETURN_IF_ERROR(common::CheckArtifactName(artifact.name));
   SVBRDF_RETURN_IF_ERROR(CheckSha256(artifact.sha256));
   if (artifact.size_bytes < 0) return absl::InvalidArgumentError("artifact size must be >= 0");
   SVBRDF_ASSIGN_OR_RETURN(Job job, jobs_->GetJob(artifact.job_id));

@@ -176,9 +176,4 @@ class ServiceCore {
   std::thread maintenance_;
 };
 
-// Photo names: 1-255 characters, no '/', '\\' or control characters, not "." or "..".
-absl::Status CheckPhotoName(const std::string& name);
-// Artifact names: relative '/'-separated paths without empty, "." or ".." parts, <= 255 chars.
-absl::Status CheckArtifactName(const std::string& name);
-
 }  // namespace svbrdf::server

@@ -8,6 +8,7 @@
 #           tests/pipeline), result/ within svbrdf_small_full's (tests/svbrdf/CMakeLists.txt:
 #           held-out >= 28 dB, albedo_rmse_scaled <= 0.06, B = 2), model.glb downloaded. Measured:
 #           cam 0.0021, geo 0.0042 (init) / 0.0029 (result), held-out 30.7 dB, albedo 0.046.
+#           One photo has a 200-byte name (the API's longest); no COLMAP log is left in TMPDIR.
 #   kill9   kill -9 of the worker while COLMAP runs: its COLMAP dies with it, the lease (4 s)
 #           expires, the restarted worker runs the job as attempt 2 and it SUCCEEDS.
 #   cancel  `svbrdf cancel` while COLMAP runs: within 5 s no colmap process of the job is left,
@@ -74,6 +75,13 @@ cli() { "$cli_bin" --server "$addr" --token-file "$work/data/admin.token" "$@"; 
 t0=$(now)
 "$synth" --preset small --out "$work/capture" --log-level warn > /dev/null 2>&1 \
   || fail "svbrdf-synth failed"
+# One photo gets the longest name the API accepts (200 bytes): it must work end to end (fetched as
+# NAME.part, registered by COLMAP, rendered as heldout_STEM.png). The truth follows the rename.
+long_name="IMG_0007_$(printf 'a%.0s' $(seq 187)).jpg"
+[ "${#long_name}" = 200 ] || fail "the long name is ${#long_name} bytes, not 200"
+mv "$work/capture/photos/IMG_0007.jpg" "$work/capture/photos/$long_name"
+sed -i "s/ IMG_0007\.jpg\$/ $long_name/" "$work/capture/truth/sparse/images.txt"
+grep -q " $long_name\$" "$work/capture/truth/sparse/images.txt" || fail "truth rename failed"
 photos=("$work"/capture/photos/*)
 echo "capture: ${#photos[@]} photos in $(since "$t0") s"
 
@@ -121,6 +129,9 @@ submit)
   python3 -c "import sys; sys.exit(0 if $heldout >= 28 else 1)" || fail "heldout_psnr_db $heldout < 28"
   python3 -c "import sys; sys.exit(0 if $albedo <= 0.06 else 1)" || fail "albedo_rmse_scaled $albedo > 0.06"
   [ "$bases" = 2 ] || fail "expected 2 bases, got $bases"
+  # COLMAP logs to our captured output, not to a file per run in TMPDIR.
+  leftovers=$(find "$work/tmp" -maxdepth 1 -name 'colmap*' | wc -l)
+  [ "$leftovers" = 0 ] || fail "$leftovers COLMAP log files left in TMPDIR"
   ;;
 kill9)
   start_server --lease-seconds 4

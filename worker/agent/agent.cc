@@ -22,6 +22,8 @@
 #include "absl/strings/str_cat.h"
 #include "common/hash/sha256.h"
 #include "common/logging/logging.h"
+#include "common/names/names.h"
+#include "common/status/status_macros.h"
 #include "svbrdf/v1/worker.grpc.pb.h"
 #include "worker/agent/lease_options.h"
 
@@ -220,6 +222,9 @@ absl::Status AgentOptions::Check() const {
     return absl::InvalidArgumentError("--worker-id must be 1-128 characters");
   }
   if (scratch_dir.empty()) return absl::InvalidArgumentError("--scratch-dir is required");
+  if (min_free_scratch_bytes < 0) {
+    return absl::InvalidArgumentError("min_free_scratch_bytes must be >= 0");
+  }
   if (lease_wait_ms < 0 || lease_wait_ms > 60'000) {
     return absl::InvalidArgumentError("lease_wait_ms must be in 0..60000");
   }
@@ -450,7 +455,7 @@ struct Agent::Impl {
       absl::Status fetched = FetchPhoto(job, photo, photos_dir);
       if (job.stop() != StopReason::kNone) return Stopped(job, "fetching the photos");
       if (!fetched.ok()) {
-        return Fail(job, std::string(fetched.message()), IsRetryable(fetched.code()));
+        return Fail(job, std::string(fetched.message()), IsTransientTransferFault(fetched.code()));
       }
     }
     log->info("job {}: fetched {} photos", job.id(), n);
@@ -462,12 +467,14 @@ struct Agent::Impl {
     inputs.out_dir = out_dir.string();
     inputs.stop_after = config->stop_after;
     common::Progress progress([&job](const common::ProgressEvent& e) { job.SetProgress(e); });
-    PipelineLogSink().SetTarget([&job](std::string line) { job.AddLog(std::move(line)); });
+    PipelineLogSink().SetTarget([&](std::string line) {
+      job.AddLog(WithoutWorkerPaths(std::move(line), {dir.string(), options.scratch_dir}));
+    });
     const absl::Status status =
         options.run_pipeline(config->options, inputs, progress, job.cancel());
     PipelineLogSink().SetTarget(nullptr);
     for (std::string& warning : ReportWarnings(out_dir / "report.json")) {
-      job.AddLog("warning: " + warning);
+      job.AddLog("warning: " + WithoutWorkerPaths(warning, {dir.string(), options.scratch_dir}));
     }
     if (job.stop() != StopReason::kNone) return Stopped(job, "the pipeline");
     if (!status.ok()) {
@@ -481,7 +488,11 @@ struct Agent::Impl {
                     std::string(uploaded.message()));
         }
       }
-      return Fail(job, std::string(status.message()), IsRetryable(status.code()));
+      // Retried only when the pipeline says the fault was the machine's, or the scratch disk
+      // ran full (another worker may have room).
+      const bool retryable = common::IsRetryable(status) ||
+                             DiskNearlyFull(dir.string(), options.min_free_scratch_bytes);
+      return Fail(job, std::string(status.message()), retryable);
     }
 
     // ---- Result ----
@@ -499,7 +510,8 @@ struct Agent::Impl {
       absl::Status uploaded = UploadArtifact(job, file);
       if (job.stop() != StopReason::kNone) return Stopped(job, "uploading the result");
       if (!uploaded.ok()) {
-        return Fail(job, std::string(uploaded.message()), IsRetryable(uploaded.code()));
+        return Fail(job, std::string(uploaded.message()),
+                    IsTransientTransferFault(uploaded.code()));
       }
       total_bytes += file.size_bytes;
     }
@@ -545,9 +557,11 @@ struct Agent::Impl {
     return failed == Outcome::kFailed ? Outcome::kReturned : failed;
   }
 
-  Outcome Fail(Job& job, const std::string& reason, bool retryable) {
+  // `reason` goes to the job's owner: the worker's paths are taken out of it.
+  Outcome Fail(Job& job, const std::string& worker_reason, bool retryable) {
     log->warn("job {}: failing attempt {} ({}): {}", job.id(), job.attempt(),
-              retryable ? "retryable" : "not retryable", reason);
+              retryable ? "retryable" : "not retryable", worker_reason);
+    const std::string reason = WithoutWorkerPaths(worker_reason, {options.scratch_dir});
     absl::Status failed = Finish(job, [&](grpc::ClientContext* context) {
       v1::FailJobRequest request;
       request.set_job_id(job.id());
@@ -587,7 +601,7 @@ struct Agent::Impl {
   // Fetches one photo into photos_dir (resuming a broken stream from its offset); verifies size
   // and sha256, fetching once more from the start on a mismatch.
   absl::Status FetchPhoto(Job& job, const v1::Photo& photo, const fs::path& photos_dir) {
-    if (absl::Status name = CheckPhotoName(photo.name()); !name.ok()) return name;
+    if (absl::Status name = common::CheckPhotoName(photo.name()); !name.ok()) return name;
     absl::Status status;
     for (int round = 0; round < 2; ++round) {
       status = FetchPhotoOnce(job, photo, photos_dir);

@@ -64,7 +64,10 @@ struct AgentOptions {
   // How long CompleteJob / FailJob / uploads are retried while the server is unreachable, s.
   double finish_retry_s = 120;
   bool keep_scratch = false;  // keep SCRATCH/<job>-<attempt> after the job (debugging)
-  int max_jobs = 0;           // return after this many leases (0 = never; tests)
+  // A pipeline that fails with less than this free on the scratch disk is handed back for another
+  // attempt (another worker may have room), whatever its error. Bytes, >= 0; default 256 MiB.
+  int64_t min_free_scratch_bytes = int64_t{256} << 20;
+  int max_jobs = 0;  // return after this many leases (0 = never; tests)
   // Top-level folders of OUT that are work, not results: not uploaded.
   std::vector<std::string> skip_dirs = {"sfm", "mvs"};
   PipelineRunner run_pipeline;  // empty = RunPipeline

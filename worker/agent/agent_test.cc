@@ -15,8 +15,10 @@
 #include <mutex>
 #include <thread>
 
+#include "absl/strings/str_cat.h"
 #include "common/hash/sha256.h"
 #include "common/logging/logging.h"
+#include "common/status/status_macros.h"
 #include "svbrdf/v1/worker.grpc.pb.h"
 
 namespace svbrdf::worker {
@@ -352,12 +354,34 @@ TEST_F(AgentTest, MachineFaultIsRetryable) {
   service_->QueueJob("9", 1, photos_);
   Agent agent(Options([](const PipelineOptions&, const PipelineInputs&, const common::Progress&,
                          const common::CancelToken&) {
-    return absl::ResourceExhaustedError("mvs: writing depth maps: No space left on device");
+    return common::MarkRetryable(
+        absl::ResourceExhaustedError("mvs: writing depth maps: No space left on device"));
   }));
   ASSERT_TRUE(RunAgent(agent).ok());
   std::lock_guard lock(service_->mutex_);
   ASSERT_EQ(service_->failed_.size(), 1u);
   EXPECT_TRUE(service_->failed_[0].retryable());
+}
+
+TEST_F(AgentTest, AnUnmarkedPipelineFailureRunsOnceAndShowsNoWorkerPaths) {
+  service_->QueueJob("12", 1, photos_);
+  std::string out_dir;
+  Agent agent(Options([&](const PipelineOptions&, const PipelineInputs& inputs,
+                          const common::Progress&, const common::CancelToken&) {
+    out_dir = inputs.out_dir;
+    // An INTERNAL from a solver that cannot run is no machine fault: another attempt would
+    // fail the same way.
+    return absl::InternalError(absl::StrCat("svbrdf: SimplexQp: singular face system; see ",
+                                            inputs.out_dir, "/svbrdf/fit.log"));
+  }));
+  ASSERT_TRUE(RunAgent(agent).ok());
+  std::lock_guard lock(service_->mutex_);
+  ASSERT_EQ(service_->failed_.size(), 1u);
+  EXPECT_FALSE(service_->failed_[0].retryable());
+  const std::string& reason = service_->failed_[0].reason();
+  EXPECT_EQ(reason.find((dir_ / "scratch").string()), std::string::npos) << reason;
+  EXPECT_NE(reason.find("out/svbrdf/fit.log"), std::string::npos) << reason;
+  EXPECT_FALSE(out_dir.empty());
 }
 
 TEST_F(AgentTest, BadOverridesFailTheJobWithoutRunningThePipeline) {

@@ -1,5 +1,7 @@
 #include "worker/agent/lease_options.h"
 
+#include <sys/statvfs.h>
+
 #include <algorithm>
 #include <cctype>
 #include <filesystem>
@@ -8,6 +10,8 @@
 #include <variant>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_replace.h"
+#include "common/names/names.h"
 #include "common/status/status_macros.h"
 
 namespace svbrdf::worker {
@@ -66,18 +70,6 @@ absl::Status TakePipelineSection(json& overrides, JobConfig* config) {
   return absl::OkStatus();
 }
 
-bool ValidArtifactName(const std::string& name) {
-  if (name.empty() || name.size() > 255) return false;
-  size_t start = 0;
-  while (start <= name.size()) {
-    const size_t end = std::min(name.find('/', start), name.size());
-    const std::string part = name.substr(start, end - start);
-    if (part.empty() || part == "." || part == "..") return false;
-    start = end + 1;
-  }
-  return name.find('\\') == std::string::npos;
-}
-
 }  // namespace
 
 absl::StatusOr<JobConfig> ApplyJobSpec(const JobSpec& spec, const PipelineOptions& base) {
@@ -131,7 +123,7 @@ absl::StatusOr<JobConfig> ApplyJobSpec(const JobSpec& spec, const PipelineOption
   return config;
 }
 
-bool IsRetryable(absl::StatusCode code) {
+bool IsTransientTransferFault(absl::StatusCode code) {
   switch (code) {
     case absl::StatusCode::kInternal:
     case absl::StatusCode::kResourceExhausted:
@@ -147,14 +139,24 @@ bool IsRetryable(absl::StatusCode code) {
   }
 }
 
-absl::Status CheckPhotoName(const std::string& name) {
-  if (name.empty() || name.size() > 255 || name == "." || name == ".." ||
-      name.find('/') != std::string::npos || name.find('\\') != std::string::npos ||
-      name.find('\0') != std::string::npos) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("photo name \"", name, "\" is not a plain file name; rename the photo"));
+bool DiskNearlyFull(const std::string& path, int64_t min_free_bytes) {
+  struct statvfs fs_stats {};
+  if (::statvfs(path.c_str(), &fs_stats) != 0) return false;
+  const auto free_bytes =
+      static_cast<int64_t>(fs_stats.f_bavail) * static_cast<int64_t>(fs_stats.f_frsize);
+  return free_bytes < min_free_bytes;
+}
+
+std::string WithoutWorkerPaths(std::string text, std::vector<std::string> dirs) {
+  std::sort(dirs.begin(), dirs.end(),
+            [](const std::string& a, const std::string& b) { return a.size() > b.size(); });
+  for (std::string dir : dirs) {
+    while (dir.size() > 1 && dir.back() == '/') dir.pop_back();
+    if (dir.size() <= 1) continue;  // "" or "/": not a worker path
+    text = absl::StrReplaceAll(text, {{dir + "/", ""}});
+    text = absl::StrReplaceAll(text, {{dir, "."}});
   }
-  return absl::OkStatus();
+  return text;
 }
 
 absl::StatusOr<std::vector<ResultFile>> ListResultFiles(const std::string& out_dir,
@@ -182,7 +184,7 @@ absl::StatusOr<std::vector<ResultFile>> ListResultFiles(const std::string& out_d
     if (it->is_symlink(error) || !it->is_regular_file(error)) continue;
     ResultFile file;
     file.name = relative.generic_string();
-    if (!ValidArtifactName(file.name)) continue;
+    if (!common::CheckArtifactName(file.name).ok()) continue;
     file.path = it->path().string();
     file.media_type = MediaTypeFor(file.name);
     file.size_bytes = static_cast<int64_t>(it->file_size(error));

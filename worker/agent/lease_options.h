@@ -50,16 +50,23 @@ struct JobConfig {
 // bad input, the job fails without a retry.
 absl::StatusOr<JobConfig> ApplyJobSpec(const JobSpec& spec, const PipelineOptions& base);
 
-// Whether a pipeline failure with this code may succeed on another attempt (another machine, or
-// later): machine faults (INTERNAL, RESOURCE_EXHAUSTED = disk or memory, UNAVAILABLE, UNKNOWN,
-// DATA_LOSS, DEADLINE_EXCEEDED, ABORTED, PERMISSION_DENIED on the scratch dir) are; faults of
-// the input or of the request (INVALID_ARGUMENT, FAILED_PRECONDITION, NOT_FOUND, OUT_OF_RANGE,
+// Whether a failed transfer of the worker's own (fetching a photo, uploading an artifact: gRPC
+// calls that already retried their transient faults) may succeed on another attempt: faults of
+// the server, the network or the scratch disk (INTERNAL, RESOURCE_EXHAUSTED, UNAVAILABLE,
+// UNKNOWN, DATA_LOSS, DEADLINE_EXCEEDED, ABORTED, PERMISSION_DENIED on the scratch dir) are;
+// faults of the request (INVALID_ARGUMENT, FAILED_PRECONDITION, NOT_FOUND, OUT_OF_RANGE,
 // UNIMPLEMENTED, ALREADY_EXISTS) are not. OK and CANCELLED are not failures: false.
-bool IsRetryable(absl::StatusCode code);
+// A failure of the pipeline itself is retryable only when it says so (common::IsRetryable).
+bool IsTransientTransferFault(absl::StatusCode code);
 
-// A photo name as the server sends it must be a plain file name (1-255 characters, no "/" or
-// "\", not "." or ".."): it becomes a path in the scratch dir. InvalidArgument otherwise.
-absl::Status CheckPhotoName(const std::string& name);
+// True when the file system holding `path` has less than `min_free_bytes` free: a pipeline that
+// failed there may pass on a machine with room. False when it cannot be told.
+bool DiskNearlyFull(const std::string& path, int64_t min_free_bytes);
+
+// `text` with the worker's own paths taken out: "DIR/photos/a.jpg" becomes "photos/a.jpg" and
+// "DIR" alone ".", for each DIR in `dirs` (longest first), so that a job's failure reason and log
+// show the owner names inside the job, not the worker's file system.
+std::string WithoutWorkerPaths(std::string text, std::vector<std::string> dirs);
 
 // One file of a result directory to upload.
 struct ResultFile {
@@ -73,8 +80,8 @@ struct ResultFile {
 // top-level folders named in `skip_dirs` (the pipeline's working folders, e.g. "sfm", "mvs":
 // COLMAP's database, image copies and depth maps are not results). Sorted by name, with
 // "report.json" last so that a client that sees the report knows the rest is there. Symlinks and
-// files with names the API refuses (see server CheckArtifactName: empty, ".", ".." parts,
-// over 255 characters) are skipped. NotFound when out_dir does not exist.
+// files with names the API refuses (common::CheckArtifactName) are skipped. NotFound when out_dir
+// does not exist.
 absl::StatusOr<std::vector<ResultFile>> ListResultFiles(const std::string& out_dir,
                                                         const std::vector<std::string>& skip_dirs);
 

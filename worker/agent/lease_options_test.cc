@@ -91,24 +91,33 @@ TEST(ApplyJobSpecTest, SvbrdfSettingsReachTheSvbrdfStageOrGiveANote) {
   }
 }
 
-TEST(IsRetryableTest, MachineFaultsAreRetriedBadInputIsNot) {
-  EXPECT_TRUE(IsRetryable(absl::StatusCode::kInternal));
-  EXPECT_TRUE(IsRetryable(absl::StatusCode::kResourceExhausted));
-  EXPECT_TRUE(IsRetryable(absl::StatusCode::kUnavailable));
-  EXPECT_TRUE(IsRetryable(absl::StatusCode::kDeadlineExceeded));
-  EXPECT_FALSE(IsRetryable(absl::StatusCode::kInvalidArgument));
-  EXPECT_FALSE(IsRetryable(absl::StatusCode::kFailedPrecondition));
-  EXPECT_FALSE(IsRetryable(absl::StatusCode::kNotFound));
-  EXPECT_FALSE(IsRetryable(absl::StatusCode::kUnimplemented));
-  EXPECT_FALSE(IsRetryable(absl::StatusCode::kOk));
-  EXPECT_FALSE(IsRetryable(absl::StatusCode::kCancelled));
+TEST(IsTransientTransferFaultTest, ServerAndNetworkFaultsAreRetriedBadRequestsAreNot) {
+  EXPECT_TRUE(IsTransientTransferFault(absl::StatusCode::kInternal));
+  EXPECT_TRUE(IsTransientTransferFault(absl::StatusCode::kResourceExhausted));
+  EXPECT_TRUE(IsTransientTransferFault(absl::StatusCode::kUnavailable));
+  EXPECT_TRUE(IsTransientTransferFault(absl::StatusCode::kDeadlineExceeded));
+  EXPECT_FALSE(IsTransientTransferFault(absl::StatusCode::kInvalidArgument));
+  EXPECT_FALSE(IsTransientTransferFault(absl::StatusCode::kFailedPrecondition));
+  EXPECT_FALSE(IsTransientTransferFault(absl::StatusCode::kNotFound));
+  EXPECT_FALSE(IsTransientTransferFault(absl::StatusCode::kUnimplemented));
+  EXPECT_FALSE(IsTransientTransferFault(absl::StatusCode::kOk));
+  EXPECT_FALSE(IsTransientTransferFault(absl::StatusCode::kCancelled));
 }
 
-TEST(CheckPhotoNameTest, OnlyPlainFileNames) {
-  EXPECT_TRUE(CheckPhotoName("IMG_0001.jpg").ok());
-  for (const std::string bad : {"", ".", "..", "../x.jpg", "a/b.jpg", "a\\b.jpg"}) {
-    EXPECT_EQ(CheckPhotoName(bad).code(), absl::StatusCode::kInvalidArgument) << bad;
-  }
+TEST(DiskNearlyFullTest, ComparesTheFreeSpace) {
+  EXPECT_FALSE(DiskNearlyFull(testing::TempDir(), 1));
+  EXPECT_TRUE(DiskNearlyFull(testing::TempDir(), int64_t{1} << 62));
+  EXPECT_FALSE(DiskNearlyFull("/no/such/dir", int64_t{1} << 62));  // cannot tell
+}
+
+TEST(WithoutWorkerPathsTest, LeavesTheNamesInsideTheJob) {
+  const std::string reason =
+      "ingest: cannot read /tmp/svbrdf-worker.w1/12-1/photos/a.jpg; see /tmp/svbrdf-worker.w1/"
+      "12-1/out/sfm/mapper.log (in /tmp/svbrdf-worker.w1/12-1)";
+  EXPECT_EQ(WithoutWorkerPaths(reason, {"/tmp/svbrdf-worker.w1", "/tmp/svbrdf-worker.w1/12-1/"}),
+            "ingest: cannot read photos/a.jpg; see out/sfm/mapper.log (in .)");
+  EXPECT_EQ(WithoutWorkerPaths("/tmp/svbrdf-worker.w1/other", {"/tmp/svbrdf-worker.w1"}), "other");
+  EXPECT_EQ(WithoutWorkerPaths("no paths", {"", "/"}), "no paths");
 }
 
 TEST(ListResultFilesTest, SkipsWorkFoldersAndPutsTheReportLast) {

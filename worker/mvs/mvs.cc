@@ -47,6 +47,7 @@ Eigen::Vector3d AimPoint(const std::vector<const common::Image*>& images) {
 absl::StatusOr<bool> ColmapHasCuda(const MvsOptions& options, const common::CancelToken* cancel) {
   common::SubprocessOptions sub;
   sub.argv = {options.colmap, "-h"};
+  sub.env = common::kGlogToStderrEnv;
   sub.timeout_s = 60;
   sub.cancel = cancel;
   SVBRDF_ASSIGN_OR_RETURN(common::SubprocessResult result, common::RunSubprocess(sub));
@@ -297,20 +298,26 @@ absl::StatusOr<common::Mesh> MeshPointCloud(
               "--PoissonMeshing.point_weight", absl::StrFormat("%g", options.poisson_point_weight),
               // Unset, colmap takes every core and its spinning OpenMP threads starve on a
               // shared box: a CI run with another test busy timed out at 600 s.
-              "--PoissonMeshing.num_threads", std::to_string(options.poisson_num_threads)};
+              "--PoissonMeshing.num_threads", std::to_string(options.poisson_num_threads),
+              // COLMAP's own option resets glog's: without it a log file is left in $TMPDIR.
+              "--log_to_stderr", "1"};
   sub.timeout_s = options.poisson_timeout_s;
+  sub.env = common::kGlogToStderrEnv;
   sub.cancel = cancel;
   sub.log_path = (std::filesystem::path(workspace_dir) / "poisson.log").string();
   SVBRDF_ASSIGN_OR_RETURN(common::SubprocessResult run, common::RunSubprocess(sub));
   if (run.cancelled) return absl::CancelledError("mvs: Poisson meshing cancelled");
   if (run.timed_out) {
-    return absl::DeadlineExceededError(
+    // A busy machine is one cause: another attempt may finish in time.
+    return common::MarkRetryable(absl::DeadlineExceededError(
         absl::StrCat("colmap poisson_mesher took longer than ", options.poisson_timeout_s,
-                     " s; lower poisson_depth or raise poisson_timeout_s"));
+                     " s; lower poisson_depth or raise poisson_timeout_s")));
   }
   if (!run.Succeeded()) {
-    return absl::InternalError(absl::StrCat("colmap poisson_mesher failed (exit ", run.exit_code,
-                                            ", signal ", run.term_signal, "): ", run.TailText()));
+    absl::Status failed =
+        absl::InternalError(absl::StrCat("colmap poisson_mesher failed (exit ", run.exit_code,
+                                         ", signal ", run.term_signal, "): ", run.TailText()));
+    return run.KilledFromOutside() ? common::MarkRetryable(failed) : failed;
   }
   // colmap's Poisson now and then writes a NaN vertex (a CI run met one in 62k): drop it.
   int non_finite = 0;
@@ -392,12 +399,15 @@ absl::Status RunColmapDense(const MvsOptions& options, const MvsInput& input,
     progress.Report(kStage, 0.1 + 0.25 * i, absl::StrCat("colmap ", steps[i][1]));
     common::SubprocessOptions sub;
     sub.argv = steps[i];
+    sub.env = common::kGlogToStderrEnv;
     sub.cancel = &cancel;
     sub.log_path = (ws / "colmap_dense.log").string();
     SVBRDF_ASSIGN_OR_RETURN(common::SubprocessResult run, common::RunSubprocess(sub));
     if (run.cancelled) return absl::CancelledError("mvs cancelled");
     if (!run.Succeeded()) {
-      return absl::InternalError(absl::StrCat("colmap ", steps[i][1], " failed: ", run.TailText()));
+      absl::Status failed =
+          absl::InternalError(absl::StrCat("colmap ", steps[i][1], " failed: ", run.TailText()));
+      return run.KilledFromOutside() ? common::MarkRetryable(failed) : failed;
     }
   }
   return absl::OkStatus();

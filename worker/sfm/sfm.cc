@@ -39,6 +39,9 @@ absl::StatusOr<double> RunColmap(const SfmOptions& options, const Step& step,
   common::SubprocessOptions sub;
   sub.argv = {options.colmap_binary, step.name};
   sub.argv.insert(sub.argv.end(), step.args.begin(), step.args.end());
+  // COLMAP's own option resets glog's: without it every mapper run leaves a log file in $TMPDIR.
+  sub.argv.insert(sub.argv.end(), {"--log_to_stderr", "1"});
+  sub.env = common::kGlogToStderrEnv;
   sub.timeout_s = step.timeout_s;
   sub.log_path = (fs::path(workspace_dir) / (step.name + ".log")).string();
   sub.on_line = step.on_line;
@@ -56,20 +59,23 @@ absl::StatusOr<double> RunColmap(const SfmOptions& options, const Step& step,
   }
   if (result->cancelled) return absl::CancelledError(absl::StrCat("sfm ", step.name, " cancelled"));
   if (result->timed_out) {
-    return absl::DeadlineExceededError(absl::StrFormat(
+    // A busy machine is one cause: another attempt may finish in time.
+    return common::MarkRetryable(absl::DeadlineExceededError(absl::StrFormat(
         "colmap %s took longer than its limit of %.0f s and was stopped; use fewer or smaller "
         "photos, or raise sfm.%s",
         step.name, step.timeout_s,
         step.name == "mapper"              ? "mapper_timeout_s"
         : step.name == "feature_extractor" ? "feature_timeout_s"
-                                           : "matching_timeout_s"));
+                                           : "matching_timeout_s")));
   }
   if (!result->Succeeded()) {
-    return absl::InternalError(
+    absl::Status failed = absl::InternalError(
         absl::StrCat("colmap ", step.name, " failed (",
                      result->term_signal ? absl::StrCat("signal ", result->term_signal)
                                          : absl::StrCat("exit code ", result->exit_code),
-                     "); see ", sub.log_path, ". Last lines:\n", result->TailText()));
+                     result->KilledFromOutside() ? ", killed: out of memory?" : "", "); see ",
+                     sub.log_path, ". Last lines:\n", result->TailText()));
+    return result->KilledFromOutside() ? common::MarkRetryable(failed) : failed;
   }
   return result->seconds;
 }
