@@ -19,6 +19,7 @@
 #include <memory>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -28,6 +29,14 @@ namespace svbrdf::server {
 struct BlobInfo {
   std::string sha256;
   int64_t size_bytes = 0;
+};
+
+// An unfinished upload, as ListUploads sees it.
+struct UploadInfo {
+  std::string upload_id;
+  int64_t committed_bytes = 0;
+  int64_t modified_ms = 0;  // its last write, ms since the Unix epoch
+  bool open = false;        // a stream is writing it now
 };
 
 // One open upload. Not thread-safe (one stream writes it). Destroying it without Finish() keeps
@@ -72,6 +81,11 @@ class BlobStore {
   virtual absl::StatusOr<int64_t> QueryUpload(const std::string& upload_id) = 0;
   // Discards an unfinished upload (OK when there is none).
   virtual absl::Status RemoveUpload(const std::string& upload_id) = 0;
+
+  // For garbage collection: every stored blob's hash, and every unfinished upload (including
+  // the temporary files of interrupted Puts). Any order.
+  virtual absl::StatusOr<std::vector<std::string>> ListBlobs() = 0;
+  virtual absl::StatusOr<std::vector<UploadInfo>> ListUploads() = 0;
 };
 
 // Shared argument checks (blob_store.cc).

@@ -3,6 +3,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <filesystem>
 
@@ -42,6 +43,35 @@ class BlobStoreTest : public testing::Test {
 
 using Factories = testing::Types<MemoryFactory, DiskFactory>;
 TYPED_TEST_SUITE(BlobStoreTest, Factories);
+
+TYPED_TEST(BlobStoreTest, ListsBlobsAndUnfinishedUploads) {
+  auto& store = *this->store_;
+  EXPECT_TRUE(store.ListBlobs().value().empty());
+  EXPECT_TRUE(store.ListUploads().value().empty());
+  const std::string a = store.Put(Bytes(100, 1)).value().sha256;
+  const std::string b = store.Put(Bytes(200, 2)).value().sha256;
+  std::vector<std::string> blobs = store.ListBlobs().value();
+  std::sort(blobs.begin(), blobs.end());
+  std::vector<std::string> expected = {a, b};
+  std::sort(expected.begin(), expected.end());
+  EXPECT_EQ(blobs, expected);
+  EXPECT_TRUE(store.ListUploads().value().empty());  // a finished Put leaves no upload
+
+  const std::string data = Bytes(50, 3);
+  {
+    auto writer = store.OpenUpload("j1-half", 50, common::Sha256Hex(data), 0).value();
+    ASSERT_TRUE(writer->Append(data.substr(0, 20)).ok());
+    const std::vector<UploadInfo> open = store.ListUploads().value();
+    ASSERT_EQ(open.size(), 1u);
+    EXPECT_TRUE(open[0].open);
+  }
+  const std::vector<UploadInfo> uploads = store.ListUploads().value();
+  ASSERT_EQ(uploads.size(), 1u);
+  EXPECT_EQ(uploads[0].upload_id, "j1-half");
+  EXPECT_EQ(uploads[0].committed_bytes, 20);
+  EXPECT_FALSE(uploads[0].open);
+  EXPECT_GT(uploads[0].modified_ms, 1'600'000'000'000);  // a wall-clock time
+}
 
 TYPED_TEST(BlobStoreTest, PutStatReadRemove) {
   auto& store = *this->store_;

@@ -315,4 +315,41 @@ absl::Status DiskBlobStore::RemoveUpload(const std::string& upload_id) {
   return absl::OkStatus();
 }
 
+absl::StatusOr<std::vector<std::string>> DiskBlobStore::ListBlobs() {
+  std::vector<std::string> hashes;
+  std::error_code ec;
+  for (fs::recursive_directory_iterator it(fs::path(root_) / "sha256", ec), end; it != end;
+       it.increment(ec)) {
+    if (ec) break;
+    const std::string name = it->path().filename().string();
+    if (it->is_regular_file(ec) && CheckSha256(name).ok()) hashes.push_back(name);
+  }
+  if (ec) return ErrnoStatus(ec.value(), absl::StrCat("list ", root_, "/sha256"));
+  return hashes;
+}
+
+absl::StatusOr<std::vector<UploadInfo>> DiskBlobStore::ListUploads() {
+  std::vector<UploadInfo> uploads;
+  std::error_code ec;
+  for (fs::directory_iterator it(fs::path(root_) / "uploads", ec), end; it != end;
+       it.increment(ec)) {
+    if (ec) break;
+    const fs::path& path = it->path();
+    if (path.extension() != ".part") continue;
+    struct stat st;
+    if (::stat(path.c_str(), &st) != 0) continue;  // finished or removed meanwhile
+    UploadInfo info;
+    info.upload_id = path.stem().string();
+    info.committed_bytes = static_cast<int64_t>(st.st_size);
+    info.modified_ms = int64_t{st.st_mtim.tv_sec} * 1000 + st.st_mtim.tv_nsec / 1'000'000;
+    {
+      std::lock_guard lock(mutex_);
+      info.open = open_uploads_.count(info.upload_id) > 0;
+    }
+    uploads.push_back(std::move(info));
+  }
+  if (ec) return ErrnoStatus(ec.value(), absl::StrCat("list ", root_, "/uploads"));
+  return uploads;
+}
+
 }  // namespace svbrdf::server

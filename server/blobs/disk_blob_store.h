@@ -29,6 +29,8 @@ class DiskBlobStore : public BlobStore {
                                                          int64_t offset) override;
   absl::StatusOr<int64_t> QueryUpload(const std::string& upload_id) override;
   absl::Status RemoveUpload(const std::string& upload_id) override;
+  absl::StatusOr<std::vector<std::string>> ListBlobs() override;
+  absl::StatusOr<std::vector<UploadInfo>> ListUploads() override;
 
   // Where the blob with this hash lives (whether or not it exists).
   std::string BlobPath(const std::string& sha256) const;

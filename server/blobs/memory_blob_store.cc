@@ -1,10 +1,21 @@
 #include "server/blobs/memory_blob_store.h"
 
+#include <chrono>
+
 #include "absl/strings/str_cat.h"
 #include "common/hash/sha256.h"
 #include "common/status/status_macros.h"
 
 namespace svbrdf::server {
+namespace {
+
+int64_t NowMs() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+}  // namespace
 
 class MemoryBlobWriter : public BlobWriter {
  public:
@@ -33,6 +44,7 @@ class MemoryBlobWriter : public BlobWriter {
                                                      " bytes; upload discarded, start again"));
     }
     store_->uploads_[upload_id_].append(data);
+    store_->upload_modified_ms_[upload_id_] = NowMs();
     committed_ += static_cast<int64_t>(data.size());
     return absl::OkStatus();
   }
@@ -125,6 +137,7 @@ absl::StatusOr<std::unique_ptr<BlobWriter>> MemoryBlobStore::OpenUpload(
         "upload ", upload_id, " has more bytes than the declared size; restart from offset 0"));
   }
   if (offset == 0) uploads_[upload_id].clear();
+  upload_modified_ms_[upload_id] = NowMs();
   open_uploads_.insert(upload_id);
   return std::unique_ptr<BlobWriter>(
       new MemoryBlobWriter(this, upload_id, size_bytes, sha256, offset));
@@ -145,6 +158,25 @@ absl::Status MemoryBlobStore::RemoveUpload(const std::string& upload_id) {
   std::lock_guard lock(mutex_);
   uploads_.erase(upload_id);
   return absl::OkStatus();
+}
+
+absl::StatusOr<std::vector<std::string>> MemoryBlobStore::ListBlobs() {
+  std::lock_guard lock(mutex_);
+  std::vector<std::string> hashes;
+  for (const auto& [sha, data] : blobs_) hashes.push_back(sha);
+  return hashes;
+}
+
+absl::StatusOr<std::vector<UploadInfo>> MemoryBlobStore::ListUploads() {
+  std::lock_guard lock(mutex_);
+  std::vector<UploadInfo> uploads;
+  for (const auto& [id, data] : uploads_) {
+    auto modified = upload_modified_ms_.find(id);
+    uploads.push_back({id, static_cast<int64_t>(data.size()),
+                       modified == upload_modified_ms_.end() ? 0 : modified->second,
+                       open_uploads_.count(id) > 0});
+  }
+  return uploads;
 }
 
 }  // namespace svbrdf::server

@@ -23,12 +23,15 @@ class MemoryBlobStore : public BlobStore {
                                                          int64_t offset) override;
   absl::StatusOr<int64_t> QueryUpload(const std::string& upload_id) override;
   absl::Status RemoveUpload(const std::string& upload_id) override;
+  absl::StatusOr<std::vector<std::string>> ListBlobs() override;
+  absl::StatusOr<std::vector<UploadInfo>> ListUploads() override;
 
  private:
   friend class MemoryBlobWriter;
   std::mutex mutex_;
-  std::map<std::string, std::string> blobs_;    // sha256 -> bytes
-  std::map<std::string, std::string> uploads_;  // upload id -> committed bytes
+  std::map<std::string, std::string> blobs_;           // sha256 -> bytes
+  std::map<std::string, std::string> uploads_;         // upload id -> committed bytes
+  std::map<std::string, int64_t> upload_modified_ms_;  // upload id -> its last write
   std::set<std::string> open_uploads_;
   int64_t put_counter_ = 0;
 };

@@ -9,7 +9,9 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/match.h"
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
 #include "common/hash/sha256.h"
 #include "common/logging/logging.h"
 #include "common/names/names.h"
@@ -80,6 +82,8 @@ absl::Status ServiceLimits::Validate() const {
   }
   if (lease_ms < 1000) return absl::InvalidArgumentError("lease_ms must be >= 1000");
   if (retry_cap < 1) return absl::InvalidArgumentError("retry_cap must be >= 1");
+  if (stale_upload_ms < 1000) return absl::InvalidArgumentError("stale_upload_ms must be >= 1000");
+  if (gc_period_ms < 1000) return absl::InvalidArgumentError("gc_period_ms must be >= 1000");
   return absl::OkStatus();
 }
 
@@ -172,9 +176,20 @@ void ServiceCore::Notify() {
 
 void ServiceCore::MaintenanceLoop(int64_t period_ms) {
   auto log = common::GetLogger("server");
+  int64_t next_gc_ms = 0;
   std::unique_lock lock(mutex_);
   while (!stopping_) {
     lock.unlock();
+    if (clock_() >= next_gc_ms) {
+      next_gc_ms = clock_() + limits_.gc_period_ms;
+      absl::StatusOr<GarbageStats> garbage = CollectGarbage();
+      if (!garbage.ok()) {
+        log->error("collecting garbage: {}", garbage.status().ToString());
+      } else if (garbage->blobs_removed > 0 || garbage->uploads_removed > 0) {
+        log->info("collected {} unreferenced blobs and {} dead partial uploads",
+                  garbage->blobs_removed, garbage->uploads_removed);
+      }
+    }
     absl::StatusOr<std::vector<Job>> expired = jobs_->ExpireLeases();
     if (!expired.ok()) {
       log->error("expiring leases: {}", expired.status().ToString());
@@ -375,6 +390,37 @@ bool ServiceCore::RemoveIfUnreferenced(const std::string& sha256) {
     return false;
   }
   return true;
+}
+
+absl::StatusOr<GarbageStats> ServiceCore::CollectGarbage() {
+  GarbageStats stats;
+  SVBRDF_ASSIGN_OR_RETURN(std::vector<std::string> blobs, blobs_->ListBlobs());
+  for (const std::string& sha : blobs) stats.blobs_removed += RemoveIfUnreferenced(sha) ? 1 : 0;
+  SVBRDF_ASSIGN_OR_RETURN(std::vector<UploadInfo> uploads, blobs_->ListUploads());
+  const int64_t now = clock_();
+  for (const UploadInfo& upload : uploads) {
+    if (upload.open || !UploadIsDead(upload, now)) continue;
+    if (blobs_->RemoveUpload(upload.upload_id).ok()) ++stats.uploads_removed;
+  }
+  return stats;
+}
+
+bool ServiceCore::UploadIsDead(const UploadInfo& upload, int64_t now_ms) {
+  if (now_ms - upload.modified_ms > limits_.stale_upload_ms) return true;
+  const std::string& id = upload.upload_id;
+  // Upload ids: "j<job>-..." (UploadIdFor), "a<job>-<attempt>-..." (ArtifactUploadId), "put-..."
+  // (a blob store Put, which is never left open by a live call).
+  if (absl::StartsWith(id, "put-")) return true;
+  if (id.size() < 2 || (id[0] != 'j' && id[0] != 'a')) return false;
+  const std::vector<std::string> parts = absl::StrSplit(id.substr(1), '-');
+  int64_t job_id = 0;
+  if (parts.size() < 2 || !absl::SimpleAtoi(parts[0], &job_id)) return false;
+  absl::StatusOr<Job> job = jobs_->GetJob(job_id);
+  if (!job.ok()) return absl::IsNotFound(job.status());
+  if (id[0] == 'j') return job->state != JobState::kUploading;
+  int attempt = 0;
+  return !absl::SimpleAtoi(parts[1], &attempt) || attempt != job->attempt ||
+         job->state != JobState::kRunning;
 }
 
 absl::StatusOr<ServiceStats> ServiceCore::Stats() {

@@ -33,6 +33,9 @@ struct ServiceLimits {
   int64_t lease_ms = 30'000;              // a worker's lease without heartbeat
   int retry_cap = 3;                      // leases per (re)queueing before FAILED
   int64_t max_lease_wait_ms = 60'000;     // AcquireLease long-poll cap
+  // A partial photo upload untouched this long is removed (the photo must be sent again).
+  int64_t stale_upload_ms = 24ll * 3600 * 1000;  // 1 day
+  int64_t gc_period_ms = 3600 * 1000;            // how often blobs and uploads are collected
   // Checks the values; names the bad field.
   absl::Status Validate() const;
 };
@@ -63,6 +66,12 @@ struct ArtifactUpload {
   std::unique_ptr<BlobWriter> writer;  // always open: an artifact's bytes are always sent
 };
 
+// What one garbage collection removed.
+struct GarbageStats {
+  int blobs_removed = 0;    // blobs no photo or artifact refers to (a crash between steps)
+  int uploads_removed = 0;  // partial uploads of deleted, committed or stale jobs
+};
+
 struct ServiceStats {
   QueueStats queue;
   int workers = 0;  // distinct worker ids seen in the last minute
@@ -76,7 +85,8 @@ class ServiceCore {
 
   const ServiceLimits& limits() const { return limits_; }
 
-  // Starts the maintenance thread (expires leases every `period_ms`). Stop() ends it and wakes
+  // Starts the maintenance thread (expires leases every `period_ms`, collects garbage every
+  // limits().gc_period_ms, the first time at once). Stop() ends it and wakes
   // every waiter (WaitForEvents, AcquireLease) so that streams can end.
   void Start(int64_t period_ms = 1000);
   void Stop();
@@ -109,6 +119,11 @@ class ServiceCore {
   absl::StatusOr<Job> RetryJob(const User& caller, int64_t job_id);
   absl::Status DeleteJob(const User& caller, int64_t job_id);
   absl::StatusOr<ServiceStats> Stats();
+  // Removes blobs that nothing refers to and partial uploads that can never finish: those of
+  // jobs that are gone or past UPLOADING, of superseded worker attempts, and those untouched for
+  // limits().stale_upload_ms. Runs at Start() and every limits().gc_period_ms; safe alongside
+  // uploads (blobs are checked and removed under the same lock that registers them).
+  absl::StatusOr<GarbageStats> CollectGarbage();
   // The user's name for display (e.g. a job's owner); "" when unknown.
   std::string UserName(int64_t user_id);
 
@@ -157,6 +172,8 @@ class ServiceCore {
   absl::Status CheckWorker(const User& caller) const;
   // Removes the blob when no photo or artifact refers to it any more; true when removed.
   bool RemoveIfUnreferenced(const std::string& sha256);
+  // True when a partial upload can never be finished (see CollectGarbage).
+  bool UploadIsDead(const UploadInfo& upload, int64_t now_ms);
   absl::Status CheckAdmin(const User& caller) const;
   void Notify();
   void MaintenanceLoop(int64_t period_ms);

@@ -189,6 +189,63 @@ TEST_F(ServiceCoreTest, DeleteKeepsBlobsThatAnotherPhotoStillUses) {
   (void)second;
 }
 
+TEST_F(ServiceCoreTest, GarbageCollectionTakesOnlyWhatCanNeverBeUsed) {
+  // A blob left by a crash between storing and registering it, and one a photo uses.
+  const std::string orphan = blobs_.Put("left behind").value().sha256;
+  const Job job = core_->CreateJob(alice_, "cup", {}, 0).value();
+  ASSERT_TRUE(Upload(alice_, job.id, "a.jpg", "photo-bytes").ok());
+  const std::string used = common::Sha256Hex("photo-bytes");
+  // Partial uploads: one of a job still UPLOADING (kept for its resume), one of a committed
+  // job (can never finish), one of a deleted job.
+  const std::string data(100, 'q');
+  const Job pending = core_->CreateJob(alice_, "pending", {}, 0).value();
+  auto keep = core_->BeginPhotoUpload(alice_, pending.id, "p.jpg", 100, common::Sha256Hex(data), 0);
+  ASSERT_TRUE(keep.ok());
+  ASSERT_TRUE(keep->writer->Append(data.substr(0, 10)).ok());
+  keep->writer.reset();
+  auto dead = core_->BeginPhotoUpload(alice_, job.id, "late.jpg", 100, common::Sha256Hex(data), 0);
+  ASSERT_TRUE(dead.ok());
+  ASSERT_TRUE(dead->writer->Append(data.substr(0, 10)).ok());
+  dead->writer.reset();
+  const Job gone = core_->CreateJob(bob_, "gone", {}, 0).value();
+  auto gone_upload =
+      core_->BeginPhotoUpload(bob_, gone.id, "g.jpg", 100, common::Sha256Hex(data), 0);
+  ASSERT_TRUE(gone_upload.ok());
+  ASSERT_TRUE(gone_upload->writer->Append(data.substr(0, 10)).ok());
+  gone_upload->writer.reset();
+  // late.jpg is incomplete: commit is refused while it is declared, so cancel the job instead.
+  ASSERT_TRUE(core_->CancelJob(alice_, job.id).ok());
+  ASSERT_TRUE(core_->DeleteJob(bob_, gone.id).ok());
+  // DeleteJob took its own partial already; put one back as a crash would have left it.
+  {
+    auto writer = blobs_.OpenUpload(
+        "j" + std::to_string(gone.id) + "-0123456789abcdef-" + common::Sha256Hex(data), 100,
+        common::Sha256Hex(data), 0);
+    ASSERT_TRUE(writer.ok());
+    ASSERT_TRUE((*writer)->Append("x").ok());
+  }
+
+  const GarbageStats stats = core_->CollectGarbage().value();
+  EXPECT_EQ(stats.blobs_removed, 1);
+  EXPECT_EQ(stats.uploads_removed, 2);
+  EXPECT_EQ(blobs_.Stat(orphan).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_TRUE(blobs_.Stat(used).ok());
+  EXPECT_EQ(core_->QueryUpload(alice_, pending.id, "p.jpg").value().committed_bytes, 10);
+  // A second run finds nothing more.
+  const GarbageStats again = core_->CollectGarbage().value();
+  EXPECT_EQ(again.blobs_removed + again.uploads_removed, 0);
+}
+
+TEST_F(ServiceCoreTest, NamesTheApiAcceptsAreNamesTheWorkerCanStore) {
+  const Job job = core_->CreateJob(alice_, "cup", {}, 0).value();
+  const std::string longest(200, 'n');
+  EXPECT_TRUE(Upload(alice_, job.id, longest, "a").ok());
+  EXPECT_EQ(Upload(alice_, job.id, std::string(201, 'n'), "b").status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(Upload(alice_, job.id, std::string(255, 'n'), "c").status().code(),
+            absl::StatusCode::kInvalidArgument);
+}
+
 TEST_F(ServiceCoreTest, ChunkLimits) {
   const Job job = core_->CreateJob(alice_, "cup", {}, 0).value();
   auto upload =
