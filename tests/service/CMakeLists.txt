@@ -36,7 +36,18 @@ add_test(NAME python_client_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python_client_test.py
                  $<TARGET_FILE:svbrdf-server> ${PROJECT_SOURCE_DIR}/proto)
 set_tests_properties(python_client_test PROPERTIES LABELS "integration" TIMEOUT 120
-                                                   SKIP_RETURN_CODE 77)
+                                                   SKIP_RETURN_CODE 77
+                                                   ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
+
+# Faults: 50 SIGKILLs of the server (seed 1) during uploads, commits and completions; after each
+# restart the database is intact and nothing acknowledged is lost or duplicated, and the last
+# start's garbage collection leaves nothing behind (crash_test.py says what it checks).
+add_test(NAME service_crash_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/crash_test.py
+                 $<TARGET_FILE:svbrdf-server> ${PROJECT_SOURCE_DIR}/proto 50 1)
+set_tests_properties(service_crash_test PROPERTIES LABELS "integration" TIMEOUT 600
+                                                   SKIP_RETURN_CODE 77
+                                                   ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
 
 # End to end with the real worker agent, pipeline and COLMAP (worker_e2e.sh says what each
 # asserts). Seconds measured on 2 shared cores.

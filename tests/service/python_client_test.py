@@ -10,54 +10,30 @@ import hashlib
 import os
 import shutil
 import signal
-import subprocess
 import sys
 import tempfile
 import threading
-import time
+
+import svbrdf_py
 
 
 def main():
-    try:
-        import grpc  # noqa: F401
-    except ImportError:
-        print("python3-grpcio is not installed (apt-get install python3-grpcio); skipping")
-        return 77
+    if not svbrdf_py.have_grpc():
+        return svbrdf_py.SKIP
+    import grpc
     server_bin, proto_dir = sys.argv[1], sys.argv[2]
     work = tempfile.mkdtemp(prefix="svbrdf_py_")
-    gen = os.path.join(work, "gen")
-    os.makedirs(gen)
-    subprocess.run(["protoc", "--proto_path=" + proto_dir, "--python_out=" + gen,
-                    "--grpc_out=" + gen, "--plugin=protoc-gen-grpc=/usr/bin/grpc_python_plugin",
-                    "svbrdf/v1/reconstruction.proto", "svbrdf/v1/worker.proto"], check=True)
-    for d in ("svbrdf", "svbrdf/v1"):
-        open(os.path.join(gen, d, "__init__.py"), "a").close()
-    sys.path.insert(0, gen)
-    import grpc
-    from svbrdf.v1 import reconstruction_pb2 as pb
-    from svbrdf.v1 import reconstruction_pb2_grpc as pb_grpc
-    from svbrdf.v1 import worker_pb2 as wpb
-    from svbrdf.v1 import worker_pb2_grpc as wpb_grpc
-
+    pb, pb_grpc, wpb, wpb_grpc = svbrdf_py.load_stubs(proto_dir, work)
     data_dir = os.path.join(work, "data")
     os.makedirs(data_dir)
-    port_file = os.path.join(data_dir, "port")
-    server = subprocess.Popen([server_bin, "--data-dir", data_dir, "--grpc-listen", "127.0.0.1:0",
-                               "--port-file", port_file, "--local-workers", "0",
-                               "--log-level", "warn"])
+    server = svbrdf_py.Server(server_bin, data_dir)
     try:
-        for _ in range(200):
-            if os.path.exists(port_file):
-                break
-            time.sleep(0.025)
-        address = "127.0.0.1:" + open(port_file).read().strip()
-        admin_token = open(os.path.join(data_dir, "admin.token")).read().strip()
-        worker_token = open(os.path.join(data_dir, "worker.token")).read().strip()
+        address = server.start()
         channel = grpc.insecure_channel(address)
         api = pb_grpc.ReconstructionStub(channel)
         workers = wpb_grpc.WorkerServiceStub(channel)
-        user = [("authorization", "Bearer " + admin_token)]
-        worker = [("authorization", "Bearer " + worker_token)]
+        user = [("authorization", "Bearer " + server.token("admin"))]
+        worker = [("authorization", "Bearer " + server.token("worker"))]
 
         job = api.CreateJob(pb.CreateJobRequest(name="py"), metadata=user)
         assert job.state == pb.UPLOADING, job
@@ -116,8 +92,7 @@ def main():
         print("python client: create, upload, commit, watch (%d events), download OK" % len(seqs))
         return 0
     finally:
-        server.send_signal(signal.SIGTERM)
-        server.wait(timeout=30)
+        server.stop(signal.SIGTERM)
         shutil.rmtree(work, ignore_errors=True)
 
 

@@ -1,0 +1,69 @@
+"""Shared by the Python service tests: stubs generated from proto/ with Debian's protoc and
+grpc_python_plugin, and a real svbrdf-server process on a free loopback port."""
+import os
+import subprocess
+import sys
+import time
+
+SKIP = 77  # ctest's SKIP_RETURN_CODE for these tests
+
+
+def have_grpc():
+    try:
+        import grpc  # noqa: F401
+        return True
+    except ImportError:
+        print("python3-grpcio is not installed (apt-get install python3-grpcio); skipping")
+        return False
+
+
+def load_stubs(proto_dir, work):
+    """Generates the svbrdf.v1 stubs into WORK/gen and returns (pb, pb_grpc, wpb, wpb_grpc)."""
+    gen = os.path.join(work, "gen")
+    os.makedirs(gen, exist_ok=True)
+    subprocess.run(["protoc", "--proto_path=" + proto_dir, "--python_out=" + gen,
+                    "--grpc_out=" + gen, "--plugin=protoc-gen-grpc=/usr/bin/grpc_python_plugin",
+                    "svbrdf/v1/reconstruction.proto", "svbrdf/v1/worker.proto"], check=True)
+    for d in ("svbrdf", "svbrdf/v1"):
+        open(os.path.join(gen, d, "__init__.py"), "a").close()
+    sys.path.insert(0, gen)
+    from svbrdf.v1 import reconstruction_pb2 as pb
+    from svbrdf.v1 import reconstruction_pb2_grpc as pb_grpc
+    from svbrdf.v1 import worker_pb2 as wpb
+    from svbrdf.v1 import worker_pb2_grpc as wpb_grpc
+    return pb, pb_grpc, wpb, wpb_grpc
+
+
+class Server:
+    """svbrdf-server on DATA_DIR with no local workers; start() waits for its port file."""
+
+    def __init__(self, server_bin, data_dir, *flags):
+        self.server_bin, self.data_dir, self.flags = server_bin, data_dir, list(flags)
+        self.process = None
+        self.address = None
+
+    def start(self, log=None):
+        port_file = os.path.join(self.data_dir, "port")
+        if os.path.exists(port_file):
+            os.remove(port_file)
+        self.process = subprocess.Popen(
+            [self.server_bin, "--data-dir", self.data_dir, "--grpc-listen", "127.0.0.1:0",
+             "--port-file", port_file, "--local-workers", "0", "--log-level", "warn"] + self.flags,
+            stderr=log)
+        for _ in range(400):
+            if os.path.exists(port_file) and open(port_file).read().strip():
+                break
+            if self.process.poll() is not None:
+                raise RuntimeError("svbrdf-server exited with %d" % self.process.returncode)
+            time.sleep(0.025)
+        self.address = "127.0.0.1:" + open(port_file).read().strip()
+        return self.address
+
+    def token(self, name):
+        return open(os.path.join(self.data_dir, name + ".token")).read().strip()
+
+    def stop(self, sig):
+        if self.process is not None and self.process.poll() is None:
+            self.process.send_signal(sig)
+            self.process.wait(timeout=30)
+        self.process = None
