@@ -16,6 +16,8 @@ packages=(
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libsqlite3-dev sqlite3
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev python3 python3-numpy
+  # libFuzzer targets (tests/fuzz): clang with its sanitizer and fuzzer runtimes
+  clang libclang-rt-14-dev
   # a client in another language (the API interop test): Debian's gRPC for /usr/bin/python3
   python3-grpcio python3-protobuf
   # the glTF validator of the export test runs on node

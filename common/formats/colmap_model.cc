@@ -20,6 +20,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/string_view.h"
+#include "common/status/status_macros.h"
 
 namespace svbrdf::common {
 namespace {
@@ -646,6 +647,9 @@ absl::StatusOr<SparseModel> ReadColmapText(const std::string& dir) {
     TextFile file((root / "points3D.txt").string(), *std::move(content));
     if (absl::Status ok = ParsePoints3DText(file, &model); !ok.ok()) return ok;
   }
+  // What each line allows is not all a model needs (e.g. an image name with a space parses as
+  // the rest of its line): the whole must hold too.
+  if (absl::Status valid = model.Validate(); !valid.ok()) return Annotate(valid, dir);
   return model;
 }
 
@@ -743,6 +747,7 @@ absl::StatusOr<SparseModel> ReadColmapBinary(const std::string& dir) {
     BinaryFile file((root / name).string(), *std::move(content));
     if (absl::Status ok = parse(file, &model); !ok.ok()) return ok;
   }
+  if (absl::Status valid = model.Validate(); !valid.ok()) return Annotate(valid, dir);
   return model;
 }
 

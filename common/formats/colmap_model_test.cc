@@ -233,6 +233,18 @@ TEST_F(ColmapModelTest, ParseErrorsNameFileAndLine) {
   }
 }
 
+// Found by tests/fuzz/fuzz_colmap: a name with a space parsed as the rest of its line and came
+// back in a model that Validate() (and COLMAP) refuse.
+TEST_F(ColmapModelTest, ReadRefusesWhatValidateRefuses) {
+  WriteText(Path("cameras.txt"), "1 PINHOLE 640 480 500 500 320 240\n");
+  WriteText(Path("images.txt"), "4 1 0 0 0 0 0 0 1 IMG_00Y, QZ, TX01.jpg\n\n");
+  WriteText(Path("points3D.txt"), "");
+  const absl::Status status = ReadColmapText(dir_.string()).status();
+  EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(status.message().find("without spaces"), std::string::npos) << status;
+  EXPECT_NE(status.message().find(dir_.string()), std::string::npos) << status;
+}
+
 TEST_F(ColmapModelTest, MissingFilesAreNotFound) {
   EXPECT_EQ(ReadColmapText(Path("nothing")).status().code(), absl::StatusCode::kNotFound);
   const absl::Status status = ReadColmapModel(dir_.string()).status();

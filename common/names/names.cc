@@ -31,6 +31,12 @@ absl::Status CheckPhotoName(std::string_view name) {
         absl::StrCat("photo name '", LogSafe(name),
                      "' may not contain '/', '\\' or control characters: rename the photo"));
   }
+  if (name.find_first_of(" \t\n\v\f\r") != std::string_view::npos) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "photo name '", LogSafe(name),
+        "' contains whitespace, which COLMAP's model files cannot hold: rename the photo (e.g. "
+        "spaces to _)"));
+  }
   return absl::OkStatus();
 }
 

@@ -17,8 +17,9 @@ inline constexpr size_t kMaxPhotoNameBytes = 200;
 // Longest artifact name (a relative path) in bytes.
 inline constexpr size_t kMaxArtifactNameBytes = 255;
 
-// A photo name is a plain file name: 1-200 bytes, no '/', '\\' or control characters, not "."
-// or "..". InvalidArgument saying what to rename otherwise.
+// A photo name is a plain file name: 1-200 bytes, no '/', '\\', whitespace (COLMAP's model files
+// cannot hold it) or control characters, not "." or "..". InvalidArgument saying what to rename
+// otherwise.
 absl::Status CheckPhotoName(std::string_view name);
 
 // An artifact name is a relative '/'-separated path of 1-255 bytes whose parts are not empty,

@@ -10,7 +10,8 @@ namespace {
 
 TEST(CheckPhotoNameTest, PlainFileNamesUpToTheLimit) {
   EXPECT_TRUE(CheckPhotoName("IMG_0001.jpg").ok());
-  EXPECT_TRUE(CheckPhotoName("caf\xc3\xa9 1.jpg").ok());  // UTF-8 and spaces are fine
+  EXPECT_TRUE(CheckPhotoName("caf\xc3\xa9_1.jpg").ok());  // UTF-8 is fine
+  EXPECT_NE(CheckPhotoName("IMG 0001.jpg").message().find("whitespace"), std::string::npos);
   EXPECT_TRUE(CheckPhotoName(std::string(kMaxPhotoNameBytes, 'a')).ok());
   const absl::Status too_long = CheckPhotoName(std::string(kMaxPhotoNameBytes + 1, 'a'));
   EXPECT_EQ(too_long.code(), absl::StatusCode::kInvalidArgument);
@@ -19,7 +20,7 @@ TEST(CheckPhotoNameTest, PlainFileNamesUpToTheLimit) {
   EXPECT_FALSE(CheckPhotoName(std::string(251, 'a')).ok());
   for (const std::string& bad :
        std::vector<std::string>{"", ".", "..", "a/b.jpg", "a\\b.jpg", std::string("a\0b", 3),
-                                "line\nbreak.jpg", "del\x7f.jpg"}) {
+                                "line\nbreak.jpg", "del\x7f.jpg", "tab\t.jpg", "a b.jpg"}) {
     EXPECT_EQ(CheckPhotoName(bad).code(), absl::StatusCode::kInvalidArgument) << bad;
   }
 }

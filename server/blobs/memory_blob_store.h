@@ -33,7 +33,6 @@ class MemoryBlobStore : public BlobStore {
   std::map<std::string, std::string> uploads_;         // upload id -> committed bytes
   std::map<std::string, int64_t> upload_modified_ms_;  // upload id -> its last write
   std::set<std::string> open_uploads_;
-  int64_t put_counter_ = 0;
 };
 
 }  // namespace svbrdf::server
