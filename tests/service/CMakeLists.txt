@@ -30,6 +30,17 @@ target_include_directories(upload_benchmark SYSTEM PRIVATE ${_bench_gen})
 target_link_libraries(upload_benchmark PRIVATE svbrdf_server_api svbrdf_server_jobs
                                                svbrdf_server_blobs svbrdf_proto svbrdf_hash)
 
+# load_benchmark: watchers, uploaders and unary probes against one real svbrdf-server
+# (load_test.sh starts it). As a test (service_load_test) it asserts no failed call and every
+# watcher's events in order to the end; the latencies it prints are figures, not limits.
+add_executable(load_benchmark load_benchmark.cc)
+target_link_libraries(load_benchmark PRIVATE svbrdf_proto svbrdf_hash)
+add_test(NAME service_load_test
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/load_test.sh $<TARGET_FILE:svbrdf-server>
+                 $<TARGET_FILE:load_benchmark> ${CMAKE_BINARY_DIR}/test-work/service_load
+                 --watchers 200 --uploaders 50 --seconds 10)
+set_tests_properties(service_load_test PROPERTIES LABELS "integration" TIMEOUT 300)
+
 # Interop: a Python client built only from the .proto files (needs Debian's python3-grpcio and
 # python3-protobuf; skipped, exit 77, when they are missing).
 add_test(NAME python_client_test
