@@ -14,3 +14,4 @@ add_test(NAME colmap_registers_demo
 set_tests_properties(colmap_registers_demo PROPERTIES LABELS "integration;slow" TIMEOUT 1800)
 add_subdirectory(mvs)  # the mvs stage on small with the true cameras
 add_subdirectory(svbrdf)  # the svbrdf stage through svbrdf-worker, scored by svbrdf-eval
+add_subdirectory(fuzz)  # libFuzzer targets (fuzz preset) and their ctest runs (label fuzz)

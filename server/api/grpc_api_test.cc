@@ -296,6 +296,45 @@ TEST_F(GrpcApiTest, AHeaderCopiedFromAnotherUsersPhotoGetsNoBytes) {
   EXPECT_TRUE(response.photo().complete());
 }
 
+TEST_F(GrpcApiTest, AStalledUploadIsStoppedAndKeepsWhatArrived) {
+  GrpcServerOptions options;
+  options.address = "127.0.0.1:0";
+  options.upload_idle_timeout_ms = 300;
+  auto server = GrpcServer::Start(core_.get(), options).value();
+  auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string(server->port()),
+                                     grpc::InsecureChannelCredentials());
+  auto api = v1::Reconstruction::NewStub(channel);
+  const v1::Job job = CreateJob(alice_token_);
+  const std::string photo = Bytes(200'000, 9);
+  auto context = Ctx(alice_token_);
+  v1::UploadPhotoResponse response;
+  auto stream = api->UploadPhoto(context.get(), &response);
+  v1::UploadPhotoRequest header;
+  header.mutable_header()->set_job_id(job.job_id());
+  header.mutable_header()->set_name("slow.jpg");
+  header.mutable_header()->set_size_bytes(static_cast<int64_t>(photo.size()));
+  header.mutable_header()->set_sha256(common::Sha256Hex(photo));
+  ASSERT_TRUE(stream->Write(header));
+  v1::UploadPhotoRequest chunk;
+  chunk.set_chunk(photo.substr(0, 65536));
+  ASSERT_TRUE(stream->Write(chunk));
+  // Then silence, with the stream open: the server gives up on it.
+  const auto start = std::chrono::steady_clock::now();
+  const grpc::Status status = stream->Finish();
+  const double waited_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  EXPECT_FALSE(status.ok());
+  EXPECT_LT(waited_s, 5.0);
+  v1::QueryUploadRequest query;
+  query.set_job_id(job.job_id());
+  query.set_name("slow.jpg");
+  v1::QueryUploadResponse queried;
+  auto query_context = Ctx(alice_token_);
+  ASSERT_TRUE(api->QueryUpload(query_context.get(), query, &queried).ok());
+  EXPECT_EQ(queried.photo().committed_bytes(), 65536);  // kept for the resume
+  server->Shutdown(std::chrono::milliseconds(200));
+}
+
 TEST_F(GrpcApiTest, UploadCommitAndIsolation) {
   const v1::Job job = CreateJob(alice_token_);
   EXPECT_EQ(job.state(), v1::UPLOADING);

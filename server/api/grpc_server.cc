@@ -84,7 +84,11 @@ absl::StatusOr<std::unique_ptr<GrpcServer>> GrpcServer::Start(ServiceCore* core,
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   std::unique_ptr<GrpcServer> server(new GrpcServer());
   server->core_ = core;
-  server->services_ = MakeGrpcServices(core);
+  if (options.upload_idle_timeout_ms < 100) {
+    return absl::InvalidArgumentError("upload_idle_timeout_ms must be >= 100");
+  }
+  if (options.max_threads < 16) return absl::InvalidArgumentError("max_threads must be >= 16");
+  server->services_ = MakeGrpcServices(core, options.upload_idle_timeout_ms);
   const std::vector<std::string> names = GrpcServiceNames();
   std::vector<std::string> listed = names;
   for (const char* other : {"grpc.health.v1.Health", "grpc.reflection.v1.ServerReflection",
@@ -100,6 +104,14 @@ absl::StatusOr<std::unique_ptr<GrpcServer>> GrpcServer::Start(ServiceCore* core,
   builder.experimental().SetInterceptorCreators(std::move(interceptors));
   // A chunk is at most 1 MiB; leave room for the other fields.
   builder.SetMaxReceiveMessageSize(2 << 20);
+  grpc::ResourceQuota quota("svbrdf-server");
+  quota.SetMaxThreads(options.max_threads);
+  builder.SetResourceQuota(quota);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, options.keepalive_time_ms);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, options.keepalive_timeout_ms);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+  // Clients (the CLI, workers) may ping every 10 s to keep idle connections through NATs.
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 10'000);
   server->server_ = builder.BuildAndStart();
   if (!server->server_ || server->port_ == 0) {
     return absl::UnavailableError(absl::StrCat(

@@ -25,6 +25,18 @@ struct GrpcServerOptions {
   // a TLS-terminating proxy).
   std::string tls_cert_file;
   std::string tls_key_file;
+  // An upload stream (photo or artifact) that sends nothing for this long is cancelled; what it
+  // sent stays committed for a resume (the server's garbage collection removes partial uploads
+  // that stay untouched for a day). Milliseconds, >= 100.
+  int64_t upload_idle_timeout_ms = 60'000;
+  // Cap on the threads that serve calls (each upload, long poll and unary call holds one while
+  // it runs; watch streams hold none): beyond it new calls get RESOURCE_EXHAUSTED instead of the
+  // process running out of memory. >= 16.
+  int max_threads = 512;
+  // HTTP/2 keepalive: the server pings a connection idle this long and drops it when no answer
+  // comes within keepalive_timeout_ms (a client that vanished frees its streams). Milliseconds.
+  int keepalive_time_ms = 60'000;
+  int keepalive_timeout_ms = 20'000;
 };
 
 class GrpcServer {

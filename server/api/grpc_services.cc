@@ -5,6 +5,15 @@
 
 #include <grpcpp/grpcpp.h>
 
+#include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <thread>
+
 #include "absl/strings/str_cat.h"
 #include "common/status/status_macros.h"
 #include "server/api/convert.h"
@@ -22,7 +31,7 @@ namespace {
 constexpr int64_t kMaxDownloadChunk = 1 << 20;
 
 // The caller of an RPC from its `authorization` metadata.
-absl::StatusOr<User> Caller(ServiceCore& core, const grpc::ServerContext* context) {
+absl::StatusOr<User> Caller(ServiceCore& core, const grpc::ServerContextBase* context) {
   const auto& metadata = context->client_metadata();
   auto it = metadata.find("authorization");
   std::string value;
@@ -41,9 +50,235 @@ grpc::Status Handle(Body&& body) {
   }
 }
 
-class ReconstructionService final : public v1::Reconstruction::Service {
+// WatchJob on gRPC's callback API: a stream holds no thread while it waits. It writes the
+// events after `after_seq` in batches; when it has caught up it subscribes to the job's next
+// write (ServiceCore::SubscribeEvents) and goes on from the notifier's wake. It ends at the
+// terminal state (until_terminal), on the client's cancel, or with UNAVAILABLE when the server
+// stops. Lifetime: owned by itself from Start until OnDone; a wake that comes later finds it
+// gone through the weak pointer.
+class WatchReactor final : public grpc::ServerWriteReactor<v1::JobEvent>,
+                           public std::enable_shared_from_this<WatchReactor> {
  public:
-  explicit ReconstructionService(ServiceCore* core) : core_(*core) {}
+  static WatchReactor* Start(ServiceCore& core, grpc::CallbackServerContext* context,
+                             const v1::WatchJobRequest& request) {
+    auto reactor = std::shared_ptr<WatchReactor>(new WatchReactor(core, request));
+    reactor->self_ = reactor;
+    absl::Status started = reactor->Begin(context);
+    if (started.ok()) {
+      reactor->Pump();
+    } else {
+      reactor->FinishOnce(ToGrpcStatus(started));
+    }
+    return reactor.get();
+  }
+
+  void OnWriteDone(bool ok) override {
+    {
+      std::lock_guard lock(mutex_);
+      writing_ = false;
+      if (ok) {
+        after_ = pending_.front().seq();
+        pending_.pop_front();
+      }
+    }
+    if (!ok) return FinishOnce(grpc::Status(grpc::StatusCode::CANCELLED, "the client went away"));
+    Pump();
+  }
+
+  void OnCancel() override {
+    FinishOnce(grpc::Status(grpc::StatusCode::CANCELLED, "watch cancelled by the client"));
+  }
+
+  void OnDone() override {
+    uint64_t subscription = 0;
+    {
+      std::lock_guard lock(mutex_);
+      subscription = subscription_;
+      subscription_ = 0;
+    }
+    if (subscription != 0) core_.Unsubscribe(subscription);
+    self_.reset();  // the last owner: deleted here unless a wake holds it for a moment
+  }
+
+ private:
+  static constexpr int kBatch = 200;
+
+  WatchReactor(ServiceCore& core, const v1::WatchJobRequest& request)
+      : core_(core),
+        until_terminal_(request.until_terminal()),
+        after_(std::max<int64_t>(0, request.after_seq())),
+        job_text_(request.job_id()) {}
+
+  absl::Status Begin(grpc::CallbackServerContext* context) {
+    SVBRDF_ASSIGN_OR_RETURN(caller_, Caller(core_, context));
+    SVBRDF_ASSIGN_OR_RETURN(job_id_, ParseId(job_text_, "job_id"));
+    return core_.GetJob(caller_, job_id_).status();  // ownership, once
+  }
+
+  // Writes the next event, or reads the next batch, or waits for the job's next write, or ends.
+  // Decides under mutex_; calls into gRPC (StartWrite, Finish) outside it, since a reaction may
+  // run at once on this thread.
+  void Pump() {
+    std::optional<grpc::Status> finish;
+    const v1::JobEvent* write = nullptr;
+    {
+      std::lock_guard lock(mutex_);
+      if (finished_ || writing_) return;
+      finish = NextStepLocked(&write);
+      if (write != nullptr) writing_ = true;
+      if (finish) finished_ = true;
+    }
+    if (write != nullptr) StartWrite(write);
+    if (finish) Finish(*finish);
+  }
+
+  // The status to end with, or the event to write next (`*write`), or neither (subscribed).
+  std::optional<grpc::Status> NextStepLocked(const v1::JobEvent** write) {
+    if (pending_.empty()) {
+      absl::StatusOr<std::vector<Event>> events =
+          core_.ListEvents(caller_, job_id_, after_, kBatch);
+      if (!events.ok()) return ToGrpcStatus(events.status());
+      for (const Event& event : *events) pending_.push_back(ToProto(event));
+    }
+    if (!pending_.empty()) {
+      *write = &pending_.front();  // stays put until OnWriteDone pops it
+      return std::nullopt;
+    }
+    if (until_terminal_) {
+      absl::StatusOr<Job> job = core_.GetJob(caller_, job_id_);
+      if (!job.ok()) return ToGrpcStatus(job.status());
+      if (IsTerminal(job->state) && job->last_event_seq <= after_) return grpc::Status::OK;
+    }
+    if (core_.stopping()) {
+      return grpc::Status(
+          grpc::StatusCode::UNAVAILABLE,
+          absl::StrCat("server shutting down; reconnect and watch with after_seq=", after_));
+    }
+    std::weak_ptr<WatchReactor> weak = self_;
+    subscription_ = core_.SubscribeEvents(job_id_, after_, [weak] {
+      if (auto reactor = weak.lock()) reactor->Woken();
+    });
+    return std::nullopt;
+  }
+
+  void Woken() {
+    {
+      std::lock_guard lock(mutex_);
+      subscription_ = 0;
+    }
+    Pump();
+  }
+
+  void FinishOnce(const grpc::Status& status) {
+    {
+      std::lock_guard lock(mutex_);
+      if (finished_) return;
+      finished_ = true;
+    }
+    Finish(status);
+  }
+
+  ServiceCore& core_;
+  const bool until_terminal_;
+  std::shared_ptr<WatchReactor> self_;
+  std::mutex mutex_;
+  User caller_;
+  int64_t job_id_ = 0;
+  int64_t after_;  // the last seq written (or asked for)
+  std::string job_text_;
+  std::deque<v1::JobEvent> pending_;  // read, not yet written; front() is being written
+  bool writing_ = false;
+  bool finished_ = false;
+  uint64_t subscription_ = 0;
+};
+
+// Cancels upload streams that stay silent too long (a client that stopped sending but keeps the
+// connection would otherwise hold a server thread for good). One thread checks every stream it
+// watches a few times per timeout.
+class StallWatch {
+ public:
+  explicit StallWatch(int64_t idle_ms) : idle_(idle_ms), thread_([this] { Loop(); }) {}
+  ~StallWatch() {
+    {
+      std::lock_guard lock(mutex_);
+      exit_ = true;
+    }
+    cv_.notify_all();
+    thread_.join();
+  }
+
+  // Watches `context` until the returned guard goes; Touch() after each message.
+  class Watched {
+   public:
+    Watched(StallWatch& watch, grpc::ServerContext* context) : watch_(watch) {
+      std::lock_guard lock(watch_.mutex_);
+      id_ = watch_.next_id_++;
+      watch_.streams_[id_] = {context, Clock::now(), false};
+    }
+    ~Watched() {
+      std::lock_guard lock(watch_.mutex_);
+      watch_.streams_.erase(id_);
+    }
+    void Touch() {
+      std::lock_guard lock(watch_.mutex_);
+      watch_.streams_[id_].last = Clock::now();
+    }
+    // True when the watch cancelled the stream for its silence.
+    bool TimedOut() {
+      std::lock_guard lock(watch_.mutex_);
+      return watch_.streams_[id_].timed_out;
+    }
+
+   private:
+    StallWatch& watch_;
+    uint64_t id_ = 0;
+  };
+
+  int64_t idle_ms() const { return idle_.count(); }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  struct Stream {
+    grpc::ServerContext* context = nullptr;
+    Clock::time_point last;
+    bool timed_out = false;
+  };
+
+  void Loop() {
+    std::unique_lock lock(mutex_);
+    while (!exit_) {
+      cv_.wait_for(lock,
+                   std::max<std::chrono::milliseconds>(idle_ / 4, std::chrono::milliseconds(25)));
+      const auto now = Clock::now();
+      for (auto& [id, stream] : streams_) {
+        if (!stream.timed_out && now - stream.last > idle_) {
+          stream.timed_out = true;
+          stream.context->TryCancel();
+        }
+      }
+    }
+  }
+
+  const std::chrono::milliseconds idle_;
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  bool exit_ = false;
+  uint64_t next_id_ = 1;
+  std::map<uint64_t, Stream> streams_;
+  std::thread thread_;
+};
+
+absl::Status StalledError(const StallWatch& watch) {
+  return absl::DeadlineExceededError(
+      absl::StrCat("the upload sent nothing for ", watch.idle_ms(),
+                   " ms and was stopped; what arrived is kept: resume from QueryUpload's offset"));
+}
+
+class ReconstructionService final
+    : public v1::Reconstruction::WithCallbackMethod_WatchJob<v1::Reconstruction::Service> {
+ public:
+  ReconstructionService(ServiceCore* core, std::shared_ptr<StallWatch> stall_watch)
+      : core_(*core), stall_watch_(std::move(stall_watch)) {}
 
   grpc::Status CreateJob(grpc::ServerContext* context, const v1::CreateJobRequest* request,
                          v1::Job* response) override {
@@ -74,7 +309,9 @@ class ReconstructionService final : public v1::Reconstruction::Service {
           core_.BeginPhotoUpload(caller, job_id, header.name(), header.size_bytes(),
                                  header.sha256(), header.write_offset()));
       if (!upload.deduplicated) {
+        StallWatch::Watched watched(*stall_watch_, context);
         while (reader->Read(&message)) {
+          watched.Touch();
           if (!message.has_chunk()) {
             return absl::InvalidArgumentError("only chunks may follow the header");
           }
@@ -82,6 +319,7 @@ class ReconstructionService final : public v1::Reconstruction::Service {
           SVBRDF_RETURN_IF_ERROR(common::Annotate(upload.writer->Append(message.chunk()),
                                                   absl::StrCat("photo ", header.name())));
         }
+        if (watched.TimedOut()) return StalledError(*stall_watch_);
         if (context->IsCancelled()) {
           return absl::CancelledError("upload cancelled; resume from QueryUpload's offset");
         }
@@ -155,35 +393,9 @@ class ReconstructionService final : public v1::Reconstruction::Service {
     });
   }
 
-  grpc::Status WatchJob(grpc::ServerContext* context, const v1::WatchJobRequest* request,
-                        grpc::ServerWriter<v1::JobEvent>* writer) override {
-    return Handle([&]() -> absl::Status {
-      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
-      SVBRDF_ASSIGN_OR_RETURN(int64_t job_id, ParseId(request->job_id(), "job_id"));
-      int64_t after = std::max<int64_t>(0, request->after_seq());
-      constexpr int kBatch = 200;
-      while (true) {
-        if (context->IsCancelled()) return absl::CancelledError("watch cancelled by the client");
-        SVBRDF_ASSIGN_OR_RETURN(std::vector<Event> events,
-                                core_.ListEvents(caller, job_id, after, kBatch));
-        for (const Event& event : events) {
-          if (!writer->Write(ToProto(event))) {
-            return absl::CancelledError("the client went away");
-          }
-          after = event.seq;
-        }
-        if (static_cast<int>(events.size()) == kBatch) continue;
-        if (request->until_terminal()) {
-          SVBRDF_ASSIGN_OR_RETURN(Job job, core_.GetJob(caller, job_id));
-          if (IsTerminal(job.state) && job.last_event_seq <= after) return absl::OkStatus();
-        }
-        if (core_.stopping()) {
-          return absl::UnavailableError(
-              absl::StrCat("server shutting down; reconnect and watch with after_seq=", after));
-        }
-        core_.WaitForEvents(job_id, after, 1000);
-      }
-    });
+  grpc::ServerWriteReactor<v1::JobEvent>* WatchJob(grpc::CallbackServerContext* context,
+                                                   const v1::WatchJobRequest* request) override {
+    return WatchReactor::Start(core_, context, *request);
   }
 
   grpc::Status CancelJob(grpc::ServerContext* context, const v1::CancelJobRequest* request,
@@ -288,6 +500,7 @@ class ReconstructionService final : public v1::Reconstruction::Service {
   }
 
   ServiceCore& core_;
+  std::shared_ptr<StallWatch> stall_watch_;
 };
 
 class AdminService final : public v1::Admin::Service {
@@ -342,7 +555,8 @@ class AdminService final : public v1::Admin::Service {
 
 class WorkerService final : public v1::WorkerService::Service {
  public:
-  explicit WorkerService(ServiceCore* core) : core_(*core) {}
+  WorkerService(ServiceCore* core, std::shared_ptr<StallWatch> stall_watch)
+      : core_(*core), stall_watch_(std::move(stall_watch)) {}
 
   grpc::Status AcquireLease(grpc::ServerContext* context, const v1::AcquireLeaseRequest* request,
                             v1::AcquireLeaseResponse* response) override {
@@ -434,13 +648,16 @@ class WorkerService final : public v1::WorkerService::Service {
                         header.artifact().size_bytes(),
                         header.artifact().sha256()};
       SVBRDF_ASSIGN_OR_RETURN(ArtifactUpload upload, core_.BeginArtifactUpload(caller, artifact));
+      StallWatch::Watched watched(*stall_watch_, context);
       while (reader->Read(&message)) {
+        watched.Touch();
         if (!message.has_chunk()) return absl::InvalidArgumentError("only chunks may follow");
         if (static_cast<int64_t>(message.chunk().size()) > core_.limits().max_chunk_bytes) {
           return absl::InvalidArgumentError("artifact chunk over the maximum chunk size");
         }
         if (upload.writer) SVBRDF_RETURN_IF_ERROR(upload.writer->Append(message.chunk()));
       }
+      if (watched.TimedOut()) return StalledError(*stall_watch_);
       if (context->IsCancelled()) return absl::CancelledError("upload cancelled");
       SVBRDF_ASSIGN_OR_RETURN(Artifact stored, core_.FinishArtifactUpload(upload));
       *response->mutable_artifact() = ToProto(stored);
@@ -472,15 +689,18 @@ class WorkerService final : public v1::WorkerService::Service {
 
  private:
   ServiceCore& core_;
+  std::shared_ptr<StallWatch> stall_watch_;
 };
 
 }  // namespace
 
-std::vector<std::unique_ptr<grpc::Service>> MakeGrpcServices(ServiceCore* core) {
+std::vector<std::unique_ptr<grpc::Service>> MakeGrpcServices(ServiceCore* core,
+                                                             int64_t upload_idle_timeout_ms) {
+  auto stall_watch = std::make_shared<StallWatch>(upload_idle_timeout_ms);
   std::vector<std::unique_ptr<grpc::Service>> services;
-  services.push_back(std::make_unique<ReconstructionService>(core));
+  services.push_back(std::make_unique<ReconstructionService>(core, stall_watch));
   services.push_back(std::make_unique<AdminService>(core));
-  services.push_back(std::make_unique<WorkerService>(core));
+  services.push_back(std::make_unique<WorkerService>(core, stall_watch));
   return services;
 }
 

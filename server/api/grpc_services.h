@@ -14,7 +14,10 @@ class Service;
 
 namespace svbrdf::server {
 
-std::vector<std::unique_ptr<grpc::Service>> MakeGrpcServices(ServiceCore* core);
+// Upload streams silent for `upload_idle_timeout_ms` are cancelled (DEADLINE_EXCEEDED to the
+// client, the bytes so far kept for a resume).
+std::vector<std::unique_ptr<grpc::Service>> MakeGrpcServices(ServiceCore* core,
+                                                             int64_t upload_idle_timeout_ms);
 // The fully-qualified names of those services, e.g. "svbrdf.v1.Reconstruction".
 std::vector<std::string> GrpcServiceNames();
 

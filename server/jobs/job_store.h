@@ -120,6 +120,11 @@ struct Event {
   std::string payload_json;
 };
 
+struct NewEvent {
+  std::string kind;  // kEventLog, kEventProgress, ...
+  std::string payload_json;
+};
+
 struct Artifact {
   int64_t job_id = 0;
   int attempt = 0;  // the attempt that uploaded it
@@ -224,6 +229,10 @@ class JobStore {
   // job's progress_json.
   virtual absl::StatusOr<Event> AppendEvent(int64_t job_id, std::string_view kind,
                                             const std::string& payload_json) = 0;
+  // Appends several events in one transaction, in order; returns the last one's seq (the job's
+  // last_event_seq when `events` is empty).
+  virtual absl::StatusOr<int64_t> AppendEvents(int64_t job_id,
+                                               const std::vector<NewEvent>& events) = 0;
   // Events with seq > after_seq, ascending, at most `limit`.
   virtual absl::StatusOr<std::vector<Event>> ListEvents(int64_t job_id, int64_t after_seq,
                                                         int limit) = 0;

@@ -419,6 +419,25 @@ TYPED_TEST(JobStoreTest, DeleteReportsBlobsNoLongerReferenced) {
   EXPECT_EQ(store.DeleteJob(b.id).status().code(), absl::StatusCode::kNotFound);
 }
 
+TYPED_TEST(JobStoreTest, AppendEventsWritesABatchInOrder) {
+  auto& store = *this->store_;
+  const Job job = store.CreateJob(NewJob{this->alice_.id, "a", "{}", 0, 3}).value();
+  EXPECT_EQ(store.AppendEvents(job.id, {}).value(), job.last_event_seq);
+  const int64_t last =
+      store
+          .AppendEvents(job.id, {{std::string(kEventLog), R"({"message":"one"})"},
+                                 {std::string(kEventLog), R"({"message":"two"})"},
+                                 {std::string(kEventProgress), R"({"stage":"sfm"})"}})
+          .value();
+  EXPECT_EQ(last, job.last_event_seq + 3);
+  const std::vector<Event> events = store.ListEvents(job.id, job.last_event_seq, 10).value();
+  ASSERT_EQ(events.size(), 3u);
+  EXPECT_EQ(events[1].payload_json, R"({"message":"two"})");
+  EXPECT_EQ(events[2].seq, last);
+  EXPECT_EQ(store.GetJob(job.id).value().progress_json, R"({"stage":"sfm"})");
+  EXPECT_EQ(store.AppendEvents(job.id + 100, {}).status().code(), absl::StatusCode::kNotFound);
+}
+
 TYPED_TEST(JobStoreTest, JobIdsAreNeverHandedOutTwice) {
   auto& store = *this->store_;
   const Job first = store.CreateJob(NewJob{this->alice_.id, "a", "{}", 0, 3}).value();

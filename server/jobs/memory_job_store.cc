@@ -335,6 +335,14 @@ absl::StatusOr<Event> MemoryJobStore::AppendEvent(int64_t job_id, std::string_vi
   return row->events.back();
 }
 
+absl::StatusOr<int64_t> MemoryJobStore::AppendEvents(int64_t job_id,
+                                                     const std::vector<NewEvent>& events) {
+  std::lock_guard lock(mutex_);
+  SVBRDF_ASSIGN_OR_RETURN(JobRow * row, FindJobLocked(job_id));
+  for (const NewEvent& event : events) AppendEventLocked(*row, event.kind, event.payload_json);
+  return row->job.last_event_seq;
+}
+
 absl::StatusOr<std::vector<Event>> MemoryJobStore::ListEvents(int64_t job_id, int64_t after_seq,
                                                               int limit) {
   std::lock_guard lock(mutex_);

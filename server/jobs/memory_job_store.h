@@ -42,6 +42,8 @@ class MemoryJobStore : public JobStore {
 
   absl::StatusOr<Event> AppendEvent(int64_t job_id, std::string_view kind,
                                     const std::string& payload_json) override;
+  absl::StatusOr<int64_t> AppendEvents(int64_t job_id,
+                                       const std::vector<NewEvent>& events) override;
   absl::StatusOr<std::vector<Event>> ListEvents(int64_t job_id, int64_t after_seq,
                                                 int limit) override;
 

@@ -780,6 +780,19 @@ absl::StatusOr<Event> SqliteJobStore::AppendEvent(int64_t job_id, std::string_vi
   });
 }
 
+absl::StatusOr<int64_t> SqliteJobStore::AppendEvents(int64_t job_id,
+                                                     const std::vector<NewEvent>& events) {
+  std::lock_guard lock(mutex_);
+  return WriteTxn([&]() -> absl::StatusOr<int64_t> {
+    SVBRDF_ASSIGN_OR_RETURN(Job job, LoadJobLocked(job_id));
+    int64_t seq = job.last_event_seq;
+    for (const NewEvent& event : events) {
+      SVBRDF_ASSIGN_OR_RETURN(seq, AppendEventLocked(job_id, event.kind, event.payload_json));
+    }
+    return seq;
+  });
+}
+
 absl::StatusOr<std::vector<Event>> SqliteJobStore::ListEvents(int64_t job_id, int64_t after_seq,
                                                               int limit) {
   std::lock_guard lock(mutex_);

@@ -90,6 +90,13 @@ int Run(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--tls-cert", grpc_options.tls_cert_file, "PEM certificate chain: serve TLS");
   app.add_option("--tls-key", grpc_options.tls_key_file, "PEM private key of --tls-cert");
+  double upload_idle_s = static_cast<double>(grpc_options.upload_idle_timeout_ms) / 1000;
+  app.add_option("--upload-idle-seconds", upload_idle_s,
+                 "an upload stream silent this long is stopped (its bytes kept for a resume)")
+      ->capture_default_str();
+  app.add_option("--max-threads", grpc_options.max_threads,
+                 "threads serving calls; beyond them calls get RESOURCE_EXHAUSTED")
+      ->capture_default_str();
   app.add_option("--worker-bin", worker_bin,
                  "svbrdf-worker for --local-workers (default: next to svbrdf-server)");
   app.add_option("--port-file", port_file, "write the chosen port here once listening");
@@ -113,6 +120,7 @@ int Run(int argc, char** argv) {
   limits.max_photo_bytes = static_cast<int64_t>(max_photo_mb * (1 << 20));
   limits.max_user_bytes = static_cast<int64_t>(max_user_gb * (1ll << 30));
   limits.lease_ms = static_cast<int64_t>(lease_s * 1000);
+  grpc_options.upload_idle_timeout_ms = static_cast<int64_t>(upload_idle_s * 1000);
   if (absl::Status valid = limits.Validate(); !valid.ok()) {
     std::cerr << "svbrdf-server: " << valid.message() << "\n";
     return 2;

@@ -140,9 +140,19 @@ JobOptions JobOptions::FromJson(const std::string& json) {
 
 ServiceCore::ServiceCore(JobStore* jobs, BlobStore* blobs, ServiceLimits limits,
                          JobStore::Clock clock)
-    : jobs_(jobs), blobs_(blobs), limits_(limits), clock_(std::move(clock)) {}
+    : jobs_(jobs), blobs_(blobs), limits_(limits), clock_(std::move(clock)) {
+  notifier_ = std::thread([this] { NotifierLoop(); });
+}
 
-ServiceCore::~ServiceCore() { Stop(); }
+ServiceCore::~ServiceCore() {
+  Stop();
+  {
+    std::lock_guard lock(mutex_);
+    notifier_exit_ = true;
+  }
+  wakes_due_.notify_one();
+  notifier_.join();
+}
 
 void ServiceCore::Start(int64_t period_ms) {
   std::lock_guard lock(mutex_);
@@ -156,6 +166,13 @@ void ServiceCore::Stop() {
     std::lock_guard lock(mutex_);
     stopping_ = true;
     ++generation_;
+    // Every subscriber learns of the stop (streams end, telling clients to reconnect).
+    for (auto& [job_id, wakes] : subscribers_) {
+      for (auto& [id, wake] : wakes) due_wakes_.push_back(std::move(wake));
+    }
+    subscribers_.clear();
+    subscription_jobs_.clear();
+    wakes_due_.notify_one();
   }
   changed_.notify_all();
   if (maintenance_.joinable()) maintenance_.join();
@@ -166,12 +183,66 @@ bool ServiceCore::stopping() const {
   return stopping_;
 }
 
-void ServiceCore::Notify() {
+void ServiceCore::NotifyJob(int64_t job_id) {
   {
     std::lock_guard lock(mutex_);
     ++generation_;
+    auto it = subscribers_.find(job_id);
+    if (it != subscribers_.end()) {
+      for (auto& [id, wake] : it->second) {
+        subscription_jobs_.erase(id);
+        due_wakes_.push_back(std::move(wake));
+      }
+      subscribers_.erase(it);
+      wakes_due_.notify_one();
+    }
   }
   changed_.notify_all();
+}
+
+void ServiceCore::NotifierLoop() {
+  std::unique_lock lock(mutex_);
+  while (true) {
+    wakes_due_.wait(lock, [&] { return notifier_exit_ || !due_wakes_.empty(); });
+    if (due_wakes_.empty()) return;  // exit asked and nothing left to run
+    std::vector<std::function<void()>> wakes;
+    wakes.swap(due_wakes_);
+    lock.unlock();
+    for (auto& wake : wakes) wake();
+    lock.lock();
+  }
+}
+
+uint64_t ServiceCore::SubscribeEvents(int64_t job_id, int64_t after_seq,
+                                      std::function<void()> wake) {
+  uint64_t id = 0;
+  {
+    std::lock_guard lock(mutex_);
+    id = next_subscription_++;
+    if (stopping_) {
+      due_wakes_.push_back(std::move(wake));
+      wakes_due_.notify_one();
+      return id;
+    }
+    subscribers_[job_id][id] = std::move(wake);
+    subscription_jobs_[id] = job_id;
+  }
+  // An event written before the subscription took hold would wake nobody: look once.
+  absl::StatusOr<Job> job = jobs_->GetJob(job_id);
+  if (!job.ok() || job->last_event_seq > after_seq) NotifyJob(job_id);
+  return id;
+}
+
+void ServiceCore::Unsubscribe(uint64_t subscription) {
+  std::lock_guard lock(mutex_);
+  auto it = subscription_jobs_.find(subscription);
+  if (it == subscription_jobs_.end()) return;
+  auto job = subscribers_.find(it->second);
+  if (job != subscribers_.end()) {
+    job->second.erase(subscription);
+    if (job->second.empty()) subscribers_.erase(job);
+  }
+  subscription_jobs_.erase(it);
 }
 
 void ServiceCore::MaintenanceLoop(int64_t period_ms) {
@@ -199,8 +270,8 @@ void ServiceCore::MaintenanceLoop(int64_t period_ms) {
             "job {}: {} -> {}", job.id,
             common::LogSafe(job.failure_reason.empty() ? "lease expired" : job.failure_reason),
             JobStateName(job.state));
+        NotifyJob(job.id);
       }
-      Notify();
     }
     lock.lock();
     changed_.wait_for(lock, std::chrono::milliseconds(period_ms), [&] { return stopping_; });
@@ -310,7 +381,7 @@ absl::StatusOr<Job> ServiceCore::CreateJob(const User& caller, const std::string
   SVBRDF_ASSIGN_OR_RETURN(Job job, jobs_->CreateJob(spec));
   common::GetLogger("server")->info("job {}: created by {} ('{}')", job.id, caller.name,
                                     common::LogSafe(name));
-  Notify();
+  NotifyJob(job.id);
   return job;
 }
 
@@ -343,7 +414,7 @@ absl::StatusOr<Job> ServiceCore::CommitJob(const User& caller, int64_t job_id) {
   }
   SVBRDF_ASSIGN_OR_RETURN(job, jobs_->CommitJob(job_id, UserLimitsOf(limits_)));
   common::GetLogger("server")->info("job {}: committed with {} photos", job_id, job.photo_count);
-  Notify();
+  NotifyJob(job_id);
   return job;
 }
 
@@ -352,14 +423,14 @@ absl::StatusOr<Job> ServiceCore::CancelJob(const User& caller, int64_t job_id) {
   SVBRDF_ASSIGN_OR_RETURN(Job job,
                           jobs_->CancelJob(job_id, absl::StrCat("cancelled by ", caller.name)));
   common::GetLogger("server")->info("job {}: cancelled by {}", job_id, caller.name);
-  Notify();
+  NotifyJob(job_id);
   return job;
 }
 
 absl::StatusOr<Job> ServiceCore::RetryJob(const User& caller, int64_t job_id) {
   SVBRDF_RETURN_IF_ERROR(OwnedJob(caller, job_id).status());
   SVBRDF_ASSIGN_OR_RETURN(Job job, jobs_->RetryJob(job_id, UserLimitsOf(limits_)));
-  Notify();
+  NotifyJob(job_id);
   return job;
 }
 
@@ -374,7 +445,7 @@ absl::Status ServiceCore::DeleteJob(const User& caller, int64_t job_id) {
   for (const std::string& sha : candidates) freed += RemoveIfUnreferenced(sha) ? 1 : 0;
   common::GetLogger("server")->info("job {}: deleted by {} ({} blobs freed)", job_id, caller.name,
                                     freed);
-  Notify();
+  NotifyJob(job_id);  // its watchers end
   return absl::OkStatus();
 }
 
@@ -469,7 +540,7 @@ absl::StatusOr<PhotoUpload> ServiceCore::BeginPhotoUpload(const User& caller, in
   if (upload.photo.complete()) {
     (void)blobs_->RemoveUpload(UploadIdFor(job_id, name, sha256));
     upload.deduplicated = true;
-    Notify();
+    NotifyJob(job_id);
     return upload;
   }
   SVBRDF_ASSIGN_OR_RETURN(upload.writer, blobs_->OpenUpload(UploadIdFor(job_id, name, sha256),
@@ -504,7 +575,7 @@ absl::StatusOr<Photo> ServiceCore::FinishPhotoUpload(PhotoUpload& upload) {
   }
   SVBRDF_ASSIGN_OR_RETURN(upload.photo,
                           jobs_->CompletePhoto(upload.photo.job_id, upload.photo.name));
-  Notify();
+  NotifyJob(upload.photo.job_id);
   return upload.photo;
 }
 
@@ -528,17 +599,33 @@ absl::StatusOr<std::vector<Event>> ServiceCore::ListEvents(const User& caller, i
 }
 
 bool ServiceCore::WaitForEvents(int64_t job_id, int64_t after_seq, int64_t timeout_ms) {
+  struct Signal {
+    std::mutex mutex;
+    std::condition_variable cv;
+    bool woken = false;
+  };
+  auto signal = std::make_shared<Signal>();
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
-  std::unique_lock lock(mutex_);
   while (true) {
-    const uint64_t seen = generation_;
-    if (stopping_) return false;
-    lock.unlock();
+    const uint64_t id = SubscribeEvents(job_id, after_seq, [signal] {
+      std::lock_guard lock(signal->mutex);
+      signal->woken = true;
+      signal->cv.notify_all();
+    });
+    bool woken = false;
+    {
+      std::unique_lock lock(signal->mutex);
+      woken = signal->cv.wait_until(lock, deadline, [&] { return signal->woken; });
+      signal->woken = false;
+    }
+    if (!woken) {
+      Unsubscribe(id);
+      return false;
+    }
+    if (stopping()) return false;
     absl::StatusOr<Job> job = jobs_->GetJob(job_id);
-    lock.lock();
     if (!job.ok()) return false;
     if (job->last_event_seq > after_seq) return true;
-    if (!changed_.wait_until(lock, deadline, [&] { return generation_ != seen; })) return false;
   }
 }
 
@@ -583,7 +670,7 @@ absl::StatusOr<std::optional<Job>> ServiceCore::AcquireLease(const User& caller,
     if (job) {
       common::GetLogger("server")->info("job {}: leased to {} (attempt {})", job->id,
                                         common::LogSafe(worker_id), job->attempt);
-      Notify();
+      NotifyJob(job->id);
       return job;
     }
     lock.lock();
@@ -611,18 +698,19 @@ absl::StatusOr<Job> ServiceCore::Heartbeat(const User& caller, int64_t job_id, i
     workers_seen_ms_[job.worker_id] = clock_();
   }
   if (job.state != JobState::kRunning) return job;
-  bool wrote = false;
+  // One transaction for all of a heartbeat's events (each is an fsync'd commit otherwise).
+  std::vector<NewEvent> events;
   for (const std::string& line : log_lines) {
     nlohmann::json payload;
     payload["message"] = line.substr(0, 4096);
-    SVBRDF_RETURN_IF_ERROR(jobs_->AppendEvent(job_id, kEventLog, payload.dump()).status());
-    wrote = true;
+    events.push_back({std::string(kEventLog), payload.dump()});
   }
   if (!progress_json.empty() && progress_json != job.progress_json) {
-    SVBRDF_RETURN_IF_ERROR(jobs_->AppendEvent(job_id, kEventProgress, progress_json).status());
-    wrote = true;
+    events.push_back({std::string(kEventProgress), progress_json});
   }
-  if (wrote) Notify();
+  if (events.empty()) return job;
+  SVBRDF_RETURN_IF_ERROR(jobs_->AppendEvents(job_id, events).status());
+  NotifyJob(job_id);
   return job;
 }
 
@@ -652,7 +740,7 @@ absl::StatusOr<Artifact> ServiceCore::FinishArtifactUpload(ArtifactUpload& uploa
     return common::Annotate(stored.status(), absl::StrCat("artifact ", upload.artifact.name));
   }
   SVBRDF_ASSIGN_OR_RETURN(Artifact artifact, jobs_->AddArtifact(upload.artifact));
-  Notify();
+  NotifyJob(artifact.job_id);
   return artifact;
 }
 
@@ -660,7 +748,7 @@ absl::Status ServiceCore::CompleteJob(const User& caller, int64_t job_id, int at
   SVBRDF_RETURN_IF_ERROR(CheckWorker(caller));
   SVBRDF_RETURN_IF_ERROR(jobs_->CompleteJob(job_id, attempt).status());
   common::GetLogger("server")->info("job {}: succeeded on attempt {}", job_id, attempt);
-  Notify();
+  NotifyJob(job_id);
   return absl::OkStatus();
 }
 
@@ -670,7 +758,7 @@ absl::Status ServiceCore::FailJob(const User& caller, int64_t job_id, int attemp
   SVBRDF_ASSIGN_OR_RETURN(Job job, jobs_->FailJob(job_id, attempt, reason, retryable));
   common::GetLogger("server")->warn("job {}: attempt {} failed ({}) -> {}", job_id, attempt,
                                     common::LogSafe(reason), JobStateName(job.state));
-  Notify();
+  NotifyJob(job_id);
   return absl::OkStatus();
 }
 

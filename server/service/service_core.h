@@ -10,6 +10,7 @@
 
 #include <condition_variable>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -141,6 +142,14 @@ class ServiceCore {
   // ---- Events ----
   absl::StatusOr<std::vector<Event>> ListEvents(const User& caller, int64_t job_id,
                                                 int64_t after_seq, int limit);
+  // Calls `wake` once, on the core's notifier thread, when job `job_id` may have an event after
+  // `after_seq` (at once when it has one already, or when the job is gone), or when the core
+  // stops. Only that job's writes wake it. `wake` must be quick (it may start reading events)
+  // and must not call back into Unsubscribe. Does not check ownership (call ListEvents first).
+  // Returns the id for Unsubscribe.
+  uint64_t SubscribeEvents(int64_t job_id, int64_t after_seq, std::function<void()> wake);
+  // Drops a subscription whose wake has not run (a no-op afterwards).
+  void Unsubscribe(uint64_t subscription);
   // Blocks until the job has an event after `after_seq`, `timeout_ms` passes or Stop(); true
   // when there is one. Does not check ownership (call ListEvents first).
   bool WaitForEvents(int64_t job_id, int64_t after_seq, int64_t timeout_ms);
@@ -175,8 +184,10 @@ class ServiceCore {
   // True when a partial upload can never be finished (see CollectGarbage).
   bool UploadIsDead(const UploadInfo& upload, int64_t now_ms);
   absl::Status CheckAdmin(const User& caller) const;
-  void Notify();
+  // After a write to job `job_id`: wakes its event subscribers and every lease waiter.
+  void NotifyJob(int64_t job_id);
   void MaintenanceLoop(int64_t period_ms);
+  void NotifierLoop();
 
   JobStore* jobs_;
   BlobStore* blobs_;
@@ -187,8 +198,16 @@ class ServiceCore {
   std::mutex blob_mutex_;
   mutable std::mutex mutex_;
   std::condition_variable changed_;
-  uint64_t generation_ = 0;  // bumped by every write that may interest a waiter
+  uint64_t generation_ = 0;  // bumped by every write that may interest a lease waiter
   bool stopping_ = false;
+  // Event subscriptions by job, and the wakes due, which notifier_ runs outside mutex_.
+  uint64_t next_subscription_ = 1;
+  std::map<int64_t, std::map<uint64_t, std::function<void()>>> subscribers_;
+  std::map<uint64_t, int64_t> subscription_jobs_;
+  std::vector<std::function<void()>> due_wakes_;
+  std::condition_variable wakes_due_;
+  bool notifier_exit_ = false;
+  std::thread notifier_;
   std::map<std::string, int64_t> workers_seen_ms_;
   std::thread maintenance_;
 };

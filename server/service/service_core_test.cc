@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <thread>
 
 #include "common/hash/sha256.h"
@@ -244,6 +245,37 @@ TEST_F(ServiceCoreTest, NamesTheApiAcceptsAreNamesTheWorkerCanStore) {
             absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(Upload(alice_, job.id, std::string(255, 'n'), "c").status().code(),
             absl::StatusCode::kInvalidArgument);
+}
+
+TEST_F(ServiceCoreTest, AnEventWakesOnlyItsOwnJobsSubscribers) {
+  const Job a = core_->CreateJob(alice_, "a", {}, 0).value();
+  const Job b = core_->CreateJob(alice_, "b", {}, 0).value();
+  std::atomic<int> woke_a{0}, woke_b{0};
+  core_->SubscribeEvents(a.id, a.last_event_seq, [&] { ++woke_a; });
+  const uint64_t sub_b = core_->SubscribeEvents(b.id, b.last_event_seq, [&] { ++woke_b; });
+  ASSERT_TRUE(Upload(alice_, a.id, "x.jpg", "bytes").ok());  // a write to job a only
+  for (int i = 0; i < 200 && woke_a.load() == 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  EXPECT_EQ(woke_a.load(), 1);
+  EXPECT_EQ(woke_b.load(), 0);
+  // One wake per subscription; an unsubscribed one never runs.
+  ASSERT_TRUE(Upload(alice_, a.id, "y.jpg", "more").ok());
+  core_->Unsubscribe(sub_b);
+  ASSERT_TRUE(core_->CancelJob(alice_, b.id).ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  EXPECT_EQ(woke_a.load(), 1);
+  EXPECT_EQ(woke_b.load(), 0);
+  // A subscription behind the job's events wakes at once; Stop() wakes the rest.
+  std::atomic<int> behind{0}, stopped{0};
+  core_->SubscribeEvents(a.id, 0, [&] { ++behind; });
+  core_->SubscribeEvents(b.id, 1000, [&] { ++stopped; });
+  core_->Stop();
+  for (int i = 0; i < 200 && (behind.load() == 0 || stopped.load() == 0); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  EXPECT_EQ(behind.load(), 1);
+  EXPECT_EQ(stopped.load(), 1);
 }
 
 TEST_F(ServiceCoreTest, ChunkLimits) {

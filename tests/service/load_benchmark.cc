@@ -13,6 +13,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <map>
 #include <mutex>
@@ -47,15 +48,24 @@ std::string ReadToken(const std::string& path) {
 bool ParseArgs(int argc, char** argv, Args* args) {
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string key = argv[i], value = argv[i + 1];
-    if (key == "--server") args->server = value;
-    else if (key == "--token-file") args->token = ReadToken(value);
-    else if (key == "--worker-token-file") args->worker_token = ReadToken(value);
-    else if (key == "--server-pid") args->server_pid = std::stoi(value);
-    else if (key == "--watchers") args->watchers = std::stoi(value);
-    else if (key == "--uploaders") args->uploaders = std::stoi(value);
-    else if (key == "--jobs") args->jobs = std::stoi(value);
-    else if (key == "--seconds") args->seconds = std::stod(value);
-    else return false;
+    if (key == "--server")
+      args->server = value;
+    else if (key == "--token-file")
+      args->token = ReadToken(value);
+    else if (key == "--worker-token-file")
+      args->worker_token = ReadToken(value);
+    else if (key == "--server-pid")
+      args->server_pid = std::stoi(value);
+    else if (key == "--watchers")
+      args->watchers = std::stoi(value);
+    else if (key == "--uploaders")
+      args->uploaders = std::stoi(value);
+    else if (key == "--jobs")
+      args->jobs = std::stoi(value);
+    else if (key == "--seconds")
+      args->seconds = std::stod(value);
+    else
+      return false;
   }
   return !args->server.empty() && !args->token.empty() && !args->worker_token.empty();
 }
@@ -155,8 +165,8 @@ int main(int argc, char** argv) {
   std::vector<std::shared_ptr<grpc::Channel>> channels;
   for (int i = 0; i < 8; ++i) {
     channel_args.SetInt("svbrdf.load.channel", i);  // distinct arguments: distinct connections
-    channels.push_back(grpc::CreateCustomChannel(args.server, grpc::InsecureChannelCredentials(),
-                                                 channel_args));
+    channels.push_back(
+        grpc::CreateCustomChannel(args.server, grpc::InsecureChannelCredentials(), channel_args));
   }
   auto api_for = [&](int i) { return v1::Reconstruction::NewStub(channels[i % channels.size()]); };
   auto api = api_for(0);
@@ -251,6 +261,12 @@ int main(int argc, char** argv) {
   });
 
   // Uploaders: create, three photos, delete.
+  std::string pool(4 << 20, '\0');
+  {
+    std::mt19937 rng(7);
+    for (char& c : pool) c = static_cast<char>(rng());
+  }
+  std::atomic<uint64_t> unique{0};
   for (int u = 0; u < args.uploaders; ++u) {
     threads.emplace_back([&, u] {
       auto stub = api_for(u + 3);
@@ -265,8 +281,12 @@ int main(int argc, char** argv) {
           continue;
         }
         for (int p = 0; p < 3 && !stop.load(); ++p) {
-          std::string data((256 << 10) + rng() % (768 << 10), '\0');
-          for (char& c : data) c = static_cast<char>(rng());
+          // A slice of the shared random pool, made unique by its first bytes: generating
+          // fresh random bytes would cost the client more CPU than the server spends.
+          const size_t size = (256 << 10) + rng() % (768 << 10);
+          std::string data = pool.substr(rng() % (pool.size() - size), size);
+          const uint64_t tag = unique.fetch_add(1);
+          std::memcpy(data.data(), &tag, sizeof(tag));
           grpc::Status s = UploadPhoto(*stub, args.token, job.job_id(),
                                        "IMG_000" + std::to_string(p) + ".jpg", data);
           if (!s.ok()) {
@@ -350,9 +370,8 @@ int main(int argc, char** argv) {
       "  uploads: %lld photos, %.1f MiB\n"
       "  server: up to %d threads, %.0f MiB resident\n",
       args.watchers, args.jobs, args.uploaders, args.seconds, total_errors, latencies_ms.size(),
-      Percentile(latencies_ms, 0.5), Percentile(latencies_ms, 0.99),
-      Percentile(latencies_ms, 1.0), watchers_ok.load(), watchers_bad.load(),
-      static_cast<long long>(events_delivered.load()),
+      Percentile(latencies_ms, 0.5), Percentile(latencies_ms, 0.99), Percentile(latencies_ms, 1.0),
+      watchers_ok.load(), watchers_bad.load(), static_cast<long long>(events_delivered.load()),
       static_cast<long long>(photos_uploaded.load()), bytes_uploaded.load() / 1048576.0,
       sample.max_threads, sample.max_rss_kb / 1024.0);
   return total_errors == 0 && watchers_bad.load() == 0 ? 0 : 1;
