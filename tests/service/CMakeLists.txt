@@ -60,6 +60,15 @@ set_tests_properties(service_crash_test PROPERTIES LABELS "integration" TIMEOUT 
                                                    SKIP_RETURN_CODE 77
                                                    ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
 
+# Faults: the data directory on a 24 MiB tmpfs that fills up (RESOURCE_EXHAUSTED, nothing lost,
+# resume once space returns). Needs root for the mount; skipped (77) otherwise.
+add_test(NAME service_disk_full_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/disk_full_test.py
+                 $<TARGET_FILE:svbrdf-server> ${PROJECT_SOURCE_DIR}/proto)
+set_tests_properties(service_disk_full_test PROPERTIES LABELS "integration" TIMEOUT 120
+                                                       SKIP_RETURN_CODE 77
+                                                       ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
+
 # End to end with the real worker agent, pipeline and COLMAP (worker_e2e.sh says what each
 # asserts). Seconds measured on 2 shared cores.
 set(_e2e ${CMAKE_CURRENT_SOURCE_DIR}/worker_e2e.sh)
