@@ -1,6 +1,6 @@
 # Worker: pipeline stages (one folder, one library each), the pipeline driver and svbrdf-worker.
 # Dependencies point one way: common <- stages (ingest, sfm, mvs, svbrdf) <- pipeline <- agent
-# <- main. mvs must come before pipeline: pipeline links it when the target exists.
+# <- main.
 add_subdirectory(ingest)
 add_subdirectory(sfm)
 add_subdirectory(mvs)

@@ -19,9 +19,7 @@ using json = nlohmann::json;
 absl::Status PipelineOptions::Check() const {
   SVBRDF_RETURN_IF_ERROR(ingest.Check());
   SVBRDF_RETURN_IF_ERROR(sfm.Check());
-#ifdef SVBRDF_HAVE_MVS
   SVBRDF_RETURN_IF_ERROR(mvs.Check());
-#endif
   return common::Annotate(svbrdf.Check(), "svbrdf");
 }
 
@@ -44,9 +42,7 @@ std::vector<OptionField> ListOptions(PipelineOptions* options) {
   std::vector<OptionField> fields;
   internal::CollectFields("ingest", options->ingest, &fields);
   internal::CollectFields("sfm", options->sfm, &fields);
-#ifdef SVBRDF_HAVE_MVS
   internal::CollectFields("mvs", options->mvs, &fields);
-#endif
   internal::CollectFields("svbrdf", options->svbrdf, &fields);
   return fields;
 }

@@ -15,20 +15,16 @@
 #include "absl/status/status.h"
 #include "worker/export/export.h"
 #include "worker/ingest/ingest.h"
+#include "worker/mvs/mvs.h"
 #include "worker/sfm/sfm.h"
 #include "worker/svbrdf/svbrdf_stage.h"
-#ifdef SVBRDF_HAVE_MVS
-#include "worker/mvs/mvs.h"
-#endif
 
 namespace svbrdf::worker {
 
 struct PipelineOptions {
   IngestOptions ingest;
   SfmOptions sfm;
-#ifdef SVBRDF_HAVE_MVS
   MvsOptions mvs;
-#endif
   SvbrdfOptions svbrdf;
   ExportOptions exported;  // not in config files yet (defaults)
 

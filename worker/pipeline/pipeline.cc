@@ -114,7 +114,6 @@ class Driver {
     stage.peak_rss_mb = meter.PeakRssMb();
     if (stage.status.empty() || !status.ok()) stage.status = status.ok() ? "ok" : "failed";
     if (!status.ok()) {
-      if (status.code() == absl::StatusCode::kUnimplemented) stage.status = "not_built";
       stage.error = std::string(status.message());
       return Fail(name, status);
     }
@@ -191,7 +190,6 @@ class Driver {
   }
 
   absl::Status RunMvsStage() {
-#ifdef SVBRDF_HAVE_MVS
     MvsInput input;
     input.model = &sfm_.model;
     for (const auto& [id, image] : sfm_.model.images) {
@@ -208,11 +206,6 @@ class Driver {
     stage.figures["seconds_per_depth_map"] = result->seconds_per_depth_map;
     AddWarnings(result->warnings);
     return WriteMesh(result->mesh, "mvs");
-#else
-    return absl::UnimplementedError(
-        "mvs stage not built yet: this build has no dense initial geometry; pass --mesh PLY "
-        "(an initial mesh) or --stop-after sfm");
-#endif
   }
 
   // The photos of the registered images as the svbrdf stage sees them: upright linear RGB at the
@@ -561,14 +554,6 @@ absl::StatusOr<Stage> StageFromName(const std::string& name) {
   }
   return absl::InvalidArgumentError(
       absl::StrCat("unknown stage \"", name, "\"; use one of ingest, sfm, mvs, svbrdf, export"));
-}
-
-bool HaveMvsStage() {
-#ifdef SVBRDF_HAVE_MVS
-  return true;
-#else
-  return false;
-#endif
 }
 
 absl::Status RunPipeline(const PipelineOptions& options, const PipelineInputs& inputs,

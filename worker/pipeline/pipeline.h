@@ -38,14 +38,10 @@ struct PipelineInputs {
   Stage stop_after = Stage::kExport;  // last stage to run
 };
 
-// Whether this build has the mvs stage (worker/mvs; SVBRDF_HAVE_MVS).
-bool HaveMvsStage();
-
 // Runs the stages up to inputs.stop_after. Returns the first failing stage's status (annotated
 // with the stage name: "sfm: only 4 of 40 photos could be matched: ..."), after writing the
 // report with status "failed" (or "cancelled"). `report` (if not null) receives the report in
-// either case. Without the mvs stage in the build, a run that needs it (no --mesh, stop after
-// mvs or later) fails with Unimplemented after sfm, its results kept.
+// either case.
 absl::Status RunPipeline(const PipelineOptions& options, const PipelineInputs& inputs,
                          const common::Progress& progress, const common::CancelToken& cancel,
                          Report* report = nullptr);

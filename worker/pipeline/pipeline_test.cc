@@ -192,28 +192,6 @@ TEST_F(PipelineTest, GivenCamerasAndMeshFillInit) {
   EXPECT_TRUE(fs::exists(root_ / "out/init/sparse/images.txt"));
 }
 
-TEST_F(PipelineTest, MvsWithoutTheStageIsUnimplementedUnlessAMeshIsGiven) {
-  if (HaveMvsStage()) GTEST_SKIP() << "this build has the mvs stage";
-  WritePhotos(8);
-  common::SparseModel cameras;
-  cameras.cameras[1] = common::Camera::Pinhole(1, 256, 200, 250);
-  for (int i = 0; i < 8; ++i) {
-    common::Image image;
-    image.image_id = i + 1;
-    image.camera_id = 1;
-    image.name = Name(i);
-    cameras.images[image.image_id] = image;
-  }
-  ASSERT_TRUE(common::WriteColmapText((root_ / "given").string(), cameras).ok());
-  inputs_.cameras_dir = (root_ / "given").string();
-  absl::Status status = RunPipeline(options_, inputs_, {}, {});
-  EXPECT_EQ(status.code(), absl::StatusCode::kUnimplemented) << status;
-  EXPECT_NE(status.message().find("mvs stage not built yet"), std::string::npos);
-  const json j = ReadJson(root_ / "out" / "report.json");
-  EXPECT_EQ(j["mvs"]["status"], "not_built");
-  EXPECT_TRUE(fs::exists(root_ / "out/init/sparse/cameras.txt"));  // sfm's results are kept
-}
-
 TEST_F(PipelineTest, CancelledBeforeStart) {
   WritePhotos(8);
   common::CancelToken cancel;

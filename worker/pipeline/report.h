@@ -18,7 +18,7 @@
 //    "export": {"status", "seconds", "peak_rss_mb", "details": {worker/export's summary}},
 //    "photos": [{"name", "exposure_scale", "exposure_from_exif", "camera", "saturated_fraction"}],
 //    "rejected": [{"name", "reason"}], "warnings": [...]}
-// Stage status: "ok", "failed", "given" (replaced by --cameras / --mesh), "not_built".
+// Stage status: "ok", "failed", "given" (replaced by --cameras / --mesh).
 // peak_rss_mb is the larger of this process's peak during the stage (VmHWM, reset at the stage's
 // start where the kernel allows) and the peak of the child processes (COLMAP) if it rose.
 #pragma once
@@ -34,7 +34,7 @@
 namespace svbrdf::worker {
 
 struct StageReport {
-  std::string status;  // "ok", "failed", "given", "not_built"
+  std::string status;  // "ok", "failed", "given"
   double seconds = 0;
   double peak_rss_mb = 0;
   std::string error;                      // when failed
