@@ -9,8 +9,6 @@
 namespace svbrdf::common {
 namespace {
 
-constexpr double kPi = std::numbers::pi;
-
 double Luminance(const Rgb& c) { return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]; }
 
 }  // namespace
@@ -28,9 +26,10 @@ absl::Status LobeModel::Validate() const {
   if (num_bins < 2) {
     return absl::InvalidArgumentError(absl::StrCat("model.num_bins must be >= 2, got ", num_bins));
   }
-  if (!(theta_max_rad > 0 && theta_max_rad <= kPi / 2 + 1e-9)) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "model.theta_max must be in (0, 90] degrees, got ", theta_max_rad * 180 / kPi));
+  if (!(theta_max_rad > 0 && theta_max_rad <= std::numbers::pi / 2 + 1e-9)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("model.theta_max must be in (0, 90] degrees, got ",
+                     theta_max_rad * 180 / std::numbers::pi));
   }
   if (fresnel == FresnelModel::kSchlick && !(f0 > 0 && f0 <= 1)) {
     return absl::InvalidArgumentError(absl::StrCat("model.fresnel.f0 must be in (0, 1], got ", f0));
@@ -118,7 +117,7 @@ double FresnelRatio(const LobeModel& model, double cos_d) {
 }
 
 Rgb EvalBasis(const BasisBrdf& basis, const LobeModel& model, const BrdfAngles& a) {
-  Rgb f = basis.diffuse / kPi;
+  Rgb f = basis.diffuse / std::numbers::pi;
   const Rgb t = LookupSpecular(basis, model, a.theta_h);
   if ((t > 0).any()) {
     f += t * (Shadowing(model, a) * FresnelRatio(model, a.cos_d) / (4 * a.cos_i * a.cos_o));
@@ -137,7 +136,7 @@ Rgb EvalMixture(std::span<const BasisBrdf> bases, const LobeModel& model,
 }
 
 double AnalyticNdf(AnalyticLobe lobe, double alpha, double theta_h_rad) {
-  if (theta_h_rad >= kPi / 2) return 0.0;
+  if (theta_h_rad >= std::numbers::pi / 2) return 0.0;
   const double c = std::cos(theta_h_rad);
   const double c2 = c * c;
   const double t2 = (1 - c2) / c2;
@@ -145,10 +144,10 @@ double AnalyticNdf(AnalyticLobe lobe, double alpha, double theta_h_rad) {
   switch (lobe) {
     case AnalyticLobe::kGgx: {
       const double d = a2 + t2;
-      return a2 / (kPi * c2 * c2 * d * d);
+      return a2 / (std::numbers::pi * c2 * c2 * d * d);
     }
     case AnalyticLobe::kBeckmann:
-      return std::exp(-t2 / a2) / (kPi * a2 * c2 * c2);
+      return std::exp(-t2 / a2) / (std::numbers::pi * a2 * c2 * c2);
   }
   return 0.0;
 }
@@ -202,7 +201,7 @@ double LobeSampler::SampleTheta(double u1, double* pdf_theta) const {
   return theta;
 }
 
-double LobeSampler::Albedo() const { return 2 * kPi * total_; }
+double LobeSampler::Albedo() const { return 2 * std::numbers::pi * total_; }
 
 double LobeSampler::PdfHalfVector(double theta_h_rad) const {
   if (total_ <= 0 || theta_h_rad > model_.theta_max_rad || theta_h_rad <= 0) return 0.0;
@@ -212,7 +211,7 @@ double LobeSampler::PdfHalfVector(double theta_h_rad) const {
   const double s = x / (n - 1);
   const double dtheta_dx = 2 * model_.theta_max_rad * s / (n - 1);
   const double pdf_theta = bin_weight_[k] / total_ / dtheta_dx;
-  return pdf_theta / (2 * kPi * std::sin(theta_h_rad));
+  return pdf_theta / (2 * std::numbers::pi * std::sin(theta_h_rad));
 }
 
 }  // namespace svbrdf::common

@@ -8,6 +8,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <numbers>
 #include <optional>
 #include <span>
 #include <string>
@@ -27,7 +28,7 @@ struct LobeModel {
   // Number of table entries N (>= 2).
   int num_bins = 90;
   // theta_h of the last bin, radians, in (0, pi/2]. T is 0 beyond it.
-  double theta_max_rad = 1.5707963267948966;
+  double theta_max_rad = std::numbers::pi / 2;
   // Fresnel ratio F(theta_d)/F(0) for theta_d > 0; Schlick with normal-incidence reflectance f0.
   FresnelModel fresnel = FresnelModel::kSchlick;
   double f0 = 0.04;  // in (0, 1]

@@ -10,15 +10,13 @@
 namespace svbrdf::common {
 namespace {
 
-constexpr double kPi = std::numbers::pi;
-
 Eigen::Vector3d FromSpherical(double theta, double phi) {
   return {std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta)};
 }
 
 Eigen::Vector3d RandomHemisphere(std::mt19937& rng) {
   std::uniform_real_distribution<double> u(0, 1);
-  return FromSpherical(std::acos(u(rng)), 2 * kPi * u(rng));
+  return FromSpherical(std::acos(u(rng)), 2 * std::numbers::pi * u(rng));
 }
 
 BasisBrdf MakeBasis(double rho_d, AnalyticLobe lobe, double alpha, double scale,
@@ -42,10 +40,10 @@ double DirectionalAlbedo(const BasisBrdf& basis, const LobeModel& model, double 
   for (int a = 0; a < nt; ++a) {
     // theta_h = (pi/2) s^2: dense near 0.
     const double s = (a + 0.5) / nt;
-    const double th = kPi / 2 * s * s;
-    const double dth = kPi * s / nt;
+    const double th = std::numbers::pi / 2 * s * s;
+    const double dth = std::numbers::pi * s / nt;
     for (int b = 0; b < np; ++b) {
-      const double ph = 2 * kPi * (b + 0.5) / np;
+      const double ph = 2 * std::numbers::pi * (b + 0.5) / np;
       const Eigen::Vector3d h = FromSpherical(th, ph);
       const double ih = i.dot(h);
       if (ih <= 0) continue;
@@ -53,7 +51,7 @@ double DirectionalAlbedo(const BasisBrdf& basis, const LobeModel& model, double 
       const auto ang = MakeBrdfAngles(n, i, o, 0.0);
       if (!ang) continue;
       const double f = EvalBasis(spec_only, model, *ang)[0];
-      spec += f * ang->cos_o * 4 * ih * std::sin(th) * dth * (2 * kPi / np);
+      spec += f * ang->cos_o * 4 * ih * std::sin(th) * dth * (2 * std::numbers::pi / np);
     }
   }
   // Lambertian part integrates to rho_d exactly (checked separately below).
@@ -105,8 +103,9 @@ TEST(BrdfTest, NormalisedLobesIntegrateToOne) {
       const int n = 200000;
       for (int k = 0; k < n; ++k) {
         const double s = (k + 0.5) / n;
-        const double th = kPi / 2 * s * s;
-        sum += AnalyticNdf(lobe, alpha, th) * std::cos(th) * std::sin(th) * 2 * kPi * (kPi * s / n);
+        const double th = std::numbers::pi / 2 * s * s;
+        sum += AnalyticNdf(lobe, alpha, th) * std::cos(th) * std::sin(th) * 2 * std::numbers::pi *
+               (std::numbers::pi * s / n);
       }
       // GGX has a heavy tail that the grid resolves to ~1e-4.
       EXPECT_NEAR(sum, 1.0, 2e-3) << AnalyticLobeName(lobe) << " alpha " << alpha;
@@ -128,7 +127,7 @@ TEST(BrdfTest, DirectionalAlbedoAtMostOneForEnergyConservingBases) {
           const double scale = (1 - rho_d) * model.f0;
           const BasisBrdf basis = MakeBasis(rho_d, lobe, alpha, scale, model);
           for (double theta_i_deg : {0.0, 30.0, 60.0, 80.0}) {
-            const double a = DirectionalAlbedo(basis, model, theta_i_deg * kPi / 180);
+            const double a = DirectionalAlbedo(basis, model, theta_i_deg * std::numbers::pi / 180);
             // Slack: linear interpolation of the table overestimates a convex lobe by up to 0.5%
             // (alpha 0.1, TabulatedGgx test); the quadrature itself is good to ~1e-4.
             EXPECT_LE(a, 1.0 + 5e-3) << AnalyticLobeName(lobe) << " alpha " << alpha << " rho_d "
@@ -159,7 +158,7 @@ TEST(BrdfTest, TabulatedGgxWithinOnePercentOfAnalyticBelowSixtyDegrees) {
     BasisBrdf basis = MakeBasis(0, AnalyticLobe::kGgx, alpha, 1.0, model);
     double worst = 0;
     for (int k = 0; k <= 6000; ++k) {
-      const double th = (60.0 * k / 6000) * kPi / 180;
+      const double th = (60.0 * k / 6000) * std::numbers::pi / 180;
       const double truth = AnalyticNdf(AnalyticLobe::kGgx, alpha, th);
       const double table = LookupSpecular(basis, model, th)[0];
       worst = std::max(worst, std::abs(table - truth) / truth);
@@ -205,8 +204,9 @@ TEST(LobeSamplerTest, DensityIntegratesToOneAndMatchesSamples) {
   const int n = 100000;
   for (int k = 0; k < n; ++k) {
     const double s = (k + 0.5) / n;
-    const double th = kPi / 2 * s * s;
-    total += sampler.PdfHalfVector(th) * std::sin(th) * 2 * kPi * (kPi * s / n);
+    const double th = std::numbers::pi / 2 * s * s;
+    total += sampler.PdfHalfVector(th) * std::sin(th) * 2 * std::numbers::pi *
+             (std::numbers::pi * s / n);
   }
   EXPECT_NEAR(total, 1.0, 1e-3);
   // Histogram of sampled theta against the density, in 10 equal-probability-ish ranges.
@@ -228,8 +228,8 @@ TEST(LobeSamplerTest, DensityIntegratesToOneAndMatchesSamples) {
     const int m = 20000;
     for (int k = 0; k < m; ++k) {
       const double th = edges[e] + (edges[e + 1] - edges[e]) * (k + 0.5) / m;
-      expected +=
-          sampler.PdfHalfVector(th) * std::sin(th) * 2 * kPi * (edges[e + 1] - edges[e]) / m;
+      expected += sampler.PdfHalfVector(th) * std::sin(th) * 2 * std::numbers::pi *
+                  (edges[e + 1] - edges[e]) / m;
     }
     const double observed = counts[e] / samples;
     // Binomial standard error is below 0.0012 here; 5 sigma.

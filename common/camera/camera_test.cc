@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <numbers>
 #include <string>
 #include <vector>
 
@@ -293,7 +294,7 @@ TEST(LookAtTest, RollTurnsTheCameraAboutItsAxis) {
   const Eigen::Vector3d eye(0, -3, 0);
   const Eigen::Vector3d target(0, 0, 0);
   const Eigen::Vector3d up(0, 0, 1);
-  const Rigid3d rolled = LookAt(eye, target, up, M_PI / 2);
+  const Rigid3d rolled = LookAt(eye, target, up, std::numbers::pi / 2);
   EXPECT_NEAR((camera.ImageFromCam(rolled * target) - Eigen::Vector2d(320, 240)).norm(), 0, 1e-9);
   // Rolled by +90 degrees about +z, the camera's +x is the unrolled +y (image down), so world up
   // (the unrolled -y) now points to image -x: left of the principal point.
@@ -301,7 +302,7 @@ TEST(LookAtTest, RollTurnsTheCameraAboutItsAxis) {
   EXPECT_NEAR(above.y(), 240.0, 1e-9);
   EXPECT_LT(above.x(), 320.0 - 1.0);
   // No roll: a full turn gives the unrolled pose back.
-  const Rigid3d full_turn = LookAt(eye, target, up, 2 * M_PI);
+  const Rigid3d full_turn = LookAt(eye, target, up, 2 * std::numbers::pi);
   EXPECT_NEAR((full_turn.ToMatrix() - LookAt(eye, target, up).ToMatrix()).norm(), 0.0, 1e-12);
 }
 

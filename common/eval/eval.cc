@@ -28,8 +28,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
-constexpr double kPi = std::numbers::pi;
-constexpr double kDegPerRad = 180.0 / kPi;
+constexpr double kDegPerRad = 180.0 / std::numbers::pi;
 
 // One registered photo with its intrinsics.
 struct View {

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <numbers>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -55,7 +56,7 @@ NativeModel MakeTruth() {
   SparseModel sparse;
   sparse.cameras[1] = Camera::Pinhole(1, 64, 48, 60.0);
   for (int k = 0; k < kNumCameras; ++k) {
-    const double phi = 2 * M_PI * k / kNumCameras;
+    const double phi = 2 * std::numbers::pi * k / kNumCameras;
     const double z = (k % 2 == 0) ? 0.6 : -0.3;
     Image image;
     image.image_id = k + 1;

@@ -16,8 +16,6 @@ namespace {
 
 using ::testing::HasSubstr;
 
-constexpr double kPi = std::numbers::pi;
-
 // Regular icosahedron inscribed in the unit sphere, faces counter-clockwise seen from outside.
 Mesh MakeIcosahedron() {
   const double t = (1.0 + std::sqrt(5.0)) / 2.0;
@@ -86,7 +84,7 @@ double MinAngleDegrees(const Mesh& mesh) {
       const Eigen::Vector3d& p = mesh.positions[t[k]];
       const Eigen::Vector3d u = mesh.positions[t[(k + 1) % 3]] - p;
       const Eigen::Vector3d v = mesh.positions[t[(k + 2) % 3]] - p;
-      const double angle = std::atan2(u.cross(v).norm(), u.dot(v)) * 180.0 / kPi;
+      const double angle = std::atan2(u.cross(v).norm(), u.dot(v)) * 180.0 / std::numbers::pi;
       min_angle = std::min(min_angle, angle);
     }
   }
@@ -170,15 +168,15 @@ TEST(MeshTest, TetrahedronAreaAndBoundingBox) {
 TEST(MeshTest, IcosphereAreaApproachesFourPi) {
   // An inscribed polyhedron's area falls short of the sphere's by O(h^2): the error must shrink
   // by about 4x per subdivision level (we require > 3x) and stay below the sphere's area.
-  double previous_error = 4 * kPi;
+  double previous_error = 4 * std::numbers::pi;
   for (int level = 0; level <= 4; ++level) {
-    const double error = 4 * kPi - SurfaceArea(MakeIcosphere(level));
+    const double error = 4 * std::numbers::pi - SurfaceArea(MakeIcosphere(level));
     EXPECT_GT(error, 0.0) << "level " << level;
     EXPECT_LT(error, previous_error / 3.0) << "level " << level;
     previous_error = error;
   }
   // Level 4 (5120 triangles, edges ~0.055): within 0.2 % of 4 pi.
-  EXPECT_NEAR(SurfaceArea(MakeIcosphere(4)), 4 * kPi, 0.002 * 4 * kPi);
+  EXPECT_NEAR(SurfaceArea(MakeIcosphere(4)), 4 * std::numbers::pi, 0.002 * 4 * std::numbers::pi);
 }
 
 // Largest angle (radians) between a vertex normal and the radius through the vertex.
@@ -201,7 +199,7 @@ TEST(MeshTest, VertexNormalsOfSphereAreRadial) {
   // deviation that shrinks with refinement (by at least 1/3 per level).
   const double level3 = MaxNormalDeviationFromRadius(MakeIcosphere(3));
   const double level4 = MaxNormalDeviationFromRadius(MakeIcosphere(4));
-  EXPECT_LT(level3, 1.0 * kPi / 180.0);
+  EXPECT_LT(level3, 1.0 * std::numbers::pi / 180.0);
   EXPECT_LT(level4, level3 * 2.0 / 3.0);
   // On the regular icosahedron itself every fan is symmetric: the normal is exactly radial.
   EXPECT_LT(MaxNormalDeviationFromRadius(MakeIcosahedron()), 1e-12);
@@ -346,7 +344,8 @@ void ExpectGoodSphereRemesh(const Mesh& input, const RemeshOptions& options) {
   for (size_t v = 0; v < mesh.NumVertices(); ++v) {
     const Eigen::Vector3d radial = mesh.positions[v].normalized();
     EXPECT_NEAR(mesh.normals[v].norm(), 1.0, 1e-9);
-    EXPECT_GT(mesh.normals[v].dot(radial), std::cos(2.0 * kPi / 180.0)) << "vertex " << v;
+    EXPECT_GT(mesh.normals[v].dot(radial), std::cos(2.0 * std::numbers::pi / 180.0))
+        << "vertex " << v;
     const float w0 = mesh.vertex_properties[0].values[v];
     const float w1 = mesh.vertex_properties[1].values[v];
     EXPECT_NEAR(w0, 0.5 + 0.5 * radial.z(), 0.01) << "vertex " << v;

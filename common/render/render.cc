@@ -13,8 +13,6 @@
 namespace svbrdf::common {
 namespace {
 
-constexpr double kPi = std::numbers::pi;
-
 double Luminance(const Rgb& c) { return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]; }
 
 // splitmix64: small, fast, good enough for per-pixel sample streams.
@@ -43,7 +41,9 @@ void MakeFrame(const Eigen::Vector3d& n, Eigen::Vector3d* t, Eigen::Vector3d* b)
 }
 
 // cos(theta_top) - cos(theta_bottom) of row r of h: the row's solid angle is 2 pi times this.
-double RowBand(int r, int h) { return std::cos(kPi * r / h) - std::cos(kPi * (r + 1) / h); }
+double RowBand(int r, int h) {
+  return std::cos(std::numbers::pi * r / h) - std::cos(std::numbers::pi * (r + 1) / h);
+}
 
 FloatImage MakeImage(int width, int height, int channels) {
   FloatImage image;
@@ -125,9 +125,11 @@ int EnvironmentMap::TexelIndex(const Eigen::Vector3d& d, int* row, int* col) con
   const Eigen::Vector3d u = d.normalized();
   const double theta = std::acos(std::clamp(u.z(), -1.0, 1.0));
   const double phi = std::atan2(u.y(), u.x());
-  *row = std::clamp(static_cast<int>(theta / kPi * radiance_.height), 0, radiance_.height - 1);
-  *col = std::clamp(static_cast<int>((phi + kPi) / (2 * kPi) * radiance_.width), 0,
-                    radiance_.width - 1);
+  *row = std::clamp(static_cast<int>(theta / std::numbers::pi * radiance_.height), 0,
+                    radiance_.height - 1);
+  *col = std::clamp(
+      static_cast<int>((phi + std::numbers::pi) / (2 * std::numbers::pi) * radiance_.width), 0,
+      radiance_.width - 1);
   return *row * radiance_.width + *col;
 }
 
@@ -156,9 +158,10 @@ Eigen::Vector3d EnvironmentMap::Sample(double u1, double u2, double* pdf) const 
   const double uc =
       std::clamp((target_col - cdf[c]) / std::max(cdf[c + 1] - cdf[c], 1e-300), 0.0, 1.0 - 1e-12);
   // Uniform in solid angle within the texel (uniform in cos(theta) and phi), so Pdf() is exact.
-  const double cos0 = std::cos(kPi * r / h), cos1 = std::cos(kPi * (r + 1) / h);
+  const double cos0 = std::cos(std::numbers::pi * r / h),
+               cos1 = std::cos(std::numbers::pi * (r + 1) / h);
   const double theta = std::acos(std::clamp(cos0 + v * (cos1 - cos0), -1.0, 1.0));
-  const double phi = 2 * kPi * (c + uc) / w - kPi;
+  const double phi = 2 * std::numbers::pi * (c + uc) / w - std::numbers::pi;
   const Eigen::Vector3d d(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi),
                           std::cos(theta));
   *pdf = Pdf(d);
@@ -171,7 +174,7 @@ double EnvironmentMap::Pdf(const Eigen::Vector3d& direction_in_world) const {
   const int w = radiance_.width, h = radiance_.height;
   const double* cdf = &conditional_cdf_[static_cast<size_t>(r) * (w + 1)];
   const double texel_mass = (cdf[c + 1] - cdf[c]) / total_;
-  const double texel_solid_angle = (2 * kPi / w) * RowBand(r, h);
+  const double texel_solid_angle = (2 * std::numbers::pi / w) * RowBand(r, h);
   return texel_solid_angle > 0 ? texel_mass / texel_solid_angle : 0.0;
 }
 
@@ -331,7 +334,7 @@ Rgb Renderer::ShadeEnvironment(const SurfacePoint& point, const Eigen::Vector3d&
   const auto brdf_pdf = [&](const Eigen::Vector3d& wi) {
     const double cos_i = n.dot(wi);
     if (cos_i <= 0) return 0.0;
-    double pdf = choice[0] / choice_total * cos_i / kPi;
+    double pdf = choice[0] / choice_total * cos_i / std::numbers::pi;
     const Eigen::Vector3d h = (wi + to_viewer).normalized();
     const double cos_h = std::clamp(n.dot(h), -1.0, 1.0), o_h = to_viewer.dot(h);
     if (o_h > 0) {
@@ -376,7 +379,7 @@ Rgb Renderer::ShadeEnvironment(const SurfacePoint& point, const Eigen::Vector3d&
       Eigen::Vector3d wi;
       double acc = choice[0];
       if (u_choice < acc || nb == 0) {
-        const double r = std::sqrt(u1), phi = 2 * kPi * u2;
+        const double r = std::sqrt(u1), phi = 2 * std::numbers::pi * u2;
         wi = r * std::cos(phi) * tangent + r * std::sin(phi) * bitangent +
              std::sqrt(std::max(0.0, 1 - u1)) * n;
       } else {
@@ -387,7 +390,7 @@ Rgb Renderer::ShadeEnvironment(const SurfacePoint& point, const Eigen::Vector3d&
         }
         double pdf_theta = 0;
         const double theta = samplers_[b].SampleTheta(u1, &pdf_theta);
-        const double phi = 2 * kPi * u2;
+        const double phi = 2 * std::numbers::pi * u2;
         const Eigen::Vector3d h = std::sin(theta) * std::cos(phi) * tangent +
                                   std::sin(theta) * std::sin(phi) * bitangent + std::cos(theta) * n;
         wi = 2 * to_viewer.dot(h) * h - to_viewer;

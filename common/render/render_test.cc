@@ -13,8 +13,6 @@
 namespace svbrdf::common {
 namespace {
 
-constexpr double kPi = std::numbers::pi;
-
 Materials Lambertian(double albedo) {
   Materials m;
   BasisBrdf b;
@@ -61,7 +59,7 @@ TEST(RenderTest, LambertianSphereUnderCoLocatedFlashMatchesClosedForm) {
       const double r = (eye - p).norm(), cos_i = n.dot((eye - p) / r);
       if (cos_i < 0.3) continue;
       for (int c = 0; c < 3; ++c) {
-        const double expected = albedo / kPi * cos_i * flash.intensity[c] / (r * r);
+        const double expected = albedo / std::numbers::pi * cos_i * flash.intensity[c] / (r * r);
         const double got = out.radiance.pixels[(y * camera.width + x) * 3 + c];
         worst = std::max(worst, std::abs(got - expected) / expected);
       }
@@ -166,12 +164,12 @@ TEST(EnvironmentMapTest, SamplingDensityMatchesPdf) {
   double total = 0;
   const int nt = 400, np = 800;
   for (int a = 0; a < nt; ++a) {
-    const double th = kPi * (a + 0.5) / nt;
+    const double th = std::numbers::pi * (a + 0.5) / nt;
     for (int b = 0; b < np; ++b) {
-      const double ph = 2 * kPi * (b + 0.5) / np - kPi;
+      const double ph = 2 * std::numbers::pi * (b + 0.5) / np - std::numbers::pi;
       const Eigen::Vector3d d(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph),
                               std::cos(th));
-      total += env->Pdf(d) * std::sin(th) * (kPi / nt) * (2 * kPi / np);
+      total += env->Pdf(d) * std::sin(th) * (std::numbers::pi / nt) * (2 * std::numbers::pi / np);
     }
   }
   EXPECT_NEAR(total, 1.0, 2e-3);
@@ -190,8 +188,9 @@ TEST(EnvironmentMapTest, SamplingDensityMatchesPdf) {
     }
   }
   ASSERT_GT(hits, 0u);
-  const double theta0 = kPi * 2 / 8, theta1 = kPi * 3 / 8;
-  const double sun_mass = sun_pdf * (2 * kPi / 16) * (std::cos(theta0) - std::cos(theta1));
+  const double theta0 = std::numbers::pi * 2 / 8, theta1 = std::numbers::pi * 3 / 8;
+  const double sun_mass =
+      sun_pdf * (2 * std::numbers::pi / 16) * (std::cos(theta0) - std::cos(theta1));
   EXPECT_NEAR(static_cast<double>(hits) / n, sun_mass, 0.01);
 }
 
@@ -202,7 +201,7 @@ TEST(EnvironmentMapTest, SamplingDensityMatchesPdf) {
 TEST(ProceduralSkyTest, SunGradientAndGroundWhereTheDescriptionSays) {
   auto env = EnvironmentMap::Create(MakeProceduralSky(128, 64));
   ASSERT_TRUE(env.ok()) << env.status();
-  const double elev = 40 * kPi / 180, az = 30 * kPi / 180;
+  const double elev = 40 * std::numbers::pi / 180, az = 30 * std::numbers::pi / 180;
   const Eigen::Vector3d sun(std::cos(elev) * std::cos(az), std::cos(elev) * std::sin(az),
                             std::sin(elev));
   EXPECT_TRUE(env->Lookup(sun).isApprox(Rgb(40, 38, 34), 0));

@@ -9,8 +9,7 @@
 namespace svbrdf::common {
 
 FloatImage MakeProceduralSky(int width, int height) {
-  constexpr double kPi = std::numbers::pi;
-  constexpr double kRadPerDeg = kPi / 180.0;
+  constexpr double kRadPerDeg = std::numbers::pi / 180.0;
   FloatImage sky = FloatImage::Filled(width, height, 3, 0.f);
   const double sun_elev = 40.0 * kRadPerDeg, sun_az = 30.0 * kRadPerDeg;
   const Eigen::Vector3d sun(std::cos(sun_elev) * std::cos(sun_az),
@@ -21,9 +20,9 @@ FloatImage MakeProceduralSky(int width, int height) {
   int best_x = 0, best_y = 0;
   double best_cos = -2;
   for (int y = 0; y < height; ++y) {
-    const double theta = (y + 0.5) / height * kPi;
+    const double theta = (y + 0.5) / height * std::numbers::pi;
     for (int x = 0; x < width; ++x) {
-      const double phi = -kPi + (x + 0.5) / width * 2 * kPi;
+      const double phi = -std::numbers::pi + (x + 0.5) / width * 2 * std::numbers::pi;
       const Eigen::Vector3d d(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi),
                               std::cos(theta));
       Rgb c = ground;

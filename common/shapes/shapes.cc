@@ -10,8 +10,6 @@
 namespace svbrdf::common {
 namespace {
 
-constexpr double kPi = std::numbers::pi;
-
 // Unit icosphere (vertices on the unit sphere).
 Mesh UnitIcosphere(int subdivisions) {
   const double t = (1.0 + std::sqrt(5.0)) / 2.0;
@@ -124,7 +122,7 @@ std::vector<Bump> RandomBumps(unsigned seed, int octaves, int count_per_octave,
 Mesh MakeConcave(double radius_m, int dents, double depth, int subdivisions) {
   // Dent centres on a Fibonacci lattice, so they spread evenly for any count.
   std::vector<Eigen::Vector3d> centres;
-  const double golden = kPi * (3 - std::sqrt(5.0));
+  const double golden = std::numbers::pi * (3 - std::sqrt(5.0));
   for (int k = 0; k < dents; ++k) {
     const double z = 1 - 2 * (k + 0.5) / dents;
     const double rxy = std::sqrt(std::max(0.0, 1 - z * z));

@@ -24,8 +24,7 @@ using common::Camera;
 using common::CameraModel;
 using common::Mesh;
 using common::Rigid3d;
-constexpr double kPi = std::numbers::pi;
-constexpr double kDegToRad = kPi / 180.0;
+constexpr double kDegToRad = std::numbers::pi / 180.0;
 
 // Deterministic lattice hash -> [-1, 1].
 double LatticeValue(int64_t x, int64_t y, int64_t z, uint64_t salt) {
@@ -166,8 +165,9 @@ std::vector<Shot> PlanShots(const SceneSpec& scene, double bounding_radius) {
   std::normal_distribution<double> gauss(0, 1);
   std::vector<Shot> shots;
   for (int k = 0; k < c.photos; ++k) {
-    const double azimuth = 2 * kPi * k / c.photos + c.azimuth_jitter_deg * kDegToRad * gauss(rng);
-    const double wave = 0.5 + 0.5 * std::sin(2 * kPi * k / c.photos + 0.7);
+    const double azimuth =
+        2 * std::numbers::pi * k / c.photos + c.azimuth_jitter_deg * kDegToRad * gauss(rng);
+    const double wave = 0.5 + 0.5 * std::sin(2 * std::numbers::pi * k / c.photos + 0.7);
     const double elevation =
         (c.elevation_min_deg + (c.elevation_max_deg - c.elevation_min_deg) *
                                    std::clamp(wave + 0.1 * gauss(rng), 0.0, 1.0)) *
@@ -250,7 +250,8 @@ absl::StatusOr<common::NativeModel> BuildTruth(const SceneSpec& scene) {
   flash.falloff_exponent = c.flash_falloff_exponent;
   const double d_mean = radius * 0.5 * (c.distance_min + c.distance_max);
   const double s_base = PhotoExposure{c.exposure_time_s, c.f_number, c.iso}.Scale();
-  flash.intensity = common::Rgb::Constant(c.target_white * kPi * d_mean * d_mean / s_base);
+  flash.intensity =
+      common::Rgb::Constant(c.target_white * std::numbers::pi * d_mean * d_mean / s_base);
   truth.flash = flash;
   truth.mesh = std::move(mesh);
   return truth;

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <limits>
 #include <map>
+#include <numbers>
 #include <numeric>
 #include <unordered_map>
 #include <utility>
@@ -218,7 +219,7 @@ absl::StatusOr<AtlasMesh> BuildAtlas(const AtlasOptions& options, const common::
   }
 
   // Label smoothing: follow the majority of the neighbours while the axis stays within 72 deg.
-  const double kMinCos = std::cos(72.0 * M_PI / 180.0);
+  const double kMinCos = std::cos(72.0 * std::numbers::pi / 180.0);
   for (int pass = 0; pass < options.smoothing_passes; ++pass) {
     std::vector<int> next = label;
     bool changed = false;

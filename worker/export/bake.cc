@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include "absl/strings/str_cat.h"
 #include "common/formats/native_model.h"
@@ -79,7 +80,8 @@ GgxFit FitGgx(const common::BasisBrdf& basis, const common::LobeModel& model) {
   double tt = 0;
   for (int k = 0; k < n; ++k) {
     const double th = model.BinTheta(k);
-    if (th >= M_PI / 2) continue;  // D is 0 at grazing; the table may hold anything there
+    // D is 0 at grazing; the table may hold anything there.
+    if (th >= std::numbers::pi / 2) continue;
     theta.push_back(th);
     t.push_back(Luminance(basis.specular[k]));
     tt += t.back() * t.back();

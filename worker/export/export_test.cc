@@ -9,6 +9,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <numbers>
 #include <set>
 
 #include "common/image/image_io.h"
@@ -195,7 +196,7 @@ TEST(Atlas, FoldedRampIsSplitIntoChartsThatDoNotOverlap) {
   Mesh mesh;
   const int steps = 90;
   for (int i = 0; i <= steps; ++i) {
-    const double theta = 3 * M_PI * i / steps;
+    const double theta = 3 * std::numbers::pi * i / steps;
     for (const double r : {1.0, 2.0}) {
       mesh.positions.emplace_back(r * std::cos(theta), r * std::sin(theta), 0.05 * theta);
     }
@@ -348,12 +349,12 @@ void ExpectNormalRoundTrip(const Vector3d& ex, const Vector3d& ey, const Vector3
   for (int c = 0; c < 3; ++c) ts[c] = 2.0 * common::LinearToSrgb(png->at(x, y, c)) - 1.0;
   const Vector3d world = (t * ts.x() + b * ts.y() + n * ts.z()).normalized();
   const double err_deg =
-      std::acos(std::clamp(world.dot(tilted.normalized()), -1.0, 1.0)) * 180 / M_PI;
+      std::acos(std::clamp(world.dot(tilted.normalized()), -1.0, 1.0)) * 180 / std::numbers::pi;
   EXPECT_LT(err_deg, 0.5) << "tilt " << tilted.transpose();
 }
 
 TEST(Bake, NormalMapRoundTripsKnownTilts) {
-  const double s = std::sin(20 * M_PI / 180), c = std::cos(20 * M_PI / 180);
+  const double s = std::sin(20 * std::numbers::pi / 180), c = std::cos(20 * std::numbers::pi / 180);
   // Facing +z, tilted toward +x and toward -y.
   ExpectNormalRoundTrip(Vector3d::UnitX(), Vector3d::UnitY(), Vector3d(s, 0, c));
   ExpectNormalRoundTrip(Vector3d::UnitX(), Vector3d::UnitY(), Vector3d(0, -s, c));

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <numbers>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -21,8 +22,7 @@ using common::Rgb;
 using common::Rigid3d;
 using Eigen::Vector3d;
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kRadPerDeg = kPi / 180.0;
+constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 
 // Render size for a camera: at most max_width wide, same aspect.
 void RenderSize(const Camera& camera, int max_width, int* width, int* height) {
@@ -240,12 +240,13 @@ absl::StatusOr<RenderSetSummary> WriteRenderSet(
   const double light_dist = 3 * radius, elev = options.light_elevation_deg * kRadPerDeg;
   for (int k = 0; k < options.light_frames; ++k) {
     SVBRDF_RETURN_IF_ERROR(cancel.Check("export: renders"));
-    const double az = start_az + 2 * kPi * k / options.light_frames;
+    const double az = start_az + 2 * std::numbers::pi * k / options.light_frames;
     common::PointLight light;
     light.position_in_world =
         center + light_dist * Vector3d(std::cos(elev) * std::cos(az), std::cos(elev) * std::sin(az),
                                        std::sin(elev));
-    light.intensity = Rgb::Constant(options.light_white * kPi * light_dist * light_dist);
+    light.intensity =
+        Rgb::Constant(options.light_white * std::numbers::pi * light_dist * light_dist);
     const common::RenderOutput out = renderer.RenderPointLight(view_camera, view_pose, light, ro);
     const std::string file = absl::StrFormat("light_%02d.png", k);
     SVBRDF_RETURN_IF_ERROR(WritePng(root / file, out.radiance));

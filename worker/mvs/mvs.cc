@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <nanoflann.hpp>
+#include <numbers>
 #include <unordered_map>
 
 #include "absl/strings/str_cat.h"
@@ -21,10 +22,9 @@
 namespace svbrdf::worker {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr char kStage[] = "mvs";
 
-double Deg(double rad) { return rad * 180.0 / kPi; }
+double Deg(double rad) { return rad * 180.0 / std::numbers::pi; }
 
 double AngleBetween(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   const double c = a.dot(b) / std::max(1e-300, a.norm() * b.norm());
@@ -66,8 +66,8 @@ std::vector<std::vector<int>> SelectNeighbours(const MvsOptions& options,
   for (int i = 0; i < n; ++i) index_of[images[i]->image_id] = i;
   std::vector<Eigen::Vector3d> centers(n);
   for (int i = 0; i < n; ++i) centers[i] = images[i]->CenterInWorld();
-  const double min_angle = options.min_triangulation_angle_deg * kPi / 180;
-  const double max_angle = options.max_view_angle_deg * kPi / 180;
+  const double min_angle = options.min_triangulation_angle_deg * std::numbers::pi / 180;
+  const double max_angle = options.max_view_angle_deg * std::numbers::pi / 180;
   std::vector<double> score(static_cast<size_t>(n) * n, 0.0);
   for (const common::Point3D& point : model.points3d) {
     std::vector<int> seen;
@@ -82,7 +82,7 @@ std::vector<std::vector<int>> SelectNeighbours(const MvsOptions& options,
         const double angle =
             AngleBetween(centers[seen[a]] - point.xyz, centers[seen[b]] - point.xyz);
         if (angle < min_angle || angle > max_angle) continue;
-        const double w = std::min(1.0, angle / (10 * kPi / 180));
+        const double w = std::min(1.0, angle / (10 * std::numbers::pi / 180));
         score[seen[a] * n + seen[b]] += w;
         score[seen[b] * n + seen[a]] += w;
       }
@@ -147,7 +147,7 @@ double SilhouetteRadius(const std::vector<StereoView>& views, const Eigen::Vecto
         max_angle = std::max(max_angle, AngleBetween(ray, aim_in_cam));
       }
     }
-    radii.push_back(aim_in_cam.norm() * std::sin(std::min(max_angle, kPi / 2)));
+    radii.push_back(aim_in_cam.norm() * std::sin(std::min(max_angle, std::numbers::pi / 2)));
   }
   return common::Median(radii);
 }

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <numbers>
 #include <unordered_map>
 
 #include "absl/strings/str_cat.h"
@@ -15,8 +16,6 @@
 
 namespace svbrdf::worker {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 // Pinhole focal lengths and principal point of a COLMAP camera (distortion is handled apart).
 void PinholeParams(const common::Camera& camera, double* fx, double* fy, double* cx, double* cy) {
@@ -47,7 +46,7 @@ struct Rng {
   double Symmetric() { return 2.0 * Uniform() - 1.0; }                      // [-1, 1)
   Eigen::Vector3d UnitVector() {
     const double z = Symmetric();
-    const double phi = 2 * kPi * Uniform();
+    const double phi = 2 * std::numbers::pi * Uniform();
     const double r = std::sqrt(std::max(0.0, 1 - z * z));
     return {r * std::cos(phi), r * std::sin(phi), z};
   }
@@ -66,7 +65,7 @@ class CostEvaluator {
   CostEvaluator(const StereoView& ref, const std::vector<const StereoView*>& sources,
                 const PatchMatchParams& params)
       : ref_(ref), sources_(sources), params_(params) {
-    cos_min_angle_ = std::cos(params.min_triangulation_angle_deg * kPi / 180.0);
+    cos_min_angle_ = std::cos(params.min_triangulation_angle_deg * std::numbers::pi / 180.0);
     for (const StereoView* s : sources) {
       Rel rel;
       rel.R = s->R * ref.R.transpose();
@@ -423,7 +422,7 @@ std::vector<FusedPoint> FuseDepthMaps(const std::vector<StereoView>& views,
                                       const std::vector<DepthMap>& depth_maps,
                                       const std::vector<std::vector<int>>& neighbours,
                                       const FusionParams& params) {
-  const double cos_normal = std::cos(params.max_normal_angle_deg * kPi / 180.0);
+  const double cos_normal = std::cos(params.max_normal_angle_deg * std::numbers::pi / 180.0);
   struct Candidate {
     Eigen::Vector3d position;
     Eigen::Vector3d normal;

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <numbers>
 
 namespace svbrdf::worker {
 namespace {
@@ -125,7 +126,8 @@ TEST(PatchMatchTest, RecoversASlantedPlaneSeenFromThreeCameras) {
       const size_t i = map->Index(x, y);
       ++total;
       if (std::abs(map->depth[i] - true_depth) < 0.01 * true_depth) ++good;
-      if (map->normal[i].cast<double>().dot(normal_in_cam) > std::cos(10 * M_PI / 180)) {
+      if (map->normal[i].cast<double>().dot(normal_in_cam) >
+          std::cos(10 * std::numbers::pi / 180)) {
         ++good_normal;
       }
     }
@@ -171,7 +173,7 @@ TEST(FusionTest, ConsistentDepthMapsOfASphereGivePointsOnTheSphere) {
   std::vector<StereoView> views;
   std::vector<DepthMap> maps;
   for (int k = 0; k < 8; ++k) {
-    const double a = k * 2 * M_PI / 8 * 0.25;  // a 90-degree arc, 12.9 degrees apart
+    const double a = k * 2 * std::numbers::pi / 8 * 0.25;  // a 90-degree arc, 12.9 degrees apart
     const Eigen::Vector3d center(2 * std::sin(a), 0.3, -2 * std::cos(a));
     views.push_back(MakeView("v" + std::to_string(k), 80, 60, 70, center, {0, 0, 0}, sphere));
     const StereoView& view = views.back();
@@ -214,7 +216,7 @@ TEST(FusionTest, ConsistentDepthMapsOfASphereGivePointsOnTheSphere) {
     ASSERT_GT(p.normal.cast<double>().dot(x.normalized()), 0.95);
   }
   // Each surface voxel appears once: no more points than voxels on the visible half sphere.
-  EXPECT_LT(points.size(), 2 * M_PI * radius * radius / (0.02 * 0.02) * 1.5);
+  EXPECT_LT(points.size(), 2 * std::numbers::pi * radius * radius / (0.02 * 0.02) * 1.5);
 }
 
 TEST(FusionTest, InconsistentDepthMapsGiveNoPoints) {

@@ -15,8 +15,6 @@
 namespace svbrdf::worker {
 namespace {
 
-constexpr double kPi = std::numbers::pi;
-
 // Sums over vertices run over kChunks fixed chunks, added in chunk order.
 constexpr size_t kChunks = 16;  // FitBases holds one dim x dim matrix per chunk
 size_t ChunkBegin(size_t n, size_t chunk) { return n * chunk / kChunks; }
@@ -130,7 +128,7 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
       for (int b = 0; b < nb; ++b) {
         const double w = scale * weights[u][b];
         if (w <= 0) continue;
-        add(b, w * a->cos_i / kPi);
+        add(b, w * a->cos_i / std::numbers::pi);
         if (in_table) {
           add(nb + b * n + k, w * spec * (1 - t));
           add(nb + b * n + k + 1, w * spec * t);
@@ -237,7 +235,7 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
     }
     return materials;
   };
-  const double floor_rad = options.lobe_flat_deg * kPi / 180;
+  const double floor_rad = options.lobe_flat_deg * std::numbers::pi / 180;
   std::vector<double> flat_rad(nb, floor_rad);
   SVBRDF_ASSIGN_OR_RETURN(common::Materials materials, solve(flat_rad));
   if (options.lobe_flat_fraction > 0) {

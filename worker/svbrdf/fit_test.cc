@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <numbers>
 #include <random>
 
 #include "common/shapes/shapes.h"
@@ -50,7 +51,7 @@ Synthetic MakeSynthetic(const common::Materials& truth, int views, unsigned seed
     const Eigen::Vector3d n = s.normals[v];
     Eigen::Vector3d t = n.unitOrthogonal(), b = n.cross(t);
     for (int k = 0; k < views; ++k) {
-      const double cos_o = 0.25 + 0.75 * u(rng), phi = 2 * M_PI * u(rng);
+      const double cos_o = 0.25 + 0.75 * u(rng), phi = 2 * std::numbers::pi * u(rng);
       const double sin_o = std::sqrt(1 - cos_o * cos_o);
       const Eigen::Vector3d to_viewer = cos_o * n + sin_o * (std::cos(phi) * t + std::sin(phi) * b);
       const Eigen::Vector3d eye = s.mesh.positions[v] + 0.4 * to_viewer;
@@ -74,7 +75,7 @@ constexpr int kAllChannels = -1;
 double LobeError(const common::Materials& fit, const common::Materials& truth, int b, int channel) {
   double err = 0, norm = 0;
   for (int k = 0; k < truth.model.num_bins; ++k) {
-    if (truth.model.BinTheta(k) > 60 * M_PI / 180) break;
+    if (truth.model.BinTheta(k) > 60 * std::numbers::pi / 180) break;
     for (int c = 0; c < 3; ++c) {
       if (channel != kAllChannels && c != channel) continue;
       err += std::pow(fit.bases[b].specular[k][c] - truth.bases[b].specular[k][c], 2);
@@ -203,7 +204,7 @@ TEST(FitBasesTest, FlatTopScalesWithTheLobesOwnWidth) {
     const auto a = common::MakeBrdfAngles(s.normals[o.vertex], o.to_light.cast<double>(),
                                           o.to_viewer.cast<double>());
     // Basis 1 (Beckmann 0.4, peak ~0.06) picks up 0.01 of a neighbour's highlight within 2 deg.
-    if (a && a->theta_h < 2 * M_PI / 180 && s.weights[o.vertex][1] > 0.9f) {
+    if (a && a->theta_h < 2 * std::numbers::pi / 180 && s.weights[o.vertex][1] > 0.9f) {
       o.radiance += Eigen::Vector3f::Constant(0.01f);
     }
   }

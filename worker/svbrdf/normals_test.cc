@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <numbers>
 #include <random>
 
 #include "common/shapes/shapes.h"
@@ -28,9 +29,10 @@ TEST(FitNormalsTest, RecoversTiltedShadingNormals) {
   const Eigen::Vector3d axis = Eigen::Vector3d(1, 2, 0.5).normalized();
   for (size_t v = 0; v < nv; ++v) {
     const Eigen::Vector3d tilt_axis = geometric[v].cross(axis);
-    truth[v] = tilt_axis.norm() < 1e-6
-                   ? geometric[v]
-                   : Eigen::AngleAxisd(12 * M_PI / 180, tilt_axis.normalized()) * geometric[v];
+    truth[v] =
+        tilt_axis.norm() < 1e-6
+            ? geometric[v]
+            : Eigen::AngleAxisd(12 * std::numbers::pi / 180, tilt_axis.normalized()) * geometric[v];
   }
   const Weights weights(nv, std::vector<float>{1.f});
   Observations obs;
@@ -39,7 +41,7 @@ TEST(FitNormalsTest, RecoversTiltedShadingNormals) {
   for (size_t v = 0; v < nv; ++v) {
     const Eigen::Vector3d n = geometric[v], t = n.unitOrthogonal(), s = n.cross(t);
     for (int k = 0; k < 16; ++k) {
-      const double cos_o = 0.3 + 0.7 * u(rng), phi = 2 * M_PI * u(rng);
+      const double cos_o = 0.3 + 0.7 * u(rng), phi = 2 * std::numbers::pi * u(rng);
       const Eigen::Vector3d to_viewer =
           cos_o * n + std::sqrt(1 - cos_o * cos_o) * (std::cos(phi) * t + std::sin(phi) * s);
       Observation o;
@@ -58,7 +60,8 @@ TEST(FitNormalsTest, RecoversTiltedShadingNormals) {
   ASSERT_TRUE(fit.ok()) << fit.status();
   double sum = 0, worst = 0;
   for (size_t v = 0; v < nv; ++v) {
-    const double err = std::acos(std::clamp(fit->normals[v].dot(truth[v]), -1.0, 1.0)) * 180 / M_PI;
+    const double err =
+        std::acos(std::clamp(fit->normals[v].dot(truth[v]), -1.0, 1.0)) * 180 / std::numbers::pi;
     sum += err;
     worst = std::max(worst, err);
   }

@@ -17,8 +17,6 @@
 namespace svbrdf::worker {
 namespace {
 
-constexpr double kPi = std::numbers::pi;
-
 // Splits samples by photo into training and held-out sets, each grouped by vertex.
 void SplitObservations(const Observations& all, const std::vector<uint8_t>& is_test,
                        Observations* train, Observations* test) {
@@ -279,7 +277,8 @@ void SummariseCoverage(const Observations& samples, const std::vector<Eigen::Vec
     double lo = 90, hi = 0;
     for (const Observation& s : samples.OfVertex(v)) {
       const Eigen::Vector3d half = (s.to_light + s.to_viewer).cast<double>().normalized();
-      const double theta_h = std::acos(std::clamp(normals[v].dot(half), -1.0, 1.0)) * 180 / kPi;
+      const double theta_h =
+          std::acos(std::clamp(normals[v].dot(half), -1.0, 1.0)) * 180 / std::numbers::pi;
       lo = std::min(lo, theta_h);
       hi = std::max(hi, theta_h);
     }
@@ -367,7 +366,7 @@ absl::Status SvbrdfOptions::Check() const {
 
 common::LobeModel SvbrdfOptions::Lobe() const {
   common::LobeModel model = lobe_model;
-  model.theta_max_rad = lobe_theta_max_deg * kPi / 180.0;
+  model.theta_max_rad = lobe_theta_max_deg * std::numbers::pi / 180.0;
   return model;
 }
 
@@ -377,7 +376,7 @@ double RadianceScale(const Observations& observations,
   estimate.reserve(observations.samples.size());
   for (const Observation& s : observations.samples) {
     const double cos_i = normals[s.vertex].dot(s.to_light.cast<double>());
-    if (cos_i > 0.3) estimate.push_back(s.radiance.maxCoeff() * kPi / cos_i);
+    if (cos_i > 0.3) estimate.push_back(s.radiance.maxCoeff() * std::numbers::pi / cos_i);
   }
   if (estimate.empty()) return 1;
   const double median = common::Median(std::move(estimate));
@@ -457,7 +456,7 @@ Weights InitialClustering(const Observations& observations,
       channel.clear();
       for (const Observation& s : samples) {
         const double cos_i = std::max(0.05, normals[v].dot(s.to_light.cast<double>()));
-        channel.push_back(s.radiance[c] * kPi / cos_i);
+        channel.push_back(s.radiance[c] * std::numbers::pi / cos_i);
       }
       estimate[v][c] = common::Median(channel);
     }
