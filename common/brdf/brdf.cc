@@ -5,13 +5,9 @@
 #include <numbers>
 
 #include "absl/strings/str_cat.h"
+#include "common/image/float_image.h"
 
 namespace svbrdf::common {
-namespace {
-
-double Luminance(const Rgb& c) { return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]; }
-
-}  // namespace
 
 double LobeModel::BinTheta(int k) const {
   const double s = static_cast<double>(k) / (num_bins - 1);

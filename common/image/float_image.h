@@ -7,6 +7,7 @@
 #pragma once
 
 #include <cstddef>
+#include <type_traits>
 #include <vector>
 
 #include "absl/status/status.h"
@@ -47,6 +48,15 @@ struct FloatImage {
 // law; negative values are mirrored (f(-x) = -f(x)), as in extended sRGB. No clamping.
 float SrgbToLinear(float encoded);
 float LinearToSrgb(float linear);
+
+// Relative luminance Y of a linear RGB colour in sRGB / Rec. 709 primaries (ITU-R BT.709 weights
+// 0.2126, 0.7152, 0.0722). `rgb` is anything indexable by 0, 1, 2 (float[3], Eigen::Array3d, an
+// Eigen expression); the sum is taken in its element type, so a float colour is weighed in float.
+template <typename Color>
+constexpr auto Luminance(const Color& rgb) {
+  using T = std::remove_cvref_t<decltype(rgb[0])>;
+  return T(0.2126) * rgb[0] + T(0.7152) * rgb[1] + T(0.0722) * rgb[2];
+}
 
 // The width x height rectangle whose top-left pixel is (x0, y0). Fails if the rectangle is empty
 // or not inside the image.

@@ -1,10 +1,13 @@
 #include <gtest/gtest.h>
 
+#include <Eigen/Core>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <random>
 #include <string>
+#include <type_traits>
+#include <utility>
 
 #include "common/image/float_image.h"
 #include "common/image/image_io.h"
@@ -92,6 +95,29 @@ TEST(SrgbTest, RoundTrip) {
     EXPECT_NEAR(SrgbToLinear(LinearToSrgb(linear)), linear, 2e-7f + 1e-6f * linear);
     const float encoded = i / 1000.0f;
     EXPECT_NEAR(LinearToSrgb(SrgbToLinear(encoded)), encoded, 1e-6f);
+  }
+}
+
+// Rec. 709 weights, summed in the colour's own precision: float colours exactly as
+// 0.2126f r + 0.7152f g + 0.0722f b, double ones (Eigen arrays and expressions alike) as the
+// same sum in double.
+TEST(LuminanceTest, Rec709WeightsInTheColoursPrecision) {
+  static_assert(std::is_same_v<decltype(Luminance(std::declval<const float(&)[3]>())), float>);
+  static_assert(std::is_same_v<decltype(Luminance(Eigen::Array3d())), double>);
+  EXPECT_NEAR(Luminance(Eigen::Array3d(1, 1, 1)), 1.0, 1e-15);
+  EXPECT_EQ(Luminance(Eigen::Array3d(1, 0, 0)), 0.2126);
+  EXPECT_EQ(Luminance(Eigen::Array3d(0, 1, 0)), 0.7152);
+  EXPECT_EQ(Luminance(Eigen::Array3d(0, 0, 1)), 0.0722);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-0.5, 4.0);
+  for (int i = 0; i < 1000; ++i) {
+    const Eigen::Array3d a(u(rng), u(rng), u(rng)), b(u(rng), u(rng), u(rng));
+    EXPECT_EQ(Luminance(a), 0.2126 * a[0] + 0.7152 * a[1] + 0.0722 * a[2]);
+    const Eigen::Array3d mean = 0.5 * (a + b);
+    EXPECT_EQ(Luminance(0.5 * (a + b)), Luminance(mean));
+    const float f[3] = {static_cast<float>(a[0]), static_cast<float>(a[1]),
+                        static_cast<float>(a[2])};
+    EXPECT_EQ(Luminance(f), 0.2126f * f[0] + 0.7152f * f[1] + 0.0722f * f[2]);
   }
 }
 

@@ -7,13 +7,12 @@
 #include <numbers>
 
 #include "absl/strings/str_cat.h"
+#include "common/image/float_image.h"
 #include "common/raytrace/raytrace.h"
 #include "common/status/status_macros.h"
 
 namespace svbrdf::common {
 namespace {
-
-double Luminance(const Rgb& c) { return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]; }
 
 // splitmix64: small, fast, good enough for per-pixel sample streams.
 uint64_t NextRandom(uint64_t* state) {

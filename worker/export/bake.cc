@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/formats/native_model.h"
+#include "common/image/float_image.h"
 #include "common/image/image_io.h"
 
 namespace svbrdf::worker {
@@ -13,8 +14,6 @@ namespace {
 
 using Eigen::Vector2d;
 using Eigen::Vector3d;
-
-double Luminance(const common::Rgb& c) { return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]; }
 
 // Residual sum of squares and best scale of the GGX fit at `alpha`.
 double GgxResidual(const std::vector<double>& theta, const std::vector<double>& t, double alpha,
@@ -83,7 +82,7 @@ GgxFit FitGgx(const common::BasisBrdf& basis, const common::LobeModel& model) {
     // D is 0 at grazing; the table may hold anything there.
     if (th >= std::numbers::pi / 2) continue;
     theta.push_back(th);
-    t.push_back(Luminance(basis.specular[k]));
+    t.push_back(common::Luminance(basis.specular[k]));
     tt += t.back() * t.back();
   }
   if (tt <= 0) {

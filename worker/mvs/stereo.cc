@@ -272,7 +272,7 @@ absl::StatusOr<StereoView> PrepareStereoView(const common::Camera& camera,
       float rgb[3];
       if (!common::SampleBilinear(shrunk, u, v, rgb)) continue;
       const size_t i = static_cast<size_t>(y) * view.width + x;
-      const float lum = 0.2126f * rgb[0] + 0.7152f * rgb[1] + 0.0722f * rgb[2];
+      const float lum = common::Luminance(rgb);
       view.grey[i] = std::clamp(common::LinearToSrgb(lum), 0.0f, 1.0f);
       view.mask[i] = view.grey[i] >= black_level ? 1 : 0;
       for (int c = 0; c < 3; ++c) {
