@@ -6,7 +6,8 @@ svbrdf_library(
   DEPS Eigen3::Eigen svbrdf_status
   PRIVATE_DEPS embree TBB::tbb svbrdf_logging)
 
-svbrdf_test(NAME raytrace_test SOURCES raytrace_test.cc LIBS svbrdf_raytrace)
+# Links Embree itself for embree_ray.h, the Ray -> RTCRay conversion it checks.
+svbrdf_test(NAME raytrace_test SOURCES raytrace_test.cc LIBS svbrdf_raytrace embree)
 
 # Throughput comparison against Embree's own stream and packet APIs; not a ctest test.
 # Run build/bin/raytrace_benchmark (about half a minute on 2 cores).

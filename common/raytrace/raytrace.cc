@@ -14,6 +14,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "common/logging/logging.h"
+#include "common/raytrace/embree_ray.h"
 
 namespace svbrdf::common {
 namespace {
@@ -118,28 +119,6 @@ bool IsValid(const Ray& ray) {
   // Written so that NaN fails every comparison and so rejects the ray.
   return ray.origin.allFinite() && ray.direction.allFinite() && ray.direction.squaredNorm() > 0.f &&
          ray.t_near >= 0.f && ray.t_near <= ray.t_far;
-}
-
-void FillRay(const Ray& ray, RTCRay* out) {
-  out->org_x = ray.origin.x();
-  out->org_y = ray.origin.y();
-  out->org_z = ray.origin.z();
-  out->tnear = ray.t_near;
-  out->dir_x = ray.direction.x();
-  out->dir_y = ray.direction.y();
-  out->dir_z = ray.direction.z();
-  out->time = 0.f;
-  out->tfar = ray.t_far;
-  out->mask = 0xFFFFFFFFu;
-  out->id = 0;
-  out->flags = 0;
-}
-
-void FillRayHit(const Ray& ray, RTCRayHit* out) {
-  FillRay(ray, &out->ray);
-  out->hit.geomID = RTC_INVALID_GEOMETRY_ID;
-  out->hit.primID = RTC_INVALID_GEOMETRY_ID;
-  out->hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
 }
 
 Hit ToHit(const RTCRayHit& rayhit) {
@@ -309,7 +288,7 @@ Hit RayScene::Intersect(const Ray& ray) const {
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
   RTCRayHit rayhit;
-  FillRayHit(ray, &rayhit);
+  ToEmbreeRayHit(ray, &rayhit);
   rtcIntersect1(impl_->scene, &context, &rayhit);
   return ToHit(rayhit);
 }
@@ -319,7 +298,7 @@ bool RayScene::Occluded(const Ray& ray) const {
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
   RTCRay embree_ray;
-  FillRay(ray, &embree_ray);
+  ToEmbreeRay(ray, &embree_ray);
   rtcOccluded1(impl_->scene, &context, &embree_ray);
   return IsOccludedResult(embree_ray);
 }
@@ -343,7 +322,7 @@ void RayScene::IntersectBatch(std::span<const Ray> rays, std::span<Hit> hits,
               hits[i] = Hit{};
               continue;
             }
-            FillRayHit(rays[i], &staged[count]);
+            ToEmbreeRayHit(rays[i], &staged[count]);
             slot[count++] = static_cast<uint32_t>(i - begin);
           }
           if (count == 0) continue;
@@ -374,7 +353,7 @@ void RayScene::OccludedBatch(std::span<const Ray> rays, std::span<uint8_t> occlu
               occluded[i] = 0;
               continue;
             }
-            FillRay(rays[i], &staged[count]);
+            ToEmbreeRay(rays[i], &staged[count]);
             slot[count++] = static_cast<uint32_t>(i - begin);
           }
           if (count == 0) continue;

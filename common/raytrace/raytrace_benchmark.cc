@@ -32,6 +32,7 @@
 #include <string>
 #include <vector>
 
+#include "common/raytrace/embree_ray.h"
 #include "common/raytrace/raytrace.h"
 #include "common/raytrace/testing_meshes.h"
 
@@ -76,21 +77,6 @@ double BumpyRadius(double theta, double phi) {
   return 0.5 * (1.0 + 0.04 * std::sin(7 * theta) * std::cos(5 * phi) +
                 0.015 * std::sin(23 * theta + 1.0) * std::sin(17 * phi) +
                 0.005 * std::sin(61 * theta) * std::cos(53 * phi + 0.3));
-}
-
-void ToEmbree(const Ray& ray, RTCRay* out) {
-  out->org_x = ray.origin.x();
-  out->org_y = ray.origin.y();
-  out->org_z = ray.origin.z();
-  out->tnear = ray.t_near;
-  out->dir_x = ray.direction.x();
-  out->dir_y = ray.direction.y();
-  out->dir_z = ray.direction.z();
-  out->time = 0.f;
-  out->tfar = ray.t_far;
-  out->mask = 0xFFFFFFFFu;
-  out->id = 0;
-  out->flags = 0;
 }
 
 void ToEmbreePacket(const std::vector<Ray>& rays, size_t packet, RTCRay16* out,
@@ -197,14 +183,13 @@ void BuildFixture() {
   f.primary_stream.resize(f.primary.size());
   f.primary_tfar.resize(f.primary.size());
   for (size_t i = 0; i < f.primary.size(); ++i) {
-    ToEmbree(f.primary[i], &f.primary_stream[i].ray);
-    f.primary_stream[i].hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    ToEmbreeRayHit(f.primary[i], &f.primary_stream[i]);
     f.primary_tfar[i] = f.primary[i].t_far;
   }
   f.occlusion_stream.resize(f.occlusion.size());
   f.occlusion_tfar.resize(f.occlusion.size());
   for (size_t i = 0; i < f.occlusion.size(); ++i) {
-    ToEmbree(f.occlusion[i], &f.occlusion_stream[i]);
+    ToEmbreeRay(f.occlusion[i], &f.occlusion_stream[i]);
     f.occlusion_tfar[i] = f.occlusion[i].t_far;
   }
   f.primary_packets.resize((f.primary.size() + 15) / 16);

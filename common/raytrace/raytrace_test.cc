@@ -6,10 +6,12 @@
 #include <Eigen/Geometry>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <vector>
 
+#include "common/raytrace/embree_ray.h"
 #include "common/raytrace/testing_meshes.h"
 
 namespace svbrdf::common {
@@ -375,6 +377,37 @@ TEST(OffsetRayTest, MovesTheOriginToTheSideTheRayLeavesTo) {
   const Eigen::Vector3f end = segment.origin + segment.t_far * segment.direction;
   EXPECT_NEAR((Eigen::Vector3f(1.f, 2.f, 5.f) - end).norm(), 1e-3f, 1e-6f);
   EXPECT_GT(segment.t_far, segment.t_near);
+}
+
+// Every field Embree reads is written, whatever the struct held before.
+TEST(ToEmbreeRayTest, WritesTheRayAndMarksNoHit) {
+  const Ray ray{{1.f, -2.f, 3.5f}, {0.f, 0.25f, -4.f}, 0.125f, 7.f};
+  RTCRayHit out;
+  std::memset(&out, 0xAB, sizeof(out));
+  ToEmbreeRayHit(ray, &out);
+  EXPECT_EQ(out.ray.org_x, 1.f);
+  EXPECT_EQ(out.ray.org_y, -2.f);
+  EXPECT_EQ(out.ray.org_z, 3.5f);
+  EXPECT_EQ(out.ray.dir_x, 0.f);
+  EXPECT_EQ(out.ray.dir_y, 0.25f);
+  EXPECT_EQ(out.ray.dir_z, -4.f);
+  EXPECT_EQ(out.ray.tnear, 0.125f);
+  EXPECT_EQ(out.ray.tfar, 7.f);
+  EXPECT_EQ(out.ray.time, 0.f);
+  EXPECT_EQ(out.ray.mask, 0xFFFFFFFFu);
+  EXPECT_EQ(out.ray.id, 0u);
+  EXPECT_EQ(out.ray.flags, 0u);
+  EXPECT_EQ(out.hit.geomID, RTC_INVALID_GEOMETRY_ID);
+  EXPECT_EQ(out.hit.primID, RTC_INVALID_GEOMETRY_ID);
+  EXPECT_EQ(out.hit.instID[0], RTC_INVALID_GEOMETRY_ID);
+
+  RTCRay occlusion;
+  std::memset(&occlusion, 0xAB, sizeof(occlusion));
+  ToEmbreeRay(Ray{}, &occlusion);
+  EXPECT_EQ(occlusion.dir_z, 1.f);
+  EXPECT_EQ(occlusion.tnear, 0.f);
+  EXPECT_EQ(occlusion.tfar, std::numeric_limits<float>::infinity());
+  EXPECT_EQ(occlusion.mask, 0xFFFFFFFFu);
 }
 
 }  // namespace
