@@ -252,6 +252,18 @@ Camera ResizedCamera(const Camera& camera, int width, int height) {
   return out;
 }
 
+Camera DownscaledCamera(const Camera& camera, int factor) {
+  if (factor <= 1) return camera;
+  return ResizedCamera(camera, std::max(1, camera.width / factor),
+                       std::max(1, camera.height / factor));
+}
+
+Camera DownscaledToWidth(const Camera& camera, int max_width) {
+  if (camera.width <= max_width) return camera;
+  const double height = camera.height * static_cast<double>(max_width) / camera.width;
+  return ResizedCamera(camera, max_width, std::max(1, static_cast<int>(std::lround(height))));
+}
+
 Rigid3d Rigid3d::Inverse() const {
   Rigid3d inverse;
   inverse.rotation = rotation.conjugate();

@@ -3,11 +3,10 @@
 // so that pixel's centre is (0.5, 0.5).
 #pragma once
 
-#include <string>
-#include <vector>
-
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <string>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -33,8 +32,8 @@ int NumCameraParams(CameraModel model);
 struct Camera {
   int camera_id = 0;
   CameraModel model = CameraModel::kPinhole;
-  int width = 0;   // pixels
-  int height = 0;  // pixels
+  int width = 0;               // pixels
+  int height = 0;              // pixels
   std::vector<double> params;  // as listed above for `model`
 
   // Pixel coordinates of a point given in the camera frame (z > 0 expected; the caller checks).
@@ -56,6 +55,17 @@ struct Camera {
 // and is unchanged. Resizing to the camera's own size returns an identical camera. Sizes must be
 // positive (a programmer invariant: callers derive them from a valid camera).
 Camera ResizedCamera(const Camera& camera, int width, int height);
+
+// `camera` (through ResizedCamera) for its image shrunk by an integer `factor`:
+// (width / factor) x (height / factor) rounded down, at least 1 x 1; factor <= 1 returns `camera`.
+Camera DownscaledCamera(const Camera& camera, int factor);
+
+// `camera` (through ResizedCamera) for its image shrunk to at most `max_width` pixels wide at the
+// same aspect ratio: max_width x round(height * max_width / width), at least 1 high; a camera no
+// wider is returned as it is. The height is rounded, not floored, so it can be a pixel more than
+// DownscaledCamera's for the same width (640 x 479: factor 2 gives 320 x 239, width 320 gives
+// 320 x 240).
+Camera DownscaledToWidth(const Camera& camera, int max_width);
 
 // Rigid transform b_from_a: x_b = rotation * x_a + translation.
 struct Rigid3d {

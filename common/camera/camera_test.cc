@@ -165,6 +165,40 @@ TEST(CameraTest, ResizedCameraScalesEachAxisByItsOwnRatio) {
   EXPECT_EQ(radial.params, (std::vector<double>{260.0, 80.375, 178.6875, -0.08}));
 }
 
+TEST(CameraTest, DownscaledCameraDividesBothSizesRoundingDown) {
+  Camera camera = MakeCamera(CameraModel::kOpenCV);
+  camera.height = 479;
+  const Camera half = DownscaledCamera(camera, 2);
+  EXPECT_EQ(half.width, 320);
+  EXPECT_EQ(half.height, 239);
+  EXPECT_EQ(half.params, ResizedCamera(camera, 320, 239).params);
+  EXPECT_EQ(DownscaledCamera(camera, 1000).width, 1);  // never below 1 x 1
+  EXPECT_EQ(DownscaledCamera(camera, 1000).height, 1);
+  for (int factor : {1, 0, -3}) {
+    const Camera same = DownscaledCamera(camera, factor);
+    EXPECT_EQ(same.width, camera.width);
+    EXPECT_EQ(same.height, camera.height);
+    EXPECT_EQ(same.params, camera.params);
+  }
+}
+
+TEST(CameraTest, DownscaledToWidthKeepsTheAspectRoundingTheHeight) {
+  Camera camera = MakeCamera(CameraModel::kSimpleRadial);
+  camera.height = 479;
+  const Camera narrow = DownscaledToWidth(camera, 320);
+  EXPECT_EQ(narrow.width, 320);
+  EXPECT_EQ(narrow.height, 240);  // 239.5 rounds up (DownscaledCamera's factor 2 gives 239)
+  EXPECT_EQ(narrow.params, ResizedCamera(camera, 320, 240).params);
+  EXPECT_EQ(DownscaledToWidth(camera, 100).height, 75);  // 74.84
+  EXPECT_EQ(DownscaledToWidth(camera, 1).height, 1);
+  for (int max_width : {640, 641, 4000}) {
+    const Camera same = DownscaledToWidth(camera, max_width);
+    EXPECT_EQ(same.width, 640);
+    EXPECT_EQ(same.height, 479);
+    EXPECT_EQ(same.params, camera.params);
+  }
+}
+
 TEST(CameraTest, FocalLengthIsTheMean) {
   EXPECT_DOUBLE_EQ(MakeCamera(CameraModel::kPinhole).FocalLength(), 525.0);
   EXPECT_DOUBLE_EQ(MakeCamera(CameraModel::kSimpleRadial).FocalLength(), 520.0);

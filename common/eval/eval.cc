@@ -112,13 +112,6 @@ Rgb AlbedoAt(const Mesh& mesh, const std::vector<std::vector<float>>& weights,
   return a;
 }
 
-// A camera whose image is `factor` times smaller (same field of view), sizes rounded down.
-Camera Downscaled(const Camera& camera, int factor) {
-  if (factor <= 1) return camera;
-  return ResizedCamera(camera, std::max(1, camera.width / factor),
-                       std::max(1, camera.height / factor));
-}
-
 // Accumulates squared errors over pixels whose truth coverage is 1, pooled over views.
 class PsnrAccumulator {
  public:
@@ -645,7 +638,7 @@ absl::StatusOr<EvalReport> Evaluate(const NativeModel& truth, const NativeModel&
     for (int i : EvenlySpread(static_cast<int>(views.size()), options.env_views)) {
       const View* v = views[i];
       report.env_views.push_back(v->name);
-      const Camera camera = Downscaled(v->camera, options.env_downscale);
+      const Camera camera = DownscaledCamera(v->camera, options.env_downscale);
       env_psnr.Add((*renderer_t)->RenderEnvironment(camera, v->cam_from_world, sky, render_options),
                    (*renderer_r)->RenderEnvironment(camera, v->cam_from_world, sky, render_options),
                    env_scale);

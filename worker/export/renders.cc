@@ -24,18 +24,6 @@ using Eigen::Vector3d;
 
 constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 
-// Render size for a camera: at most max_width wide, same aspect.
-void RenderSize(const Camera& camera, int max_width, int* width, int* height) {
-  if (camera.width <= max_width) {
-    *width = camera.width;
-    *height = camera.height;
-    return;
-  }
-  *width = max_width;
-  *height =
-      std::max(1, static_cast<int>(std::lround(camera.height * double(max_width) / camera.width)));
-}
-
 absl::Status WritePng(const fs::path& path, const FloatImage& image) {
   return common::WriteImage(path.string(), image);
 }
@@ -195,9 +183,8 @@ absl::StatusOr<RenderSetSummary> WriteRenderSet(
     const Camera at_photo = (photo->width == full.width && photo->height == full.height)
                                 ? full
                                 : common::ResizedCamera(full, photo->width, photo->height);
-    int w, h;
-    RenderSize(at_photo, options.max_width_px, &w, &h);
-    const Camera camera = common::ResizedCamera(at_photo, w, h);
+    const Camera camera = common::DownscaledToWidth(at_photo, options.max_width_px);
+    const int w = camera.width, h = camera.height;
     const FloatImage small =
         (w == photo->width && h == photo->height) ? *photo : common::Resize(*photo, w, h);
     common::RenderOutput out = renderer.RenderPointLight(
@@ -223,9 +210,7 @@ absl::StatusOr<RenderSetSummary> WriteRenderSet(
   }
   if (view_image != nullptr) {
     const Camera& full = model.cameras->cameras.at(view_image->camera_id);
-    int w, h;
-    RenderSize(full, options.max_width_px, &w, &h);
-    view_camera = common::ResizedCamera(full, w, h);
+    view_camera = common::DownscaledToWidth(full, options.max_width_px);
     view_pose = view_image->cam_from_world;
   } else {
     const int w = std::min(320, options.max_width_px), h = std::max(1, w * 3 / 4);
