@@ -3,7 +3,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <limits>
 #include <random>
 
 #include "common/shapes/shapes.h"
@@ -55,48 +54,6 @@ TEST(SimilarityTest, MovesCameraCentreAndKeepsViewDirectionRelation) {
   const Eigen::Vector3d ray = (image.cam_from_world * x).normalized();
   const Eigen::Vector3d moved_ray = (moved.cam_from_world * (sim * x)).normalized();
   EXPECT_LT((ray - moved_ray).norm(), 1e-12);
-}
-
-TEST(ClosestPointOnTriangleTest, RegionsAndBarycentrics) {
-  const Eigen::Vector3d a(0, 0, 0), b(1, 0, 0), c(0, 1, 0);
-  Eigen::Vector3d bary;
-  EXPECT_LT(
-      (ClosestPointOnTriangle({0.2, 0.3, 5}, a, b, c, &bary) - Eigen::Vector3d(0.2, 0.3, 0)).norm(),
-      1e-15);
-  EXPECT_LT((bary - Eigen::Vector3d(0.5, 0.2, 0.3)).norm(), 1e-15);
-  EXPECT_LT((ClosestPointOnTriangle({-1, -1, 0}, a, b, c, &bary) - a).norm(), 1e-15);
-  EXPECT_LT(
-      (ClosestPointOnTriangle({2, 2, 0}, a, b, c, &bary) - Eigen::Vector3d(0.5, 0.5, 0)).norm(),
-      1e-15);
-  EXPECT_LT((bary - Eigen::Vector3d(0, 0.5, 0.5)).norm(), 1e-15);
-}
-
-// The KD-tree query agrees with brute force over every triangle (the certificate makes it exact).
-TEST(MeshClosestPointTest, MatchesBruteForce) {
-  const Mesh mesh = MakeBlob(1.0, RandomBumps(7, 2, 4, 0.5, 0.2), 3);
-  const auto query = MeshClosestPoint::Create(mesh);
-  ASSERT_TRUE(query.ok()) << query.status();
-  std::mt19937 rng(11);
-  std::uniform_real_distribution<double> u(-2, 2);
-  for (int i = 0; i < 300; ++i) {
-    const Eigen::Vector3d p(u(rng), u(rng), u(rng));
-    double best = std::numeric_limits<double>::infinity();
-    for (const Eigen::Vector3i& t : mesh.triangles) {
-      Eigen::Vector3d bary;
-      best = std::min(best, (ClosestPointOnTriangle(p, mesh.positions[t[0]], mesh.positions[t[1]],
-                                                    mesh.positions[t[2]], &bary) -
-                             p)
-                                .norm());
-    }
-    const MeshClosestPoint::Result r = (*query)->Query(p);
-    EXPECT_NEAR(r.distance, best, 1e-12) << "query " << p.transpose();
-    EXPECT_TRUE(r.certified);
-    const Eigen::Vector3i& t = mesh.triangles[r.sample.triangle];
-    const Eigen::Vector3d q = r.sample.barycentric[0] * mesh.positions[t[0]] +
-                              r.sample.barycentric[1] * mesh.positions[t[1]] +
-                              r.sample.barycentric[2] * mesh.positions[t[2]];
-    EXPECT_LT((q - r.sample.point).norm(), 1e-12);
-  }
 }
 
 // Area-uniform: on a sphere the fraction of samples with z > 0.5 is the cap's area fraction 1/4

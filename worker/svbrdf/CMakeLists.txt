@@ -4,7 +4,7 @@ svbrdf_library(NAME svbrdf_svbrdf SOURCES solvers.cc observations.cc fit.cc norm
                        heldout.cc
                DEPS Eigen3::Eigen svbrdf_status svbrdf_brdf svbrdf_camera svbrdf_image
                     svbrdf_mesh svbrdf_progress svbrdf_render
-               PRIVATE_DEPS svbrdf_raytrace svbrdf_eval svbrdf_stats TBB::tbb)
+               PRIVATE_DEPS svbrdf_raytrace svbrdf_stats TBB::tbb)
 svbrdf_test(NAME svbrdf_solvers_test SOURCES solvers_test.cc LIBS svbrdf_svbrdf)
 svbrdf_test(NAME svbrdf_fit_test SOURCES fit_test.cc observations_test.cc normals_test.cc
             LIBS svbrdf_svbrdf svbrdf_shapes)

@@ -10,7 +10,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "common/eval/geometry.h"
+#include "common/mesh/closest_point.h"
 #include "common/stats/stats.h"
 #include "common/status/status_macros.h"
 
