@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <numbers>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -21,20 +22,7 @@ using common::Rgb;
 using common::Rigid3d;
 using Eigen::Vector3d;
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kRadPerDeg = kPi / 180.0;
-
-// Render size for a camera: at most max_width wide, same aspect.
-void RenderSize(const Camera& camera, int max_width, int* width, int* height) {
-  if (camera.width <= max_width) {
-    *width = camera.width;
-    *height = camera.height;
-    return;
-  }
-  *width = max_width;
-  *height =
-      std::max(1, static_cast<int>(std::lround(camera.height * double(max_width) / camera.width)));
-}
+constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 
 absl::Status WritePng(const fs::path& path, const FloatImage& image) {
   return common::WriteImage(path.string(), image);
@@ -195,9 +183,8 @@ absl::StatusOr<RenderSetSummary> WriteRenderSet(
     const Camera at_photo = (photo->width == full.width && photo->height == full.height)
                                 ? full
                                 : common::ResizedCamera(full, photo->width, photo->height);
-    int w, h;
-    RenderSize(at_photo, options.max_width_px, &w, &h);
-    const Camera camera = common::ResizedCamera(at_photo, w, h);
+    const Camera camera = common::DownscaledToWidth(at_photo, options.max_width_px);
+    const int w = camera.width, h = camera.height;
     const FloatImage small =
         (w == photo->width && h == photo->height) ? *photo : common::Resize(*photo, w, h);
     common::RenderOutput out = renderer.RenderPointLight(
@@ -223,9 +210,7 @@ absl::StatusOr<RenderSetSummary> WriteRenderSet(
   }
   if (view_image != nullptr) {
     const Camera& full = model.cameras->cameras.at(view_image->camera_id);
-    int w, h;
-    RenderSize(full, options.max_width_px, &w, &h);
-    view_camera = common::ResizedCamera(full, w, h);
+    view_camera = common::DownscaledToWidth(full, options.max_width_px);
     view_pose = view_image->cam_from_world;
   } else {
     const int w = std::min(320, options.max_width_px), h = std::max(1, w * 3 / 4);
@@ -240,12 +225,13 @@ absl::StatusOr<RenderSetSummary> WriteRenderSet(
   const double light_dist = 3 * radius, elev = options.light_elevation_deg * kRadPerDeg;
   for (int k = 0; k < options.light_frames; ++k) {
     SVBRDF_RETURN_IF_ERROR(cancel.Check("export: renders"));
-    const double az = start_az + 2 * kPi * k / options.light_frames;
+    const double az = start_az + 2 * std::numbers::pi * k / options.light_frames;
     common::PointLight light;
     light.position_in_world =
         center + light_dist * Vector3d(std::cos(elev) * std::cos(az), std::cos(elev) * std::sin(az),
                                        std::sin(elev));
-    light.intensity = Rgb::Constant(options.light_white * kPi * light_dist * light_dist);
+    light.intensity =
+        Rgb::Constant(options.light_white * std::numbers::pi * light_dist * light_dist);
     const common::RenderOutput out = renderer.RenderPointLight(view_camera, view_pose, light, ro);
     const std::string file = absl::StrFormat("light_%02d.png", k);
     SVBRDF_RETURN_IF_ERROR(WritePng(root / file, out.radiance));
