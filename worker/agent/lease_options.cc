@@ -25,17 +25,13 @@ absl::Status ApplyPreset(const std::string& preset, PipelineOptions* options) {
   if (preset == "fast") {
     options->sfm.max_image_size_px = 1600;
     options->sfm.max_num_features = 4096;
-#ifdef SVBRDF_HAVE_MVS
     options->mvs.max_image_size_px = 320;
     options->mvs.poisson_depth = 7;
-#endif
     return absl::OkStatus();
   }
   if (preset == "quality") {
-#ifdef SVBRDF_HAVE_MVS
     options->mvs.max_image_size_px = 800;
     options->mvs.poisson_depth = 9;
-#endif
     return absl::OkStatus();
   }
   return absl::InvalidArgumentError(

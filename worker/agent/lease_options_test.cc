@@ -31,12 +31,9 @@ TEST(ApplyJobSpecTest, OverridesApplyAfterThePresetAndStopAfterIsTakenOut) {
   EXPECT_EQ(config->options.sfm.max_image_size_px, 1000);  // override beats preset
   EXPECT_EQ(config->options.sfm.max_num_features, 4096);   // from the preset
   EXPECT_EQ(config->stop_after, Stage::kSfm);
-#ifdef SVBRDF_HAVE_MVS
   EXPECT_EQ(config->options.mvs.max_image_size_px, 320);
-#endif
 }
 
-#ifdef SVBRDF_HAVE_MVS
 TEST(ApplyJobSpecTest, MvsOverridesReachTheMvsStage) {
   JobSpec spec;
   spec.overrides_json = R"({"mvs": {"max_image_size_px": 200}})";
@@ -44,7 +41,6 @@ TEST(ApplyJobSpecTest, MvsOverridesReachTheMvsStage) {
   ASSERT_TRUE(config.ok()) << config.status();
   EXPECT_EQ(config->options.mvs.max_image_size_px, 200);
 }
-#endif
 
 TEST(ApplyJobSpecTest, BadInputNamesTheProblem) {
   const std::vector<std::pair<std::string, std::string>> cases = {
