@@ -62,13 +62,8 @@ def client_loop(api, pb, user, rng, ledger, round_index, stop, photo_pool):
                     rng.randbytes(rng.randint(70_000, 400_000))
                 photo_pool.append(data)
 
-                def chunks(data=data, i=i):
-                    yield pb.UploadPhotoRequest(header=pb.PhotoHeader(
-                        job_id=job.job_id, name="IMG_%04d.jpg" % i, size_bytes=len(data),
-                        sha256=hashlib.sha256(data).hexdigest()))
-                    for pos in range(0, len(data), 65536):
-                        yield pb.UploadPhotoRequest(chunk=data[pos:pos + 65536])
-                api.UploadPhoto(chunks(), metadata=user, timeout=10)
+                api.UploadPhoto(svbrdf_py.photo_chunks(pb, job.job_id, "IMG_%04d.jpg" % i, data),
+                                metadata=user, timeout=10)
             api.CommitJob(pb.CommitJobRequest(job_id=job.job_id), metadata=user, timeout=10)
             ledger.note("committed", job.job_id)
     except grpc.RpcError:
@@ -93,14 +88,9 @@ def worker_loop(workers, wpb, pb, worker, rng, ledger, stop):
                                          % (lease.job_id, photo.name))
             result = rng.randbytes(rng.randint(10_000, 300_000))
 
-            def artifact():
-                yield wpb.UploadArtifactRequest(header=wpb.ArtifactHeader(
-                    job_id=lease.job_id, attempt=lease.attempt, artifact=pb.Artifact(
-                        name="model.glb", media_type="model/gltf-binary",
-                        size_bytes=len(result), sha256=hashlib.sha256(result).hexdigest())))
-                for pos in range(0, len(result), 1 << 20):
-                    yield wpb.UploadArtifactRequest(chunk=result[pos:pos + (1 << 20)])
-            workers.UploadArtifact(artifact(), metadata=worker, timeout=10)
+            workers.UploadArtifact(svbrdf_py.artifact_chunks(
+                pb, wpb, lease, "model.glb", "model/gltf-binary", result),
+                metadata=worker, timeout=10)
             workers.CompleteJob(wpb.CompleteJobRequest(job_id=lease.job_id,
                                                        attempt=lease.attempt),
                                 metadata=worker, timeout=10)

@@ -24,13 +24,8 @@ PHOTO = 1 << 20
 
 
 def upload(api, pb, user, job_id, name, data, offset=0):
-    def chunks():
-        yield pb.UploadPhotoRequest(header=pb.PhotoHeader(
-            job_id=job_id, name=name, size_bytes=len(data),
-            sha256=hashlib.sha256(data).hexdigest(), write_offset=offset))
-        for pos in range(offset, len(data), 256 << 10):
-            yield pb.UploadPhotoRequest(chunk=data[pos:pos + (256 << 10)])
-    return api.UploadPhoto(chunks(), metadata=user, timeout=30)
+    return api.UploadPhoto(svbrdf_py.photo_chunks(pb, job_id, name, data, offset, 256 << 10),
+                           metadata=user, timeout=30)
 
 
 def main():

@@ -39,13 +39,8 @@ def main():
         assert job.state == pb.UPLOADING, job
         photos = {"IMG_%04d.jpg" % i: os.urandom(200_000 + i) for i in range(2)}
         for name, data in photos.items():
-            def chunks(name=name, data=data):
-                yield pb.UploadPhotoRequest(header=pb.PhotoHeader(
-                    job_id=job.job_id, name=name, size_bytes=len(data),
-                    sha256=hashlib.sha256(data).hexdigest()))
-                for pos in range(0, len(data), 65536):
-                    yield pb.UploadPhotoRequest(chunk=data[pos:pos + 65536])
-            reply = api.UploadPhoto(chunks(), metadata=user)
+            reply = api.UploadPhoto(svbrdf_py.photo_chunks(pb, job.job_id, name, data),
+                                    metadata=user)
             assert reply.photo.complete, reply
         committed = api.CommitJob(pb.CommitJobRequest(job_id=job.job_id), metadata=user)
         assert committed.state == pb.QUEUED, committed
@@ -64,14 +59,8 @@ def main():
                 job_id=lease.job_id, attempt=lease.attempt,
                 progress=pb.Progress(stage="sfm", fraction=0.5)), metadata=worker)
 
-            def artifact():
-                yield wpb.UploadArtifactRequest(header=wpb.ArtifactHeader(
-                    job_id=lease.job_id, attempt=lease.attempt, artifact=pb.Artifact(
-                        name="model.glb", media_type="model/gltf-binary",
-                        size_bytes=len(result), sha256=hashlib.sha256(result).hexdigest())))
-                for pos in range(0, len(result), 1 << 20):
-                    yield wpb.UploadArtifactRequest(chunk=result[pos:pos + (1 << 20)])
-            workers.UploadArtifact(artifact(), metadata=worker)
+            workers.UploadArtifact(svbrdf_py.artifact_chunks(
+                pb, wpb, lease, "model.glb", "model/gltf-binary", result), metadata=worker)
             workers.CompleteJob(wpb.CompleteJobRequest(job_id=lease.job_id,
                                                        attempt=lease.attempt), metadata=worker)
 

@@ -67,3 +67,24 @@ class Server:
             self.process.send_signal(sig)
             self.process.wait(timeout=30)
         self.process = None
+
+
+def photo_chunks(pb, job_id, name, data, offset=0, chunk=65536):
+    """An UploadPhoto request stream: the header, then DATA[offset:] in chunks."""
+    import hashlib
+    yield pb.UploadPhotoRequest(header=pb.PhotoHeader(
+        job_id=job_id, name=name, size_bytes=len(data),
+        sha256=hashlib.sha256(data).hexdigest(), write_offset=offset))
+    for pos in range(offset, len(data), chunk):
+        yield pb.UploadPhotoRequest(chunk=data[pos:pos + chunk])
+
+
+def artifact_chunks(pb, wpb, lease, name, media_type, data):
+    """An UploadArtifact request stream for LEASE: the header, then DATA in 1 MiB chunks."""
+    import hashlib
+    yield wpb.UploadArtifactRequest(header=wpb.ArtifactHeader(
+        job_id=lease.job_id, attempt=lease.attempt, artifact=pb.Artifact(
+            name=name, media_type=media_type, size_bytes=len(data),
+            sha256=hashlib.sha256(data).hexdigest())))
+    for pos in range(0, len(data), 1 << 20):
+        yield wpb.UploadArtifactRequest(chunk=data[pos:pos + (1 << 20)])
