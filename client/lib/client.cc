@@ -18,11 +18,6 @@ namespace fs = std::filesystem;
 
 }  // namespace
 
-absl::Status FromGrpc(const grpc::Status& status) {
-  if (status.ok()) return absl::OkStatus();
-  return absl::Status(static_cast<absl::StatusCode>(status.error_code()), status.error_message());
-}
-
 absl::StatusOr<std::pair<std::string, int64_t>> HashFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return absl::NotFoundError(absl::StrCat("cannot open ", path));
@@ -67,7 +62,7 @@ std::unique_ptr<grpc::ClientContext> Client::Context(int64_t timeout_s) const {
 absl::StatusOr<v1::ServerInfoResponse> Client::ServerInfo() {
   v1::ServerInfoResponse response;
   auto context = Context();
-  SVBRDF_RETURN_IF_ERROR(FromGrpc(stub_->ServerInfo(context.get(), {}, &response)));
+  SVBRDF_RETURN_IF_ERROR(FromGrpcStatus(stub_->ServerInfo(context.get(), {}, &response)));
   return response;
 }
 
@@ -79,7 +74,7 @@ absl::StatusOr<v1::Job> Client::CreateJob(const std::string& name,
   request.set_priority(priority);
   v1::Job job;
   auto context = Context();
-  SVBRDF_RETURN_IF_ERROR(FromGrpc(stub_->CreateJob(context.get(), request, &job)));
+  SVBRDF_RETURN_IF_ERROR(FromGrpcStatus(stub_->CreateJob(context.get(), request, &job)));
   return job;
 }
 
@@ -126,7 +121,7 @@ absl::StatusOr<UploadResult> Client::UploadPhotoOnce(
       offset = queried.photo().committed_bytes();
       result.resumed = offset > 0;
     } else if (!status.ok() && status.error_code() != grpc::StatusCode::NOT_FOUND) {
-      return FromGrpc(status);
+      return FromGrpcStatus(status);
     }
   }
 
@@ -161,7 +156,7 @@ absl::StatusOr<UploadResult> Client::UploadPhotoOnce(
     }
   }
   stream->WritesDone();
-  SVBRDF_RETURN_IF_ERROR(FromGrpc(stream->Finish()));
+  SVBRDF_RETURN_IF_ERROR(FromGrpcStatus(stream->Finish()));
   result.photo = response.photo();
   result.deduplicated = result.deduplicated || response.deduplicated();
   if (!result.photo.complete()) {
@@ -177,7 +172,7 @@ absl::StatusOr<v1::Job> Client::CommitJob(const std::string& job_id) {
   request.set_job_id(job_id);
   v1::Job job;
   auto context = Context();
-  SVBRDF_RETURN_IF_ERROR(FromGrpc(stub_->CommitJob(context.get(), request, &job)));
+  SVBRDF_RETURN_IF_ERROR(FromGrpcStatus(stub_->CommitJob(context.get(), request, &job)));
   return job;
 }
 
@@ -187,7 +182,7 @@ absl::StatusOr<v1::GetJobResponse> Client::GetJob(const std::string& job_id, boo
   request.set_include_photos(include_photos);
   v1::GetJobResponse response;
   auto context = Context();
-  SVBRDF_RETURN_IF_ERROR(FromGrpc(stub_->GetJob(context.get(), request, &response)));
+  SVBRDF_RETURN_IF_ERROR(FromGrpcStatus(stub_->GetJob(context.get(), request, &response)));
   return response;
 }
 
@@ -201,7 +196,7 @@ absl::StatusOr<std::vector<v1::Job>> Client::ListJobs(const std::vector<v1::JobS
     for (v1::JobState s : states) request.add_states(s);
     v1::ListJobsResponse response;
     auto context = Context();
-    SVBRDF_RETURN_IF_ERROR(FromGrpc(stub_->ListJobs(context.get(), request, &response)));
+    SVBRDF_RETURN_IF_ERROR(FromGrpcStatus(stub_->ListJobs(context.get(), request, &response)));
     for (const v1::Job& job : response.jobs()) jobs.push_back(job);
     token = response.next_page_token();
   } while (!token.empty());
@@ -213,7 +208,7 @@ absl::StatusOr<v1::Job> Client::CancelJob(const std::string& job_id) {
   request.set_job_id(job_id);
   v1::Job job;
   auto context = Context();
-  SVBRDF_RETURN_IF_ERROR(FromGrpc(stub_->CancelJob(context.get(), request, &job)));
+  SVBRDF_RETURN_IF_ERROR(FromGrpcStatus(stub_->CancelJob(context.get(), request, &job)));
   return job;
 }
 
@@ -222,7 +217,7 @@ absl::StatusOr<v1::Job> Client::RetryJob(const std::string& job_id) {
   request.set_job_id(job_id);
   v1::Job job;
   auto context = Context();
-  SVBRDF_RETURN_IF_ERROR(FromGrpc(stub_->RetryJob(context.get(), request, &job)));
+  SVBRDF_RETURN_IF_ERROR(FromGrpcStatus(stub_->RetryJob(context.get(), request, &job)));
   return job;
 }
 
@@ -231,7 +226,7 @@ absl::Status Client::DeleteJob(const std::string& job_id) {
   request.set_job_id(job_id);
   v1::DeleteJobResponse response;
   auto context = Context();
-  return FromGrpc(stub_->DeleteJob(context.get(), request, &response));
+  return FromGrpcStatus(stub_->DeleteJob(context.get(), request, &response));
 }
 
 absl::StatusOr<int64_t> Client::Watch(const std::string& job_id, int64_t after_seq,
@@ -262,7 +257,7 @@ absl::StatusOr<int64_t> Client::Watch(const std::string& job_id, int64_t after_s
     if (stop || status.ok()) return last;
     const bool transient = status.error_code() == grpc::StatusCode::UNAVAILABLE ||
                            status.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED;
-    if (!transient || ++failures > max_reconnects) return FromGrpc(status);
+    if (!transient || ++failures > max_reconnects) return FromGrpcStatus(status);
     std::this_thread::sleep_for(std::chrono::milliseconds(std::min(5000, 250 << failures)));
   }
 }
@@ -272,7 +267,7 @@ absl::StatusOr<std::vector<v1::Artifact>> Client::ListArtifacts(const std::strin
   request.set_job_id(job_id);
   v1::ListArtifactsResponse response;
   auto context = Context();
-  SVBRDF_RETURN_IF_ERROR(FromGrpc(stub_->ListArtifacts(context.get(), request, &response)));
+  SVBRDF_RETURN_IF_ERROR(FromGrpcStatus(stub_->ListArtifacts(context.get(), request, &response)));
   return std::vector<v1::Artifact>(response.artifacts().begin(), response.artifacts().end());
 }
 
@@ -296,7 +291,7 @@ absl::Status Client::DownloadArtifact(const std::string& job_id, const v1::Artif
       auto reader = stub_->DownloadArtifact(context.get(), request);
       v1::DownloadArtifactResponse message;
       while (reader->Read(&message)) out.write(message.data().data(), message.data().size());
-      SVBRDF_RETURN_IF_ERROR(FromGrpc(reader->Finish()));
+      SVBRDF_RETURN_IF_ERROR(FromGrpcStatus(reader->Finish()));
     }
     SVBRDF_ASSIGN_OR_RETURN(auto hashed, HashFile(part));
     if (hashed.first == artifact.sha256() && hashed.second == artifact.size_bytes()) {
@@ -325,14 +320,14 @@ absl::StatusOr<v1::User> Client::CreateUser(const std::string& name, v1::Role ro
   request.set_role(role);
   v1::User user;
   auto context = Context();
-  SVBRDF_RETURN_IF_ERROR(FromGrpc(admin_->CreateUser(context.get(), request, &user)));
+  SVBRDF_RETURN_IF_ERROR(FromGrpcStatus(admin_->CreateUser(context.get(), request, &user)));
   return user;
 }
 
 absl::StatusOr<std::vector<v1::User>> Client::ListUsers() {
   v1::ListUsersResponse response;
   auto context = Context();
-  SVBRDF_RETURN_IF_ERROR(FromGrpc(admin_->ListUsers(context.get(), {}, &response)));
+  SVBRDF_RETURN_IF_ERROR(FromGrpcStatus(admin_->ListUsers(context.get(), {}, &response)));
   return std::vector<v1::User>(response.users().begin(), response.users().end());
 }
 
@@ -343,7 +338,7 @@ absl::StatusOr<v1::CreateTokenResponse> Client::CreateToken(const std::string& u
   request.set_label(label);
   v1::CreateTokenResponse response;
   auto context = Context();
-  SVBRDF_RETURN_IF_ERROR(FromGrpc(admin_->CreateToken(context.get(), request, &response)));
+  SVBRDF_RETURN_IF_ERROR(FromGrpcStatus(admin_->CreateToken(context.get(), request, &response)));
   return response;
 }
 
@@ -352,7 +347,7 @@ absl::Status Client::RevokeToken(const std::string& token_id) {
   request.set_token_id(token_id);
   v1::RevokeTokenResponse response;
   auto context = Context();
-  return FromGrpc(admin_->RevokeToken(context.get(), request, &response));
+  return FromGrpcStatus(admin_->RevokeToken(context.get(), request, &response));
 }
 
 }  // namespace svbrdf::client

@@ -12,12 +12,10 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "proto/grpc_status.h"
 #include "svbrdf/v1/reconstruction.grpc.pb.h"
 
 namespace svbrdf::client {
-
-// grpc::Status -> absl::Status, same code and message.
-absl::Status FromGrpc(const grpc::Status& status);
 
 struct UploadResult {
   v1::Photo photo;

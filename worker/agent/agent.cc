@@ -24,6 +24,7 @@
 #include "common/logging/logging.h"
 #include "common/names/names.h"
 #include "common/status/status_macros.h"
+#include "proto/grpc_status.h"
 #include "svbrdf/v1/worker.grpc.pb.h"
 #include "worker/agent/lease_options.h"
 
@@ -38,17 +39,31 @@ constexpr size_t kChunkBytes = 1 << 20;   // UploadArtifact chunks (the API's ma
 constexpr size_t kMaxLogLine = 4096;      // HeartbeatRequest.log_lines limit
 constexpr size_t kMaxPendingLines = 500;  // lines kept while the server is unreachable
 
-absl::Status FromGrpc(const grpc::Status& status, const std::string& what) {
-  if (status.ok()) return absl::OkStatus();
-  return absl::Status(static_cast<absl::StatusCode>(status.error_code()),
-                      absl::StrCat(what, ": ", status.error_message()));
-}
-
 // Worth calling again after a pause: the server is down, restarting or overloaded.
 bool IsTransient(grpc::StatusCode code) {
   return code == grpc::StatusCode::UNAVAILABLE || code == grpc::StatusCode::DEADLINE_EXCEEDED ||
          code == grpc::StatusCode::CANCELLED || code == grpc::StatusCode::UNKNOWN;
 }
+
+// Doubling delays from initial_s up to max_s between tries of a call to the server.
+class Backoff {
+ public:
+  Backoff(double initial_s, double max_s) : initial_s_(initial_s), max_s_(max_s) {}
+  // The delay the next Sleep() waits, seconds.
+  double next_s() const { return next_s_; }
+  // The delay to wait now (then the next one doubles).
+  std::chrono::duration<double> Take() {
+    const double now_s = next_s_;
+    next_s_ = std::min(2 * next_s_, max_s_);
+    return std::chrono::duration<double>(now_s);
+  }
+  void Sleep() { std::this_thread::sleep_for(Take()); }
+  void Reset() { next_s_ = initial_s_; }
+
+ private:
+  double initial_s_, max_s_;
+  double next_s_ = initial_s_;
+};
 
 std::string Truncated(std::string line) {
   if (line.size() > kMaxLogLine) line.resize(kMaxLogLine);
@@ -293,7 +308,7 @@ struct Agent::Impl {
     }
     log->info("worker {} asking {} for work (scratch dir {})", options.worker_id, options.server,
               options.scratch_dir);
-    double backoff_s = options.initial_backoff_s;
+    Backoff backoff(options.initial_backoff_s, options.max_backoff_s);
     int failures = 0;
     while (!draining()) {
       if (options.max_jobs > 0 && stats().leases >= options.max_jobs) break;
@@ -319,20 +334,19 @@ struct Agent::Impl {
         if (code == grpc::StatusCode::UNAUTHENTICATED ||
             code == grpc::StatusCode::PERMISSION_DENIED ||
             code == grpc::StatusCode::INVALID_ARGUMENT) {
-          return FromGrpc(status, absl::StrCat("AcquireLease at ", options.server,
-                                               " (check --token-file and --worker-id)"));
+          return FromGrpcStatus(status, absl::StrCat("AcquireLease at ", options.server,
+                                                     " (check --token-file and --worker-id)"));
         }
         if (failures++ == 0 || failures % 10 == 0) {
           log->warn("server {} unreachable ({}: {}); retrying with backoff (try {})",
                     options.server, static_cast<int>(code), status.error_message(), failures);
         }
-        SleepUnlessDraining(backoff_s);
-        backoff_s = std::min(2 * backoff_s, options.max_backoff_s);
+        SleepUnlessDraining(backoff.Take().count());
         continue;
       }
       if (failures > 0) log->info("server {} reachable again", options.server);
       failures = 0;
-      backoff_s = options.initial_backoff_s;
+      backoff.Reset();
       if (!response.has_lease()) continue;
       RunJob(response.lease());
     }
@@ -582,19 +596,18 @@ struct Agent::Impl {
   template <typename Call>
   absl::Status Finish(Job& job, Call call) {
     const auto deadline = Clock::now() + std::chrono::duration<double>(options.finish_retry_s);
-    double backoff_s = options.initial_backoff_s;
+    Backoff backoff(options.initial_backoff_s, options.max_backoff_s);
     while (true) {
       grpc::ClientContext context;
       Authorize(&context, 30s);
       const grpc::Status status = call(&context);
       if (status.ok()) return absl::OkStatus();
       if (!IsTransient(status.error_code()) ||
-          Clock::now() + std::chrono::duration<double>(backoff_s) > deadline) {
+          Clock::now() + std::chrono::duration<double>(backoff.next_s()) > deadline) {
         if (status.error_code() == grpc::StatusCode::ABORTED) job.Stop(StopReason::kAborted);
-        return FromGrpc(status, absl::StrCat("job ", job.id()));
+        return FromGrpcStatus(status, absl::StrCat("job ", job.id()));
       }
-      std::this_thread::sleep_for(std::chrono::duration<double>(backoff_s));
-      backoff_s = std::min(2 * backoff_s, options.max_backoff_s);
+      backoff.Sleep();
     }
   }
 
@@ -622,7 +635,7 @@ struct Agent::Impl {
     common::Sha256 hasher;
     int64_t offset = 0;
     int tries = 0;
-    double backoff_s = options.initial_backoff_s;
+    Backoff backoff(options.initial_backoff_s, options.max_backoff_s);
     absl::Status result;
     while (true) {
       if (job.stop() != StopReason::kNone) {
@@ -677,17 +690,16 @@ struct Agent::Impl {
       if (status.ok()) break;
       if (status.error_code() == grpc::StatusCode::ABORTED) {
         job.Stop(StopReason::kAborted);
-        result = FromGrpc(status, "FetchPhoto");
+        result = FromGrpcStatus(status, "FetchPhoto");
         break;
       }
       if (!IsTransient(status.error_code()) || ++tries >= 6) {
-        result = FromGrpc(status, absl::StrCat("fetching photo ", photo.name()));
+        result = FromGrpcStatus(status, absl::StrCat("fetching photo ", photo.name()));
         break;
       }
       log->warn("job {}: fetching {} broke at byte {} ({}); resuming", job.id(), photo.name(),
                 offset, status.error_message());
-      std::this_thread::sleep_for(std::chrono::duration<double>(backoff_s));
-      backoff_s = std::min(2 * backoff_s, options.max_backoff_s);
+      backoff.Sleep();
     }
     const bool closed = std::fclose(file) == 0;
     if (!result.ok()) return result;
@@ -730,7 +742,7 @@ struct Agent::Impl {
     file.size_bytes = size;
     const std::string sha = hasher.FinalHex();
     const auto deadline = Clock::now() + std::chrono::duration<double>(options.finish_retry_s);
-    double backoff_s = options.initial_backoff_s;
+    Backoff backoff(options.initial_backoff_s, options.max_backoff_s);
     while (true) {
       if (job.stop() != StopReason::kNone) return absl::CancelledError("stopped");
       grpc::ClientContext context;
@@ -769,17 +781,16 @@ struct Agent::Impl {
         }
         return absl::OkStatus();
       }
-      const bool late = Clock::now() + std::chrono::duration<double>(backoff_s) > deadline;
+      const bool late = Clock::now() + std::chrono::duration<double>(backoff.next_s()) > deadline;
       if (status.error_code() == grpc::StatusCode::ABORTED && !late) {
         SendHeartbeat(job);  // sets the stop reason when the lease is gone
         if (job.stop() != StopReason::kNone) return absl::CancelledError("stopped");
       } else if (!IsTransient(status.error_code()) || late) {
-        return FromGrpc(status, absl::StrCat("uploading artifact ", file.name));
+        return FromGrpcStatus(status, absl::StrCat("uploading artifact ", file.name));
       }
       log->warn("job {}: uploading {} failed ({}); retrying", job.id(), file.name,
                 status.error_message());
-      std::this_thread::sleep_for(std::chrono::duration<double>(backoff_s));
-      backoff_s = std::min(2 * backoff_s, options.max_backoff_s);
+      backoff.Sleep();
     }
   }
 
