@@ -98,8 +98,10 @@ absl::Status JobOptions::Validate() const {
   if (max_iterations < 0 || max_iterations > 100) {
     return absl::InvalidArgumentError("options.max_iterations must be 0..100");
   }
-  if (!(test_fraction >= 0 && test_fraction <= 0.5)) {
-    return absl::InvalidArgumentError("options.test_fraction must be in [0, 0.5]");
+  // The pipeline holds out at least one photo in two and keeps one for the fit: (0, 0.5).
+  if (!(test_fraction == 0 || (test_fraction > 0 && test_fraction < 0.5))) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "options.test_fraction must be 0 (the preset's) or in (0, 0.5), got ", test_fraction));
   }
   if (overrides_json.size() > (64 << 10)) {
     return absl::InvalidArgumentError("options.overrides_json is larger than 64 KiB");

@@ -46,7 +46,7 @@ struct JobOptions {
   std::string preset;          // "", "default", "fast", "quality"
   int basis_count = 0;         // 0 = automatic, else 1..8
   int max_iterations = 0;      // 0 = preset, else 1..100
-  double test_fraction = 0;    // 0 = preset, else (0, 0.5]
+  double test_fraction = 0;    // 0 = preset, else (0, 0.5) as the pipeline takes it
   std::string overrides_json;  // "" or a JSON object (<= 64 KiB)
   absl::Status Validate() const;
   std::string ToJson() const;

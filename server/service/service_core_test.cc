@@ -357,6 +357,17 @@ TEST_F(ServiceCoreTest, OptionsValidation) {
   EXPECT_EQ(back.overrides_json, R"({"sfm":{"matcher":"sequential"}})");
   EXPECT_EQ(core_->CreateJob(alice_, "x", {}, 101).status().code(),
             absl::StatusCode::kInvalidArgument);
+  // What the pipeline would refuse at its first lease is refused here, naming the field.
+  for (double fraction : {0.5, -0.1, 0.7}) {
+    JobOptions bad;
+    bad.test_fraction = fraction;
+    const absl::Status status = core_->CreateJob(alice_, "x", bad, 0).status();
+    EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument) << fraction;
+    EXPECT_NE(status.message().find("test_fraction"), std::string::npos) << status;
+  }
+  JobOptions fine;
+  fine.test_fraction = 0.25;
+  EXPECT_TRUE(core_->CreateJob(alice_, "x", fine, 0).ok());
 }
 
 }  // namespace
