@@ -41,33 +41,25 @@ add_test(NAME service_load_test
                  --watchers 200 --uploaders 50 --seconds 10)
 set_tests_properties(service_load_test PROPERTIES LABELS "integration" TIMEOUT 300)
 
-# Interop: a Python client built only from the .proto files (needs Debian's python3-grpcio and
-# python3-protobuf; skipped, exit 77, when they are missing).
-add_test(NAME python_client_test
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python_client_test.py
-                 $<TARGET_FILE:svbrdf-server> ${PROJECT_SOURCE_DIR}/proto)
-set_tests_properties(python_client_test PROPERTIES LABELS "integration" TIMEOUT 120
-                                                   SKIP_RETURN_CODE 77
-                                                   ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
-
+# The Python tests run Debian's /usr/bin/python3 with python3-grpcio (skipped, exit 77, without
+# it) against svbrdf-server, with stubs generated from proto/ (svbrdf_py.py).
+function(svbrdf_python_test NAME SCRIPT TIMEOUT)
+  add_test(NAME ${NAME}
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/${SCRIPT}
+                   $<TARGET_FILE:svbrdf-server> ${PROJECT_SOURCE_DIR}/proto ${ARGN})
+  set_tests_properties(${NAME} PROPERTIES LABELS "integration" TIMEOUT ${TIMEOUT}
+                                          SKIP_RETURN_CODE 77
+                                          ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
+endfunction()
+# Interop: a client built only from the .proto files runs a job with a fake worker.
+svbrdf_python_test(python_client_test python_client_test.py 120)
 # Faults: 50 SIGKILLs of the server (seed 1) during uploads, commits and completions; after each
 # restart the database is intact and nothing acknowledged is lost or duplicated, and the last
 # start's garbage collection leaves nothing behind (crash_test.py says what it checks).
-add_test(NAME service_crash_test
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/crash_test.py
-                 $<TARGET_FILE:svbrdf-server> ${PROJECT_SOURCE_DIR}/proto 50 1)
-set_tests_properties(service_crash_test PROPERTIES LABELS "integration" TIMEOUT 600
-                                                   SKIP_RETURN_CODE 77
-                                                   ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
-
+svbrdf_python_test(service_crash_test crash_test.py 600 50 1)
 # Faults: the data directory on a 24 MiB tmpfs that fills up (RESOURCE_EXHAUSTED, nothing lost,
 # resume once space returns). Needs root for the mount; skipped (77) otherwise.
-add_test(NAME service_disk_full_test
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/disk_full_test.py
-                 $<TARGET_FILE:svbrdf-server> ${PROJECT_SOURCE_DIR}/proto)
-set_tests_properties(service_disk_full_test PROPERTIES LABELS "integration" TIMEOUT 120
-                                                       SKIP_RETURN_CODE 77
-                                                       ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
+svbrdf_python_test(service_disk_full_test disk_full_test.py 120)
 
 # End to end with the real worker agent, pipeline and COLMAP (worker_e2e.sh says what each
 # asserts). Seconds measured on 2 shared cores.

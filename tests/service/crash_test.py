@@ -19,7 +19,6 @@ import shutil
 import signal
 import sqlite3
 import sys
-import tempfile
 import threading
 import time
 
@@ -171,14 +170,11 @@ def main():
     if not svbrdf_py.have_grpc():
         return svbrdf_py.SKIP
     import grpc
-    server_bin, proto_dir = sys.argv[1], sys.argv[2]
+    server_bin, _, work, stubs, data_dir = svbrdf_py.setup(sys.argv, "svbrdf_crash_")
+    pb, pb_grpc, wpb, wpb_grpc = stubs
     rounds = int(sys.argv[3]) if len(sys.argv) > 3 else 50
     seed = int(sys.argv[4]) if len(sys.argv) > 4 else 1
     rng = random.Random(seed)
-    work = tempfile.mkdtemp(prefix="svbrdf_crash_")
-    pb, pb_grpc, wpb, wpb_grpc = svbrdf_py.load_stubs(proto_dir, work)
-    data_dir = os.path.join(work, "data")
-    os.makedirs(data_dir)
     log = open(os.path.join(work, "server.log"), "ab")
     server = svbrdf_py.Server(server_bin, data_dir, "--lease-seconds", "2", "--retry-cap", "100")
     ledger = Ledger()

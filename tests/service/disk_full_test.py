@@ -16,7 +16,6 @@ import signal
 import sqlite3
 import subprocess
 import sys
-import tempfile
 
 import svbrdf_py
 
@@ -32,11 +31,8 @@ def main():
     if not svbrdf_py.have_grpc():
         return svbrdf_py.SKIP
     import grpc
-    server_bin, proto_dir = sys.argv[1], sys.argv[2]
-    work = tempfile.mkdtemp(prefix="svbrdf_full_")
-    pb, pb_grpc, _, _ = svbrdf_py.load_stubs(proto_dir, work)
-    data_dir = os.path.join(work, "data")
-    os.makedirs(data_dir)
+    server_bin, _, work, stubs, data_dir = svbrdf_py.setup(sys.argv, "svbrdf_full_")
+    pb, pb_grpc, _, _ = stubs
     if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=24m", "tmpfs", data_dir],
                       stderr=subprocess.DEVNULL).returncode != 0:
         print("cannot mount a tmpfs here (needs root); skipping")

@@ -6,12 +6,10 @@ commit, watch and download against a real svbrdf-server, with a Python fake work
 Usage: python_client_test.py SVBRDF_SERVER_BIN PROTO_DIR
 Exit 0 on success, 1 on failure, 77 (ctest: skipped) when python3-grpcio is not installed.
 """
-import hashlib
 import os
 import shutil
 import signal
 import sys
-import tempfile
 import threading
 
 import svbrdf_py
@@ -21,11 +19,8 @@ def main():
     if not svbrdf_py.have_grpc():
         return svbrdf_py.SKIP
     import grpc
-    server_bin, proto_dir = sys.argv[1], sys.argv[2]
-    work = tempfile.mkdtemp(prefix="svbrdf_py_")
-    pb, pb_grpc, wpb, wpb_grpc = svbrdf_py.load_stubs(proto_dir, work)
-    data_dir = os.path.join(work, "data")
-    os.makedirs(data_dir)
+    server_bin, _, work, stubs, data_dir = svbrdf_py.setup(sys.argv, "svbrdf_py_")
+    pb, pb_grpc, wpb, wpb_grpc = stubs
     server = svbrdf_py.Server(server_bin, data_dir)
     try:
         address = server.start()

@@ -34,6 +34,18 @@ def load_stubs(proto_dir, work):
     return pb, pb_grpc, wpb, wpb_grpc
 
 
+def setup(argv, prefix):
+    """The common start of a test: (server_bin, proto_dir, work dir, stubs, data dir) from
+    argv = [script, SVBRDF_SERVER_BIN, PROTO_DIR, ...]; stubs as load_stubs returns them."""
+    import tempfile
+    server_bin, proto_dir = argv[1], argv[2]
+    work = tempfile.mkdtemp(prefix=prefix)
+    stubs = load_stubs(proto_dir, work)
+    data_dir = os.path.join(work, "data")
+    os.makedirs(data_dir)
+    return server_bin, proto_dir, work, stubs, data_dir
+
+
 class Server:
     """svbrdf-server on DATA_DIR with no local workers; start() waits for its port file."""
 
