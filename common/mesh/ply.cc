@@ -452,6 +452,12 @@ absl::StatusOr<Mesh> ReadPlyUnvalidated(const std::string& path) {
           std::min<size_t>(static_cast<size_t>(element.count), reader.remaining() / 4));
     }
 
+    // An entry with no properties reads nothing: a huge count would loop without end.
+    if (element.properties.empty() && element.count > 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(path, ": element '", element.name, "' declares ", element.count,
+                       " entries but no properties; the file is corrupt"));
+    }
     // Elements we do not use, with a fixed binary size, are skipped in one step.
     const size_t fixed_size = element.FixedSize();
     if (!reader.ascii() && !is_vertex && !is_face && fixed_size > 0) {

@@ -300,6 +300,20 @@ TEST(PlyTest, HugeCountsInHeaderFailWithoutHugeAllocations) {
               HasSubstr("header declares 2000000000 vertices but the file ends after 2"));
 }
 
+// Found by tests/fuzz/fuzz_ply: an element with a huge count and no properties read nothing per
+// entry and looped for minutes.
+TEST(PlyTest, AnElementWithoutPropertiesCannotHoldEntries) {
+  const std::string path = TestDir() + "/empty_element.ply";
+  for (const char* format : {"ascii", "binary_little_endian"}) {
+    WriteFile(path, std::string("ply\nformat ") + format +
+                        " 1.0\nelement marker 11111111113\nelement vertex 1\nproperty float x\n"
+                        "property float y\nproperty float z\nend_header\n0 0 0\n");
+    const absl::Status status = ReadPly(path).status();
+    EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument) << format;
+    EXPECT_THAT(status.message(), HasSubstr("element 'marker' declares 11111111113 entries"));
+  }
+}
+
 TEST(PlyTest, TruncatedAsciiNamesFileAndCounts) {
   const std::string path = TestDir() + "/short.ply";
   WriteFile(path,
