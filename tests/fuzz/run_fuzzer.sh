@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
-# Runs one libFuzzer target for SECONDS (ctest's fuzz label). Builds the `fuzz` preset's
+# Runs one libFuzzer target on RUNS inputs from seed 1, for at most SECONDS (ctest's fuzz
+# label): the same inputs every time, so a finding is no flake. Builds the `fuzz` preset's
 # fuzzers (clang, ASan + UBSan + libFuzzer, build-fuzz/) if they are missing or stale, makes a
 # seed corpus from the simulator's tiny capture, and runs the fuzzer on it. A crash, leak,
 # timeout or sanitizer report fails the test; the reproducer is kept in WORK/TARGET/ (turn it into
 # a regression test).
-# usage: run_fuzzer.sh TARGET SECONDS SOURCE_DIR SYNTH_BIN WORK
+# usage: run_fuzzer.sh TARGET RUNS SECONDS SOURCE_DIR SYNTH_BIN WORK
 set -euo pipefail
-target=$1 seconds=$2 src=$3 synth=$4 work=$5
+target=$1 runs=$2 seconds=$3 src=$4 synth=$5 work=$6
 mkdir -p "$work"
 (
   flock 9
@@ -43,11 +44,12 @@ cp "$work/seeds/$target"/* "$out/corpus/"
 cd "$out"
 # -timeout: one input may take at most 10 s (an image decode); -rss_limit_mb: a reader must not
 # allocate without bound on a short input.
-"$binary" -max_total_time="$seconds" -max_len=65536 -timeout=10 -rss_limit_mb=2048 \
+"$binary" -seed=1 -runs="$runs" -max_total_time="$seconds" -max_len=65536 -timeout=10 \
+  -rss_limit_mb=2048 \
   -print_final_stats=1 corpus > fuzz.log 2>&1 || {
   tail -60 fuzz.log
   echo "FAIL: $target found a crash; the input is in $out (crash-*, leak-*, timeout-*)"
   exit 1
 }
 grep -E "stat::number_of_executed_units|stat::peak_rss_mb" fuzz.log || true
-echo "$target: $(grep -c . <(ls corpus)) inputs in the corpus, no crash in $seconds s"
+echo "$target: $(grep -c . <(ls corpus)) inputs in the corpus, no crash in $runs runs"
