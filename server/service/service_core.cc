@@ -600,37 +600,6 @@ absl::StatusOr<std::vector<Event>> ServiceCore::ListEvents(const User& caller, i
   return jobs_->ListEvents(job_id, after_seq, limit);
 }
 
-bool ServiceCore::WaitForEvents(int64_t job_id, int64_t after_seq, int64_t timeout_ms) {
-  struct Signal {
-    std::mutex mutex;
-    std::condition_variable cv;
-    bool woken = false;
-  };
-  auto signal = std::make_shared<Signal>();
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
-  while (true) {
-    const uint64_t id = SubscribeEvents(job_id, after_seq, [signal] {
-      std::lock_guard lock(signal->mutex);
-      signal->woken = true;
-      signal->cv.notify_all();
-    });
-    bool woken = false;
-    {
-      std::unique_lock lock(signal->mutex);
-      woken = signal->cv.wait_until(lock, deadline, [&] { return signal->woken; });
-      signal->woken = false;
-    }
-    if (!woken) {
-      Unsubscribe(id);
-      return false;
-    }
-    if (stopping()) return false;
-    absl::StatusOr<Job> job = jobs_->GetJob(job_id);
-    if (!job.ok()) return false;
-    if (job->last_event_seq > after_seq) return true;
-  }
-}
-
 // ---- Artifacts ----
 
 absl::StatusOr<std::vector<Artifact>> ServiceCore::ListArtifacts(const User& caller,

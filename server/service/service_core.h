@@ -88,7 +88,7 @@ class ServiceCore {
 
   // Starts the maintenance thread (expires leases every `period_ms`, collects garbage every
   // limits().gc_period_ms, the first time at once). Stop() ends it and wakes
-  // every waiter (WaitForEvents, AcquireLease) so that streams can end.
+  // every waiter (event subscriptions, AcquireLease) so that streams can end.
   void Start(int64_t period_ms = 1000);
   void Stop();
   bool stopping() const;
@@ -150,9 +150,6 @@ class ServiceCore {
   uint64_t SubscribeEvents(int64_t job_id, int64_t after_seq, std::function<void()> wake);
   // Drops a subscription whose wake has not run (a no-op afterwards).
   void Unsubscribe(uint64_t subscription);
-  // Blocks until the job has an event after `after_seq`, `timeout_ms` passes or Stop(); true
-  // when there is one. Does not check ownership (call ListEvents first).
-  bool WaitForEvents(int64_t job_id, int64_t after_seq, int64_t timeout_ms);
 
   // ---- Artifacts ----
   absl::StatusOr<std::vector<Artifact>> ListArtifacts(const User& caller, int64_t job_id);

@@ -308,10 +308,10 @@ TEST_F(ServiceCoreTest, WorkerLifecycleWithEventsAndArtifacts) {
   EXPECT_EQ(core_->LeasedPhotos(worker_, job.id, 1).value().size(), 1u);
 
   const int64_t seq = core_->GetJob(alice_, job.id).value().last_event_seq;
-  EXPECT_FALSE(core_->WaitForEvents(job.id, seq, 10));
+  EXPECT_TRUE(core_->ListEvents(alice_, job.id, seq, 10).value().empty());
   ASSERT_TRUE(
       core_->Heartbeat(worker_, job.id, 1, R"({"stage":"sfm","fraction":0.5})", {"hello"}).ok());
-  EXPECT_TRUE(core_->WaitForEvents(job.id, seq, 10));
+  EXPECT_EQ(core_->GetJob(alice_, job.id).value().last_event_seq, seq + 2);
   const std::vector<Event> events = core_->ListEvents(alice_, job.id, seq, 10).value();
   ASSERT_EQ(events.size(), 2u);
   EXPECT_EQ(events[0].kind, "log");
