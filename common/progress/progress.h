@@ -39,6 +39,14 @@ class Progress {
   std::shared_ptr<std::mutex> mutex_ = std::make_shared<std::mutex>();
 };
 
+// A part of a stage's work, reported as a share of it: the part's fractions [0, 1] map to
+// [begin, end] of `stage` and never go below what the part reported last (a part may restart its
+// own count, as the svbrdf stage's B trials do); messages get `prefix`. Every event is reported
+// as `stage`: a sub-step's own name (the Poisson solve inside the svbrdf stage) is not a stage of
+// the job.
+Progress ProgressPart(const Progress& whole, std::string stage, double begin, double end,
+                      std::string prefix = {});
+
 // Set once by whoever wants the work stopped (a signal handler, the agent on a cancelled lease);
 // polled by stages. Cheap to check in inner loops.
 class CancelToken {

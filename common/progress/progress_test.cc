@@ -28,6 +28,32 @@ TEST(ProgressTest, DeliversEveryEventFromManyThreads) {
   silent.Report("sfm", 1, "dropped");  // no sink: no crash
 }
 
+// A part maps its fractions into its share of the stage, renames sub-steps to the stage, prefixes
+// its messages and never goes back when it restarts its own count.
+TEST(ProgressPartTest, MapsRenamesAndOnlyMovesForward) {
+  std::vector<ProgressEvent> seen;
+  Progress whole([&](const ProgressEvent& e) { seen.push_back(e); });
+  Progress part = ProgressPart(whole, "svbrdf", 0.5, 0.75, "round 1: ");
+  part.Report("offsets", 0.0, "a");
+  part.Report("svbrdf", 0.4, "b");
+  part.Report("svbrdf", 0.2, "c");  // a restarted count: stays at 0.4's share
+  part.Report("mvs", 1.5, "d");     // clamped to the part's end
+  ASSERT_EQ(seen.size(), 4u);
+  EXPECT_DOUBLE_EQ(seen[0].fraction, 0.5);
+  EXPECT_DOUBLE_EQ(seen[1].fraction, 0.6);
+  EXPECT_DOUBLE_EQ(seen[2].fraction, 0.6);
+  EXPECT_DOUBLE_EQ(seen[3].fraction, 0.75);
+  for (const ProgressEvent& e : seen) EXPECT_EQ(e.stage, "svbrdf");
+  EXPECT_EQ(seen[0].message, "round 1: a");
+  // Parts of parts compose: the middle of the second half of [0, 0.5].
+  Progress outer = ProgressPart(whole, "svbrdf", 0.0, 0.5);
+  Progress inner = ProgressPart(outer, "svbrdf", 0.5, 1.0);
+  inner.Report("svbrdf", 0.5, "e");
+  EXPECT_DOUBLE_EQ(seen.back().fraction, 0.375);
+  Progress silent = ProgressPart(Progress(), "svbrdf", 0, 1);
+  silent.Report("svbrdf", 0.5, "dropped");  // no sink at the end: no crash
+}
+
 TEST(CancelTokenTest, CheckTurnsCancelledAfterCancel) {
   CancelToken token;
   EXPECT_TRUE(token.Check("sfm").ok());

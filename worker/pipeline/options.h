@@ -17,7 +17,7 @@
 #include "worker/ingest/ingest.h"
 #include "worker/mvs/mvs.h"
 #include "worker/sfm/sfm.h"
-#include "worker/svbrdf/svbrdf_stage.h"
+#include "worker/svbrdf/svbrdf_options.h"
 
 namespace svbrdf::worker {
 

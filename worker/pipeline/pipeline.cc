@@ -15,7 +15,7 @@
 #include "common/mesh/ply.h"
 #include "common/status/status_macros.h"
 #include "worker/export/export.h"
-#include "worker/svbrdf/heldout.h"
+#include "worker/svbrdf/method.h"
 
 namespace svbrdf::worker {
 namespace {
@@ -208,8 +208,9 @@ class Driver {
     return WriteMesh(result->mesh, "mvs");
   }
 
-  // The photos of the registered images as the svbrdf stage sees them: upright linear RGB at the
-  // cameras' size, one at a time.
+  // The svbrdf stage (worker/svbrdf/method.h) on the photos of the registered images, upright
+  // linear RGB at the cameras' size, one at a time; the geometry rounds' Poisson is the mvs
+  // stage's (PoissonRound).
   absl::Status RunSvbrdfStage() {
     std::vector<PhotoView> views;
     std::vector<std::string> paths;
@@ -235,237 +236,147 @@ class Driver {
       }
       return image;
     };
-    common::Flash flash;  // at the lens, unit intensity: albedo is known up to the flash's kappa
-    if (!inputs_.flash_path.empty()) {
-      absl::StatusOr<common::Flash> given = common::ReadFlashJson(inputs_.flash_path);
-      if (!given.ok()) return common::Annotate(given.status(), "--flash");
-      flash = *given;
-    } else {
-      report_.warnings.push_back(
-          "no flash calibration (--flash): the flash starts at the lens with unit intensity "
-          "(svbrdf.calibrate_flash then finds its offset), so albedos are known up to one RGB "
-          "scale (the flash's intensity)");
-    }
-    absl::StatusOr<SvbrdfResult> fit =
-        RunSvbrdf(RoundOptions(0), mesh_, views, flash, load, progress_, cancel_);
-    if (!fit.ok()) return fit.status();
-    // The outer loop: geometry rounds while the held-out error falls, as rendered over the same
-    // pixels of the test photos (heldout.h: the samples' RMSE differs from mesh to mesh). The
-    // report's iterations table has every alternation of every round (round 0: the B trial's
-    // and the final fit's).
+    SVBRDF_ASSIGN_OR_RETURN(const common::Flash flash, GivenFlash());
+    const SurfaceFromPoints surface = [this](const OrientedPoints& points,
+                                             const common::Progress& progress) {
+      return PoissonRound(points, progress);
+    };
     SVBRDF_ASSIGN_OR_RETURN(
-        HeldOutScorer scorer,
-        HeldOutScorer::Create(views, fit->test, load, options_.svbrdf.observations.saturation));
-    const auto rendered = [&](const SvbrdfResult& f) -> absl::StatusOr<double> {
-      if (scorer.Empty()) return BestTestRmse(f);  // no test photo: the samples' figure
-      progress_.Report("svbrdf", 1.0, "rendering the held-out photos");
-      SVBRDF_ASSIGN_OR_RETURN(const RenderedHeldOut scored, scorer.Score(f, cancel_));
-      if (scored.pixels == 0) return BestTestRmse(f);
-      progress_.Report("svbrdf", 1.0,
-                       absl::StrFormat("held-out photos rendered: RMSE %.5f over %d pixels",
-                                       scored.rmse, static_cast<int>(scored.pixels)));
-      return scored.rmse;
-    };
-    // Each geometry's fit is judged as it would be written: polished (Polish) when that renders
-    // the held-out photos closer. The rounds carry the unpolished fit, whose looser normals move
-    // the surface.
-    struct Judged {
-      std::optional<SvbrdfResult> polished;  // empty: the fit itself is the output
-      double rendered = 0;                   // of the output
-      double unpolished = 0;                 // of the fit itself
-    };
-    const auto judge = [&](const SvbrdfResult& f) -> absl::StatusOr<Judged> {
-      Judged judged;
-      SVBRDF_ASSIGN_OR_RETURN(judged.unpolished, rendered(f));
-      judged.rendered = judged.unpolished;
-      if (options_.svbrdf.polish_normal_geometric_weight <= 0) return judged;
-      absl::StatusOr<SvbrdfResult> polished = Polish(f, views, f.flash, load);
-      if (!polished.ok()) {
-        if (polished.status().code() == absl::StatusCode::kCancelled) return polished.status();
-        report_.warnings.push_back(absl::StrCat("the polish failed, the fit is kept unpolished: ",
-                                                polished.status().message()));
-        return judged;
-      }
-      SVBRDF_ASSIGN_OR_RETURN(const double polished_rendered, rendered(*polished));
-      progress_.Report("svbrdf", 1.0,
-                       absl::StrFormat("polished (firmer shading normals): held-out rendered "
-                                       "%.5f against %.5f unpolished",
-                                       polished_rendered, judged.unpolished));
-      if (polished_rendered < judged.unpolished) {
-        judged.polished = std::move(*polished);
-        judged.rendered = polished_rendered;
-      }
-      return judged;
-    };
-    SVBRDF_ASSIGN_OR_RETURN(Judged best, judge(*fit));
-    const auto round_row = [](const SvbrdfResult& f, int round, const Judged& judged) {
-      std::map<std::string, double> row{{"round", static_cast<double>(round)},
-                                        {"vertices", static_cast<double>(f.mesh.NumVertices())},
-                                        {"test_rmse", BestTestRmse(f)},
-                                        {"test_rmse_rendered", judged.rendered},
-                                        {"test_rmse_rendered_unpolished", judged.unpolished},
-                                        {"polished", judged.polished ? 1.0 : 0.0},
-                                        {"flash_x", f.flash.position_in_cam.x()},
-                                        {"flash_y", f.flash.position_in_cam.y()}};
-      if (!f.offsets.offsets.empty()) {  // the vertices the photos moved, and by how much
-        row["offset_moved"] = static_cast<double>(f.offsets.significant);
-        row["offset_moved_median_px"] = f.offsets.median_abs_measured_px;
-      }
-      return row;
-    };
-    std::vector<std::map<std::string, double>> rounds = {round_row(*fit, 0, best)};
-    std::vector<std::map<std::string, double>> iterations;
-    const auto add_iterations = [&](const SvbrdfResult& f, int round) {
-      for (const SvbrdfIteration& it : f.history) {
-        iterations.push_back({{"round", static_cast<double>(round)},
-                              {"iteration", static_cast<double>(it.iteration)},
-                              {"train_rmse", it.train_rmse},
-                              {"test_rmse", it.test_rmse},
-                              {"best", it.iteration == f.best_iteration ? 1.0 : 0.0}});
-      }
-    };
-    add_iterations(*fit, 0);
-    const std::vector<std::pair<int, double>> bases_trials = fit->bases_trials;
-    for (int round = 1; round <= options_.svbrdf.geometry_rounds; ++round) {
-      absl::StatusOr<SvbrdfResult> refined = RefineGeometry(*fit, round, views, fit->flash, load);
-      if (!refined.ok()) {
-        if (refined.status().code() == absl::StatusCode::kCancelled) return refined.status();
-        report_.warnings.push_back(
-            absl::StrCat("geometry refinement round ", round,
-                         " failed, the previous mesh is kept: ", refined.status().message()));
-        break;
-      }
-      SVBRDF_ASSIGN_OR_RETURN(Judged judged, judge(*refined));
-      const bool better = judged.rendered < best.rendered;
-      rounds.push_back(round_row(*refined, round, judged));
-      rounds.back()["kept"] = better ? 1.0 : 0.0;
-      add_iterations(*refined, round);
-      if (!better) break;
-      fit = std::move(refined);
-      best = std::move(judged);
-    }
-    const bool polished = best.polished.has_value();
-    if (polished) fit = std::move(*best.polished);
-
-    const int num_bases = static_cast<int>(fit->materials.bases.size());
+        MethodResult method,
+        RunSvbrdfMethod(options_.svbrdf, {mesh_, views, load, flash, surface}, progress_, cancel_));
+    AddWarnings(method.warnings);
+    const SvbrdfResult& fit = method.fit;
     common::NativeModel result;
     // Resampled (vertex sampling), with the shading normals and the weights.
-    result.mesh = MeshWithWeights(fit->mesh, fit->weights);
-    result.materials = fit->materials;
+    result.mesh = MeshWithWeights(fit.mesh, fit.weights);
+    result.materials = fit.materials;
     result.cameras = sfm_.model;
-    result.flash = fit->flash;  // calibrated (SvbrdfOptions::calibrate_flash) unless off
-    result.flash->intensity *= fit->radiance_scale;  // renders the result as the photos look
+    result.flash = fit.flash;  // calibrated (SvbrdfOptions::calibrate_flash) unless off
+    result.flash->intensity *= fit.radiance_scale;  // renders the result as the photos look
     const fs::path result_dir = out_ / "result";
     SVBRDF_RETURN_IF_ERROR(common::Annotate(common::WriteNativeModel(result_dir.string(), result),
                                             "writing OUT/result"));
     result_ = result;
-    result_split_test_ = fit->test;
+    result_split_test_ = fit.test;
     {
       std::ofstream split(result_dir / "split.json");
-      split << nlohmann::json{{"train", fit->train}, {"test", fit->test}}.dump(2) << "\n";
+      split << nlohmann::json{{"train", fit.train}, {"test", fit.test}}.dump(2) << "\n";
       if (!split) return absl::InternalError("cannot write OUT/result/split.json");
     }
-
-    StageReport& stage = report_.Stage("svbrdf");
-    stage.figures["bases"] = num_bases;
-    stage.figures["best_iteration"] = fit->best_iteration;
-    stage.figures["train_photos"] = static_cast<double>(fit->train.size());
-    stage.figures["test_photos"] = static_cast<double>(fit->test.size());
-    stage.figures["train_samples"] = static_cast<double>(fit->train_samples);
-    stage.figures["test_samples"] = static_cast<double>(fit->test_samples);
-    stage.figures["weight_holes"] = fit->weight_holes;
-    stage.figures["normal_holes"] = fit->normal_holes;
-    stage.figures["radiance_scale"] = fit->radiance_scale;
-    stage.figures["deblur_alpha"] = fit->deblur_alpha;
-    stage.figures["flash_calibrated"] = fit->flash_calibrated ? 1 : 0;
-    stage.figures["flash_x"] = fit->flash.position_in_cam.x();  // model units, camera frame
-    stage.figures["flash_y"] = fit->flash.position_in_cam.y();
-    if (fit->flash_calibrated) {
-      stage.figures["flash_train_rmse_before"] = fit->flash_rmse_before;
-      stage.figures["flash_train_rmse_after"] = fit->flash_rmse_after;
-    }
-    stage.figures["visibility_rays"] = static_cast<double>(fit->occlusion_rays);
-    stage.figures["visibility_seconds"] = fit->occlusion_seconds;
-    if (fit->occlusion_seconds > 0) {
-      stage.figures["visibility_rays_per_s"] = fit->occlusion_rays / fit->occlusion_seconds;
-    }
-    stage.figures["coverage_min_theta_h_deg_median"] = fit->coverage_min_theta_h_deg;
-    stage.figures["coverage_max_theta_h_deg_median"] = fit->coverage_max_theta_h_deg;
-    stage.figures["coverage_near_peak_fraction"] = fit->coverage_near_peak_fraction;
-    stage.figures["geometry_rounds_kept"] =
-        static_cast<double>(std::count_if(rounds.begin(), rounds.end(), [](const auto& r) {
-          return r.count("kept") && r.at("kept") > 0;
-        }));
-    stage.figures["polished"] = polished ? 1 : 0;
-    stage.tables["iterations"] = iterations;
-    stage.tables["geometry_rounds"] = rounds;
-    auto& trials = stage.tables["bases_trials"];
-    for (const auto& [b, rmse] : bases_trials) {
-      trials.push_back({{"bases", b}, {"test_rmse", rmse}});
-    }
-    if (fit->weight_holes > 0) {
-      report_.warnings.push_back(
-          absl::StrCat(fit->weight_holes,
-                       " vertices had too few observations (coverage holes): their "
-                       "materials come from their neighbours"));
-    }
+    ReportSvbrdf(method);
     return absl::OkStatus();
   }
 
-  static double BestTestRmse(const SvbrdfResult& fit) {
-    return fit.best_iteration > 0 ? fit.history[fit.best_iteration - 1].test_rmse : 1e300;
+  // The flash of --flash, or at the lens with unit intensity (albedo is then known up to the
+  // flash's intensity, and svbrdf.calibrate_flash finds its offset).
+  absl::StatusOr<common::Flash> GivenFlash() {
+    if (inputs_.flash_path.empty()) {
+      report_.warnings.push_back(
+          "no flash calibration (--flash): the flash starts at the lens with unit intensity "
+          "(svbrdf.calibrate_flash then finds its offset), so albedos are known up to one RGB "
+          "scale (the flash's intensity)");
+      return common::Flash();
+    }
+    absl::StatusOr<common::Flash> given = common::ReadFlashJson(inputs_.flash_path);
+    if (!given.ok()) return common::Annotate(given.status(), "--flash");
+    return given;
   }
 
-  // One geometry round: the fitted vertices with their shading normals as an oriented cloud,
-  // screened Poisson (the mvs stage's MeshPointCloud, in OUT/mvs/refine_<round>), then the fit
-  // goes on on that mesh from the previous one's bases, weights and normals (carried over).
-  absl::StatusOr<SvbrdfResult> RefineGeometry(const SvbrdfResult& fit, int round,
-                                              std::span<const PhotoView> views,
-                                              const common::Flash& flash, const PhotoLoader& load) {
-    std::vector<FusedPoint> points(fit.mesh.NumVertices());
+  // The svbrdf stage's figures and tables in the report: the fit written, every round judged
+  // (geometry_rounds), every alternation of every round (iterations; round 0: the B trial's
+  // and the final fit's), and the B trials.
+  void ReportSvbrdf(const MethodResult& method) {
+    const SvbrdfResult& fit = method.fit;
+    StageReport& stage = report_.Stage("svbrdf");
+    auto& f = stage.figures;
+    f["bases"] = static_cast<double>(fit.materials.bases.size());
+    f["best_iteration"] = fit.best_iteration;
+    f["train_photos"] = static_cast<double>(fit.train.size());
+    f["test_photos"] = static_cast<double>(fit.test.size());
+    f["train_samples"] = static_cast<double>(fit.train_samples);
+    f["test_samples"] = static_cast<double>(fit.test_samples);
+    f["weight_holes"] = fit.weight_holes;
+    f["normal_holes"] = fit.normal_holes;
+    f["radiance_scale"] = fit.radiance_scale;
+    f["deblur_alpha"] = fit.deblur_alpha;
+    f["flash_calibrated"] = fit.flash_calibrated ? 1 : 0;
+    f["flash_x"] = fit.flash.position_in_cam.x();  // model units, camera frame
+    f["flash_y"] = fit.flash.position_in_cam.y();
+    if (fit.flash_calibrated) {
+      f["flash_train_rmse_before"] = fit.flash_rmse_before;
+      f["flash_train_rmse_after"] = fit.flash_rmse_after;
+    }
+    f["visibility_rays"] = static_cast<double>(fit.occlusion_rays);
+    f["visibility_seconds"] = fit.occlusion_seconds;
+    if (fit.occlusion_seconds > 0) {
+      f["visibility_rays_per_s"] = fit.occlusion_rays / fit.occlusion_seconds;
+    }
+    f["coverage_min_theta_h_deg_median"] = fit.coverage_min_theta_h_deg;
+    f["coverage_max_theta_h_deg_median"] = fit.coverage_max_theta_h_deg;
+    f["coverage_near_peak_fraction"] = fit.coverage_near_peak_fraction;
+    f["geometry_rounds_kept"] = static_cast<double>(
+        std::count_if(method.rounds.begin(), method.rounds.end(),
+                      [](const GeometryRound& r) { return r.round > 0 && r.kept; }));
+    f["polished"] = method.polished ? 1 : 0;
+    auto& rounds = stage.tables["geometry_rounds"];
+    for (const GeometryRound& r : method.rounds) {
+      std::map<std::string, double> row{{"round", r.round},
+                                        {"vertices", static_cast<double>(r.vertices)},
+                                        {"test_rmse", r.test_rmse},
+                                        {"test_rmse_rendered", r.rendered},
+                                        {"test_rmse_rendered_unpolished", r.rendered_unpolished},
+                                        {"polished", r.polished ? 1.0 : 0.0},
+                                        {"flash_x", r.flash_in_cam.x()},
+                                        {"flash_y", r.flash_in_cam.y()}};
+      if (r.round > 0) row["kept"] = r.kept ? 1.0 : 0.0;
+      if (r.offset_moved >= 0) {  // the vertices the photos moved, and by how much
+        row["offset_moved"] = r.offset_moved;
+        row["offset_moved_median_px"] = r.offset_moved_median_px;
+      }
+      rounds.push_back(std::move(row));
+    }
+    auto& iterations = stage.tables["iterations"];
+    for (const RoundIteration& it : method.iterations) {
+      iterations.push_back({{"round", it.round},
+                            {"iteration", it.iteration.iteration},
+                            {"train_rmse", it.iteration.train_rmse},
+                            {"test_rmse", it.iteration.test_rmse},
+                            {"best", it.best ? 1.0 : 0.0}});
+    }
+    auto& trials = stage.tables["bases_trials"];
+    for (const auto& [b, rmse] : method.bases_trials) {
+      trials.push_back({{"bases", b}, {"test_rmse", rmse}});
+    }
+    if (fit.weight_holes > 0) {
+      report_.warnings.push_back(
+          absl::StrCat(fit.weight_holes,
+                       " vertices had too few observations (coverage holes): their "
+                       "materials come from their neighbours"));
+    }
+  }
+
+  // Screened Poisson of a geometry round: the mvs stage's MeshPointCloud, in
+  // OUT/mvs/refine_<round>, at the svbrdf stage's point weight.
+  absl::StatusOr<common::Mesh> PoissonRound(const OrientedPoints& oriented,
+                                            const common::Progress& progress) {
+    std::vector<FusedPoint> points(oriented.positions.size());
     for (size_t v = 0; v < points.size(); ++v) {
-      // Moved to where the photos agree (SvbrdfOptions::offsets), when measured.
-      points[v].position =
-          (fit.refined_positions.empty() ? fit.mesh.positions[v] : fit.refined_positions[v])
-              .cast<float>();
-      points[v].normal = fit.normals[v].cast<float>();
+      points[v].position = oriented.positions[v].cast<float>();
+      points[v].normal = oriented.normals[v].cast<float>();
       points[v].rgb = {128, 128, 128};
     }
-    const fs::path dir = out_ / "mvs" / absl::StrCat("refine_", round);
+    const fs::path dir = out_ / "mvs" / absl::StrCat("refine_", oriented.round);
     std::error_code error;
     fs::create_directories(dir, error);
     MvsOptions mvs = options_.mvs;
     mvs.target_vertices = 0;  // the svbrdf stage's vertex sampling sets the resolution
-    mvs.poisson_point_weight = options_.svbrdf.refine_point_weight;
+    mvs.poisson_point_weight = oriented.point_weight;
     std::vector<std::string> warnings;
-    SVBRDF_ASSIGN_OR_RETURN(
-        common::Mesh mesh,
-        MeshPointCloud(mvs, points, common::MeanEdgeLength(fit.mesh), (dir / "points.ply").string(),
-                       dir.string(), progress_, &cancel_, &warnings));
+    absl::StatusOr<common::Mesh> mesh =
+        MeshPointCloud(mvs, points, oriented.spacing, (dir / "points.ply").string(), dir.string(),
+                       progress, &cancel_, &warnings);
     AddWarnings(warnings);
-    const SvbrdfStart start = StartFrom(fit, /*same_mesh=*/false);
-    return RunSvbrdf(RoundOptions(round), mesh, views, flash, load, progress_, cancel_, &start);
-  }
-
-  // A fit once more on its own mesh, its shading normals pulled firmly toward the geometric ones
-  // (SvbrdfOptions::polish_normal_geometric_weight); the flash and the offsets stay as they are.
-  absl::StatusOr<SvbrdfResult> Polish(const SvbrdfResult& fit, std::span<const PhotoView> views,
-                                      const common::Flash& flash, const PhotoLoader& load) {
-    const SvbrdfStart start = StartFrom(fit, /*same_mesh=*/true);
-    SvbrdfOptions options = options_.svbrdf;
-    options.offsets.range_px = 0;
-    options.calibrate_flash = false;  // the rounds calibrated it
-    options.normal_fit.geometric_weight = options.polish_normal_geometric_weight;
-    return RunSvbrdf(options, fit.mesh, views, flash, load, progress_, cancel_, &start);
-  }
-
-  // The svbrdf options of geometry round `round` (0: the first fit). The photometric offsets
-  // only move the points of the next round's Poisson, so the last round does not measure them
-  // (3 s of the stage's 265 on `demo`, the same result).
-  SvbrdfOptions RoundOptions(int round) const {
-    SvbrdfOptions options = options_.svbrdf;
-    if (round >= options.geometry_rounds) options.offsets.range_px = 0;
-    return options;
+    return mesh;
   }
 
   // model.glb, obj/ and renders/ of OUT/result (renders of the held-out photos against the

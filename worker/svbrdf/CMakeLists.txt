@@ -1,11 +1,15 @@
-# svbrdf_svbrdf: the alternating SVBRDF optimisation of issue 4: observations (visibility with
-# Embree, radiometric normalisation), the basis and weight fits, and their solvers.
-svbrdf_library(NAME svbrdf_svbrdf SOURCES solvers.cc observations.cc fit.cc normals.cc offsets.cc svbrdf_stage.cc
-                       heldout.cc
+# svbrdf_svbrdf: the svbrdf stage. Observations (visibility with Embree, radiometric
+# normalisation), the basis, weight and normal fits and their solvers, the alternation, one
+# geometry's fit (svbrdf_stage) and the method's outer loop (method).
+svbrdf_library(NAME svbrdf_svbrdf
+               SOURCES solvers.cc observations.cc fit.cc normals.cc offsets.cc svbrdf_options.cc
+                       alternation.cc flash_calibration.cc svbrdf_stage.cc heldout.cc method.cc
                DEPS Eigen3::Eigen svbrdf_status svbrdf_brdf svbrdf_camera svbrdf_image
                     svbrdf_mesh svbrdf_progress svbrdf_render
                PRIVATE_DEPS svbrdf_raytrace svbrdf_stats TBB::tbb)
 svbrdf_test(NAME svbrdf_solvers_test SOURCES solvers_test.cc LIBS svbrdf_svbrdf)
+# The outer loop's rules on scripted fits (no photos): milliseconds.
+svbrdf_test(NAME svbrdf_method_test SOURCES method_test.cc LIBS svbrdf_svbrdf)
 svbrdf_test(NAME svbrdf_fit_test SOURCES fit_test.cc observations_test.cc normals_test.cc
             LIBS svbrdf_svbrdf svbrdf_shapes)
 # The stage end to end on the simulator's tiny truth (exact renders, true cameras): ~3 s.

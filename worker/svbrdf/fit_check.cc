@@ -283,7 +283,7 @@ int main(int argc, char** argv) {
     bare.vertex_properties.clear();
     bare.normals.clear();
     absl::StatusOr<worker::SvbrdfResult> result = worker::RunSvbrdf(
-        options, bare, views, *truth->flash, load, common::Progress(), common::CancelToken());
+        options, {bare, views, load, *truth->flash}, common::Progress(), common::CancelToken());
     if (!result.ok()) return Fail(result.status());
     std::printf("stage: B=%zu, best iteration %d, train %.5f test %.5f\n",
                 result->materials.bases.size(), result->best_iteration,

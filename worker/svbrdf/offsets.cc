@@ -51,165 +51,194 @@ double ParabolaMinimum(double a, double b, double c) {
   return std::clamp(0.5 * (a - c) / curvature, -0.5, 0.5);
 }
 
-absl::StatusOr<OffsetResult> PhotometricOffsets(
-    const OffsetOptions& options, const ObservationOptions& lookup, const common::Mesh& mesh,
-    const std::vector<Eigen::Vector3d>& geometric, const std::vector<std::vector<int>>& neighbours,
-    double metres_per_px, const common::Materials& materials, const Observations& train,
-    const std::vector<Eigen::Vector3d>& normals, std::span<const PhotoView> views,
-    const common::Flash& flash, double radiance_scale, const PhotoLoader& load,
-    const common::Progress& progress, const common::CancelToken& cancel) {
-  SVBRDF_RETURN_IF_ERROR(options.Check());
-  const size_t nv = mesh.NumVertices();
-  if (train.NumVertices() != nv || normals.size() != nv || neighbours.size() != nv) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("offsets: ", nv, " vertices but ", train.NumVertices(), " observed, ",
-                     normals.size(), " normals, ", neighbours.size(), " neighbour lists"));
-  }
-  OffsetResult result;
-  result.offsets.assign(nv, 0.0);
-  if (options.range_px <= 0 || !(metres_per_px > 0) || nv == 0) return result;
-  const int nb = static_cast<int>(materials.bases.size());
-  const int half = static_cast<int>(std::floor(options.range_px / options.step_px + 1e-9));
-  const int num_candidates = 2 * half + 1;
-  const double step = options.step_px * metres_per_px;  // metres
+namespace {
 
-  // Per vertex: the normal matrix Q = sum A^T A of its samples (the design does not change with
-  // the offset: same directions, same bases) and, per candidate, c = A^T y and y.y.
-  const size_t per_candidate = static_cast<size_t>(nb) + 1;
-  const size_t stride = static_cast<size_t>(nb * nb) + num_candidates * per_candidate;
-  std::vector<double> sums(nv * stride, 0.0);
-  std::vector<int> used(nv, 0);
+// Per vertex: the normal matrix Q = sum A^T A of its samples (the design does not change with
+// the offset: same directions, same bases) and, per candidate offset, c = A^T y and y.y.
+struct CandidateSums {
+  int nb = 0;              // bases
+  int half = 0;            // candidates on each side of offset 0
+  int num_candidates = 0;  // 2 half + 1
+  double step = 0;         // metres between candidates
+  size_t per_candidate = 0, stride = 0;
+  std::vector<double> sums;  // stride values per vertex
+  std::vector<int> used;     // samples per vertex valid at every candidate
+  const double* Of(size_t v) const { return sums.data() + v * stride; }
+};
+
+absl::Status AccumulateCandidates(const ObservationOptions& lookup, const OffsetInputs& in,
+                                  const common::Progress& progress,
+                                  const common::CancelToken& cancel, CandidateSums* out) {
+  CandidateSums& c = *out;
+  const size_t nv = in.mesh.NumVertices();
+  c.per_candidate = static_cast<size_t>(c.nb) + 1;
+  c.stride = static_cast<size_t>(c.nb * c.nb) + c.num_candidates * c.per_candidate;
+  c.sums.assign(nv * c.stride, 0.0);
+  c.used.assign(nv, 0);
   // The samples of each photo (a vertex appears once per photo, so a photo's samples can be
   // accumulated in parallel).
+  const std::span<const PhotoView> views = in.views;
   std::vector<std::vector<uint32_t>> by_photo(views.size());
-  for (uint32_t i = 0; i < train.samples.size(); ++i) {
-    const uint32_t k = train.samples[i].photo;
+  for (uint32_t i = 0; i < in.train.samples.size(); ++i) {
+    const uint32_t k = in.train.samples[i].photo;
     if (k >= views.size()) {
       return absl::InvalidArgumentError(
           absl::StrCat("offsets: a sample names photo ", k, " of ", views.size()));
     }
     by_photo[k].push_back(i);
   }
-  const float inverse_scale = static_cast<float>(1 / radiance_scale);
+  const float inverse_scale = static_cast<float>(1 / in.radiance_scale);
   for (size_t k = 0; k < views.size(); ++k) {
     if (by_photo[k].empty()) continue;
     SVBRDF_RETURN_IF_ERROR(cancel.Check("offsets"));
-    SVBRDF_ASSIGN_OR_RETURN(const common::FloatImage image, load(k));
-    const common::PointLight light = common::FlashLight(flash, views[k].cam_from_world);
+    SVBRDF_ASSIGN_OR_RETURN(const common::FloatImage image, in.load(k));
+    const common::PointLight light = common::FlashLight(in.flash, views[k].cam_from_world);
     tbb::parallel_for(size_t{0}, by_photo[k].size(), [&](size_t j) {
-      const Observation& s = train.samples[by_photo[k][j]];
+      const Observation& s = in.train.samples[by_photo[k][j]];
       const size_t v = s.vertex;
-      std::vector<Eigen::Vector3f> y(num_candidates);
-      for (int t = 0; t < num_candidates; ++t) {
-        const Eigen::Vector3d p = mesh.positions[v] + ((t - half) * step) * geometric[v];
+      std::vector<Eigen::Vector3f> y(c.num_candidates);
+      for (int t = 0; t < c.num_candidates; ++t) {
+        const Eigen::Vector3d p =
+            in.mesh.positions[v] + ((t - c.half) * c.step) * in.geometric[v];
         const auto radiance = NormalisedRadiance(lookup, image, views[k], light, p);
         if (!radiance) return;  // a sample counts only where every candidate sees it
         y[t] = *radiance * inverse_scale;
       }
-      const auto a =
-          common::MakeBrdfAngles(normals[v], s.to_light.cast<double>(), s.to_viewer.cast<double>());
+      const auto a = common::MakeBrdfAngles(in.normals[v], s.to_light.cast<double>(),
+                                            s.to_viewer.cast<double>());
       if (!a) return;
-      Eigen::MatrixXd row(3, nb);
-      for (int b = 0; b < nb; ++b) {
+      Eigen::MatrixXd row(3, c.nb);
+      for (int b = 0; b < c.nb; ++b) {
         row.col(b) =
-            (common::EvalBasis(materials.bases[b], materials.model, *a) * a->cos_i).matrix();
+            (common::EvalBasis(in.materials.bases[b], in.materials.model, *a) * a->cos_i).matrix();
       }
-      double* out = sums.data() + v * stride;
-      Eigen::Map<Eigen::MatrixXd>(out, nb, nb) += row.transpose() * row;
-      for (int t = 0; t < num_candidates; ++t) {
-        double* c = out + nb * nb + t * per_candidate;
+      double* at = c.sums.data() + v * c.stride;
+      Eigen::Map<Eigen::MatrixXd>(at, c.nb, c.nb) += row.transpose() * row;
+      for (int t = 0; t < c.num_candidates; ++t) {
+        double* ct = at + c.nb * c.nb + t * c.per_candidate;
         const Eigen::Vector3d yt = y[t].cast<double>();
-        Eigen::Map<Eigen::VectorXd>(c, nb) += row.transpose() * yt;
-        c[nb] += yt.squaredNorm();
+        Eigen::Map<Eigen::VectorXd>(ct, c.nb) += row.transpose() * yt;
+        ct[c.nb] += yt.squaredNorm();
       }
-      ++used[v];
+      ++c.used[v];
     });
     progress.Report("offsets", static_cast<double>(k + 1) / views.size(),
                     absl::StrCat("[", k + 1, "/", views.size(), "] ", views[k].name));
   }
+  return absl::OkStatus();
+}
 
-  // Per vertex: the residual at each candidate with the weights re-fitted.
-  std::vector<double> costs(nv * num_candidates, 0.0);
-  std::vector<char> has_cost(nv, 0);
+// Per vertex and candidate: the residual with the weights re-fitted; `has_cost` marks the
+// vertices with at least min_samples samples.
+std::vector<double> CandidateCosts(const OffsetOptions& options, const CandidateSums& c,
+                                   std::vector<char>* has_cost) {
+  const size_t nv = c.used.size();
+  std::vector<double> costs(nv * c.num_candidates, 0.0);
+  has_cost->assign(nv, 0);
   tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
-    if (used[v] < options.min_samples) return;
-    const double* in = sums.data() + v * stride;
-    const Eigen::MatrixXd q = Eigen::Map<const Eigen::MatrixXd>(in, nb, nb);
-    for (int t = 0; t < num_candidates; ++t) {
-      const double* c = in + nb * nb + t * per_candidate;
-      const Eigen::VectorXd ct = Eigen::Map<const Eigen::VectorXd>(c, nb);
-      const auto w = SimplexQp(q, ct, 1e-9);
+    if (c.used[v] < options.min_samples) return;
+    const double* in = c.Of(v);
+    const Eigen::MatrixXd q = Eigen::Map<const Eigen::MatrixXd>(in, c.nb, c.nb);
+    for (int t = 0; t < c.num_candidates; ++t) {
+      const double* ct = in + c.nb * c.nb + t * c.per_candidate;
+      const Eigen::VectorXd cv = Eigen::Map<const Eigen::VectorXd>(ct, c.nb);
+      const auto w = SimplexQp(q, cv, 1e-9);
       if (!w.ok()) return;
       // |A w - y|^2 = y.y - 2 c.w + w.Q w = y.y + 2 * objective.
-      costs[v * num_candidates + t] = c[nb] + 2 * w->objective;
+      costs[v * c.num_candidates + t] = ct[c.nb] + 2 * w->objective;
     }
-    has_cost[v] = 1;
+    (*has_cost)[v] = 1;
   });
+  return costs;
+}
 
-  // Per patch (the vertex and its neighbours up to patch_rings away): the summed residual curve,
-  // its minimum, how sharp that minimum is (the confidence), and whether the patch's photos
-  // say it is off at all. A patch on the surface still finds a minimum somewhere; with white
-  // noise of variance s2 per value the residual's drop from offset 0 to the best offset is
-  // about s2 times a chi-square of one degree of freedom, so a drop under `significance` times
-  // s2 is noise and the patch stays where it is.
-  std::vector<double> measured(nv, 0.0), confidence(nv, 0.0);
-  std::vector<char> significant(nv, 0);
+// The vertex and its neighbours up to `rings` edges away.
+std::vector<int> Patch(const std::vector<std::vector<int>>& neighbours, size_t v, int rings) {
+  std::vector<int> patch = {static_cast<int>(v)};
+  size_t ring_begin = 0;
+  for (int ring = 0; ring < rings; ++ring) {
+    const size_t ring_end = patch.size();
+    for (size_t i = ring_begin; i < ring_end; ++i) {
+      for (int u : neighbours[patch[i]]) {
+        if (std::find(patch.begin(), patch.end(), u) == patch.end()) patch.push_back(u);
+      }
+    }
+    ring_begin = ring_end;
+  }
+  return patch;
+}
+
+struct PatchMeasurements {
+  std::vector<double> measured, confidence;  // per vertex: metres, and 0 where not measured
+  std::vector<char> significant;
+};
+
+// Per patch (the vertex and its neighbours up to patch_rings away): the summed residual curve,
+// its minimum, how sharp that minimum is (the confidence), and whether the patch's photos
+// say it is off at all. A patch on the surface still finds a minimum somewhere; with white
+// noise of variance s2 per value the residual's drop from offset 0 to the best offset is
+// about s2 times a chi-square of one degree of freedom, so a drop under `significance` times
+// s2 is noise and the patch stays where it is.
+PatchMeasurements MeasurePatches(const OffsetOptions& options,
+                                 const std::vector<std::vector<int>>& neighbours,
+                                 const CandidateSums& c, const std::vector<double>& costs,
+                                 const std::vector<char>& has_cost) {
+  const size_t nv = c.used.size();
+  const int n = c.num_candidates;
+  PatchMeasurements m;
+  m.measured.assign(nv, 0.0);
+  m.confidence.assign(nv, 0.0);
+  m.significant.assign(nv, 0);
   tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
     if (!has_cost[v]) return;
-    std::vector<int> patch = {static_cast<int>(v)};
-    size_t ring_begin = 0;
-    for (int ring = 0; ring < options.patch_rings; ++ring) {
-      const size_t ring_end = patch.size();
-      for (size_t i = ring_begin; i < ring_end; ++i) {
-        for (int u : neighbours[patch[i]]) {
-          if (std::find(patch.begin(), patch.end(), u) == patch.end()) patch.push_back(u);
-        }
-      }
-      ring_begin = ring_end;
-    }
-    std::vector<double> pooled(num_candidates, 0.0);
+    std::vector<double> pooled(n, 0.0);
     double values = 0;
     int members = 0;
-    for (int u : patch) {
+    for (int u : Patch(neighbours, v, options.patch_rings)) {
       if (!has_cost[u]) continue;
-      for (int t = 0; t < num_candidates; ++t) pooled[t] += costs[u * num_candidates + t];
-      values += 3.0 * used[u] - (nb - 1);  // three channels per sample, less the free weights
+      for (int t = 0; t < n; ++t) pooled[t] += costs[u * n + t];
+      values += 3.0 * c.used[u] - (c.nb - 1);  // three channels per sample, less the free weights
       ++members;
     }
     const int best =
         static_cast<int>(std::min_element(pooled.begin(), pooled.end()) - pooled.begin());
-    if (best == 0 || best == num_candidates - 1) return;  // out of range: left to neighbours
-    const double a = pooled[best - 1], b = pooled[best], c = pooled[best + 1];
-    confidence[v] = std::max(0.0, a - 2 * b + c) / members;
+    if (best == 0 || best == n - 1) return;  // out of range: left to neighbours
+    const double a = pooled[best - 1], b = pooled[best], cc = pooled[best + 1];
+    m.confidence[v] = std::max(0.0, a - 2 * b + cc) / members;
     const double noise = b / std::max(1.0, values);
-    if (pooled[half] - b > options.significance * noise) {
-      significant[v] = 1;
-      measured[v] = (best - half + ParabolaMinimum(a, b, c)) * step;
+    if (pooled[c.half] - b > options.significance * noise) {
+      m.significant[v] = 1;
+      m.measured[v] = (best - c.half + ParabolaMinimum(a, b, cc)) * c.step;
     }
   });
+  return m;
+}
 
-  // The offset field: min sum_v conf_v (d_v - m_v)^2 + lambda sum_edges (d_u - d_v)^2 by Jacobi
-  // sweeps from the measurements, lambda relative to the median confidence; m_v is 0 where the
-  // patch's drop was not significant.
+// The offset field: min sum_v conf_v (d_v - m_v)^2 + lambda sum_edges (d_u - d_v)^2 by Jacobi
+// sweeps from the measurements, lambda relative to the median confidence; m_v is 0 where the
+// patch's drop was not significant.
+void SmoothOffsets(const OffsetOptions& options, const std::vector<std::vector<int>>& neighbours,
+                   const PatchMeasurements& m, double metres_per_px, OffsetResult* result) {
+  const size_t nv = m.measured.size();
   std::vector<double> confident;
   std::vector<double> abs_measured_px, signed_measured_px;
   for (size_t v = 0; v < nv; ++v) {
-    if (confidence[v] > 0) confident.push_back(confidence[v]);
-    if (significant[v]) {
-      abs_measured_px.push_back(std::abs(measured[v]) / metres_per_px);
-      signed_measured_px.push_back(measured[v] / metres_per_px);
+    if (m.confidence[v] > 0) confident.push_back(m.confidence[v]);
+    if (m.significant[v]) {
+      abs_measured_px.push_back(std::abs(m.measured[v]) / metres_per_px);
+      signed_measured_px.push_back(m.measured[v] / metres_per_px);
     }
   }
-  result.measured = static_cast<int>(confident.size());
-  result.significant = static_cast<int>(abs_measured_px.size());
-  if (confident.empty()) return result;
-  result.median_abs_measured_px = common::Median(abs_measured_px);
-  result.median_measured_px = common::Median(signed_measured_px);
+  result->measured = static_cast<int>(confident.size());
+  result->significant = static_cast<int>(abs_measured_px.size());
+  if (confident.empty()) return;
+  result->median_abs_measured_px = common::Median(abs_measured_px);
+  result->median_measured_px = common::Median(signed_measured_px);
   const double lambda = options.smoothness * common::Median(confident);
-  std::vector<double> field = measured, next(nv, 0.0);
+  std::vector<double> field = m.measured, next(nv, 0.0);
   for (int it = 0; it < options.smoothing_iterations; ++it) {
     tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
-      double num = confidence[v] * measured[v], den = confidence[v];
+      double num = m.confidence[v] * m.measured[v], den = m.confidence[v];
       for (int u : neighbours[v]) {
         num += lambda * field[u];
         den += lambda;
@@ -220,8 +249,39 @@ absl::StatusOr<OffsetResult> PhotometricOffsets(
   }
   std::vector<double> abs_px(nv);
   for (size_t v = 0; v < nv; ++v) abs_px[v] = std::abs(field[v]) / metres_per_px;
-  result.median_abs_px = common::Median(abs_px);
-  result.offsets = std::move(field);
+  result->median_abs_px = common::Median(abs_px);
+  result->offsets = std::move(field);
+}
+
+}  // namespace
+
+absl::StatusOr<OffsetResult> PhotometricOffsets(const OffsetOptions& options,
+                                                const ObservationOptions& lookup,
+                                                const OffsetInputs& inputs,
+                                                const common::Progress& progress,
+                                                const common::CancelToken& cancel) {
+  SVBRDF_RETURN_IF_ERROR(options.Check());
+  const size_t nv = inputs.mesh.NumVertices();
+  if (inputs.train.NumVertices() != nv || inputs.normals.size() != nv ||
+      inputs.neighbours.size() != nv) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "offsets: ", nv, " vertices but ", inputs.train.NumVertices(), " observed, ",
+        inputs.normals.size(), " normals, ", inputs.neighbours.size(), " neighbour lists"));
+  }
+  OffsetResult result;
+  result.offsets.assign(nv, 0.0);
+  if (options.range_px <= 0 || !(inputs.metres_per_px > 0) || nv == 0) return result;
+  CandidateSums sums;
+  sums.nb = static_cast<int>(inputs.materials.bases.size());
+  sums.half = static_cast<int>(std::floor(options.range_px / options.step_px + 1e-9));
+  sums.num_candidates = 2 * sums.half + 1;
+  sums.step = options.step_px * inputs.metres_per_px;
+  SVBRDF_RETURN_IF_ERROR(AccumulateCandidates(lookup, inputs, progress, cancel, &sums));
+  std::vector<char> has_cost;
+  const std::vector<double> costs = CandidateCosts(options, sums, &has_cost);
+  const PatchMeasurements measured =
+      MeasurePatches(options, inputs.neighbours, sums, costs, has_cost);
+  SmoothOffsets(options, inputs.neighbours, measured, inputs.metres_per_px, &result);
   progress.Report(
       "offsets", 1.0,
       absl::StrFormat("%d of %zu vertices measured, %d off significantly: median offset %.2f px, "

@@ -6,15 +6,9 @@
 // the moved point and its weights re-fitted (simplex least squares, bases and shading normal
 // fixed). A vertex is measured with its neighbours (a patch of patch_rings), and moved only where
 // the patch's residual drops significantly below its value at offset 0: noise always finds a
-// minimum somewhere, and measured one vertex at a time without that test every vertex moved a
-// little (median 0.1 px on `demo`), which cost 0.2 dB of held-out PSNR there. Moved patches are
-// those MVS left inside the surface; a smoothness term joins them to the rest. From one MVS mesh
-// each (flash calibrated, 3 geometry rounds): on `demo` 20% of the vertices move in round 1 (median
-// 0.21 px outward), 4% by round 3; held-out PSNR 34.50 -> 34.54 dB, albedo_rmse_scaled 0.0352 ->
-// 0.0319, normal error 1.09 -> 0.99 deg, lobe_err_rel 0.076 -> 0.062, the refined surface's mean
-// |distance| to the truth 0.26 -> 0.20 thousandths of the diagonal. On `small` 33.44 -> 33.39 dB,
-// albedo 0.0347 -> 0.0337. On `demo` the settings hardly matter: patch_rings 3, significance
-// 0 / 5 / 30, smoothness 0.3 / 10, Poisson depth 9 all gave 34.48-34.56 dB, albedo 0.0316-0.0325.
+// minimum somewhere, and without that test every vertex moves a little. Moved patches are those
+// MVS left inside or outside the surface; a smoothness term joins them to the rest. Measured
+// effects are in docs/ACCURACY.md.
 #pragma once
 
 #include <Eigen/Core>
@@ -57,17 +51,29 @@ struct OffsetResult {
   double median_abs_px = 0;           // of the smoothed field
 };
 
-// `lookup`: the observations' border and saturation tests; `geometric`: the mesh's vertex normals
-// (the direction of the offsets); `train`: the training samples of `mesh` (their photos index
-// `views`) with the radiance already divided by `radiance_scale`; `normals` the vertices' shading
-// normals; `metres_per_px` the size of a pixel at the object (TypicalEdgeLength(.., 1)).
-absl::StatusOr<OffsetResult> PhotometricOffsets(
-    const OffsetOptions& options, const ObservationOptions& lookup, const common::Mesh& mesh,
-    const std::vector<Eigen::Vector3d>& geometric, const std::vector<std::vector<int>>& neighbours,
-    double metres_per_px, const common::Materials& materials, const Observations& train,
-    const std::vector<Eigen::Vector3d>& normals, std::span<const PhotoView> views,
-    const common::Flash& flash, double radiance_scale, const PhotoLoader& load,
-    const common::Progress& progress, const common::CancelToken& cancel);
+// The fit the offsets are measured against; all of it outlives the call.
+struct OffsetInputs {
+  const common::Mesh& mesh;
+  const std::vector<Eigen::Vector3d>& geometric;  // the mesh's vertex normals: the offsets' axis
+  const std::vector<std::vector<int>>& neighbours;
+  double metres_per_px;  // the size of a pixel at the object (TypicalEdgeLength(.., 1))
+  const common::Materials& materials;
+  // The training samples of `mesh` (their photos index `views`), the radiance already divided
+  // by `radiance_scale`.
+  const Observations& train;
+  const std::vector<Eigen::Vector3d>& normals;  // shading normals
+  std::span<const PhotoView> views;
+  const common::Flash& flash;
+  double radiance_scale;
+  const PhotoLoader& load;
+};
+
+// `lookup`: the observations' border and saturation tests.
+absl::StatusOr<OffsetResult> PhotometricOffsets(const OffsetOptions& options,
+                                                const ObservationOptions& lookup,
+                                                const OffsetInputs& inputs,
+                                                const common::Progress& progress,
+                                                const common::CancelToken& cancel);
 
 // The minimum of the parabola through (-1, a), (0, b), (1, c), in [-0.5, 0.5] when b is the
 // least of the three; 0 when the three are not convex.

@@ -128,7 +128,7 @@ TEST(RunSvbrdfTest, RecoversTheTinyScene) {
   SvbrdfOptions options;
   options.max_bases = 3;
   options.max_iterations = 6;
-  auto result = RunSvbrdf(options, mesh, views, *truth.flash, load, {}, {});
+  auto result = RunSvbrdf(options, {mesh, views, load, *truth.flash}, {}, {});
   ASSERT_TRUE(result.ok()) << result.status();
   for (const auto& [b, rmse] : result->bases_trials)
     std::printf("B=%d held-out RMSE %.5f\n", b, rmse);
@@ -172,7 +172,7 @@ TEST(RunSvbrdfTest, CalibratesTheFlashOffset) {
   SvbrdfOptions options;
   options.num_bases = 2;
   options.max_iterations = 8;
-  auto result = RunSvbrdf(options, mesh, capture.views, at_lens, capture.load, {}, {});
+  auto result = RunSvbrdf(options, {mesh, capture.views, capture.load, at_lens}, {}, {});
   ASSERT_TRUE(result.ok()) << result.status();
   const Eigen::Vector2d truth = capture.truth->flash->position_in_cam.head<2>();
   const Eigen::Vector2d found = result->flash.position_in_cam.head<2>();
@@ -199,12 +199,12 @@ TEST(RunSvbrdfTest, PolishStaysOnItsMeshAndFirmsTheNormals) {
   options.max_iterations = 4;
   options.calibrate_flash = false;
   options.normal_fit.geometric_weight = 0.02;
-  auto fit = RunSvbrdf(options, mesh, capture.views, *capture.truth->flash, capture.load, {}, {});
+  auto fit = RunSvbrdf(options, {mesh, capture.views, capture.load, *capture.truth->flash}, {}, {});
   ASSERT_TRUE(fit.ok()) << fit.status();
   const SvbrdfStart start = StartFrom(*fit, /*same_mesh=*/true);
   options.normal_fit.geometric_weight = 10;
-  auto polished = RunSvbrdf(options, fit->mesh, capture.views, *capture.truth->flash, capture.load,
-                            {}, {}, &start);
+  auto polished = RunSvbrdf(
+      options, {fit->mesh, capture.views, capture.load, *capture.truth->flash, &start}, {}, {});
   ASSERT_TRUE(polished.ok()) << polished.status();
   ASSERT_EQ(polished->mesh.positions, fit->mesh.positions);  // not remeshed
   const std::vector<Eigen::Vector3d> geometric = common::ComputeVertexNormals(fit->mesh);
@@ -276,10 +276,13 @@ MeasuredOffsets MeasureOffsets(double scale) {
   m.metres_per_px = TypicalEdgeLength(m.mesh, capture.views, 1.0);
   OffsetOptions options;
   options.range_px = 2;
+  const auto neighbours = VertexNeighbours(m.mesh);
   auto result =
-      PhotometricOffsets(options, {}, m.mesh, m.normals, VertexNeighbours(m.mesh), m.metres_per_px,
-                         *capture.truth->materials, *observations, m.normals, capture.views,
-                         *capture.truth->flash, 1.0, capture.load, {}, {});
+      PhotometricOffsets(options, {},
+                         {m.mesh, m.normals, neighbours, m.metres_per_px,
+                          *capture.truth->materials, *observations, m.normals, capture.views,
+                          *capture.truth->flash, 1.0, capture.load},
+                         {}, {});
   EXPECT_TRUE(result.ok()) << result.status();
   if (result.ok()) m.result = std::move(*result);
   return m;
