@@ -50,6 +50,7 @@ nlohmann::json JobJson(const v1::Job& job) {
   if (job.has_progress()) {
     j["progress"] = {{"stage", job.progress().stage()},
                      {"fraction", job.progress().fraction()},
+                     {"job_fraction", job.progress().job_fraction()},
                      {"message", job.progress().message()}};
   }
   return j;
@@ -62,8 +63,11 @@ std::string EventLine(const v1::JobEvent& event) {
     if (!event.state_change().reason().empty()) line += " (" + event.state_change().reason() + ")";
   } else if (event.has_progress()) {
     char fraction[32];
-    std::snprintf(fraction, sizeof(fraction), "%5.1f%%", 100 * event.progress().fraction());
-    line += event.progress().stage() + " " + fraction + " " + event.progress().message();
+    // The job's completion first (forward only), then the stage's.
+    std::snprintf(fraction, sizeof(fraction), "%3.0f%% %s %5.1f%%",
+                  100 * event.progress().job_fraction(), event.progress().stage().c_str(),
+                  100 * event.progress().fraction());
+    line += std::string(fraction) + " " + event.progress().message();
   } else if (event.has_artifact()) {
     line += "artifact " + event.artifact().name() + " (" +
             std::to_string(event.artifact().size_bytes()) + " bytes)";
@@ -85,6 +89,7 @@ nlohmann::json EventJson(const v1::JobEvent& event) {
   } else if (event.has_progress()) {
     j["progress"] = {{"stage", event.progress().stage()},
                      {"fraction", event.progress().fraction()},
+                     {"job_fraction", event.progress().job_fraction()},
                      {"message", event.progress().message()}};
   } else if (event.has_artifact()) {
     j["artifact"] = {{"name", event.artifact().name()},
@@ -291,8 +296,9 @@ int Run(int argc, char** argv) {
       std::cout << "job " << job.job_id() << " '" << job.name() << "': " << StateName(job.state())
                 << ", attempt " << job.attempt() << ", " << job.photo_count() << " photos\n";
       if (job.has_progress()) {
-        std::cout << "progress: " << job.progress().stage() << " "
-                  << 100 * job.progress().fraction() << "% " << job.progress().message() << "\n";
+        std::cout << "progress: " << 100 * job.progress().job_fraction() << "% of the job; "
+                  << job.progress().stage() << " " << 100 * job.progress().fraction() << "% "
+                  << job.progress().message() << "\n";
       }
       if (!job.failure_reason().empty()) std::cout << "reason: " << job.failure_reason() << "\n";
     }

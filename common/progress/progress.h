@@ -8,15 +8,31 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
+#include <string_view>
 
 #include "absl/status/status.h"
 
 namespace svbrdf::common {
 
+// The stages of a job, in the order they run: the worker agent's (fetch the photos, upload the
+// results) around the pipeline's. The proto's svbrdf.v1.Stage lists the same, value for value
+// (worker/agent/agent_test.cc checks).
+enum class Stage { kFetch = 1, kIngest, kSfm, kMvs, kSvbrdf, kExport, kUpload };
+inline constexpr Stage kAllStages[] = {Stage::kFetch, Stage::kIngest, Stage::kSfm,   Stage::kMvs,
+                                       Stage::kSvbrdf, Stage::kExport, Stage::kUpload};
+std::string StageName(Stage stage);  // "fetch", "ingest", "sfm", "mvs", "svbrdf", ...
+std::optional<Stage> StageFromName(std::string_view name);
+
+// The whole job's completion when `stage` is `fraction` done: the earlier stages' shares plus
+// this one's share of it. The shares are the stages' times on the demo capture (about 45% SfM,
+// 12% MVS, 38% svbrdf; docs/BENCHMARKS.md); a job that stops early jumps to 1 at its end.
+double JobFraction(Stage stage, double fraction);
+
 // One progress report. `fraction` is the stage's own completion in [0, 1].
 struct ProgressEvent {
-  std::string stage;    // "ingest", "sfm", "mvs", ...
+  Stage stage = Stage::kIngest;
   double fraction = 0;  // [0, 1] within the stage
   std::string message;  // human-readable, e.g. "[12/40] depth map of IMG_0012.jpg"
   std::map<std::string, double> metrics;  // per-stage figures, e.g. {"registered": 38}
@@ -30,7 +46,7 @@ class Progress {
   explicit Progress(Sink sink) : sink_(std::make_shared<Sink>(std::move(sink))) {}
 
   void Report(const ProgressEvent& event) const;
-  void Report(const std::string& stage, double fraction, const std::string& message) const {
+  void Report(Stage stage, double fraction, const std::string& message) const {
     Report(ProgressEvent{stage, fraction, message, {}});
   }
 
@@ -42,9 +58,9 @@ class Progress {
 // A part of a stage's work, reported as a share of it: the part's fractions [0, 1] map to
 // [begin, end] of `stage` and never go below what the part reported last (a part may restart its
 // own count, as the svbrdf stage's B trials do); messages get `prefix`. Every event is reported
-// as `stage`: a sub-step's own name (the Poisson solve inside the svbrdf stage) is not a stage of
-// the job.
-Progress ProgressPart(const Progress& whole, std::string stage, double begin, double end,
+// as `stage`: the mvs code's Poisson solve inside the svbrdf stage's geometry rounds is svbrdf
+// work.
+Progress ProgressPart(const Progress& whole, Stage stage, double begin, double end,
                       std::string prefix = {});
 
 // Set once by whoever wants the work stopped (a signal handler, the agent on a cancelled lease);

@@ -142,6 +142,13 @@ v1::Progress ProgressFromJson(const std::string& json) {
   if (j.contains("fraction") && j["fraction"].is_number()) {
     out.set_fraction(j["fraction"].get<double>());
   }
+  if (j.contains("stage_id") && j["stage_id"].is_number_integer() &&
+      v1::Stage_IsValid(j["stage_id"].get<int>())) {
+    out.set_stage_id(static_cast<v1::Stage>(j["stage_id"].get<int>()));
+  }
+  if (j.contains("job_fraction") && j["job_fraction"].is_number()) {
+    out.set_job_fraction(j["job_fraction"].get<double>());
+  }
   if (j.contains("message") && j["message"].is_string()) {
     out.set_message(j["message"].get<std::string>());
   }
@@ -157,6 +164,8 @@ std::string ProgressToJson(const v1::Progress& progress) {
   nlohmann::json j;
   j["stage"] = progress.stage();
   j["fraction"] = progress.fraction();
+  j["stage_id"] = static_cast<int>(progress.stage_id());
+  j["job_fraction"] = progress.job_fraction();
   j["message"] = progress.message();
   j["metrics"] = nlohmann::json::object();
   for (const auto& [key, value] : progress.metrics()) j["metrics"][key] = value;

@@ -98,6 +98,16 @@ submit)
   [ "$(job_field "$id" 'r["attempt"]')" = 1 ] || fail "job $id took more than one attempt"
   grep -q "RUNNING -> SUCCEEDED" "$work/submit.out" || fail "the watch did not see SUCCEEDED"
   grep -q " sfm " "$work/submit.out" || fail "no sfm progress event reached the client"
+  # Progress lines are "[SEQ] JOB% STAGE STAGE% message": the job's share never goes back, every
+  # stage is one of the job's, and the geometry rounds are the svbrdf stage's.
+  awk '/^\[[0-9]+\] +[0-9]+% / {
+         pct = $2; sub(/%/, "", pct); stage = $3
+         if (stage !~ /^(fetch|ingest|sfm|mvs|svbrdf|export|upload)$/) { print "stage " stage; bad = 1 }
+         if (pct + 0 < last) { print "job progress went back: " $0; bad = 1 }
+         last = pct + 0; lines++ }
+       / round [0-9]+\/[0-9]+: / && $3 != "svbrdf" { print "a geometry round outside svbrdf: " $0; bad = 1 }
+       END { if (lines < 10) { print "only " lines " progress lines"; bad = 1 }; exit bad }' \
+    "$work/submit.out" || fail "the job's progress is not one forward-only fraction"
   report=$work/download/report.json
   [ -f "$report" ] || fail "report.json not downloaded"
   [ "$(json "$report" 'r["status"]')" = ok ] || fail "report status $(json "$report" 'r["status"]')"

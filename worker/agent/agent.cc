@@ -35,6 +35,17 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 using namespace std::chrono_literals;
 
+// common::Stage is svbrdf.v1.Stage, value for value (and agent_test checks the names).
+static_assert(static_cast<int>(common::Stage::kFetch) == v1::STAGE_FETCH &&
+              static_cast<int>(common::Stage::kIngest) == v1::STAGE_INGEST &&
+              static_cast<int>(common::Stage::kSfm) == v1::STAGE_SFM &&
+              static_cast<int>(common::Stage::kMvs) == v1::STAGE_MVS &&
+              static_cast<int>(common::Stage::kSvbrdf) == v1::STAGE_SVBRDF &&
+              static_cast<int>(common::Stage::kExport) == v1::STAGE_EXPORT &&
+              static_cast<int>(common::Stage::kUpload) == v1::STAGE_UPLOAD &&
+              v1::Stage_MAX == v1::STAGE_UPLOAD);
+v1::Stage ToProto(common::Stage stage) { return static_cast<v1::Stage>(stage); }
+
 constexpr size_t kChunkBytes = 1 << 20;   // UploadArtifact chunks (the API's maximum)
 constexpr size_t kMaxLogLine = 4096;      // HeartbeatRequest.log_lines limit
 constexpr size_t kMaxPendingLines = 500;  // lines kept while the server is unreachable
@@ -164,13 +175,17 @@ class Job {
   void SetProgress(const common::ProgressEvent& event) {
     std::lock_guard lock(mutex_);
     v1::Progress progress;
-    progress.set_stage(event.stage);
+    const std::string stage = common::StageName(event.stage);
+    progress.set_stage(stage);
+    progress.set_stage_id(ToProto(event.stage));
     progress.set_fraction(std::clamp(event.fraction, 0.0, 1.0));
+    job_fraction_ = std::max(job_fraction_, common::JobFraction(event.stage, event.fraction));
+    progress.set_job_fraction(job_fraction_);
     progress.set_message(event.message);
     for (const auto& [key, value] : event.metrics) (*progress.mutable_metrics())[key] = value;
     if (event.stage != last_stage_) {
       last_stage_ = event.stage;
-      AddLogLocked(absl::StrCat("stage ", event.stage, ": ", event.message));
+      AddLogLocked(absl::StrCat("stage ", stage, ": ", event.message));
     }
     progress_ = std::move(progress);
   }
@@ -221,7 +236,8 @@ class Job {
   Phase phase_ = Phase::kFetching;
   bool finished_ = false;
   std::optional<v1::Progress> progress_;
-  std::string last_stage_;
+  double job_fraction_ = 0;  // the attempt's, forward only
+  std::optional<common::Stage> last_stage_;
   std::deque<std::string> lines_;
 };
 
@@ -462,7 +478,7 @@ struct Agent::Impl {
     const int n = job.lease().photos_size();
     for (int i = 0; i < n; ++i) {
       const v1::Photo& photo = job.lease().photos(i);
-      job.SetProgress({"fetch",
+      job.SetProgress({common::Stage::kFetch,
                        static_cast<double>(i) / n,
                        absl::StrCat("[", i + 1, "/", n, "] ", photo.name()),
                        {}});
@@ -517,7 +533,7 @@ struct Agent::Impl {
     int64_t total_bytes = 0;
     for (size_t i = 0; i < files->size(); ++i) {
       const ResultFile& file = (*files)[i];
-      job.SetProgress({"upload",
+      job.SetProgress({common::Stage::kUpload,
                        static_cast<double>(i) / files->size(),
                        absl::StrCat("[", i + 1, "/", files->size(), "] ", file.name),
                        {}});
@@ -529,7 +545,7 @@ struct Agent::Impl {
       }
       total_bytes += file.size_bytes;
     }
-    job.SetProgress({"upload", 1.0, absl::StrCat(files->size(), " artifacts uploaded"), {}});
+    job.SetProgress({common::Stage::kUpload, 1.0, absl::StrCat(files->size(), " artifacts uploaded"), {}});
     job.AddLog(
         absl::StrCat("uploaded ", files->size(), " artifacts (", total_bytes / 1024, " KiB)"));
     SendHeartbeat(job);  // the last lines and progress before the end

@@ -15,6 +15,7 @@
 #include <mutex>
 #include <thread>
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "common/hash/sha256.h"
 #include "common/logging/logging.h"
@@ -275,7 +276,7 @@ absl::Status WriteResult(const PipelineInputs& inputs, const common::Progress& p
     if (ReadAll(fs::path(inputs.photos_dir) / name) != data) *error += name + " differs; ";
   }
   common::GetLogger("pipeline")->info("stage sfm starting (test)");
-  progress.Report("sfm", 0.5, "[15/30] registered");
+  progress.Report(common::Stage::kSfm, 0.5, "[15/30] registered");
   std::this_thread::sleep_for(500ms);  // a couple of heartbeats
   const fs::path out(inputs.out_dir);
   fs::create_directories(out / "init");
@@ -284,6 +285,28 @@ absl::Status WriteResult(const PipelineInputs& inputs, const common::Progress& p
   std::ofstream(out / "sfm" / "database.db") << "work, not a result";
   std::ofstream(out / "report.json") << R"({"status": "ok", "warnings": ["photo 3 is dark"]})";
   return absl::OkStatus();
+}
+
+// The job's stages are the proto's, name for name: "fetch" is STAGE_FETCH and so on.
+TEST(StageTest, TheProtosStagesAreTheJobsStages) {
+  const google::protobuf::EnumDescriptor* stages = v1::Stage_descriptor();
+  ASSERT_EQ(static_cast<size_t>(stages->value_count()), std::size(common::kAllStages) + 1);
+  for (const common::Stage stage : common::kAllStages) {
+    const google::protobuf::EnumValueDescriptor* value =
+        stages->FindValueByNumber(static_cast<int>(stage));
+    ASSERT_NE(value, nullptr) << common::StageName(stage);
+    EXPECT_EQ(absl::AsciiStrToLower(value->name()), absl::StrCat("stage_", common::StageName(stage)));
+  }
+  // JobFraction: forward through the stages, 0 at the start and 1 at the end.
+  EXPECT_DOUBLE_EQ(common::JobFraction(common::Stage::kFetch, 0), 0);
+  EXPECT_DOUBLE_EQ(common::JobFraction(common::Stage::kUpload, 1), 1);
+  double last = 0;
+  for (const common::Stage stage : common::kAllStages) {
+    for (double f : {0.0, 0.5, 1.0}) {
+      EXPECT_GE(common::JobFraction(stage, f), last);
+      last = common::JobFraction(stage, f);
+    }
+  }
 }
 
 TEST_F(AgentTest, RunsAJobAndUploadsTheResult) {
@@ -315,12 +338,21 @@ TEST_F(AgentTest, RunsAJobAndUploadsTheResult) {
   EXPECT_EQ(service_->completed_[0].attempt(), 2u);
   EXPECT_TRUE(service_->failed_.empty());
   // Heartbeats carried the attempt, the pipeline's progress and its log lines.
+  // The job's fraction only moves forward: the fake pipeline's sfm report at 0.5 lies past the
+  // fetch (and upload's shares come after it).
   bool saw_sfm = false;
+  double job_fraction = 0;
   for (const v1::HeartbeatRequest& h : service_->heartbeats_) {
     EXPECT_EQ(h.attempt(), 2u);
-    saw_sfm = saw_sfm || (h.progress().stage() == "sfm" && h.progress().fraction() == 0.5);
+    if (!h.has_progress()) continue;
+    const bool sfm = h.progress().stage() == "sfm" && h.progress().fraction() == 0.5;
+    if (sfm) EXPECT_EQ(h.progress().stage_id(), v1::STAGE_SFM);
+    saw_sfm = saw_sfm || sfm;
+    EXPECT_GE(h.progress().job_fraction(), job_fraction);
+    job_fraction = h.progress().job_fraction();
   }
   EXPECT_TRUE(saw_sfm);
+  EXPECT_GT(job_fraction, common::JobFraction(common::Stage::kSfm, 0.5) - 1e-12);
   auto has_line = [&](const std::string& text) {
     for (const std::string& line : service_->log_lines_) {
       if (line.find(text) != std::string::npos) return true;
@@ -421,7 +453,7 @@ struct WaitingPipeline {
   absl::Status operator()(const PipelineOptions&, const PipelineInputs&,
                           const common::Progress& progress, const common::CancelToken& cancel) {
     started = true;
-    progress.Report("sfm", 0.1, "matching");
+    progress.Report(common::Stage::kSfm, 0.1, "matching");
     for (int i = 0; i < 2000 && !cancel.IsCancelled(); ++i) std::this_thread::sleep_for(10ms);
     saw_cancel = cancel.IsCancelled();
     return cancel.Check("sfm");

@@ -55,7 +55,7 @@ absl::Status TakePipelineSection(json& overrides, JobConfig* config) {
       return absl::InvalidArgumentError(
           "overrides_json: \"pipeline.stop_after\" must be a stage name such as \"mvs\"");
     }
-    absl::StatusOr<Stage> stage = StageFromName(value.get<std::string>());
+    absl::StatusOr<Stage> stage = PipelineStageFromName(value.get<std::string>());
     if (!stage.ok()) {
       return absl::InvalidArgumentError(
           absl::StrCat("overrides_json: pipeline.stop_after: ", stage.status().message()));
@@ -114,7 +114,7 @@ absl::StatusOr<JobConfig> ApplyJobSpec(const JobSpec& spec, const PipelineOption
   set("svbrdf.test_fraction", "test_fraction", spec.test_fraction, false);
   SVBRDF_RETURN_IF_ERROR(config.options.Check());
   if (config.stop_after != PipelineInputs{}.stop_after) {
-    config.notes.push_back(absl::StrCat("stopping after stage ", StageName(config.stop_after)));
+    config.notes.push_back(absl::StrCat("stopping after stage ", common::StageName(config.stop_after)));
   }
   return config;
 }

@@ -102,7 +102,7 @@ absl::StatusOr<ExportSummary> ExportModel(const ExportOptions& options,
   if (ec) return absl::InternalError(absl::StrCat(out_dir, ": cannot create: ", ec.message()));
 
   if (options.write_glb || options.write_obj) {
-    progress.Report("export", 0.0, "[1/4] UV atlas");
+    progress.Report(common::Stage::kExport, 0.0, "[1/4] UV atlas");
     auto t0 = std::chrono::steady_clock::now();
     SVBRDF_ASSIGN_OR_RETURN(const AtlasMesh atlas, BuildAtlas(options.atlas, mesh));
     const ExportMesh export_mesh = MakeExportMesh(atlas, mesh);
@@ -114,7 +114,7 @@ absl::StatusOr<ExportSummary> ExportModel(const ExportOptions& options,
     summary.texels_per_m = atlas.texels_per_m;
     SVBRDF_RETURN_IF_ERROR(cancel.Check("export"));
 
-    progress.Report("export", 0.1, "[2/4] texture baking");
+    progress.Report(common::Stage::kExport, 0.1, "[2/4] texture baking");
     t0 = std::chrono::steady_clock::now();
     // Dilation fills at least the gutters, whatever bake.dilation_px says.
     BakeOptions bake = options.bake;
@@ -132,7 +132,7 @@ absl::StatusOr<ExportSummary> ExportModel(const ExportOptions& options,
       }
     }
 
-    progress.Report("export", 0.2, "[3/4] writing glTF and OBJ");
+    progress.Report(common::Stage::kExport, 0.2, "[3/4] writing glTF and OBJ");
     t0 = std::chrono::steady_clock::now();
     // The textures go to obj/ (they belong there), or to a scratch folder when no OBJ is asked.
     const fs::path tex_dir = options.write_obj ? root / "obj" : root / ".export-textures";
@@ -172,7 +172,7 @@ absl::StatusOr<ExportSummary> ExportModel(const ExportOptions& options,
 
   if (options.write_renders) {
     SVBRDF_RETURN_IF_ERROR(cancel.Check("export"));
-    progress.Report("export", 0.3, "[4/4] renders");
+    progress.Report(common::Stage::kExport, 0.3, "[4/4] renders");
     SVBRDF_ASSIGN_OR_RETURN(auto renderer, common::Renderer::Create(mesh, materials));
     // Sub-progress of the renders maps onto [0.3, 1].
     const common::Progress render_progress([&progress](const common::ProgressEvent& e) {
@@ -189,7 +189,7 @@ absl::StatusOr<ExportSummary> ExportModel(const ExportOptions& options,
     for (const std::string& f : summary.renders.files) summary.files.push_back("renders/" + f);
     for (const std::string& w : summary.renders.warnings) summary.warnings.push_back(w);
   }
-  progress.Report("export", 1.0, absl::StrCat("done: ", summary.files.size(), " files"));
+  progress.Report(common::Stage::kExport, 1.0, absl::StrCat("done: ", summary.files.size(), " files"));
   return summary;
 }
 

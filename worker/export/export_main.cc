@@ -82,7 +82,7 @@ int main(int argc, char** argv) {
     photos.test = *std::move(test);
   }
   const svbrdf::common::Progress progress([&log](const svbrdf::common::ProgressEvent& e) {
-    log->info("{} {:.0f}% {}", e.stage, 100 * e.fraction, e.message);
+    log->info("{} {:.0f}% {}", svbrdf::common::StageName(e.stage), 100 * e.fraction, e.message);
   });
   svbrdf::common::CancelToken cancel;
   const auto summary =

@@ -139,7 +139,7 @@ absl::StatusOr<RenderSetSummary> WriteRenderSet(
   int done = 0;
   auto report = [&](const std::string& what) {
     ++done;
-    progress.Report("export", total > 0 ? double(done) / total : 1.0,
+    progress.Report(common::Stage::kExport, total > 0 ? double(done) / total : 1.0,
                     absl::StrCat("[", done, "/", total, "] ", what));
   };
 

@@ -233,7 +233,7 @@ absl::StatusOr<IngestResult> RunIngest(const IngestOptions& options, const std::
     SVBRDF_RETURN_IF_ERROR(cancel.Check("ingest"));
     const std::string path = files[i].string();
     const std::string name = files[i].filename().string();
-    progress.Report("ingest", static_cast<double>(i) / std::max(1, n),
+    progress.Report(common::Stage::kIngest, static_cast<double>(i) / std::max(1, n),
                     absl::StrCat("[", i + 1, "/", n, "] ", name));
     // Logged at debug here; the warning lines come after the loop, one per distinct reason.
     auto reject = [&](const std::string& reason) {
@@ -434,7 +434,7 @@ absl::StatusOr<IngestResult> RunIngest(const IngestOptions& options, const std::
   for (const std::string& warning : result.warnings) log->warn("{}", warning);
 
   progress.Report(common::ProgressEvent{
-      "ingest",
+      common::Stage::kIngest,
       1.0,
       absl::StrCat(result.photos.size(), " photos accepted, ", result.rejected.size(), " rejected"),
       {{"accepted", static_cast<double>(result.photos.size())},

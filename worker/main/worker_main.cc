@@ -100,7 +100,7 @@ void AddStageOptions(CLI::App* app, std::vector<OptionField>& fields) {
 int Run(CLI::App& app, PipelineOptions& options, svbrdf::worker::PipelineInputs& inputs,
         const std::string& stop_after, const std::string& log_level) {
   svbrdf::common::SetLogLevel(log_level);
-  absl::StatusOr<svbrdf::worker::Stage> stage = svbrdf::worker::StageFromName(stop_after);
+  absl::StatusOr<svbrdf::worker::Stage> stage = svbrdf::worker::PipelineStageFromName(stop_after);
   if (!stage.ok()) {
     std::cerr << "svbrdf-worker: --stop-after: " << stage.status().message() << "\n";
     return 2;
@@ -120,7 +120,8 @@ int Run(CLI::App& app, PipelineOptions& options, svbrdf::worker::PipelineInputs&
   sigaction(SIGTERM, &action, nullptr);
 
   svbrdf::common::Progress progress([](const svbrdf::common::ProgressEvent& e) {
-    std::cerr << absl::StrFormat("[%-6s %3.0f%%] %s\n", e.stage, 100 * e.fraction, e.message);
+    std::cerr << absl::StrFormat("[%-6s %3.0f%%] %s\n", svbrdf::common::StageName(e.stage),
+                                 100 * e.fraction, e.message);
   });
   svbrdf::worker::Report report;
   absl::Status status = svbrdf::worker::RunPipeline(options, inputs, progress, cancel, &report);

@@ -22,7 +22,7 @@
 namespace svbrdf::worker {
 namespace {
 
-constexpr char kStage[] = "mvs";
+constexpr common::Stage kStage = common::Stage::kMvs;
 
 double Deg(double rad) { return rad * 180.0 / std::numbers::pi; }
 

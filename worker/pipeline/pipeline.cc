@@ -35,7 +35,7 @@ class Driver {
         out_(inputs.out_dir),
         report_path_((out_ / "report.json").string()),
         log_(common::GetLogger("pipeline")) {
-    report_.stop_after = StageName(inputs.stop_after);
+    report_.stop_after = common::StageName(inputs.stop_after);
   }
 
   absl::Status Run() {
@@ -412,7 +412,7 @@ class Driver {
   absl::Status Done() {
     report_.status = "ok";
     WriteReportLogged();
-    progress_.Report("pipeline", 1.0, absl::StrCat("done; report in ", report_path_));
+    progress_.Report(inputs_.stop_after, 1.0, absl::StrCat("done; report in ", report_path_));
     return absl::OkStatus();
   }
 
@@ -443,26 +443,9 @@ class Driver {
 
 }  // namespace
 
-std::string StageName(Stage stage) {
-  switch (stage) {
-    case Stage::kIngest:
-      return "ingest";
-    case Stage::kSfm:
-      return "sfm";
-    case Stage::kMvs:
-      return "mvs";
-    case Stage::kSvbrdf:
-      return "svbrdf";
-    case Stage::kExport:
-      return "export";
-  }
-  return "?";
-}
-
-absl::StatusOr<Stage> StageFromName(const std::string& name) {
-  for (Stage stage : {Stage::kIngest, Stage::kSfm, Stage::kMvs, Stage::kSvbrdf, Stage::kExport}) {
-    if (StageName(stage) == name) return stage;
-  }
+absl::StatusOr<Stage> PipelineStageFromName(const std::string& name) {
+  const std::optional<Stage> stage = common::StageFromName(name);
+  if (stage && *stage >= Stage::kIngest && *stage <= Stage::kExport) return *stage;
   return absl::InvalidArgumentError(
       absl::StrCat("unknown stage \"", name, "\"; use one of ingest, sfm, mvs, svbrdf, export"));
 }

@@ -25,9 +25,10 @@
 
 namespace svbrdf::worker {
 
-enum class Stage { kIngest, kSfm, kMvs, kSvbrdf, kExport };
-std::string StageName(Stage stage);  // "ingest", "sfm", "mvs", "svbrdf", "export"
-absl::StatusOr<Stage> StageFromName(const std::string& name);  // error lists the names
+// The pipeline's stages are kIngest .. kExport of the job's (common/progress).
+using common::Stage;
+// One of the pipeline's stages by name (for --stop-after); the error lists the names.
+absl::StatusOr<Stage> PipelineStageFromName(const std::string& name);
 
 struct PipelineInputs {
   std::string photos_dir;             // the photo folder (required)

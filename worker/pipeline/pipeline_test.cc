@@ -79,10 +79,13 @@ TEST(PipelineOptionsTest, ConfigAppliesAndNamesBadKeys) {
 }
 
 TEST(PipelineOptionsTest, StageNames) {
-  EXPECT_EQ(*StageFromName("sfm"), Stage::kSfm);
+  EXPECT_EQ(*PipelineStageFromName("sfm"), Stage::kSfm);
   EXPECT_EQ(StageName(Stage::kMvs), "mvs");
-  EXPECT_NE(StageFromName("poisson").status().message().find("ingest, sfm, mvs, svbrdf"),
+  EXPECT_NE(PipelineStageFromName("poisson").status().message().find("ingest, sfm, mvs, svbrdf"),
             std::string::npos);
+  // The agent's own stages are not the pipeline's: --stop-after cannot name them.
+  EXPECT_FALSE(PipelineStageFromName("upload").ok());
+  EXPECT_FALSE(PipelineStageFromName("fetch").ok());
 }
 
 class PipelineTest : public ::testing::Test {

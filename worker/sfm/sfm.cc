@@ -128,7 +128,7 @@ absl::Status RefineModel(const SfmOptions& options, const fs::path& model_dir, c
   const fs::path filtered = out / "filtered", adjusted = out / "adjusted";
   fs::create_directories(filtered, error);
   fs::create_directories(adjusted, error);
-  progress.Report("sfm", 1.0,
+  progress.Report(common::Stage::kSfm, 1.0,
                   absl::StrFormat("refining: observations beyond %.2f px dropped, bundle "
                                   "adjustment",
                                   threshold));
@@ -310,7 +310,7 @@ absl::StatusOr<SfmResult> RunSfm(const SfmOptions& options, const IngestResult& 
       std::smatch m;
       if (std::regex_search(line, m, kProcessed)) {
         const int done = before + std::stoi(m[1]);
-        progress.Report("sfm", kFeatureShare * done / total,
+        progress.Report(common::Stage::kSfm, kFeatureShare * done / total,
                         absl::StrCat("[", done, "/", total, "] features"));
       }
     };
@@ -350,7 +350,7 @@ absl::StatusOr<SfmResult> RunSfm(const SfmOptions& options, const IngestResult& 
         fraction = std::stod(m[1]) / std::stod(m[2]);
       }
       if (fraction >= 0) {
-        progress.Report("sfm", kFeatureShare + kMatchingShare * fraction,
+        progress.Report(common::Stage::kSfm, kFeatureShare + kMatchingShare * fraction,
                         absl::StrFormat("matching %.0f%%", 100 * fraction));
       }
     };
@@ -399,7 +399,7 @@ absl::StatusOr<SfmResult> RunSfm(const SfmOptions& options, const IngestResult& 
       if (std::regex_search(line, m, kRegistering)) {
         const int count = std::stoi(m[2]);
         progress.Report(common::ProgressEvent{
-            "sfm",
+            common::Stage::kSfm,
             kFeatureShare + kMatchingShare +
                 (1 - kFeatureShare - kMatchingShare) * std::min(1.0, 1.0 * count / total),
             absl::StrCat("[", count, "/", total, "] registering image #", std::string(m[1])),
@@ -469,7 +469,7 @@ absl::StatusOr<SfmResult> RunSfm(const SfmOptions& options, const IngestResult& 
                                           "writing the SfM model"));
   for (const std::string& warning : result.warnings) log->warn("{}", warning);
   progress.Report(common::ProgressEvent{
-      "sfm",
+      common::Stage::kSfm,
       1.0,
       absl::StrFormat("%d/%d photos registered, %d points, reprojection error %.3f px",
                       result.registered, total, result.points, result.reproj_err_px),

@@ -128,7 +128,7 @@ TEST_F(SfmTest, NoModelFailsWithThePhotographerMessage) {
   EXPECT_TRUE(fs::exists(root_ / "ws" / "mapper.log"));
   bool saw_features = false, saw_registering = false;
   for (const auto& e : events) {
-    EXPECT_EQ(e.stage, "sfm");
+    EXPECT_EQ(e.stage, common::Stage::kSfm);
     EXPECT_GE(e.fraction, 0);
     EXPECT_LE(e.fraction, 1);
     if (e.message.find("features") != std::string::npos) saw_features = true;

@@ -128,7 +128,7 @@ FitRun ClusteredRun(int num_bases, const Observations& train,
   run.current.normals = initial_normals;
   std::string description;
   run.current.weights = InitialClustering(train, geometric, num_bases, &run.core, &description);
-  progress.Report("svbrdf", 0, absl::StrCat("B=", num_bases, " start: ", description));
+  progress.Report(common::Stage::kSvbrdf, 0, absl::StrCat("B=", num_bases, " start: ", description));
   return run;
 }
 
@@ -152,7 +152,7 @@ absl::Status Continue(const FitProblem& problem, const RunLimits& limits,
     record.test_rmse = ModelRmse(state.materials, *problem.test, state.normals, state.weights);
     state.test_rmse = record.test_rmse;
     run->history.push_back(record);
-    progress.Report({"svbrdf",
+    progress.Report({common::Stage::kSvbrdf,
                      static_cast<double>(step) / limits.iterations,
                      absl::StrFormat("B=%d [%d] train RMSE %.5f, test RMSE %.5f", run->num_bases,
                                      it, record.train_rmse, record.test_rmse),

@@ -49,7 +49,7 @@ absl::StatusOr<FlashCalibration> CalibrateFlash(const FitProblem& problem, const
     const double rmse = trial.history.back().train_rmse;
     ++evaluations;
     progress.Report(
-        "svbrdf", static_cast<double>(evaluations) / total,
+        common::Stage::kSvbrdf, static_cast<double>(evaluations) / total,
         absl::StrFormat("flash calibration [%d/%d] offset (%.4g, %.4g): train RMSE %.6f",
                         evaluations, total, offset.x(), offset.y(), rmse));
     return rmse;

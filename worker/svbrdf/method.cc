@@ -40,7 +40,7 @@ absl::StatusOr<Judged> Judge(const MethodSteps& steps, const SvbrdfResult& fit,
     return judged;
   }
   SVBRDF_ASSIGN_OR_RETURN(const double polished_rendered, steps.score(*polished, progress));
-  progress.Report("svbrdf", 1.0,
+  progress.Report(common::Stage::kSvbrdf, 1.0,
                   absl::StrFormat("polished (firmer shading normals): held-out rendered %.5f "
                                   "against %.5f unpolished",
                                   polished_rendered, judged.unpolished));
@@ -110,14 +110,14 @@ absl::StatusOr<MethodResult> RunGeometryRounds(int geometry_rounds, const Method
   // Shares of the stage: the first fit two, each round one (most runs keep most rounds).
   const double total = 2.0 + geometry_rounds;
   const auto share = [&](double begin, double end, const std::string& prefix) {
-    return common::ProgressPart(progress, "svbrdf", begin / total, end / total, prefix);
+    return common::ProgressPart(progress, common::Stage::kSvbrdf, begin / total, end / total, prefix);
   };
   // Within a share, the fit takes the first 70%, its judging (renders, polish) the rest.
   const auto fit_part = [](const common::Progress& p) {
-    return common::ProgressPart(p, "svbrdf", 0, 0.7);
+    return common::ProgressPart(p, common::Stage::kSvbrdf, 0, 0.7);
   };
   const auto judge_part = [](const common::Progress& p) {
-    return common::ProgressPart(p, "svbrdf", 0.7, 1);
+    return common::ProgressPart(p, common::Stage::kSvbrdf, 0.7, 1);
   };
   MethodResult result;
   const common::Progress first = share(0, 2, "");
@@ -149,7 +149,7 @@ absl::StatusOr<MethodResult> RunGeometryRounds(int geometry_rounds, const Method
   }
   result.polished = best.polished.has_value();
   result.fit = result.polished ? *std::move(best.polished) : std::move(fit);
-  progress.Report("svbrdf", 1.0,
+  progress.Report(common::Stage::kSvbrdf, 1.0,
                   absl::StrFormat("%d of %d geometry rounds kept; held-out photos rendered: "
                                   "RMSE %.5f",
                                   static_cast<int>(std::count_if(
@@ -181,11 +181,11 @@ absl::StatusOr<MethodResult> RunSvbrdfMethod(const SvbrdfOptions& options,
     SVBRDF_ASSIGN_OR_RETURN(
         const common::Mesh mesh,
         inputs.surface(PointsOf(previous, round, options.refine_point_weight),
-                       common::ProgressPart(p, "svbrdf", 0, 0.2, "Poisson: ")));
+                       common::ProgressPart(p, common::Stage::kSvbrdf, 0, 0.2, "Poisson: ")));
     const SvbrdfStart start = StartFrom(previous, /*same_mesh=*/false);
     return RunSvbrdf(RoundOptions(options, round),
                      {mesh, inputs.views, inputs.load, previous.flash, &start},
-                     common::ProgressPart(p, "svbrdf", 0.2, 1), cancel);
+                     common::ProgressPart(p, common::Stage::kSvbrdf, 0.2, 1), cancel);
   };
   if (options.polish_normal_geometric_weight > 0) {
     steps.polish = [&](const SvbrdfResult& fit, const common::Progress& p) {
@@ -201,10 +201,10 @@ absl::StatusOr<MethodResult> RunSvbrdfMethod(const SvbrdfOptions& options,
                                                             options.observations.saturation));
     }
     if (scorer->Empty()) return BestTestRmse(fit);  // no test photo: the samples' figure
-    p.Report("svbrdf", 0, "rendering the held-out photos");
+    p.Report(common::Stage::kSvbrdf, 0, "rendering the held-out photos");
     SVBRDF_ASSIGN_OR_RETURN(const RenderedHeldOut scored, scorer->Score(fit, cancel));
     if (scored.pixels == 0) return BestTestRmse(fit);
-    p.Report("svbrdf", 0,
+    p.Report(common::Stage::kSvbrdf, 0,
              absl::StrFormat("held-out photos rendered: RMSE %.5f over %d pixels", scored.rmse,
                              static_cast<int>(scored.pixels)));
     return scored.rmse;

@@ -30,7 +30,7 @@ std::string NameOf(const SvbrdfResult& fit) { return fit.train.empty() ? "" : fi
 MethodSteps StepsOf(Script* script) {
   MethodSteps steps;
   steps.first_fit = [](const common::Progress& p) -> absl::StatusOr<SvbrdfResult> {
-    p.Report("svbrdf", 0.5, "fitting");
+    p.Report(common::Stage::kSvbrdf, 0.5, "fitting");
     SvbrdfResult fit = Named("r0");
     fit.bases_trials = {{1, 0.2}, {2, 0.1}};
     return fit;
@@ -38,7 +38,7 @@ MethodSteps StepsOf(Script* script) {
   steps.refine = [script](const SvbrdfResult& previous, int round,
                           const common::Progress& p) -> absl::StatusOr<SvbrdfResult> {
     script->refined_from.push_back(NameOf(previous));
-    p.Report("mvs", 0.3, "Poisson");  // a sub-step under another name
+    p.Report(common::Stage::kMvs, 0.3, "Poisson");  // a sub-step under another name
     if (auto it = script->refine_fails.find(round); it != script->refine_fails.end()) {
       return it->second;
     }
@@ -53,7 +53,7 @@ MethodSteps StepsOf(Script* script) {
   }
   steps.score = [script](const SvbrdfResult& fit,
                          const common::Progress& p) -> absl::StatusOr<double> {
-    p.Report("svbrdf", 1.0, "scored");
+    p.Report(common::Stage::kSvbrdf, 1.0, "scored");
     const auto it = script->scores.find(NameOf(fit));
     if (it == script->scores.end()) return absl::InternalError("unscripted fit " + NameOf(fit));
     return it->second;
@@ -181,7 +181,7 @@ TEST(RunGeometryRoundsTest, ProgressIsTheStagesAndOnlyMovesForward) {
   ASSERT_FALSE(events.empty());
   double last = 0;
   for (const common::ProgressEvent& e : events) {
-    EXPECT_EQ(e.stage, "svbrdf") << e.message;
+    EXPECT_EQ(e.stage, common::Stage::kSvbrdf) << e.message;
     EXPECT_GE(e.fraction, last) << e.message;
     last = e.fraction;
   }

@@ -121,7 +121,7 @@ absl::StatusOr<Observations> CollectObservations(
       std::lock_guard<std::mutex> lock(mutex);
       out.samples.insert(out.samples.end(), local.begin(), local.end());
     });
-    progress.Report("observations", static_cast<double>(k + 1) / views.size(),
+    progress.Report(common::Stage::kSvbrdf, static_cast<double>(k + 1) / views.size(),
                     absl::StrCat("[", k + 1, "/", views.size(), "] ", view.name));
   }
   std::stable_sort(out.samples.begin(), out.samples.end(),

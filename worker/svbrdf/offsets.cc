@@ -122,7 +122,7 @@ absl::Status AccumulateCandidates(const ObservationOptions& lookup, const Offset
       }
       ++c.used[v];
     });
-    progress.Report("offsets", static_cast<double>(k + 1) / views.size(),
+    progress.Report(common::Stage::kSvbrdf, static_cast<double>(k + 1) / views.size(),
                     absl::StrCat("[", k + 1, "/", views.size(), "] ", views[k].name));
   }
   return absl::OkStatus();
@@ -283,7 +283,7 @@ absl::StatusOr<OffsetResult> PhotometricOffsets(const OffsetOptions& options,
       MeasurePatches(options, inputs.neighbours, sums, costs, has_cost);
   SmoothOffsets(options, inputs.neighbours, measured, inputs.metres_per_px, &result);
   progress.Report(
-      "offsets", 1.0,
+      common::Stage::kSvbrdf, 1.0,
       absl::StrFormat("%d of %zu vertices measured, %d off significantly: median offset %.2f px, "
                       "|offset| %.2f px (smoothed %.2f px)",
                       result.measured, nv, result.significant, result.median_measured_px,

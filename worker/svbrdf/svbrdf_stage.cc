@@ -72,7 +72,7 @@ absl::StatusOr<common::Mesh> SampleVertices(const SvbrdfOptions& options, const 
   const bool near_already = std::abs(current - edge) <= 0.2 * edge &&
                             std::abs(mesh.NumVertices() - expected) <= 0.2 * expected;
   if (!(edge > 0) || (start == nullptr && near_already)) return mesh;
-  progress.Report("svbrdf", 0.0,
+  progress.Report(common::Stage::kSvbrdf, 0.0,
                   absl::StrFormat("vertex sampling: remeshing %zu vertices to edges of %.3g "
                                   "(was %.3g)",
                                   mesh.NumVertices(), edge, current));
@@ -154,7 +154,7 @@ absl::StatusOr<FitRun> ChooseBases(const FitProblem& problem,
   size_t chosen = 0;  // the last B that gained bases_min_gain over the one before
   for (int b = 1; b <= options.max_bases; ++b) {
     const common::Progress trial_progress =
-        common::ProgressPart(progress, "svbrdf", static_cast<double>(b - 1) / options.max_bases,
+        common::ProgressPart(progress, common::Stage::kSvbrdf, static_cast<double>(b - 1) / options.max_bases,
                              static_cast<double>(b) / options.max_bases);
     FitRun trial =
         ClusteredRun(b, *problem.train, *problem.geometric, initial_normals, trial_progress);
@@ -355,7 +355,7 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const FitIn
   }
   const SvbrdfStart* start = inputs.start;
   const auto part = [&](double begin, double end) {
-    return common::ProgressPart(progress, "svbrdf", begin, end);
+    return common::ProgressPart(progress, common::Stage::kSvbrdf, begin, end);
   };
   // Metres per pixel of a typical photo at the object (median depth): sets the vertex spacing
   // and the deblur step.
