@@ -56,15 +56,15 @@ double JobFraction(Stage stage, double fraction) {
 Progress ProgressPart(const Progress& whole, Stage stage, double begin, double end,
                       std::string prefix) {
   auto last = std::make_shared<double>(begin);  // guarded by the part's own mutex
-  return Progress([whole, stage, begin, end, prefix = std::move(prefix),
-                   last](const ProgressEvent& event) {
-    ProgressEvent mapped = event;
-    mapped.stage = stage;
-    *last = std::max(*last, begin + std::clamp(event.fraction, 0.0, 1.0) * (end - begin));
-    mapped.fraction = *last;
-    if (!prefix.empty()) mapped.message = prefix + event.message;
-    whole.Report(mapped);
-  });
+  return Progress(
+      [whole, stage, begin, end, prefix = std::move(prefix), last](const ProgressEvent& event) {
+        ProgressEvent mapped = event;
+        mapped.stage = stage;
+        *last = std::max(*last, begin + std::clamp(event.fraction, 0.0, 1.0) * (end - begin));
+        mapped.fraction = *last;
+        if (!prefix.empty()) mapped.message = prefix + event.message;
+        whole.Report(mapped);
+      });
 }
 
 absl::Status CancelToken::Check(const std::string& what) const {

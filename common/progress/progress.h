@@ -20,7 +20,7 @@ namespace svbrdf::common {
 // results) around the pipeline's. The proto's svbrdf.v1.Stage lists the same, value for value
 // (worker/agent/agent_test.cc checks).
 enum class Stage { kFetch = 1, kIngest, kSfm, kMvs, kSvbrdf, kExport, kUpload };
-inline constexpr Stage kAllStages[] = {Stage::kFetch, Stage::kIngest, Stage::kSfm,   Stage::kMvs,
+inline constexpr Stage kAllStages[] = {Stage::kFetch,  Stage::kIngest, Stage::kSfm,   Stage::kMvs,
                                        Stage::kSvbrdf, Stage::kExport, Stage::kUpload};
 std::string StageName(Stage stage);  // "fetch", "ingest", "sfm", "mvs", "svbrdf", ...
 std::optional<Stage> StageFromName(std::string_view name);

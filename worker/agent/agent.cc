@@ -545,7 +545,8 @@ struct Agent::Impl {
       }
       total_bytes += file.size_bytes;
     }
-    job.SetProgress({common::Stage::kUpload, 1.0, absl::StrCat(files->size(), " artifacts uploaded"), {}});
+    job.SetProgress(
+        {common::Stage::kUpload, 1.0, absl::StrCat(files->size(), " artifacts uploaded"), {}});
     job.AddLog(
         absl::StrCat("uploaded ", files->size(), " artifacts (", total_bytes / 1024, " KiB)"));
     SendHeartbeat(job);  // the last lines and progress before the end

@@ -295,7 +295,8 @@ TEST(StageTest, TheProtosStagesAreTheJobsStages) {
     const google::protobuf::EnumValueDescriptor* value =
         stages->FindValueByNumber(static_cast<int>(stage));
     ASSERT_NE(value, nullptr) << common::StageName(stage);
-    EXPECT_EQ(absl::AsciiStrToLower(value->name()), absl::StrCat("stage_", common::StageName(stage)));
+    EXPECT_EQ(absl::AsciiStrToLower(value->name()),
+              absl::StrCat("stage_", common::StageName(stage)));
   }
   // JobFraction: forward through the stages, 0 at the start and 1 at the end.
   EXPECT_DOUBLE_EQ(common::JobFraction(common::Stage::kFetch, 0), 0);

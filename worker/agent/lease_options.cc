@@ -114,7 +114,8 @@ absl::StatusOr<JobConfig> ApplyJobSpec(const JobSpec& spec, const PipelineOption
   set("svbrdf.test_fraction", "test_fraction", spec.test_fraction, false);
   SVBRDF_RETURN_IF_ERROR(config.options.Check());
   if (config.stop_after != PipelineInputs{}.stop_after) {
-    config.notes.push_back(absl::StrCat("stopping after stage ", common::StageName(config.stop_after)));
+    config.notes.push_back(
+        absl::StrCat("stopping after stage ", common::StageName(config.stop_after)));
   }
   return config;
 }

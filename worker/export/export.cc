@@ -189,7 +189,8 @@ absl::StatusOr<ExportSummary> ExportModel(const ExportOptions& options,
     for (const std::string& f : summary.renders.files) summary.files.push_back("renders/" + f);
     for (const std::string& w : summary.renders.warnings) summary.warnings.push_back(w);
   }
-  progress.Report(common::Stage::kExport, 1.0, absl::StrCat("done: ", summary.files.size(), " files"));
+  progress.Report(common::Stage::kExport, 1.0,
+                  absl::StrCat("done: ", summary.files.size(), " files"));
   return summary;
 }
 

@@ -81,8 +81,8 @@ Observations CoreSamples(const Observations& train, const std::vector<uint8_t>& 
 }
 
 // One alternation: bases, weights (holes filled from the neighbours), shading normals.
-absl::Status Alternate(const FitProblem& problem, const Observations& fit_bases_on,
-                       int num_bases, FitState* state) {
+absl::Status Alternate(const FitProblem& problem, const Observations& fit_bases_on, int num_bases,
+                       FitState* state) {
   const SvbrdfOptions& options = *problem.options;
   const auto& neighbours = *problem.neighbours;
   // The bases are fitted to what the photos saw: the weights deblurred, seen through the
@@ -97,20 +97,20 @@ absl::Status Alternate(const FitProblem& problem, const Observations& fit_bases_
     footprint = {&neighbours, problem.footprint_alpha};
   }
   SVBRDF_ASSIGN_OR_RETURN(state->materials,
-                          FitBases(options.basis_fit, options.Lobe(), num_bases, fit_bases_on,
-                                   state->normals, *basis_weights, footprint));
-  SVBRDF_ASSIGN_OR_RETURN(WeightFitResult w, FitWeights(options.weight_fit, state->materials,
-                                                        *problem.train, state->normals,
-                                                        state->weights));
+                          FitBases(options.basis_fit, options.Lobe(), num_bases,
+                                   {fit_bases_on, state->normals, *basis_weights}, footprint));
+  SVBRDF_ASSIGN_OR_RETURN(WeightFitResult w,
+                          FitWeights(options.weight_fit, state->materials, *problem.train,
+                                     state->normals, state->weights));
   FillWeightHoles(neighbours, w.hole, &w.weights);
   state->weights = std::move(w.weights);
   state->weight_holes = w.holes;
   state->weight_hole = std::move(w.hole);
   if (options.refine_normals) {
     SVBRDF_ASSIGN_OR_RETURN(NormalFitResult n,
-                            FitNormals(options.normal_fit, state->materials, *problem.train,
-                                       *problem.mesh, *problem.geometric, state->normals,
-                                       state->weights));
+                            FitNormals(options.normal_fit, state->materials,
+                                       {*problem.train, state->normals, state->weights},
+                                       *problem.mesh, *problem.geometric));
     state->normals = std::move(n.normals);
     state->normal_holes = n.holes;
   }
@@ -128,7 +128,8 @@ FitRun ClusteredRun(int num_bases, const Observations& train,
   run.current.normals = initial_normals;
   std::string description;
   run.current.weights = InitialClustering(train, geometric, num_bases, &run.core, &description);
-  progress.Report(common::Stage::kSvbrdf, 0, absl::StrCat("B=", num_bases, " start: ", description));
+  progress.Report(common::Stage::kSvbrdf, 0,
+                  absl::StrCat("B=", num_bases, " start: ", description));
   return run;
 }
 
@@ -142,8 +143,7 @@ absl::Status Continue(const FitProblem& problem, const RunLimits& limits,
     // The first bases of a cold start come from the clusters' cores only (InitialClustering).
     Observations core_train;
     if (it == 1 && !run->core.empty()) core_train = CoreSamples(*problem.train, run->core);
-    const Observations& fit_bases_on =
-        core_train.samples.empty() ? *problem.train : core_train;
+    const Observations& fit_bases_on = core_train.samples.empty() ? *problem.train : core_train;
     SVBRDF_RETURN_IF_ERROR(Alternate(problem, fit_bases_on, run->num_bases, &state));
     state.iteration = it;
     SvbrdfIteration record;

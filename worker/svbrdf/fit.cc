@@ -55,56 +55,31 @@ double LobeWidth(const common::BasisBrdf& basis, const common::LobeModel& model)
   return model.BinTheta(k - 1) + t * (model.BinTheta(k) - model.BinTheta(k - 1));
 }
 
-}  // namespace
+// The bases' normal equations in table form: unknowns z = [rho_0..rho_{B-1}, T_0[0..N-1], ...,
+// T_{B-1}[0..N-1]]. The rows are the same for the three channels; only the right-hand sides
+// differ.
+struct NormalEquations {
+  Eigen::MatrixXd q;
+  Eigen::Matrix<double, Eigen::Dynamic, 3> c;
+};
 
-absl::Status BasisFitOptions::Check() const {
-  if (!(ridge >= 0)) return absl::InvalidArgumentError("ridge must be >= 0");
-  if (!(lobe_ridge >= 0)) return absl::InvalidArgumentError("lobe_ridge must be >= 0");
-  if (!(lobe_flat_deg >= 0 && lobe_flat_deg < 30)) {
-    return absl::InvalidArgumentError("lobe_flat_deg must be in [0, 30)");
-  }
-  if (!(lobe_flat_fraction >= 0 && lobe_flat_fraction < 1)) {
-    return absl::InvalidArgumentError("lobe_flat_fraction must be in [0, 1)");
-  }
-  return absl::OkStatus();
-}
-
-absl::Status WeightFitOptions::Check() const {
-  if (min_samples < 1) return absl::InvalidArgumentError("min_samples must be >= 1");
-  if (!(ridge >= 0)) return absl::InvalidArgumentError("ridge must be >= 0");
-  return absl::OkStatus();
-}
-
-absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
-                                           const common::LobeModel& model, int num_bases,
-                                           const Observations& observations,
-                                           const std::vector<Eigen::Vector3d>& normals,
-                                           const Weights& weights, const Footprint& footprint) {
-  SVBRDF_RETURN_IF_ERROR(options.Check());
-  SVBRDF_RETURN_IF_ERROR(model.Validate());
-  const bool blurred = footprint.alpha > 0 && footprint.neighbours != nullptr;
-  if (blurred && footprint.neighbours->size() != normals.size()) {
-    return absl::InvalidArgumentError("footprint neighbours: one list per vertex is needed");
-  }
-  if (num_bases < 1) return absl::InvalidArgumentError("num_bases must be >= 1");
-  SVBRDF_RETURN_IF_ERROR(CheckSizes(observations, normals, weights, num_bases));
+// Every sample's design row (blurred over its vertex's neighbours with a footprint), summed into
+// the normal equations. Each row has <= 3B non-zeros, so they are accumulated in table form and
+// changed to increments after. Fixed chunks of vertices are summed in chunk order: the sums do
+// not depend on how the threads were scheduled, so two runs on the same input give the same fit
+// (the stopping rule compares near-equal RMSEs, where rounding differences used to change the
+// number of alternations).
+NormalEquations AccumulateTableRows(const common::LobeModel& model, int num_bases,
+                                    const VertexSamples& samples, const Footprint& footprint) {
   const int n = model.num_bins, nb = num_bases, dim = nb * (1 + n);
-  // Unknowns z = [rho_0..rho_{B-1}, T_0[0..N-1], ..., T_{B-1}[0..N-1]]. The rows are the same
-  // for the three channels; only the right-hand sides differ. Each row has <= 3B non-zeros, so
-  // the normal equations are accumulated in this table form and changed to increments after.
-  struct Accumulator {
-    Eigen::MatrixXd q;
-    Eigen::Matrix<double, Eigen::Dynamic, 3> c;
-  };
-  // Fixed chunks of vertices summed in chunk order: the sums do not depend on how the threads
-  // were scheduled, so two runs on the same input give the same fit (the stopping rule compares
-  // near-equal RMSEs, where rounding differences used to change the number of alternations).
+  const Observations& observations = samples.observations;
   const size_t nv = observations.NumVertices();
-  std::vector<Accumulator> partial(
-      kChunks, Accumulator{Eigen::MatrixXd::Zero(dim, dim),
-                           Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(dim, 3)});
+  const bool blurred = footprint.alpha > 0 && footprint.neighbours != nullptr;
+  const NormalEquations zero{Eigen::MatrixXd::Zero(dim, dim),
+                             Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(dim, 3)};
+  std::vector<NormalEquations> partial(kChunks, zero);
   tbb::parallel_for(size_t{0}, kChunks, [&](size_t chunk) {
-    Accumulator& acc = partial[chunk];
+    NormalEquations& acc = partial[chunk];
     // One design row, dense with a list of its non-zeros (footprint rows touch a few bins of
     // several vertices; duplicates are summed).
     Eigen::VectorXd row = Eigen::VectorXd::Zero(dim);
@@ -116,8 +91,8 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
     };
     // Adds `scale` x the row of a sample with vertex u's normal and weights.
     const auto add_vertex = [&](size_t u, const Observation& s, double scale) {
-      const auto a =
-          common::MakeBrdfAngles(normals[u], s.to_light.cast<double>(), s.to_viewer.cast<double>());
+      const auto a = common::MakeBrdfAngles(samples.normals[u], s.to_light.cast<double>(),
+                                            s.to_viewer.cast<double>());
       if (!a) return false;
       const double spec =
           common::Shadowing(model, *a) * common::FresnelRatio(model, a->cos_d) / (4 * a->cos_o);
@@ -126,7 +101,7 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
       const int k = std::min(static_cast<int>(x), n - 2);
       const double t = std::clamp(x - k, 0.0, 1.0);
       for (int b = 0; b < nb; ++b) {
-        const double w = scale * weights[u][b];
+        const double w = scale * samples.weights[u][b];
         if (w <= 0) continue;
         add(b, w * a->cos_i / std::numbers::pi);
         if (in_table) {
@@ -155,17 +130,36 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
       }
     }
   });
-  Accumulator total{Eigen::MatrixXd::Zero(dim, dim),
-                    Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(dim, 3)};
-  for (const Accumulator& a : partial) {
+  NormalEquations total = zero;
+  for (const NormalEquations& a : partial) {
     total.q += a.q;
     total.c += a.c;
   }
-  // Grey: one table per basis shared by the channels, unknowns [rho_0 (B), rho_1, rho_2, T];
-  // the channels' rows are the same, so the joint normal equations are blocks of the per-channel
-  // ones. Else each channel is its own problem over [rho (B), T].
+  return total;
+}
+
+// The system in the unknowns u = [rho, delta] that NonNegativeQp solves, z = m u.
+struct IncrementSystem {
+  int nb = 0, n = 0;  // bases, bins
+  int nrho = 0;       // albedo unknowns: 3B when grey (one per channel), else B
+  int channels = 0;   // right-hand sides: 1 when grey, else 3
+  double mean_diag = 0;
+  Eigen::MatrixXd m, qu, cu;
+};
+
+// Grey: one table per basis shared by the channels, unknowns [rho_0 (B), rho_1, rho_2, T]; the
+// channels' rows are the same, so the joint normal equations are blocks of the per-channel ones.
+// Else each channel is its own problem over [rho (B), T]. Then the lobe ridge, and the change to
+// increments: T_k = sum_{j >= k} delta_j (upper-triangular ones per basis), which makes every
+// table non-negative and non-increasing.
+IncrementSystem ToIncrements(const BasisFitOptions& options, int n, int nb,
+                             const NormalEquations& total) {
+  IncrementSystem sys;
+  sys.nb = nb;
+  sys.n = n;
   const int nrho = options.grey_specular ? 3 * nb : nb, nt = nb * n, dimu = nrho + nt;
-  const int channels = options.grey_specular ? 1 : 3;
+  sys.nrho = nrho;
+  sys.channels = options.grey_specular ? 1 : 3;
   Eigen::MatrixXd q, c;
   if (options.grey_specular) {
     q = Eigen::MatrixXd::Zero(dimu, dimu);
@@ -182,72 +176,115 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
     q = total.q;
     c = total.c;
   }
-  const double mean_diag = std::max(1e-300, q.diagonal().mean());
-  for (int i = nrho; i < dimu; ++i) q(i, i) += options.lobe_ridge * mean_diag;
+  sys.mean_diag = std::max(1e-300, q.diagonal().mean());
+  for (int i = nrho; i < dimu; ++i) q(i, i) += options.lobe_ridge * sys.mean_diag;
   // The lobe ends at 0 in its last bin (T is 0 beyond theta_max): delta_{N-1} is decoupled with
   // no right-hand side, so NNLS never frees it and the table reaches 0 continuously.
-  // z = M u with u = [rho, delta]: T_k = sum_{j >= k} delta_j (upper-triangular ones per basis).
-  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(dimu, dimu);
-  for (int i = 0; i < nrho; ++i) m(i, i) = 1;
+  sys.m = Eigen::MatrixXd::Zero(dimu, dimu);
+  for (int i = 0; i < nrho; ++i) sys.m(i, i) = 1;
   for (int b = 0; b < nb; ++b) {
     for (int k = 0; k < n; ++k) {
-      for (int j = k; j < n; ++j) m(nrho + b * n + k, nrho + b * n + j) = 1;
+      for (int j = k; j < n; ++j) sys.m(nrho + b * n + k, nrho + b * n + j) = 1;
     }
   }
-  Eigen::MatrixXd qu = m.transpose() * q * m;
-  Eigen::MatrixXd cu = m.transpose() * c;
-  qu.diagonal().array() += options.ridge * std::max(1e-300, qu.diagonal().maxCoeff());
+  sys.qu = sys.m.transpose() * q * sys.m;
+  sys.cu = sys.m.transpose() * c;
+  sys.qu.diagonal().array() += options.ridge * std::max(1e-300, sys.qu.diagonal().maxCoeff());
+  return sys;
+}
 
-  // Solves with each basis' table flat below flat_rad[b]: pinned increments are the last one
-  // (the lobe ends at 0) and those inside the flat top (delta_k = T_k - T_{k+1} with
-  // theta_{k+1} <= flat).
-  const auto solve = [&](const std::vector<double>& flat_rad) -> absl::StatusOr<common::Materials> {
-    Eigen::MatrixXd qp = qu;
-    Eigen::MatrixXd cp = cu;
-    for (int b = 0; b < nb; ++b) {
-      std::vector<int> pinned = {n - 1};
-      for (int k = 0; k + 1 < n && model.BinTheta(k + 1) <= flat_rad[b]; ++k) pinned.push_back(k);
-      for (int k : pinned) {
-        const int i = nrho + b * n + k;
-        qp.row(i).setZero();
-        qp.col(i).setZero();
-        qp(i, i) = mean_diag;
-        cp.row(i).setZero();
+// Solves with each basis' table flat below flat_rad[b]: pinned increments are the last one (the
+// lobe ends at 0) and those inside the flat top (delta_k = T_k - T_{k+1} with
+// theta_{k+1} <= flat).
+absl::StatusOr<common::Materials> SolveFlatTopped(const BasisFitOptions& options,
+                                                  const common::LobeModel& model,
+                                                  const IncrementSystem& sys,
+                                                  const std::vector<double>& flat_rad) {
+  const int n = sys.n, nb = sys.nb, nrho = sys.nrho;
+  Eigen::MatrixXd qp = sys.qu;
+  Eigen::MatrixXd cp = sys.cu;
+  for (int b = 0; b < nb; ++b) {
+    std::vector<int> pinned = {n - 1};
+    for (int k = 0; k + 1 < n && model.BinTheta(k + 1) <= flat_rad[b]; ++k) pinned.push_back(k);
+    for (int k : pinned) {
+      const int i = nrho + b * n + k;
+      qp.row(i).setZero();
+      qp.col(i).setZero();
+      qp(i, i) = sys.mean_diag;
+      cp.row(i).setZero();
+    }
+  }
+  common::Materials materials;
+  materials.model = model;
+  materials.bases.assign(nb, common::BasisBrdf{});
+  for (auto& basis : materials.bases) basis.specular.assign(n, common::Rgb::Zero());
+  for (int col = 0; col < sys.channels; ++col) {
+    SVBRDF_ASSIGN_OR_RETURN(const QpResult r, NonNegativeQp(qp, cp.col(col)));
+    const Eigen::VectorXd z = sys.m * r.x;
+    for (int ch = 0; ch < 3; ++ch) {
+      if (!options.grey_specular && ch != col) continue;
+      const int rho = options.grey_specular ? ch * nb : 0;
+      for (int b = 0; b < nb; ++b) {
+        // Albedo is physically at most 1; a larger fit means the flash scale is off, which the
+        // caller handles (albedo is known up to kappa), so clamp only for the format's contract.
+        materials.bases[b].diffuse[ch] = std::min(1.0, z[rho + b]);
+        for (int k = 0; k < n; ++k) materials.bases[b].specular[k][ch] = z[nrho + b * n + k];
       }
     }
-    common::Materials materials;
-    materials.model = model;
-    materials.bases.assign(nb, common::BasisBrdf{});
-    for (auto& basis : materials.bases) basis.specular.assign(n, common::Rgb::Zero());
-    for (int col = 0; col < channels; ++col) {
-      SVBRDF_ASSIGN_OR_RETURN(const QpResult r, NonNegativeQp(qp, cp.col(col)));
-      const Eigen::VectorXd z = m * r.x;
-      for (int ch = 0; ch < 3; ++ch) {
-        if (!options.grey_specular && ch != col) continue;
-        const int rho = options.grey_specular ? ch * nb : 0;
-        for (int b = 0; b < nb; ++b) {
-          // Albedo is physically at most 1; a larger fit means the flash scale is off, which the
-          // caller handles (albedo is known up to kappa), so clamp only for the format's contract.
-          materials.bases[b].diffuse[ch] = std::min(1.0, z[rho + b]);
-          for (int k = 0; k < n; ++k) materials.bases[b].specular[k][ch] = z[nrho + b * n + k];
-        }
-      }
-    }
-    return materials;
-  };
+  }
+  return materials;
+}
+
+}  // namespace
+
+absl::Status BasisFitOptions::Check() const {
+  if (!(ridge >= 0)) return absl::InvalidArgumentError("ridge must be >= 0");
+  if (!(lobe_ridge >= 0)) return absl::InvalidArgumentError("lobe_ridge must be >= 0");
+  if (!(lobe_flat_deg >= 0 && lobe_flat_deg < 30)) {
+    return absl::InvalidArgumentError("lobe_flat_deg must be in [0, 30)");
+  }
+  if (!(lobe_flat_fraction >= 0 && lobe_flat_fraction < 1)) {
+    return absl::InvalidArgumentError("lobe_flat_fraction must be in [0, 1)");
+  }
+  return absl::OkStatus();
+}
+
+absl::Status WeightFitOptions::Check() const {
+  if (min_samples < 1) return absl::InvalidArgumentError("min_samples must be >= 1");
+  if (!(ridge >= 0)) return absl::InvalidArgumentError("ridge must be >= 0");
+  return absl::OkStatus();
+}
+
+absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
+                                           const common::LobeModel& model, int num_bases,
+                                           const VertexSamples& samples,
+                                           const Footprint& footprint) {
+  SVBRDF_RETURN_IF_ERROR(options.Check());
+  SVBRDF_RETURN_IF_ERROR(model.Validate());
+  const bool blurred = footprint.alpha > 0 && footprint.neighbours != nullptr;
+  if (blurred && footprint.neighbours->size() != samples.normals.size()) {
+    return absl::InvalidArgumentError("footprint neighbours: one list per vertex is needed");
+  }
+  if (num_bases < 1) return absl::InvalidArgumentError("num_bases must be >= 1");
+  SVBRDF_RETURN_IF_ERROR(
+      CheckSizes(samples.observations, samples.normals, samples.weights, num_bases));
+  const NormalEquations table =
+      AccumulateTableRows(model, num_bases, samples, blurred ? footprint : Footprint{});
+  const IncrementSystem system = ToIncrements(options, model.num_bins, num_bases, table);
   const double floor_rad = options.lobe_flat_deg * std::numbers::pi / 180;
-  std::vector<double> flat_rad(nb, floor_rad);
-  SVBRDF_ASSIGN_OR_RETURN(common::Materials materials, solve(flat_rad));
+  std::vector<double> flat_rad(num_bases, floor_rad);
+  SVBRDF_ASSIGN_OR_RETURN(common::Materials materials,
+                          SolveFlatTopped(options, model, system, flat_rad));
   if (options.lobe_flat_fraction > 0) {
     // Then each table is flat below lobe_flat_fraction of its own width.
     bool changed = false;
-    for (int b = 0; b < nb; ++b) {
+    for (int b = 0; b < num_bases; ++b) {
       const double width = LobeWidth(materials.bases[b], model);
       flat_rad[b] = std::max(floor_rad, options.lobe_flat_fraction * width);
       changed = changed || flat_rad[b] > floor_rad;
     }
     if (changed) {
-      SVBRDF_ASSIGN_OR_RETURN(materials, solve(flat_rad));
+      SVBRDF_ASSIGN_OR_RETURN(materials, SolveFlatTopped(options, model, system, flat_rad));
     }
   }
   return materials;

@@ -53,13 +53,20 @@ struct Footprint {
   double alpha = 0;
 };
 
-// `normals` and `weights` have one entry per vertex of `observations`. With `footprint` (alpha >
-// 0) each sample's design row is blurred over its vertex's neighbours as above.
+// Samples and the per-vertex state they are fitted under: `normals` and `weights` have one entry
+// per vertex of `observations`.
+struct VertexSamples {
+  const Observations& observations;
+  const std::vector<Eigen::Vector3d>& normals;
+  const Weights& weights;
+};
+
+// With `footprint` (alpha > 0) each sample's design row is blurred over its vertex's neighbours
+// as above.
 absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
                                            const common::LobeModel& model, int num_bases,
-                                           const Observations& observations,
-                                           const std::vector<Eigen::Vector3d>& normals,
-                                           const Weights& weights, const Footprint& footprint = {});
+                                           const VertexSamples& samples,
+                                           const Footprint& footprint = {});
 
 struct WeightFitOptions {
   int min_samples = 3;  // vertices with fewer samples keep their previous weights (holes)

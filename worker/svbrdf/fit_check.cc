@@ -98,7 +98,7 @@ int main(int argc, char** argv) {
   const common::Materials& materials = *truth->materials;
   const int num_bases = static_cast<int>(materials.bases.size());
   absl::StatusOr<worker::Observations> obs = worker::CollectObservations(
-      {}, mesh, views, *truth->flash, load, common::Progress(), common::CancelToken());
+      {}, mesh, {views, load}, *truth->flash, common::Progress(), common::CancelToken());
   if (!obs.ok()) return Fail(obs.status());
 
   const auto columns = common::MeshWeights(mesh, num_bases);
@@ -118,7 +118,8 @@ int main(int argc, char** argv) {
   {
     std::vector<std::vector<double>> ratios(views.size());
     for (const worker::Observation& o : obs->samples) {
-      const common::Rgb p = worker::PredictSample(materials, weights[o.vertex], normals[o.vertex], o);
+      const common::Rgb p =
+          worker::PredictSample(materials, weights[o.vertex], normals[o.vertex], o);
       if (p[1] > 0.02) ratios[o.photo].push_back(o.radiance[1] / p[1]);
     }
     std::printf("observed / true radiance, median per photo:");
@@ -135,7 +136,7 @@ int main(int argc, char** argv) {
   options.basis_fit.grey_specular = !rgb_specular;
   options.lobe_theta_max_deg = lobe_theta_max_deg;
   absl::StatusOr<common::Materials> bases =
-      worker::FitBases(options.basis_fit, options.Lobe(), num_bases, *obs, normals, weights);
+      worker::FitBases(options.basis_fit, options.Lobe(), num_bases, {*obs, normals, weights});
   if (!bases.ok()) return Fail(bases.status());
   std::printf("bases fitted with true weights+normals: RMSE %.5f\n",
               worker::ModelRmse(*bases, *obs, normals, weights));
@@ -145,7 +146,7 @@ int main(int argc, char** argv) {
   const auto truth_neighbours = worker::VertexNeighbours(mesh);
   for (double alpha : {0.0, 0.25, 0.41, 0.6}) {
     absl::StatusOr<common::Materials> blurred_fit =
-        worker::FitBases(options.basis_fit, options.Lobe(), num_bases, *obs, normals, weights,
+        worker::FitBases(options.basis_fit, options.Lobe(), num_bases, {*obs, normals, weights},
                          worker::Footprint{&truth_neighbours, alpha});
     if (!blurred_fit.ok()) return Fail(blurred_fit.status());
     std::printf("bases fitted with true weights+normals, footprint alpha %.2f:\n", alpha);
@@ -154,8 +155,7 @@ int main(int argc, char** argv) {
       common::NativeModel model = *truth;
       model.materials = *blurred_fit;
       const absl::Status written = common::WriteNativeModel(
-          (fs::path(ceiling_out) / absl::StrFormat("bases_footprint_%.2f", alpha)).string(),
-          model);
+          (fs::path(ceiling_out) / absl::StrFormat("bases_footprint_%.2f", alpha)).string(), model);
       if (!written.ok()) return Fail(written);
     }
   }
@@ -241,10 +241,10 @@ int main(int argc, char** argv) {
     if (!carried.ok()) return Fail(carried);
     coarse->normals = coarse_normals;
     absl::StatusOr<worker::Observations> coarse_obs = worker::CollectObservations(
-        {}, *coarse, views, *truth->flash, load, common::Progress(), common::CancelToken());
+        {}, *coarse, {views, load}, *truth->flash, common::Progress(), common::CancelToken());
     if (!coarse_obs.ok()) return Fail(coarse_obs.status());
-    absl::StatusOr<worker::WeightFitResult> fitted = worker::FitWeights(
-        options.weight_fit, materials, *coarse_obs, coarse_normals, sampled);
+    absl::StatusOr<worker::WeightFitResult> fitted =
+        worker::FitWeights(options.weight_fit, materials, *coarse_obs, coarse_normals, sampled);
     if (!fitted.ok()) return Fail(fitted.status());
     std::printf("ceiling at %.2f px (edge %.3g m, %zu vertices): RMSE sampled %.5f, fitted %.5f\n",
                 ceiling_px, edge, coarse->NumVertices(),
@@ -268,7 +268,8 @@ int main(int argc, char** argv) {
                   worker::ModelRmse(materials, *coarse_obs, coarse_normals, w));
       if (alpha == deblur_alpha) deblurred = w;
     }
-    for (const auto& [name, w] : {std::pair{"sampled", &sampled}, {"fitted", &fitted->weights},
+    for (const auto& [name, w] : {std::pair{"sampled", &sampled},
+                                  {"fitted", &fitted->weights},
                                   {"deblurred", &deblurred}}) {
       common::NativeModel model = *truth;
       model.mesh = worker::MeshWithWeights(*coarse, *w);

@@ -96,7 +96,7 @@ void AddNoise(float sigma, unsigned seed, Synthetic* s) {
 TEST(FitBasesTest, RecoversKnownBasesFromExactSamples) {
   const common::Materials truth = TruthMaterials();
   const Synthetic s = MakeSynthetic(truth, 12, 1);
-  auto fit = FitBases({}, truth.model, 2, s.obs, s.normals, s.weights);
+  auto fit = FitBases({}, truth.model, 2, {s.obs, s.normals, s.weights});
   ASSERT_TRUE(fit.ok()) << fit.status();
   ASSERT_TRUE(fit->Validate().ok()) << fit->Validate();  // monotone, non-negative by construction
   // Observed theta_h reaches acos(0.25) ~ 75 deg; compare the lobes up to 60 deg.
@@ -129,9 +129,9 @@ TEST(FitBasesTest, FootprintUndoesTheBlurOfTheSamples) {
                      .cast<float>()
                      .matrix();
   }
-  auto plain = FitBases({}, truth.model, 2, s.obs, s.normals, s.weights);
+  auto plain = FitBases({}, truth.model, 2, {s.obs, s.normals, s.weights});
   auto through =
-      FitBases({}, truth.model, 2, s.obs, s.normals, s.weights, Footprint{&neighbours, alpha});
+      FitBases({}, truth.model, 2, {s.obs, s.normals, s.weights}, Footprint{&neighbours, alpha});
   ASSERT_TRUE(plain.ok() && through.ok());
   for (int b = 0; b < 2; ++b) {
     std::printf(
@@ -150,7 +150,7 @@ TEST(FitBasesTest, FootprintUndoesTheBlurOfTheSamples) {
   // A neighbour list of the wrong size is refused.
   const std::vector<std::vector<int>> short_list(3);
   EXPECT_FALSE(
-      FitBases({}, truth.model, 2, s.obs, s.normals, s.weights, Footprint{&short_list, alpha})
+      FitBases({}, truth.model, 2, {s.obs, s.normals, s.weights}, Footprint{&short_list, alpha})
           .ok());
 }
 
@@ -162,8 +162,8 @@ TEST(FitBasesTest, GreySpecularSharesOneTableAcrossTheChannels) {
   AddNoise(0.002f, 11, &s);
   BasisFitOptions grey, rgb;
   rgb.grey_specular = false;
-  auto fit_grey = FitBases(grey, truth.model, 2, s.obs, s.normals, s.weights);
-  auto fit_rgb = FitBases(rgb, truth.model, 2, s.obs, s.normals, s.weights);
+  auto fit_grey = FitBases(grey, truth.model, 2, {s.obs, s.normals, s.weights});
+  auto fit_rgb = FitBases(rgb, truth.model, 2, {s.obs, s.normals, s.weights});
   ASSERT_TRUE(fit_grey.ok() && fit_rgb.ok());
   for (int b = 0; b < 2; ++b) {
     std::printf("basis %d, noisy samples: lobe error %.4f grey, %.4f per channel\n", b,
@@ -181,8 +181,8 @@ TEST(FitBasesTest, GreySpecularSharesOneTableAcrossTheChannels) {
   metal.bases[0].specular =
       common::TabulateLobe(common::AnalyticLobe::kGgx, 0.2, Rgb(0.9, 0.6, 0.3), metal.model);
   const Synthetic m = MakeSynthetic(metal, 12, 5);
-  auto metal_grey = FitBases(grey, metal.model, 2, m.obs, m.normals, m.weights);
-  auto metal_rgb = FitBases(rgb, metal.model, 2, m.obs, m.normals, m.weights);
+  auto metal_grey = FitBases(grey, metal.model, 2, {m.obs, m.normals, m.weights});
+  auto metal_rgb = FitBases(rgb, metal.model, 2, {m.obs, m.normals, m.weights});
   ASSERT_TRUE(metal_grey.ok() && metal_rgb.ok());
   std::printf("coloured lobe, exact samples: lobe error %.4f grey, %.4f per channel\n",
               LobeError(*metal_grey, metal, 0, kAllChannels),
@@ -210,8 +210,8 @@ TEST(FitBasesTest, FlatTopScalesWithTheLobesOwnWidth) {
   }
   BasisFitOptions scaled, fixed;
   fixed.lobe_flat_fraction = 0;
-  auto fit_scaled = FitBases(scaled, truth.model, 2, s.obs, s.normals, s.weights);
-  auto fit_fixed = FitBases(fixed, truth.model, 2, s.obs, s.normals, s.weights);
+  auto fit_scaled = FitBases(scaled, truth.model, 2, {s.obs, s.normals, s.weights});
+  auto fit_fixed = FitBases(fixed, truth.model, 2, {s.obs, s.normals, s.weights});
   ASSERT_TRUE(fit_scaled.ok() && fit_fixed.ok());
   const auto peak_error = [&](const common::Materials& fit, int b) {
     return std::abs(fit.bases[b].specular[0][1] / truth.bases[b].specular[0][1] - 1);
@@ -226,7 +226,7 @@ TEST(FitBasesTest, FlatTopScalesWithTheLobesOwnWidth) {
   EXPECT_LT(peak_error(*fit_scaled, 0), 0.05);
   BasisFitOptions bad;
   bad.lobe_flat_fraction = 1;
-  EXPECT_FALSE(FitBases(bad, truth.model, 2, s.obs, s.normals, s.weights).ok());
+  EXPECT_FALSE(FitBases(bad, truth.model, 2, {s.obs, s.normals, s.weights}).ok());
 }
 
 // The sums are over fixed chunks added in order: one thread and four give the same bits.
@@ -239,7 +239,7 @@ TEST(FitBasesTest, SameResultWhateverTheThreadCount) {
     absl::StatusOr<common::Materials> fit;
     double rmse = 0;
     arena.execute([&] {
-      fit = FitBases({}, truth.model, 2, s.obs, s.normals, s.weights);
+      fit = FitBases({}, truth.model, 2, {s.obs, s.normals, s.weights});
       rmse = ModelRmse(truth, s.obs, s.normals, s.weights);
     });
     return std::pair{*fit, rmse};
@@ -286,7 +286,7 @@ TEST(FitTest, RejectsMismatchedInputs) {
   const common::Materials truth = TruthMaterials();
   const Synthetic s = MakeSynthetic(truth, 2, 3);
   Weights short_weights(3, std::vector<float>{1.f, 0.f});
-  EXPECT_FALSE(FitBases({}, truth.model, 2, s.obs, s.normals, short_weights).ok());
+  EXPECT_FALSE(FitBases({}, truth.model, 2, {s.obs, s.normals, short_weights}).ok());
   EXPECT_FALSE(FitWeights({}, truth, s.obs, s.normals, short_weights).ok());
 }
 

@@ -17,8 +17,8 @@ namespace svbrdf::worker {
 // Where the search starts and how it steps.
 struct FlashSearch {
   std::span<const PhotoView> views;  // the training samples' photos
-  common::Flash flash;               // the starting flash (the training samples were taken under it)
-  std::vector<double> steps;         // one pass of the six-point quadratic per step (model units)
+  common::Flash flash;        // the starting flash (the training samples were taken under it)
+  std::vector<double> steps;  // one pass of the six-point quadratic per step (model units)
 };
 
 struct FlashCalibration {

@@ -26,8 +26,7 @@ struct Judged {
 // The fit's score, and its polish's when there is one (the fit's share of `progress` first,
 // then the polish's).
 absl::StatusOr<Judged> Judge(const MethodSteps& steps, const SvbrdfResult& fit,
-                             const common::Progress& progress,
-                             std::vector<std::string>* warnings) {
+                             const common::Progress& progress, std::vector<std::string>* warnings) {
   Judged judged;
   SVBRDF_ASSIGN_OR_RETURN(judged.unpolished, steps.score(fit, progress));
   judged.rendered = judged.unpolished;
@@ -110,7 +109,8 @@ absl::StatusOr<MethodResult> RunGeometryRounds(int geometry_rounds, const Method
   // Shares of the stage: the first fit two, each round one (most runs keep most rounds).
   const double total = 2.0 + geometry_rounds;
   const auto share = [&](double begin, double end, const std::string& prefix) {
-    return common::ProgressPart(progress, common::Stage::kSvbrdf, begin / total, end / total, prefix);
+    return common::ProgressPart(progress, common::Stage::kSvbrdf, begin / total, end / total,
+                                prefix);
   };
   // Within a share, the fit takes the first 70%, its judging (renders, polish) the rest.
   const auto fit_part = [](const common::Progress& p) {
@@ -132,9 +132,9 @@ absl::StatusOr<MethodResult> RunGeometryRounds(int geometry_rounds, const Method
     absl::StatusOr<SvbrdfResult> refined = steps.refine(fit, round, fit_part(this_round));
     if (!refined.ok()) {
       if (refined.status().code() == absl::StatusCode::kCancelled) return refined.status();
-      result.warnings.push_back(absl::StrCat("geometry refinement round ", round,
-                                             " failed, the previous mesh is kept: ",
-                                             refined.status().message()));
+      result.warnings.push_back(
+          absl::StrCat("geometry refinement round ", round,
+                       " failed, the previous mesh is kept: ", refined.status().message()));
       break;
     }
     SVBRDF_ASSIGN_OR_RETURN(Judged judged,
@@ -152,9 +152,9 @@ absl::StatusOr<MethodResult> RunGeometryRounds(int geometry_rounds, const Method
   progress.Report(common::Stage::kSvbrdf, 1.0,
                   absl::StrFormat("%d of %d geometry rounds kept; held-out photos rendered: "
                                   "RMSE %.5f",
-                                  static_cast<int>(std::count_if(
-                                      result.rounds.begin() + 1, result.rounds.end(),
-                                      [](const GeometryRound& r) { return r.kept; })),
+                                  static_cast<int>(
+                                      std::count_if(result.rounds.begin() + 1, result.rounds.end(),
+                                                    [](const GeometryRound& r) { return r.kept; })),
                                   geometry_rounds, best.rendered));
   return result;
 }
@@ -172,9 +172,8 @@ absl::StatusOr<MethodResult> RunSvbrdfMethod(const SvbrdfOptions& options,
   std::optional<HeldOutScorer> scorer;
   MethodSteps steps;
   steps.first_fit = [&](const common::Progress& p) {
-    return RunSvbrdf(RoundOptions(options, 0), {inputs.mesh, inputs.views, inputs.load,
-                                                inputs.flash},
-                     p, cancel);
+    return RunSvbrdf(RoundOptions(options, 0),
+                     {inputs.mesh, inputs.views, inputs.load, inputs.flash}, p, cancel);
   };
   steps.refine = [&](const SvbrdfResult& previous, int round,
                      const common::Progress& p) -> absl::StatusOr<SvbrdfResult> {
@@ -194,8 +193,7 @@ absl::StatusOr<MethodResult> RunSvbrdfMethod(const SvbrdfOptions& options,
                        {fit.mesh, inputs.views, inputs.load, fit.flash, &start}, p, cancel);
     };
   }
-  steps.score = [&](const SvbrdfResult& fit,
-                    const common::Progress& p) -> absl::StatusOr<double> {
+  steps.score = [&](const SvbrdfResult& fit, const common::Progress& p) -> absl::StatusOr<double> {
     if (!scorer) {
       SVBRDF_ASSIGN_OR_RETURN(scorer, HeldOutScorer::Create(inputs.views, fit.test, inputs.load,
                                                             options.observations.saturation));

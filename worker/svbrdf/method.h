@@ -70,8 +70,8 @@ struct RoundIteration {
 struct MethodResult {
   SvbrdfResult fit;  // the output: the last kept geometry's fit, polished when that was closer
   bool polished = false;
-  std::vector<GeometryRound> rounds;       // every geometry judged, kept or not
-  std::vector<RoundIteration> iterations;  // every alternation of every round
+  std::vector<GeometryRound> rounds;                 // every geometry judged, kept or not
+  std::vector<RoundIteration> iterations;            // every alternation of every round
   std::vector<std::pair<int, double>> bases_trials;  // (B, held-out RMSE) of the first fit
   std::vector<std::string> warnings;                 // a failed round or polish
 };

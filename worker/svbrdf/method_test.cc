@@ -96,8 +96,8 @@ TEST(RunGeometryRoundsTest, AnEqualScoreIsNotCloser) {
 // on from the unpolished fit.
 TEST(RunGeometryRoundsTest, ThePolishIsJudgedAndWrittenButRoundsGoOnUnpolished) {
   Script script;
-  script.scores = {{"r0", 0.10}, {"r0p", 0.095}, {"r1", 0.092}, {"r1p", 0.093},
-                   {"r2", 0.094}, {"r2p", 0.0935}};
+  script.scores = {{"r0", 0.10},   {"r0p", 0.095}, {"r1", 0.092},
+                   {"r1p", 0.093}, {"r2", 0.094},  {"r2p", 0.0935}};
   auto result = RunGeometryRounds(4, StepsOf(&script), {});
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_EQ(script.refined_from, (std::vector<std::string>{"r0", "r1"}));
@@ -172,8 +172,8 @@ TEST(RunGeometryRoundsTest, CancellationAndScoringErrorsAreReturned) {
 // goes back, and it ends at 1 however many rounds were kept.
 TEST(RunGeometryRoundsTest, ProgressIsTheStagesAndOnlyMovesForward) {
   Script script;
-  script.scores = {{"r0", 0.10}, {"r0p", 0.2}, {"r1", 0.09}, {"r1p", 0.2}, {"r2", 0.1},
-                   {"r2p", 0.2}};
+  script.scores = {{"r0", 0.10}, {"r0p", 0.2}, {"r1", 0.09},
+                   {"r1p", 0.2}, {"r2", 0.1},  {"r2p", 0.2}};
   std::vector<common::ProgressEvent> events;
   common::Progress progress([&](const common::ProgressEvent& e) { events.push_back(e); });
   auto result = RunGeometryRounds(5, StepsOf(&script), progress);

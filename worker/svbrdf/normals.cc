@@ -16,18 +16,26 @@ namespace {
 
 constexpr double kDegPerRad = 180.0 / std::numbers::pi;
 
+// One vertex's least-squares problem in its normal: its samples and the two regularisers.
+struct VertexProblem {
+  const common::Materials& materials;
+  std::span<const Observation> samples;
+  std::span<const float> weights;
+  const Eigen::Vector3d& geometric;
+  Eigen::Vector3d neighbour_mean;
+  double sqrt_geo = 0, sqrt_smooth = 0;
+};
+
 // Stacked residuals of one vertex for normal n: 3 per sample, 3 for each regulariser.
-void Residuals(const common::Materials& materials, std::span<const Observation> samples,
-               std::span<const float> weights, const Eigen::Vector3d& n,
-               const Eigen::Vector3d& geometric, const Eigen::Vector3d& neighbour_mean,
-               double sqrt_geo, double sqrt_smooth, Eigen::VectorXd* r) {
+void Residuals(const VertexProblem& problem, const Eigen::Vector3d& n, Eigen::VectorXd* r) {
+  const auto samples = problem.samples;
   r->resize(3 * samples.size() + 6);
   for (size_t k = 0; k < samples.size(); ++k) {
-    const common::Rgb p = PredictSample(materials, weights, n, samples[k]);
+    const common::Rgb p = PredictSample(problem.materials, problem.weights, n, samples[k]);
     for (int c = 0; c < 3; ++c) (*r)[3 * k + c] = p[c] - samples[k].radiance[c];
   }
-  r->segment<3>(3 * samples.size()) = sqrt_geo * (n - geometric);
-  r->segment<3>(3 * samples.size() + 3) = sqrt_smooth * (n - neighbour_mean);
+  r->segment<3>(3 * samples.size()) = problem.sqrt_geo * (n - problem.geometric);
+  r->segment<3>(3 * samples.size() + 3) = problem.sqrt_smooth * (n - problem.neighbour_mean);
 }
 
 }  // namespace
@@ -61,11 +69,12 @@ std::vector<std::vector<int>> VertexNeighbours(const common::Mesh& mesh) {
 
 absl::StatusOr<NormalFitResult> FitNormals(const NormalFitOptions& options,
                                            const common::Materials& materials,
-                                           const Observations& observations,
+                                           const VertexSamples& samples_now,
                                            const common::Mesh& mesh,
-                                           const std::vector<Eigen::Vector3d>& geometric,
-                                           const std::vector<Eigen::Vector3d>& current,
-                                           const Weights& weights) {
+                                           const std::vector<Eigen::Vector3d>& geometric) {
+  const Observations& observations = samples_now.observations;
+  const std::vector<Eigen::Vector3d>& current = samples_now.normals;
+  const Weights& weights = samples_now.weights;
   SVBRDF_RETURN_IF_ERROR(options.Check());
   const size_t nv = mesh.NumVertices();
   if (observations.NumVertices() != nv || geometric.size() != nv || current.size() != nv ||
@@ -93,12 +102,17 @@ absl::StatusOr<NormalFitResult> FitNormals(const NormalFitOptions& options,
     double data_scale = 0;
     for (const Observation& s : samples) data_scale += s.radiance.cast<double>().squaredNorm();
     data_scale = std::max(data_scale, 1e-30);
-    const double sqrt_geo = std::sqrt(options.geometric_weight * data_scale);
-    const double sqrt_smooth = std::sqrt(options.smoothness_weight * data_scale);
+    const VertexProblem problem{materials,
+                                samples,
+                                weights[v],
+                                geometric[v],
+                                mean,
+                                std::sqrt(options.geometric_weight * data_scale),
+                                std::sqrt(options.smoothness_weight * data_scale)};
 
     Eigen::Vector3d n = current[v].normalized();
     Eigen::VectorXd r, r_step;
-    Residuals(materials, samples, weights[v], n, geometric[v], mean, sqrt_geo, sqrt_smooth, &r);
+    Residuals(problem, n, &r);
     double cost = r.squaredNorm();
     double lambda = 1e-3;
     for (int it = 0; it < options.iterations; ++it) {
@@ -108,8 +122,7 @@ absl::StatusOr<NormalFitResult> FitNormals(const NormalFitOptions& options,
       const double h = 1e-6;
       for (int d = 0; d < 2; ++d) {
         const Eigen::Vector3d nd = (n + h * (d == 0 ? t : s)).normalized();
-        Residuals(materials, samples, weights[v], nd, geometric[v], mean, sqrt_geo, sqrt_smooth,
-                  &r_step);
+        Residuals(problem, nd, &r_step);
         jac.col(d) = (r_step - r) / h;
       }
       Eigen::Matrix2d jtj = jac.transpose() * jac;
@@ -122,8 +135,7 @@ absl::StatusOr<NormalFitResult> FitNormals(const NormalFitOptions& options,
         damped.diagonal().array() += 1e-12;
         const Eigen::Vector2d step = -damped.ldlt().solve(jtr);
         const Eigen::Vector3d candidate = (n + step[0] * t + step[1] * s).normalized();
-        Residuals(materials, samples, weights[v], candidate, geometric[v], mean, sqrt_geo,
-                  sqrt_smooth, &r_step);
+        Residuals(problem, candidate, &r_step);
         const double c = r_step.squaredNorm();
         if (c < cost) {
           n = candidate;

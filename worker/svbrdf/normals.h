@@ -45,14 +45,12 @@ struct NormalFitResult {
   double mean_change_deg = 0;            // mean angle between input and output normals
 };
 
-// `geometric` are the mesh's face-derived normals, `current` the shading normals to refine.
+// `samples.normals` are the shading normals to refine (with the weights as they are);
+// `geometric` the mesh's face-derived normals.
 absl::StatusOr<NormalFitResult> FitNormals(const NormalFitOptions& options,
                                            const common::Materials& materials,
-                                           const Observations& observations,
-                                           const common::Mesh& mesh,
-                                           const std::vector<Eigen::Vector3d>& geometric,
-                                           const std::vector<Eigen::Vector3d>& current,
-                                           const Weights& weights);
+                                           const VertexSamples& samples, const common::Mesh& mesh,
+                                           const std::vector<Eigen::Vector3d>& geometric);
 
 // One-ring neighbours of every vertex (through shared triangles), sorted.
 std::vector<std::vector<int>> VertexNeighbours(const common::Mesh& mesh);

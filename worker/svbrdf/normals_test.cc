@@ -56,7 +56,7 @@ TEST(FitNormalsTest, RecoversTiltedShadingNormals) {
   NormalFitOptions options;
   options.geometric_weight = 1e-4;  // exact data: regularise lightly
   options.smoothness_weight = 1e-4;
-  auto fit = FitNormals(options, m, obs, mesh, geometric, geometric, weights);
+  auto fit = FitNormals(options, m, {obs, geometric, weights}, mesh, geometric);
   ASSERT_TRUE(fit.ok()) << fit.status();
   double sum = 0, worst = 0;
   for (size_t v = 0; v < nv; ++v) {
@@ -82,7 +82,7 @@ TEST(FitNormalsTest, VerticesWithoutSamplesKeepTheirNormal) {
   Observations empty;
   empty.Index(mesh.NumVertices());
   const Weights w(mesh.NumVertices(), std::vector<float>{1.f});
-  auto fit = FitNormals({}, m, empty, mesh, mesh.normals, mesh.normals, w);
+  auto fit = FitNormals({}, m, {empty, mesh.normals, w}, mesh, mesh.normals);
   ASSERT_TRUE(fit.ok());
   EXPECT_EQ(fit->holes, static_cast<int>(mesh.NumVertices()));
   EXPECT_EQ(fit->normals, mesh.normals);

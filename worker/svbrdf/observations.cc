@@ -36,10 +36,13 @@ absl::Status ObservationOptions::Check() const {
   return absl::OkStatus();
 }
 
-absl::StatusOr<Observations> CollectObservations(
-    const ObservationOptions& options, const common::Mesh& mesh, std::span<const PhotoView> views,
-    const common::Flash& flash, const PhotoLoader& load, const common::Progress& progress,
-    const common::CancelToken& cancel) {
+absl::StatusOr<Observations> CollectObservations(const ObservationOptions& options,
+                                                 const common::Mesh& mesh, const PhotoSet& photos,
+                                                 const common::Flash& flash,
+                                                 const common::Progress& progress,
+                                                 const common::CancelToken& cancel) {
+  const std::span<const PhotoView> views = photos.views;
+  const PhotoLoader& load = photos.load;
   SVBRDF_RETURN_IF_ERROR(options.Check());
   SVBRDF_RETURN_IF_ERROR(common::Annotate(mesh.Validate(), "mesh"));
   SVBRDF_ASSIGN_OR_RETURN(auto scene, common::RayScene::Create({&mesh}));

@@ -69,13 +69,20 @@ struct ObservationOptions {
 // cameras describe them. Called once per photo, in order, so only one image is held at a time.
 using PhotoLoader = std::function<absl::StatusOr<common::FloatImage>(size_t index)>;
 
+// Registered photos and how to load each.
+struct PhotoSet {
+  std::span<const PhotoView> views;
+  const PhotoLoader& load;
+};
+
 // Projects every vertex of `mesh` (with normals) into every view, keeps the samples that are in
 // the frustum, front-facing to camera and flash, not grazing, not occluded on the way to the
 // camera or the flash (Embree), and not saturated; returns them grouped by vertex.
-absl::StatusOr<Observations> CollectObservations(
-    const ObservationOptions& options, const common::Mesh& mesh, std::span<const PhotoView> views,
-    const common::Flash& flash, const PhotoLoader& load, const common::Progress& progress,
-    const common::CancelToken& cancel);
+absl::StatusOr<Observations> CollectObservations(const ObservationOptions& options,
+                                                 const common::Mesh& mesh, const PhotoSet& photos,
+                                                 const common::Flash& flash,
+                                                 const common::Progress& progress,
+                                                 const common::CancelToken& cancel);
 
 // L' of world point `p` in one photo (`light` its flash): the bilinear pixel at p's projection with
 // exposure, flash intensity, falloff and inverse-square distance divided out; nullopt when p is

@@ -76,7 +76,7 @@ TEST(CollectObservationsTest, SamplesMatchTheModelAndRespectOcclusion) {
     for (float& p : image.pixels) p *= static_cast<float>(views[k].exposure_scale);
     return image;
   };
-  auto obs = CollectObservations({}, mesh, views, flash, load, {}, {});
+  auto obs = CollectObservations({}, mesh, {views, load}, flash, {}, {});
   ASSERT_TRUE(obs.ok()) << obs.status();
   ASSERT_EQ(obs->NumVertices(), mesh.NumVertices());
 
@@ -122,11 +122,12 @@ TEST(CollectObservationsTest, RejectsAPhotoOfTheWrongSize) {
   v.camera = common::Camera::Pinhole(1, 64, 48, 50);
   v.cam_from_world = common::LookAt({0.5, 0, 0}, {0, 0, 0}, {0, 0, 1});
   const std::vector<PhotoView> views = {v};
-  auto obs = CollectObservations({}, mesh, views, {},
-                                 [](size_t) -> absl::StatusOr<common::FloatImage> {
-                                   return common::FloatImage::Filled(10, 10, 3);
-                                 },
-                                 {}, {});
+  auto obs = CollectObservations({}, mesh,
+                                 {views,
+                                  [](size_t) -> absl::StatusOr<common::FloatImage> {
+                                    return common::FloatImage::Filled(10, 10, 3);
+                                  }},
+                                 {}, {}, {});
   ASSERT_FALSE(obs.ok());
   EXPECT_NE(obs.status().message().find("IMG_1.jpg"), std::string::npos);
 }

@@ -98,8 +98,7 @@ absl::Status AccumulateCandidates(const ObservationOptions& lookup, const Offset
       const size_t v = s.vertex;
       std::vector<Eigen::Vector3f> y(c.num_candidates);
       for (int t = 0; t < c.num_candidates; ++t) {
-        const Eigen::Vector3d p =
-            in.mesh.positions[v] + ((t - c.half) * c.step) * in.geometric[v];
+        const Eigen::Vector3d p = in.mesh.positions[v] + ((t - c.half) * c.step) * in.geometric[v];
         const auto radiance = NormalisedRadiance(lookup, image, views[k], light, p);
         if (!radiance) return;  // a sample counts only where every candidate sees it
         y[t] = *radiance * inverse_scale;

@@ -42,13 +42,13 @@ struct OffsetOptions {
 };
 
 struct OffsetResult {
-  std::vector<double> offsets;        // per vertex, metres along the geometric normal
-  int measured = 0;                   // vertices whose patch's residual had an interior minimum
-  int significant = 0;                // of those, the ones whose patch's photos say it is off
+  std::vector<double> offsets;  // per vertex, metres along the geometric normal
+  int measured = 0;             // vertices whose patch's residual had an interior minimum
+  int significant = 0;          // of those, the ones whose patch's photos say it is off
   // Of the significant measurements, in pixels of a typical photo (+ = outward).
   double median_measured_px = 0;
   double median_abs_measured_px = 0;
-  double median_abs_px = 0;           // of the smoothed field
+  double median_abs_px = 0;  // of the smoothed field
 };
 
 // The fit the offsets are measured against; all of it outlives the call.

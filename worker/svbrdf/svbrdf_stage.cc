@@ -86,9 +86,8 @@ absl::StatusOr<common::Mesh> SampleVertices(const SvbrdfOptions& options, const 
 // collection unless a start gives it) and split into training and held-out sets.
 class SampleCollector {
  public:
-  SampleCollector(const SvbrdfOptions& options, const common::Mesh& mesh,
-                  const FitInputs& inputs, const std::vector<Eigen::Vector3d>& geometric,
-                  SvbrdfResult* result)
+  SampleCollector(const SvbrdfOptions& options, const common::Mesh& mesh, const FitInputs& inputs,
+                  const std::vector<Eigen::Vector3d>& geometric, SvbrdfResult* result)
       : options_(options), mesh_(mesh), inputs_(inputs), geometric_(geometric), result_(result) {
     std::vector<std::string> names;
     for (const PhotoView& v : inputs.views) names.push_back(v.name);
@@ -105,9 +104,10 @@ class SampleCollector {
 
   // Collects under result->flash.
   absl::Status Collect(const common::Progress& progress, const common::CancelToken& cancel) {
-    SVBRDF_ASSIGN_OR_RETURN(Observations all,
-                            CollectObservations(options_.observations, mesh_, inputs_.views,
-                                                result_->flash, inputs_.load, progress, cancel));
+    SVBRDF_ASSIGN_OR_RETURN(
+        Observations all,
+        CollectObservations(options_.observations, mesh_, {inputs_.views, inputs_.load},
+                            result_->flash, progress, cancel));
     if (!scale_known_) result_->radiance_scale = RadianceScale(all, geometric_);
     scale_known_ = true;
     result_->occlusion_rays += all.occlusion_rays;
@@ -153,14 +153,14 @@ absl::StatusOr<FitRun> ChooseBases(const FitProblem& problem,
   std::vector<FitRun> trials;
   size_t chosen = 0;  // the last B that gained bases_min_gain over the one before
   for (int b = 1; b <= options.max_bases; ++b) {
-    const common::Progress trial_progress =
-        common::ProgressPart(progress, common::Stage::kSvbrdf, static_cast<double>(b - 1) / options.max_bases,
-                             static_cast<double>(b) / options.max_bases);
+    const common::Progress trial_progress = common::ProgressPart(
+        progress, common::Stage::kSvbrdf, static_cast<double>(b - 1) / options.max_bases,
+        static_cast<double>(b) / options.max_bases);
     FitRun trial =
         ClusteredRun(b, *problem.train, *problem.geometric, initial_normals, trial_progress);
-    SVBRDF_RETURN_IF_ERROR(
-        Continue(problem, {options.iterations_per_trial, options.trial_converged_gain},
-                 trial_progress, cancel, &trial));
+    SVBRDF_RETURN_IF_ERROR(Continue(problem,
+                                    {options.iterations_per_trial, options.trial_converged_gain},
+                                    trial_progress, cancel, &trial));
     bases_trials->emplace_back(b, trial.best.test_rmse);
     trials.push_back(std::move(trial));
     if (b > 1 && trials[b - 1].best.test_rmse >
@@ -187,8 +187,8 @@ absl::StatusOr<FitRun> StartingRun(const FitProblem& problem, const SvbrdfStart*
       fit.current.weights = start->weights;
       fit.current.normals = start->normals;
     } else {
-      SVBRDF_RETURN_IF_ERROR(CarryOver(*start->mesh, start->weights, start->normals,
-                                       *problem.mesh, &fit.current.weights, &fit.current.normals));
+      SVBRDF_RETURN_IF_ERROR(CarryOver(*start->mesh, start->weights, start->normals, *problem.mesh,
+                                       &fit.current.weights, &fit.current.normals));
     }
     return fit;
   }
@@ -198,18 +198,17 @@ absl::StatusOr<FitRun> StartingRun(const FitProblem& problem, const SvbrdfStart*
       ClusteredRun(num_bases, *problem.train, *problem.geometric, initial_normals, progress);
   if (problem.options->calibrate_flash) {  // converged as a B trial would be, for the search
     const SvbrdfOptions& options = *problem.options;
-    SVBRDF_RETURN_IF_ERROR(
-        Continue(problem, {options.iterations_per_trial, options.trial_converged_gain}, progress,
-                 cancel, &fit));
+    SVBRDF_RETURN_IF_ERROR(Continue(problem,
+                                    {options.iterations_per_trial, options.trial_converged_gain},
+                                    progress, cancel, &fit));
   }
   return fit;
 }
 
 // The flash search's steps from the typical camera distance (metres per pixel times the median
 // focal length); a geometry round refines the offset it was given with the smaller step only.
-std::vector<double> FlashSearchSteps(const SvbrdfOptions& options,
-                                     std::span<const PhotoView> views, double metres_per_px,
-                                     bool refining) {
+std::vector<double> FlashSearchSteps(const SvbrdfOptions& options, std::span<const PhotoView> views,
+                                     double metres_per_px, bool refining) {
   std::vector<double> focals;
   for (const PhotoView& v : views) focals.push_back(v.camera.FocalLength());
   const double step = options.flash_search_step * metres_per_px * common::Median(focals);
@@ -375,17 +374,18 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const FitIn
   const double spacing_px = metres_per_px > 0 ? common::MeanEdgeLength(mesh) / metres_per_px : 0;
   const double deblur_alpha =
       spacing_px > 0 ? std::min(1.0, 2 * std::pow(options.photo_blur_px / spacing_px, 2)) : 0;
-  const FitProblem problem{&options,      &mesh,         &neighbours, &geometric,
+  const FitProblem problem{&options,       &mesh,         &neighbours, &geometric,
                            &samples.train, &samples.test, deblur_alpha};
   SVBRDF_ASSIGN_OR_RETURN(FitRun fit, StartingRun(problem, start, initial, part(kSampled, kStarted),
                                                   cancel, &result.bases_trials));
   if (options.calibrate_flash) {
-    const FlashSearch search{inputs.views, result.flash,
-                             FlashSearchSteps(options, inputs.views, metres_per_px, start != nullptr)};
+    const FlashSearch search{
+        inputs.views, result.flash,
+        FlashSearchSteps(options, inputs.views, metres_per_px, start != nullptr)};
     const FitState& from = start == nullptr ? fit.best : fit.current;
-    SVBRDF_ASSIGN_OR_RETURN(const FlashCalibration calibrated,
-                            CalibrateFlash(problem, from, fit.num_bases, search,
-                                           part(kStarted, kCalibrated), cancel));
+    SVBRDF_ASSIGN_OR_RETURN(
+        const FlashCalibration calibrated,
+        CalibrateFlash(problem, from, fit.num_bases, search, part(kStarted, kCalibrated), cancel));
     result.flash = calibrated.flash;
     result.flash_calibrated = true;
     result.flash_rmse_before = calibrated.rmse_before;
@@ -407,10 +407,10 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const FitIn
     return absl::InternalError("the svbrdf fit ran no iteration (max_iterations too small?)");
   }
   if (options.offsets.range_px > 0) {
-    const OffsetInputs offsets{mesh,          geometric,          neighbours,
-                               metres_per_px, fit.best.materials, samples.train,
-                               fit.best.normals, inputs.views,    result.flash,
-                               result.radiance_scale, inputs.load};
+    const OffsetInputs offsets{
+        mesh,          geometric,        neighbours,   metres_per_px, fit.best.materials,
+        samples.train, fit.best.normals, inputs.views, result.flash,  result.radiance_scale,
+        inputs.load};
     SVBRDF_ASSIGN_OR_RETURN(result.offsets,
                             PhotometricOffsets(options.offsets, options.observations, offsets,
                                                part(kFitted, 1), cancel));

@@ -230,8 +230,8 @@ TEST(WithFlashTest, MatchesSamplesCollectedUnderThatFlash) {
   common::Flash at_lens = *capture.truth->flash;
   at_lens.position_in_cam.setZero();
   auto under_truth =
-      CollectObservations({}, mesh, capture.views, *capture.truth->flash, capture.load, {}, {});
-  auto under_lens = CollectObservations({}, mesh, capture.views, at_lens, capture.load, {}, {});
+      CollectObservations({}, mesh, {capture.views, capture.load}, *capture.truth->flash, {}, {});
+  auto under_lens = CollectObservations({}, mesh, {capture.views, capture.load}, at_lens, {}, {});
   ASSERT_TRUE(under_truth.ok() && under_lens.ok());
   const Observations moved =
       WithFlash(*under_lens, mesh, capture.views, at_lens, *capture.truth->flash);
@@ -270,19 +270,18 @@ MeasuredOffsets MeasureOffsets(double scale) {
   for (auto& p : m.mesh.positions) p = m.centre + scale * (p - m.centre);
   m.normals = common::ComputeVertexNormals(m.mesh);
   auto observations =
-      CollectObservations({}, m.mesh, capture.views, *capture.truth->flash, capture.load, {}, {});
+      CollectObservations({}, m.mesh, {capture.views, capture.load}, *capture.truth->flash, {}, {});
   EXPECT_TRUE(observations.ok()) << observations.status();
   if (!observations.ok()) return m;
   m.metres_per_px = TypicalEdgeLength(m.mesh, capture.views, 1.0);
   OffsetOptions options;
   options.range_px = 2;
   const auto neighbours = VertexNeighbours(m.mesh);
-  auto result =
-      PhotometricOffsets(options, {},
-                         {m.mesh, m.normals, neighbours, m.metres_per_px,
-                          *capture.truth->materials, *observations, m.normals, capture.views,
-                          *capture.truth->flash, 1.0, capture.load},
-                         {}, {});
+  auto result = PhotometricOffsets(
+      options, {},
+      {m.mesh, m.normals, neighbours, m.metres_per_px, *capture.truth->materials, *observations,
+       m.normals, capture.views, *capture.truth->flash, 1.0, capture.load},
+      {}, {});
   EXPECT_TRUE(result.ok()) << result.status();
   if (result.ok()) m.result = std::move(*result);
   return m;
