@@ -11,8 +11,7 @@
 // its vertices (DIR/sampled) and (b) weights fitted with the true bases and normals
 // (DIR/fitted), and (c) those after DeblurWeights with alpha --deblur-alpha (DIR/deblurred),
 // written as native models for svbrdf-eval, and DIR/bases_footprint_A (the footprint-fitted
-// bases with the true weights and normals). demo at 1.5 px: held-out PSNR 54.3 (a), 35.2 (b),
-// 37.1 (c, alpha 0.5); alpha 0.41: 36.9, 0.6: 37.25.
+// bases with the true weights and normals). Figures from it: docs/ACCURACY.md.
 //
 //   svbrdf_fit_check --truth CAPTURE/truth --photos CAPTURE/photos [--stage]
 //                    [--ceiling-px P --ceiling-out DIR [--deblur-alpha A]]
@@ -24,6 +23,7 @@
 #include "absl/strings/str_format.h"
 #include "common/formats/native_model.h"
 #include "common/image/image_io.h"
+#include "common/status/status_macros.h"
 #include "worker/svbrdf/fit.h"
 #include "worker/svbrdf/normals.h"
 #include "worker/svbrdf/svbrdf_stage.h"
@@ -47,250 +47,291 @@ int Fail(const absl::Status& status) {
   return 1;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"Noise floor and fits from the true start on a simulator capture."};
+struct Args {
   std::string truth_dir, photos_dir;
   bool run_stage = false;
-  app.add_option("--truth", truth_dir, "the capture's truth/ model directory")->required();
-  app.add_option("--photos", photos_dir, "the capture's photos/")->required();
-  app.add_flag("--stage", run_stage, "also run the whole stage (RunSvbrdf) from its own start");
   double ceiling_px = 0;
   std::string ceiling_out;
-  app.add_option("--ceiling-px", ceiling_px,
-                 "vertex sampling (pixels) of the ceiling models; needs --ceiling-out");
-  app.add_option("--ceiling-out", ceiling_out, "where the ceiling models are written");
   double deblur_alpha = 0.5;
-  app.add_option("--deblur-alpha", deblur_alpha,
-                 "alpha of DIR/deblurred: 0.25, 0.41, 0.5, 0.6 or 0.75");
   double lobe_ridge = worker::BasisFitOptions().lobe_ridge;
-  app.add_option("--lobe-ridge", lobe_ridge, "svbrdf.lobe_ridge of the fits");
   double lobe_theta_max_deg = worker::SvbrdfOptions().lobe_theta_max_deg;
-  app.add_option("--lobe-theta-max-deg", lobe_theta_max_deg,
-                 "svbrdf.lobe_theta_max_deg of the fits");
   bool rgb_specular = false;
-  app.add_flag("--rgb-specular", rgb_specular, "fit a lobe table per channel (grey_specular off)");
-  CLI11_PARSE(app, argc, argv);
+};
 
-  absl::StatusOr<common::NativeModel> truth = common::ReadNativeModel(truth_dir);
-  if (!truth.ok()) return Fail(truth.status());
-  if (!truth->mesh || !truth->materials || !truth->cameras || !truth->flash) {
-    return Fail(absl::InvalidArgumentError("the truth needs mesh, materials, sparse and flash"));
-  }
+// The capture with its truth: the true cameras' views, the true weights and normals, and the
+// observations under the true flash.
+struct TruthCapture {
+  common::NativeModel truth;
   std::vector<worker::PhotoView> views;
   std::vector<std::string> paths;
-  for (const auto& [id, image] : truth->cameras->images) {
-    const std::string path = (fs::path(photos_dir) / image.name).string();
-    absl::StatusOr<common::ExifData> exif = common::ReadExif(path);
-    if (!exif.ok()) return Fail(exif.status());
+  worker::PhotoLoader load;
+  int num_bases = 0;
+  worker::Weights weights;
+  std::vector<Eigen::Vector3d> normals;
+  worker::Observations obs;
+  std::vector<std::vector<int>> neighbours;  // of the truth's mesh
+};
+
+absl::StatusOr<TruthCapture> LoadCapture(const Args& args) {
+  TruthCapture c;
+  SVBRDF_ASSIGN_OR_RETURN(c.truth, common::ReadNativeModel(args.truth_dir));
+  if (!c.truth.mesh || !c.truth.materials || !c.truth.cameras || !c.truth.flash) {
+    return absl::InvalidArgumentError("the truth needs mesh, materials, sparse and flash");
+  }
+  for (const auto& [id, image] : c.truth.cameras->images) {
+    const std::string path = (fs::path(args.photos_dir) / image.name).string();
+    SVBRDF_ASSIGN_OR_RETURN(const common::ExifData exif, common::ReadExif(path));
     worker::PhotoView view;
     view.name = image.name;
-    view.camera = truth->cameras->cameras.at(image.camera_id);
+    view.camera = c.truth.cameras->cameras.at(image.camera_id);
     view.cam_from_world = image.cam_from_world;
-    view.exposure_scale = exif->exposure_time_s.value_or(1.0 / 60) * exif->iso.value_or(100) / 100 /
-                          std::pow(exif->f_number.value_or(2.0), 2);
-    views.push_back(view);
-    paths.push_back(path);
+    view.exposure_scale = exif.exposure_time_s.value_or(1.0 / 60) * exif.iso.value_or(100) / 100 /
+                          std::pow(exif.f_number.value_or(2.0), 2);
+    c.views.push_back(view);
+    c.paths.push_back(path);
   }
-  const worker::PhotoLoader load = [&](size_t k) { return common::ReadImage(paths[k]); };
-  const common::Mesh& mesh = *truth->mesh;
-  const common::Materials& materials = *truth->materials;
-  const int num_bases = static_cast<int>(materials.bases.size());
-  absl::StatusOr<worker::Observations> obs = worker::CollectObservations(
-      {}, mesh, {views, load}, *truth->flash, common::Progress(), common::CancelToken());
-  if (!obs.ok()) return Fail(obs.status());
-
-  const auto columns = common::MeshWeights(mesh, num_bases);
-  worker::Weights weights(mesh.NumVertices(), std::vector<float>(num_bases));
+  c.load = [paths = c.paths](size_t k) { return common::ReadImage(paths[k]); };
+  const common::Mesh& mesh = *c.truth.mesh;
+  c.num_bases = static_cast<int>(c.truth.materials->bases.size());
+  SVBRDF_ASSIGN_OR_RETURN(c.obs,
+                          worker::CollectObservations({}, mesh, {c.views, c.load}, *c.truth.flash,
+                                                      common::Progress(), common::CancelToken()));
+  const auto columns = common::MeshWeights(mesh, c.num_bases);
+  c.weights.assign(mesh.NumVertices(), std::vector<float>(c.num_bases));
   for (size_t v = 0; v < mesh.NumVertices(); ++v) {
-    for (int b = 0; b < num_bases; ++b) weights[v][b] = columns[b][v];
+    for (int b = 0; b < c.num_bases; ++b) c.weights[v][b] = columns[b][v];
   }
-  const std::vector<Eigen::Vector3d> normals =
-      mesh.normals.empty() ? common::ComputeVertexNormals(mesh) : mesh.normals;
-  std::printf("%zu samples on %zu vertices from %zu photos\n", obs->samples.size(),
-              mesh.NumVertices(), views.size());
+  c.normals = mesh.normals.empty() ? common::ComputeVertexNormals(mesh) : mesh.normals;
+  c.neighbours = worker::VertexNeighbours(mesh);
+  return c;
+}
+
+// The noise floor and the radiometry per photo: the median ratio of observed to true-model
+// radiance (green, where the prediction is not dark). A photo off by a few percent (exposure,
+// flash) biases its vertices.
+void PrintNoiseFloor(const TruthCapture& c) {
+  const common::Materials& materials = *c.truth.materials;
+  std::printf("%zu samples on %zu vertices from %zu photos\n", c.obs.samples.size(),
+              c.truth.mesh->NumVertices(), c.views.size());
   std::printf("true model RMSE (noise floor): %.5f\n",
-              worker::ModelRmse(materials, *obs, normals, weights));
+              worker::ModelRmse(materials, c.obs, c.normals, c.weights));
   PrintBases("truth", materials);
-  // Radiometry per photo: the median ratio of observed to true-model radiance (green, where the
-  // prediction is not dark). A photo off by a few percent (exposure, flash) biases its vertices.
-  {
-    std::vector<std::vector<double>> ratios(views.size());
-    for (const worker::Observation& o : obs->samples) {
-      const common::Rgb p =
-          worker::PredictSample(materials, weights[o.vertex], normals[o.vertex], o);
-      if (p[1] > 0.02) ratios[o.photo].push_back(o.radiance[1] / p[1]);
-    }
-    std::printf("observed / true radiance, median per photo:");
-    for (std::vector<double>& r : ratios) {
-      if (r.empty()) continue;
-      std::nth_element(r.begin(), r.begin() + r.size() / 2, r.end());
-      std::printf(" %.3f", r[r.size() / 2]);
-    }
-    std::printf("\n");
+  std::vector<std::vector<double>> ratios(c.views.size());
+  for (const worker::Observation& o : c.obs.samples) {
+    const common::Rgb p =
+        worker::PredictSample(materials, c.weights[o.vertex], c.normals[o.vertex], o);
+    if (p[1] > 0.02) ratios[o.photo].push_back(o.radiance[1] / p[1]);
   }
+  std::printf("observed / true radiance, median per photo:");
+  for (std::vector<double>& r : ratios) {
+    if (r.empty()) continue;
+    std::nth_element(r.begin(), r.begin() + r.size() / 2, r.end());
+    std::printf(" %.3f", r[r.size() / 2]);
+  }
+  std::printf("\n");
+}
 
-  worker::SvbrdfOptions options;
-  options.basis_fit.lobe_ridge = lobe_ridge;
-  options.basis_fit.grey_specular = !rgb_specular;
-  options.lobe_theta_max_deg = lobe_theta_max_deg;
-  absl::StatusOr<common::Materials> bases =
-      worker::FitBases(options.basis_fit, options.Lobe(), num_bases, {*obs, normals, weights});
-  if (!bases.ok()) return Fail(bases.status());
+// Bases fitted with the true weights and normals, plain and through the photos' footprint
+// (DIR/bases_footprint_A has those bases with the true weights and normals, for svbrdf-eval's
+// lobe_err_rel).
+absl::Status FitBasesFromTruth(const Args& args, const worker::SvbrdfOptions& options,
+                               const TruthCapture& c) {
+  const worker::VertexSamples samples{c.obs, c.normals, c.weights};
+  SVBRDF_ASSIGN_OR_RETURN(
+      const common::Materials bases,
+      worker::FitBases(options.basis_fit, options.Lobe(), c.num_bases, samples));
   std::printf("bases fitted with true weights+normals: RMSE %.5f\n",
-              worker::ModelRmse(*bases, *obs, normals, weights));
-  PrintBases("fit", *bases);
-  // The same with the photos' footprint modelled (Footprint): DIR/bases_footprint_A has those
-  // bases with the true weights and normals, for svbrdf-eval's lobe_err_rel.
-  const auto truth_neighbours = worker::VertexNeighbours(mesh);
+              worker::ModelRmse(bases, c.obs, c.normals, c.weights));
+  PrintBases("fit", bases);
   for (double alpha : {0.0, 0.25, 0.41, 0.6}) {
-    absl::StatusOr<common::Materials> blurred_fit =
-        worker::FitBases(options.basis_fit, options.Lobe(), num_bases, {*obs, normals, weights},
-                         worker::Footprint{&truth_neighbours, alpha});
-    if (!blurred_fit.ok()) return Fail(blurred_fit.status());
+    SVBRDF_ASSIGN_OR_RETURN(const common::Materials blurred_fit,
+                            worker::FitBases(options.basis_fit, options.Lobe(), c.num_bases,
+                                             samples, worker::Footprint{&c.neighbours, alpha}));
     std::printf("bases fitted with true weights+normals, footprint alpha %.2f:\n", alpha);
-    PrintBases("fit", *blurred_fit);
-    if (!ceiling_out.empty()) {
-      common::NativeModel model = *truth;
-      model.materials = *blurred_fit;
-      const absl::Status written = common::WriteNativeModel(
-          (fs::path(ceiling_out) / absl::StrFormat("bases_footprint_%.2f", alpha)).string(), model);
-      if (!written.ok()) return Fail(written);
+    PrintBases("fit", blurred_fit);
+    if (!args.ceiling_out.empty()) {
+      common::NativeModel model = c.truth;
+      model.materials = blurred_fit;
+      SVBRDF_RETURN_IF_ERROR(common::WriteNativeModel(
+          (fs::path(args.ceiling_out) / absl::StrFormat("bases_footprint_%.2f", alpha)).string(),
+          model));
     }
   }
-  absl::StatusOr<worker::WeightFitResult> fitted_weights =
-      worker::FitWeights(options.weight_fit, materials, *obs, normals, weights);
-  if (!fitted_weights.ok()) return Fail(fitted_weights.status());
+  return absl::OkStatus();
+}
+
+// Weights fitted with the true bases and normals, and where their error sits: by sample count,
+// by how fast the truth varies there, and against the truth blurred as DeblurWeights models it.
+absl::Status FitWeightsFromTruth(const worker::SvbrdfOptions& options, const TruthCapture& c) {
+  const common::Materials& materials = *c.truth.materials;
+  const size_t nv = c.truth.mesh->NumVertices();
+  const int nb = c.num_bases;
+  const auto& weights = c.weights;
+  SVBRDF_ASSIGN_OR_RETURN(
+      const worker::WeightFitResult fitted,
+      worker::FitWeights(options.weight_fit, materials, c.obs, c.normals, weights));
+  // Per vertex (holes excluded): the squared weight error and the truth's 1-ring mean.
+  std::vector<double> squared_error(nv, 0.0);
+  std::vector<std::vector<double>> truth_mean(nv, std::vector<double>(nb, 0.0));
   double weight_err = 0;
-  for (size_t v = 0; v < mesh.NumVertices(); ++v) {
-    for (int b = 0; b < num_bases; ++b) {
-      weight_err += std::pow(fitted_weights->weights[v][b] - weights[v][b], 2);
+  for (size_t v = 0; v < nv; ++v) {
+    for (int b = 0; b < nb; ++b) {
+      squared_error[v] += std::pow(fitted.weights[v][b] - weights[v][b], 2);
+      for (int j : c.neighbours[v]) truth_mean[v][b] += weights[j][b];
+      if (!c.neighbours[v].empty()) truth_mean[v][b] /= c.neighbours[v].size();
     }
+    weight_err += squared_error[v];
   }
   std::printf(
       "weights fitted with true bases+normals: RMSE %.5f, weight RMS error %.4f, holes %d\n",
-      worker::ModelRmse(materials, *obs, normals, fitted_weights->weights),
-      std::sqrt(weight_err / (mesh.NumVertices() * num_bases)), fitted_weights->holes);
-
-  // Where the weight error sits. Per vertex (holes excluded): the squared weight error and the
-  // truth's 1-ring mean.
-  std::vector<double> squared_error(mesh.NumVertices(), 0.0);
-  std::vector<std::vector<double>> truth_mean(mesh.NumVertices(),
-                                              std::vector<double>(num_bases, 0.0));
-  const auto counted = [&](size_t v) {
-    return !fitted_weights->hole[v] && !truth_neighbours[v].empty();
-  };
-  for (size_t v = 0; v < mesh.NumVertices(); ++v) {
-    for (int b = 0; b < num_bases; ++b) {
-      squared_error[v] += std::pow(fitted_weights->weights[v][b] - weights[v][b], 2);
-      for (int j : truth_neighbours[v]) truth_mean[v][b] += weights[j][b];
-      if (!truth_neighbours[v].empty()) truth_mean[v][b] /= truth_neighbours[v].size();
-    }
-  }
+      worker::ModelRmse(materials, c.obs, c.normals, fitted.weights),
+      std::sqrt(weight_err / (nv * nb)), fitted.holes);
+  const auto counted = [&](size_t v) { return !fitted.hole[v] && !c.neighbours[v].empty(); };
   // The weight RMS error over the vertices whose key falls in each [edges[e], edges[e+1]).
   const auto print_by = [&](const char* what, const std::vector<double>& edges, auto key) {
     for (size_t e = 0; e + 1 < edges.size(); ++e) {
       double sum = 0;
       size_t count = 0;
-      for (size_t v = 0; v < mesh.NumVertices(); ++v) {
+      for (size_t v = 0; v < nv; ++v) {
         const double k = key(v);
         if (!counted(v) || k < edges[e] || k >= edges[e + 1]) continue;
         sum += squared_error[v];
         ++count;
       }
       std::printf("  %s %g..%g: %zu vertices, weight RMS error %.4f\n", what, edges[e],
-                  edges[e + 1], count, count ? std::sqrt(sum / (count * num_bases)) : 0.0);
+                  edges[e + 1], count, count ? std::sqrt(sum / (count * nb)) : 0.0);
     }
   };
   print_by("samples", {0, 4, 8, 12, 16, 24, 1e9},
-           [&](size_t v) { return static_cast<double>(obs->OfVertex(v).size()); });
+           [&](size_t v) { return static_cast<double>(c.obs.OfVertex(v).size()); });
   // ... and by how fast the truth varies there (RMS of w - mean_neighbours(w)).
   print_by("truth variation", {0, 0.01, 0.03, 0.06, 0.1, 1e9}, [&](size_t v) {
     double variation = 0;
-    for (int b = 0; b < num_bases; ++b) variation += std::pow(weights[v][b] - truth_mean[v][b], 2);
-    return std::sqrt(variation / num_bases);
+    for (int b = 0; b < nb; ++b) variation += std::pow(weights[v][b] - truth_mean[v][b], 2);
+    return std::sqrt(variation / nb);
   });
-  // Is the weight error the photos' blur? Compare the fitted weights with the truth blurred as
-  // DeblurWeights models it: (1 - a) w + a mean_neighbours(w).
+  // Is the weight error the photos' blur? (1 - a) w + a mean_neighbours(w) against the fit.
   for (double alpha : {0.0, 0.25, 0.5, 1.0}) {
     double sum = 0;
     size_t count = 0;
-    for (size_t v = 0; v < mesh.NumVertices(); ++v) {
+    for (size_t v = 0; v < nv; ++v) {
       if (!counted(v)) continue;
-      for (int b = 0; b < num_bases; ++b) {
+      for (int b = 0; b < nb; ++b) {
         const double blurred = (1 - alpha) * weights[v][b] + alpha * truth_mean[v][b];
-        sum += std::pow(fitted_weights->weights[v][b] - blurred, 2);
+        sum += std::pow(fitted.weights[v][b] - blurred, 2);
       }
       ++count;
     }
     std::printf("  fitted vs truth blurred with alpha %.2f: RMS difference %.4f\n", alpha,
-                std::sqrt(sum / (count * num_bases)));
+                std::sqrt(sum / (count * nb)));
   }
+  return absl::OkStatus();
+}
 
-  if (ceiling_px > 0 && !ceiling_out.empty()) {
-    const double edge = worker::TypicalEdgeLength(mesh, views, ceiling_px);
-    absl::StatusOr<common::Mesh> coarse = common::RemeshToEdgeLength(mesh, edge);
-    if (!coarse.ok()) return Fail(coarse.status());
-    coarse->vertex_properties.clear();
-    coarse->normals.clear();
-    worker::Weights sampled;
-    std::vector<Eigen::Vector3d> coarse_normals;
-    absl::Status carried =
-        worker::CarryOver(mesh, weights, normals, *coarse, &sampled, &coarse_normals);
-    if (!carried.ok()) return Fail(carried);
-    coarse->normals = coarse_normals;
-    absl::StatusOr<worker::Observations> coarse_obs = worker::CollectObservations(
-        {}, *coarse, {views, load}, *truth->flash, common::Progress(), common::CancelToken());
-    if (!coarse_obs.ok()) return Fail(coarse_obs.status());
-    absl::StatusOr<worker::WeightFitResult> fitted =
-        worker::FitWeights(options.weight_fit, materials, *coarse_obs, coarse_normals, sampled);
-    if (!fitted.ok()) return Fail(fitted.status());
-    std::printf("ceiling at %.2f px (edge %.3g m, %zu vertices): RMSE sampled %.5f, fitted %.5f\n",
-                ceiling_px, edge, coarse->NumVertices(),
-                worker::ModelRmse(materials, *coarse_obs, coarse_normals, sampled),
-                worker::ModelRmse(materials, *coarse_obs, coarse_normals, fitted->weights));
-    const auto neighbours = worker::VertexNeighbours(*coarse);
-    const auto weight_error = [&](const worker::Weights& w) {
-      double sum = 0;
-      for (size_t v = 0; v < w.size(); ++v) {
-        if (fitted->hole[v]) continue;
-        for (int b = 0; b < num_bases; ++b) sum += std::pow(w[v][b] - sampled[v][b], 2);
-      }
-      return std::sqrt(sum / ((w.size() - fitted->holes) * num_bases));
-    };
-    std::printf("  fitted weights: RMS error %.4f\n", weight_error(fitted->weights));
-    worker::Weights deblurred = fitted->weights;
-    for (double alpha : {0.25, 0.41, 0.5, 0.6, 0.75}) {
-      worker::Weights w = fitted->weights;
-      worker::DeblurWeights(neighbours, fitted->hole, alpha, &w);
-      std::printf("  deblurred (alpha %.2f): RMS error %.4f, RMSE %.5f\n", alpha, weight_error(w),
-                  worker::ModelRmse(materials, *coarse_obs, coarse_normals, w));
-      if (alpha == deblur_alpha) deblurred = w;
+// --ceiling-px: the truth remeshed at the stage's vertex sampling, with the true weights
+// point-sampled (DIR/sampled), fitted (DIR/fitted) and deblurred (DIR/deblurred).
+absl::Status WriteCeilingModels(const Args& args, const worker::SvbrdfOptions& options,
+                                const TruthCapture& c) {
+  const common::Materials& materials = *c.truth.materials;
+  const common::Mesh& mesh = *c.truth.mesh;
+  const int nb = c.num_bases;
+  const double edge = worker::TypicalEdgeLength(mesh, c.views, args.ceiling_px);
+  SVBRDF_ASSIGN_OR_RETURN(common::Mesh coarse, common::RemeshToEdgeLength(mesh, edge));
+  coarse.vertex_properties.clear();
+  coarse.normals.clear();
+  worker::Weights sampled;
+  std::vector<Eigen::Vector3d> coarse_normals;
+  SVBRDF_RETURN_IF_ERROR(
+      worker::CarryOver(mesh, c.weights, c.normals, coarse, &sampled, &coarse_normals));
+  coarse.normals = coarse_normals;
+  SVBRDF_ASSIGN_OR_RETURN(const worker::Observations coarse_obs,
+                          worker::CollectObservations({}, coarse, {c.views, c.load}, *c.truth.flash,
+                                                      common::Progress(), common::CancelToken()));
+  SVBRDF_ASSIGN_OR_RETURN(
+      const worker::WeightFitResult fitted,
+      worker::FitWeights(options.weight_fit, materials, coarse_obs, coarse_normals, sampled));
+  std::printf("ceiling at %.2f px (edge %.3g m, %zu vertices): RMSE sampled %.5f, fitted %.5f\n",
+              args.ceiling_px, edge, coarse.NumVertices(),
+              worker::ModelRmse(materials, coarse_obs, coarse_normals, sampled),
+              worker::ModelRmse(materials, coarse_obs, coarse_normals, fitted.weights));
+  const auto neighbours = worker::VertexNeighbours(coarse);
+  const auto weight_error = [&](const worker::Weights& w) {
+    double sum = 0;
+    for (size_t v = 0; v < w.size(); ++v) {
+      if (fitted.hole[v]) continue;
+      for (int b = 0; b < nb; ++b) sum += std::pow(w[v][b] - sampled[v][b], 2);
     }
-    for (const auto& [name, w] : {std::pair{"sampled", &sampled},
-                                  {"fitted", &fitted->weights},
-                                  {"deblurred", &deblurred}}) {
-      common::NativeModel model = *truth;
-      model.mesh = worker::MeshWithWeights(*coarse, *w);
-      const absl::Status written =
-          common::WriteNativeModel((fs::path(ceiling_out) / name).string(), model);
-      if (!written.ok()) return Fail(written);
-    }
+    return std::sqrt(sum / ((w.size() - fitted.holes) * nb));
+  };
+  std::printf("  fitted weights: RMS error %.4f\n", weight_error(fitted.weights));
+  worker::Weights deblurred = fitted.weights;
+  for (double alpha : {0.25, 0.41, 0.5, 0.6, 0.75}) {
+    worker::Weights w = fitted.weights;
+    worker::DeblurWeights(neighbours, fitted.hole, alpha, &w);
+    std::printf("  deblurred (alpha %.2f): RMS error %.4f, RMSE %.5f\n", alpha, weight_error(w),
+                worker::ModelRmse(materials, coarse_obs, coarse_normals, w));
+    if (alpha == args.deblur_alpha) deblurred = w;
   }
+  for (const auto& [name, w] : {std::pair<const char*, const worker::Weights*>{"sampled", &sampled},
+                                {"fitted", &fitted.weights},
+                                {"deblurred", &deblurred}}) {
+    common::NativeModel model = c.truth;
+    model.mesh = worker::MeshWithWeights(coarse, *w);
+    SVBRDF_RETURN_IF_ERROR(
+        common::WriteNativeModel((fs::path(args.ceiling_out) / name).string(), model));
+  }
+  return absl::OkStatus();
+}
 
-  if (run_stage) {
-    common::Mesh bare = mesh;
-    bare.vertex_properties.clear();
-    bare.normals.clear();
-    absl::StatusOr<worker::SvbrdfResult> result = worker::RunSvbrdf(
-        options, {bare, views, load, *truth->flash}, common::Progress(), common::CancelToken());
-    if (!result.ok()) return Fail(result.status());
-    std::printf("stage: B=%zu, best iteration %d, train %.5f test %.5f\n",
-                result->materials.bases.size(), result->best_iteration,
-                result->history[result->best_iteration - 1].train_rmse,
-                result->history[result->best_iteration - 1].test_rmse);
-    PrintBases("stage", result->materials);
+// --stage: the whole one-geometry fit from its own start on the true mesh.
+absl::Status RunStageFromItsStart(const worker::SvbrdfOptions& options, const TruthCapture& c) {
+  common::Mesh bare = *c.truth.mesh;
+  bare.vertex_properties.clear();
+  bare.normals.clear();
+  SVBRDF_ASSIGN_OR_RETURN(const worker::SvbrdfResult result,
+                          worker::RunSvbrdf(options, {bare, c.views, c.load, *c.truth.flash},
+                                            common::Progress(), common::CancelToken()));
+  std::printf("stage: B=%zu, best iteration %d, train %.5f test %.5f\n",
+              result.materials.bases.size(), result.best_iteration,
+              result.history[result.best_iteration - 1].train_rmse,
+              result.history[result.best_iteration - 1].test_rmse);
+  PrintBases("stage", result.materials);
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Noise floor and fits from the true start on a simulator capture."};
+  Args args;
+  app.add_option("--truth", args.truth_dir, "the capture's truth/ model directory")->required();
+  app.add_option("--photos", args.photos_dir, "the capture's photos/")->required();
+  app.add_flag("--stage", args.run_stage,
+               "also run the whole stage (RunSvbrdf) from its own start");
+  app.add_option("--ceiling-px", args.ceiling_px,
+                 "vertex sampling (pixels) of the ceiling models; needs --ceiling-out");
+  app.add_option("--ceiling-out", args.ceiling_out, "where the ceiling models are written");
+  app.add_option("--deblur-alpha", args.deblur_alpha,
+                 "alpha of DIR/deblurred: 0.25, 0.41, 0.5, 0.6 or 0.75");
+  app.add_option("--lobe-ridge", args.lobe_ridge, "svbrdf.lobe_ridge of the fits");
+  app.add_option("--lobe-theta-max-deg", args.lobe_theta_max_deg,
+                 "svbrdf.lobe_theta_max_deg of the fits");
+  app.add_flag("--rgb-specular", args.rgb_specular,
+               "fit a lobe table per channel (grey_specular off)");
+  CLI11_PARSE(app, argc, argv);
+
+  absl::StatusOr<TruthCapture> capture = LoadCapture(args);
+  if (!capture.ok()) return Fail(capture.status());
+  PrintNoiseFloor(*capture);
+  worker::SvbrdfOptions options;
+  options.basis_fit.lobe_ridge = args.lobe_ridge;
+  options.basis_fit.grey_specular = !args.rgb_specular;
+  options.lobe_theta_max_deg = args.lobe_theta_max_deg;
+  absl::Status status = FitBasesFromTruth(args, options, *capture);
+  if (status.ok()) status = FitWeightsFromTruth(options, *capture);
+  if (status.ok() && args.ceiling_px > 0 && !args.ceiling_out.empty()) {
+    status = WriteCeilingModels(args, options, *capture);
   }
-  return 0;
+  if (status.ok() && args.run_stage) status = RunStageFromItsStart(options, *capture);
+  return status.ok() ? 0 : Fail(status);
 }
