@@ -16,6 +16,7 @@
 #include "common/logging/logging.h"
 #include "common/names/names.h"
 #include "common/status/status_macros.h"
+#include "worker/agent/lease_options.h"
 
 namespace svbrdf::server {
 namespace {
@@ -88,29 +89,23 @@ absl::Status ServiceLimits::Validate() const {
 }
 
 absl::Status JobOptions::Validate() const {
-  if (!preset.empty() && preset != "default" && preset != "fast" && preset != "quality") {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "options.preset '", preset, "' is unknown; use \"default\", \"fast\" or \"quality\""));
-  }
-  if (basis_count < 0 || basis_count > 8) {
-    return absl::InvalidArgumentError("options.basis_count must be 0 (automatic) or 1..8");
-  }
   if (max_iterations < 0 || max_iterations > 100) {
     return absl::InvalidArgumentError("options.max_iterations must be 0..100");
-  }
-  // The pipeline holds out at least one photo in two and keeps one for the fit: (0, 0.5).
-  if (!(test_fraction == 0 || (test_fraction > 0 && test_fraction < 0.5))) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "options.test_fraction must be 0 (the preset's) or in (0, 0.5), got ", test_fraction));
   }
   if (overrides_json.size() > (64 << 10)) {
     return absl::InvalidArgumentError("options.overrides_json is larger than 64 KiB");
   }
-  if (!overrides_json.empty()) {
-    const nlohmann::json parsed = nlohmann::json::parse(overrides_json, nullptr, false);
-    if (parsed.is_discarded() || !parsed.is_object()) {
-      return absl::InvalidArgumentError("options.overrides_json must be a JSON object");
-    }
+  // The rest as the worker takes it (preset, basis_count, test_fraction, every override key and
+  // value), on the pipeline's defaults: what its lease would refuse is refused now.
+  worker::JobSpec spec;
+  spec.preset = preset;
+  spec.basis_count = basis_count;
+  spec.max_iterations = max_iterations;
+  spec.test_fraction = test_fraction;
+  spec.overrides_json = overrides_json;
+  const absl::StatusOr<worker::JobConfig> config = worker::ApplyJobSpec(spec, {});
+  if (!config.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("options: ", config.status().message()));
   }
   return absl::OkStatus();
 }

@@ -348,13 +348,13 @@ TEST_F(ServiceCoreTest, OptionsValidation) {
   options.overrides_json = "[1]";
   EXPECT_EQ(core_->CreateJob(alice_, "x", options, 0).status().code(),
             absl::StatusCode::kInvalidArgument);
-  options.overrides_json = R"({"sfm":{"matcher":"sequential"}})";
+  options.overrides_json = R"({"sfm":{"sequential_overlap":5}})";
   options.basis_count = 3;
   const Job job = core_->CreateJob(alice_, "x", options, 0).value();
   const JobOptions back = JobOptions::FromJson(job.options_json);
   EXPECT_EQ(back.preset, "fast");
   EXPECT_EQ(back.basis_count, 3);
-  EXPECT_EQ(back.overrides_json, R"({"sfm":{"matcher":"sequential"}})");
+  EXPECT_EQ(back.overrides_json, R"({"sfm":{"sequential_overlap":5}})");
   EXPECT_EQ(core_->CreateJob(alice_, "x", {}, 101).status().code(),
             absl::StatusCode::kInvalidArgument);
   // What the pipeline would refuse at its first lease is refused here, naming the field.
@@ -368,6 +368,29 @@ TEST_F(ServiceCoreTest, OptionsValidation) {
   JobOptions fine;
   fine.test_fraction = 0.25;
   EXPECT_TRUE(core_->CreateJob(alice_, "x", fine, 0).ok());
+  // Overrides are checked key by key and value by value as the worker would, and the worker
+  // machine's own settings are refused: no job is created for any of these.
+  const int64_t jobs_before =
+      static_cast<int64_t>(core_->ListJobs(alice_, JobQuery{}, false).value().jobs.size());
+  for (const auto& [overrides, named] : std::vector<std::pair<std::string, std::string>>{
+           {R"({"sfm": {"matcher": "sequential"}})", "sfm.matcher"},
+           {R"({"svbrdf": {"num_bases": 20}})", "num_bases"},
+           {R"({"mvs": {"poisson_depth": "deep"}})", "mvs.poisson_depth"},
+           {R"({"sfm": {"colmap_binary": "/bin/sh"}})", "sfm.colmap_binary"},
+           {R"({"pipeline": {"stop_after": "upload"}})", "stop_after"},
+           {R"({"no_stage": {}})", "no_stage"}}) {
+    JobOptions bad;
+    bad.overrides_json = overrides;
+    const absl::Status status = core_->CreateJob(alice_, "x", bad, 0).status();
+    EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument) << overrides;
+    EXPECT_NE(status.message().find(named), std::string::npos) << overrides << ": " << status;
+  }
+  EXPECT_EQ(static_cast<int64_t>(core_->ListJobs(alice_, JobQuery{}, false).value().jobs.size()),
+            jobs_before);
+  JobOptions preset;
+  preset.preset = "turbo";
+  EXPECT_NE(core_->CreateJob(alice_, "x", preset, 0).status().message().find("turbo"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -38,6 +38,32 @@ absl::Status ApplyPreset(const std::string& preset, PipelineOptions* options) {
       absl::StrCat("preset \"", preset, "\" is unknown; use default, fast or quality"));
 }
 
+constexpr const char* kWorkerOnlyOptions[] = {"sfm.colmap_binary",
+                                              "sfm.num_threads",
+                                              "sfm.feature_timeout_s",
+                                              "sfm.matching_timeout_s",
+                                              "sfm.mapper_timeout_s",
+                                              "mvs.use_colmap_cuda",
+                                              "mvs.colmap",
+                                              "mvs.poisson_num_threads",
+                                              "mvs.poisson_timeout_s"};
+
+// Refuses overrides of the worker's own settings (IsWorkerOnlyOption).
+absl::Status RefuseWorkerOnlyOptions(const json& overrides) {
+  for (const auto& [stage, section] : overrides.items()) {
+    if (!section.is_object()) continue;  // ApplyConfigJson names the wrong type
+    for (const auto& [key, value] : section.items()) {
+      const std::string name = absl::StrCat(stage, ".", key);
+      if (IsWorkerOnlyOption(name)) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            "overrides_json: \"", name,
+            "\" is a setting of the worker machine, not of a job; its operator sets it"));
+      }
+    }
+  }
+  return absl::OkStatus();
+}
+
 // Takes the agent's own "pipeline" section out of the overrides.
 absl::Status TakePipelineSection(json& overrides, JobConfig* config) {
   auto it = overrides.find("pipeline");
@@ -88,6 +114,7 @@ absl::StatusOr<JobConfig> ApplyJobSpec(const JobSpec& spec, const PipelineOption
           "overrides_json must be a JSON object like {\"sfm\": {...}, \"mvs\": {...}}");
     }
     SVBRDF_RETURN_IF_ERROR(TakePipelineSection(overrides, &config));
+    SVBRDF_RETURN_IF_ERROR(RefuseWorkerOnlyOptions(overrides));
     SVBRDF_RETURN_IF_ERROR(ApplyConfigJson(overrides.dump(), "overrides_json", &config.options));
   }
   // The svbrdf stage's settings, by key: a build whose pipeline has no svbrdf section (or not
@@ -118,6 +145,11 @@ absl::StatusOr<JobConfig> ApplyJobSpec(const JobSpec& spec, const PipelineOption
         absl::StrCat("stopping after stage ", common::StageName(config.stop_after)));
   }
   return config;
+}
+
+bool IsWorkerOnlyOption(const std::string& key) {
+  return std::find(std::begin(kWorkerOnlyOptions), std::end(kWorkerOnlyOptions), key) !=
+         std::end(kWorkerOnlyOptions);
 }
 
 bool IsTransientTransferFault(absl::StatusCode code) {

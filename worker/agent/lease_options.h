@@ -39,16 +39,22 @@ struct JobConfig {
 //     mvs.max_image_size_px 320, mvs.poisson_depth 7); "quality" raises them
 //     (mvs.max_image_size_px 800, mvs.poisson_depth 9);
 //  2. overrides_json: the same JSON object as `svbrdf-worker run --config` ({"sfm": {...},
-//     "mvs": {...}}), plus one agent section {"pipeline": {"stop_after": "mvs"}} (a stage name
-//     as StageFromName takes it; the proto has no field for it), which `run` takes as
-//     --stop-after;
+//     "mvs": {...}}) except the worker's own settings (IsWorkerOnlyOption), plus one agent
+//     section {"pipeline": {"stop_after": "mvs"}} (a stage name as PipelineStageFromName takes
+//     it; the proto has no field for it), which `run` takes as --stop-after;
 //  3. basis_count, max_iterations, test_fraction (when not 0): the svbrdf stage's options
 //     svbrdf.num_bases, svbrdf.max_iterations, svbrdf.test_fraction; a build whose pipeline
 //     lacks them runs without and a note says so.
 // Then the options' Check().
 // Errors are InvalidArgument naming the field ("overrides_json: unknown option \"sfm.x\" ..."):
-// bad input, the job fails without a retry.
+// bad input, the job fails without a retry. The server calls it at CreateJob on the default
+// options, so that a job the worker would refuse is refused at once.
 absl::StatusOr<JobConfig> ApplyJobSpec(const JobSpec& spec, const PipelineOptions& base);
+
+// Options of the worker machine, not of a job: the operator's --config and flags set them, a
+// job's overrides may not. A job naming the COLMAP executable would run any program on the
+// worker; threads, time limits and the GPU are the box's to share. ("sfm.colmap_binary", ...)
+bool IsWorkerOnlyOption(const std::string& key);
 
 // Whether a failed transfer of the worker's own (fetching a photo, uploading an artifact: gRPC
 // calls that already retried their transient faults) may succeed on another attempt: faults of

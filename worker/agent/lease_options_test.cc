@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <variant>
 
 namespace svbrdf::worker {
 namespace {
@@ -47,10 +48,18 @@ TEST(ApplyJobSpecTest, BadInputNamesTheProblem) {
       {R"({"sfm": )", "not valid JSON"},
       {R"([1, 2])", "must be a JSON object"},
       {R"({"sfm": {"no_such_option": 1}})", "sfm.no_such_option"},
-      {R"({"sfm": {"num_threads": "two"}})", "must be an integer"},
+      {R"({"sfm": {"max_num_features": "many"}})", "must be an integer"},
       {R"({"pipeline": {"stop_after": "poisson"}})", "unknown stage"},
       {R"({"pipeline": {"resume": true}})", "pipeline.resume"},
-      {R"({"sfm": {"num_threads": 0}})", "num_threads"},  // the stage's Check()
+      {R"({"svbrdf": {"num_bases": 20}})", "num_bases"},  // the stage's Check()
+      // The worker machine's own settings: never a job's (a job could run any program).
+      {R"({"sfm": {"colmap_binary": "/bin/sh"}})",
+       "sfm.colmap_binary\" is a setting of the worker"},
+      {R"({"sfm": {"num_threads": 64}})", "sfm.num_threads"},
+      {R"({"mvs": {"poisson_timeout_s": 0}})", "mvs.poisson_timeout_s"},
+      {R"({"mvs": {"colmap": "/tmp/x"}})", "mvs.colmap"},
+      {R"({"no_stage": {}})", "unknown section \"no_stage\""},
+      {R"({"svbrdf": {"geometry_rounds": 4294967298}})", "an integer (32 bits)"},
   };
   for (const auto& [overrides, expected] : cases) {
     JobSpec spec;
@@ -85,6 +94,21 @@ TEST(ApplyJobSpecTest, SvbrdfSettingsReachTheSvbrdfStageOrGiveANote) {
     ASSERT_EQ(config->notes.size(), 3u);
     EXPECT_NE(config->notes[0].find("basis_count=3"), std::string::npos);
   }
+}
+
+// Every text option names a program or a machine capability: each is the worker's own. A new
+// one must be added to kWorkerOnlyOptions or shown here to be safe for a job to set.
+TEST(IsWorkerOnlyOptionTest, EveryTextOptionIsTheWorkers) {
+  PipelineOptions options;
+  int text_options = 0;
+  for (const OptionField& f : ListOptions(&options)) {
+    if (!std::holds_alternative<std::string*>(f.field)) continue;
+    ++text_options;
+    EXPECT_TRUE(IsWorkerOnlyOption(f.key)) << f.key;
+  }
+  EXPECT_GE(text_options, 2);
+  EXPECT_FALSE(IsWorkerOnlyOption("svbrdf.num_bases"));
+  EXPECT_FALSE(IsWorkerOnlyOption("sfm.max_image_size_px"));
 }
 
 TEST(IsTransientTransferFaultTest, ServerAndNetworkFaultsAreRetriedBadRequestsAreNot) {

@@ -1,6 +1,8 @@
 #include "worker/pipeline/options.h"
 
+#include <algorithm>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -69,6 +71,11 @@ absl::Status ApplyConfigJson(const std::string& text, const std::string& source,
     if (sections.empty() || sections.back() != section) sections.push_back(section);
   }
   for (const auto& [section, values] : config.items()) {
+    if (std::find(sections.begin(), sections.end(), section) == sections.end()) {
+      return absl::InvalidArgumentError(absl::StrCat(source, ": unknown section \"", section,
+                                                     "\"; sections are ",
+                                                     absl::StrJoin(sections, ", ")));
+    }
     if (!values.is_object()) {
       return absl::InvalidArgumentError(
           absl::StrCat(source, ": \"", section, "\" must be an object of options"));
@@ -89,9 +96,12 @@ absl::Status ApplyConfigJson(const std::string& text, const std::string& source,
               if (!value.is_boolean()) return absl::InvalidArgumentError(wrong_type + "true/false");
               *field = value.get<bool>();
             } else if constexpr (std::is_same_v<T, int>) {
-              if (!value.is_number_integer()) {
-                return absl::InvalidArgumentError(wrong_type + "an integer");
-              }
+              const bool fits = value.is_number_unsigned()
+                                    ? value.get<uint64_t>() <= std::numeric_limits<int>::max()
+                                    : value.is_number_integer() &&
+                                          value.get<int64_t>() >= std::numeric_limits<int>::min() &&
+                                          value.get<int64_t>() <= std::numeric_limits<int>::max();
+              if (!fits) return absl::InvalidArgumentError(wrong_type + "an integer (32 bits)");
               *field = value.get<int>();
             } else if constexpr (std::is_same_v<T, uint64_t>) {
               if (!value.is_number_unsigned()) {
