@@ -283,13 +283,12 @@ absl::StatusOr<EvalReport> Evaluate(const NativeModel& truth, const NativeModel&
   if (!sim_or.ok()) return Annotate(sim_or.status(), "aligning result cameras onto truth");
   // SfM pins down what each camera sees of the object far better than where the camera stands
   // (a camera a little off sideways is also turned, keeping the object at the same pixels), so
-  // the centres alone leave the object shifted and turned by their errors' imbalance: on `demo`
-  // the truth mesh reprojected 0.24 px off through the aligned SfM cameras, which cost the result
-  // 0.3 dB of held-out PSNR. So the similarity is estimated again on what the cameras see: five
-  // points per camera in its frame at its truth distance d to the scene's centre, on the optical
-  // axis and d/4 off it along x and y, taken to the world by each model's camera (R's at the
-  // centres' first estimate of the scale). Scene size and centre: T's mesh bounding box, else T's
-  // camera centres'.
+  // the centres alone leave the object shifted and turned by their errors' imbalance, which costs
+  // the result held-out PSNR (figures: docs/ACCURACY.md). So the similarity is estimated again on
+  // what the cameras see: five points per camera in its frame at its truth distance d to the
+  // scene's centre, on the optical axis and d/4 off it along x and y, taken to the world by each
+  // model's camera (R's at the centres' first estimate of the scale). Scene size and centre: T's
+  // mesh bounding box, else T's camera centres'.
   Aabb box;
   if (truth.mesh && truth.mesh->NumVertices() > 0) {
     box = BoundingBox(*truth.mesh);

@@ -116,7 +116,7 @@ struct RemeshOptions {
   // mesh. k in 1..kMaxRemeshSubdivisionLevels: semi-regular instead. The input is remeshed
   // isotropically to 2^k times the target edge, every triangle is split into 4, k times, and the
   // vertices are relaxed tangentially on the input surface (`iterations` rounds). Every vertex
-  // but the coarse mesh's then has valence 6 (98.7% at k = 2 on `demo`).
+  // but the coarse mesh's then has valence 6 (about 99% at k = 2).
   int subdivision_levels = 0;
 
   // OK, or InvalidArgument naming the bad field.

@@ -1,4 +1,4 @@
-// Stage `mvs` (issue 3): dense initial geometry on the CPU. COLMAP's patch_match_stereo needs
+// Stage `mvs`: dense initial geometry on the CPU. COLMAP's patch_match_stereo needs
 // CUDA, which the Debian build lacks (ARCHITECTURE section 7), so this stage computes depth and
 // normal maps itself:
 //
@@ -49,8 +49,8 @@ struct MvsOptions {
   int mask_erode_px = 1;
 
   // --- Neighbour selection ---
-  // Source views per reference view, the best by co-visibility. Default 5 (on `small`, 8 gave
-  // geo_mean_dist_rel 0.0038 instead of 0.0041 at 1.6x the time).
+  // Source views per reference view, the best by co-visibility. Default 5: more gain little
+  // accuracy for much more time (figures: docs/ACCURACY.md).
   int num_neighbours = 5;
   // Shared points (or view-angle pairs without points) below this triangulation angle do not
   // count, degrees. Default 2.
@@ -86,8 +86,9 @@ struct MvsOptions {
   double max_relative_depth = 0.01;
   // Normal angle difference allowed for agreement, degrees. Default 30.
   double max_normal_angle_deg = 30.0;
-  // Fusion voxel, in multiples of the median pixel footprint (depth / focal). Default 2: on
-  // `small`, 1 gave 3.4x the points and twice the Poisson time for the same geo_mean_dist_rel.
+  // Fusion voxel, in multiples of the median pixel footprint (depth / focal). Default 2: a finer
+  // voxel gives many more points and Poisson time for the same accuracy (figures:
+  // docs/ACCURACY.md).
   double fusion_voxel_px = 2.0;
   // Fewer fused points than this is an error ("not enough texture/overlap"). Default 500.
   int min_points = 500;
@@ -100,16 +101,16 @@ struct MvsOptions {
   double poisson_trim = 5.0;
   // Screened Poisson's screening weight, how closely the surface keeps to the points against the
   // smoothness of their normal field (colmap's --PoissonMeshing.point_weight). Default 1,
-  // colmap's. In a geometry round from `demo`'s true surface 10 gave the same held-out PSNR
-  // (35.10 dB), as did poisson_depth 9 and 10.
+  // colmap's; higher weights and depths did not change the result (figures: docs/ACCURACY.md).
   double poisson_point_weight = 1.0;
   // Faces whose centroid is farther than this from every fused point are removed, in multiples of
   // the fusion voxel. 0 keeps them all. Default 10.
   double max_face_distance_voxels = 10.0;
   // Vertex count of the final mesh (isotropic remeshing); 0 keeps Poisson's mesh. Default 30000.
   int target_vertices = 30000;
-  // poisson_mesher threads (--PoissonMeshing.num_threads). Its OpenMP threads spin while they
-  // wait: on a shared 2-core box one thread took 5 s of CPU where "all cores" took 43 s. Default 1.
+  // poisson_mesher threads (--PoissonMeshing.num_threads; -1 = all cores). Default 1: its OpenMP
+  // threads spin while they wait, which costs far more CPU on a shared box (figures:
+  // docs/ACCURACY.md).
   int poisson_num_threads = 1;
   // poisson_mesher wall-clock limit, seconds. Default 600.
   double poisson_timeout_s = 600;
@@ -189,12 +190,8 @@ struct MvsResult {
 // Cancelled on cancel, DeadlineExceeded on the Poisson timeout, Internal when colmap fails (with
 // its last output lines), RunSubprocess's error when colmap cannot be started.
 //
-// Measured (2 shared cores, true cameras): `small` (30 photos, 320x240) geo_mean_dist_rel 0.0041
-// vs 0.0082 for MeshFromSparsePoints, ~2.3 s per depth map; `demo` (40 photos, 640x480 shrunk
-// to 480x360) 0.0032 vs 0.0074, ~4 s per depth map, 116k fused points. After our SfM
-// (svbrdf-worker run): `small` 0.0041; `demo` 0.0030 vs 0.0064 for the sparse baseline, 117k
-// points, 6 s per depth map on a loaded box. The mesh is only as good as SfM's focal length: a
-// focal 3-5% short (SfM estimating distortion, worker/sfm/sfm.h) gave 0.011-0.013 on `small`.
+// The dense mesh is about twice as close to the truth as MeshFromSparsePoints', and only as good
+// as SfM's focal length (figures: docs/ACCURACY.md, "What the mvs stage reaches").
 absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& input,
                                  const std::string& workspace_dir, const common::Progress& progress,
                                  const common::CancelToken& cancel);

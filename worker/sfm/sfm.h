@@ -50,10 +50,8 @@ struct SfmOptions {
   // k stays 0: a pinhole camera with one focal length and the principal point at the image
   // centre. Phones correct lens distortion before writing JPEG/HEIC, and around a small object
   // the features sit near the image centre, where k and the focal length cannot be told apart:
-  // on the simulator's `small` capture (pinhole) refining k gave k = 0.04-0.06 and a focal 3-5%
-  // short (camera_center_err_rel 0.0028-0.0045, and an object too small by as much for mvs),
-  // against a focal within 0.5-1% with k held at 0. Turn it on for uncorrected lenses (camera
-  // RAW, wide-angle lenses).
+  // refining k shortens the focal length by a few percent (figures: docs/ACCURACY.md). Turn it on
+  // for uncorrected lenses (camera RAW, wide-angle lenses).
   bool refine_distortion = false;
   // Exhaustive matching up to this many photos (~0.18 s per pair on 2 cores), sequential above.
   int exhaustive_max_photos = 60;
@@ -67,16 +65,13 @@ struct SfmOptions {
   // COLMAP's Mapper.filter_max_reproj_error, pixels: observations with a larger reprojection
   // error are dropped after each bundle adjustment. COLMAP's default (4) keeps matches that
   // flash highlights and JPEG blocks shift by 1-4 px; SIFT on the simulator's photos is
-  // accurate to ~0.15 px (median epipolar error with the true poses). 1.5 took `small` from
-  // camera_center_err_rel 0.0045 to 0.0028 (SIMPLE_RADIAL) and 0.0030 to 0.0018 (k held at 0).
+  // accurate to ~0.15 px (figures: docs/ACCURACY.md).
   double max_reproj_error_px = 1.5;
   // After mapping, observations beyond this times the model's mean reprojection error (at most
   // max_reproj_error_px) are dropped and the model is bundle-adjusted again; 0 = off. At 1.5 px
   // the mapper keeps observations that are not fixed to the surface (flash highlights that move
-  // with the camera), and they pull the focal length short: on `demo` 621.31 px against the
-  // true 622.22, the true surface's projections 0.264 px (mean) from where the true cameras put
-  // them. At twice the mean error (0.50 px there): 621.66 px, 0.163 px; on `small` 0.40 ->
-  // 0.21 px, on `bench` 0.127 -> 0.085 px, losing 3-5% of the points.
+  // with the camera), and they pull the focal length short; default 2 removes much of that for
+  // 3-5% of the points (figures: docs/ACCURACY.md).
   double refine_filter_factor = 2.0;
   // Re-run the mapper once with looser thresholds (init angle / 2, fewer pose inliers) when photos
   // stay unregistered; the better attempt is kept.

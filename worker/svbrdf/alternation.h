@@ -79,7 +79,7 @@ absl::Status Continue(const FitProblem& problem, const RunLimits& limits,
 // Deterministic: the lowest within-cluster sum of squares of Lloyd runs from farthest-point
 // seeding and from 8 k-means++ seedings with fixed seeds (on a 20000-point subsample), refined on
 // all the points. Farthest-point seeding alone puts centres on outliers (a few bright vertices)
-// and merges two materials.
+// and merges two materials (figures: docs/ACCURACY.md).
 std::vector<Eigen::Vector3d> ClusterCentres(const std::vector<Eigen::Vector3d>& points, int k);
 
 // Initial weights: k-means (ClusterCentres) of per-vertex diffuse estimates into B clusters,

@@ -30,8 +30,8 @@ struct BasisFitOptions {
   double lobe_ridge = 1e-6;
   // The table is flat for theta_h below this (degrees): its increments there are pinned to 0.
   // Few samples reach theta_h ~ 0 and those that do sit on highlights, where a small weight error
-  // of a shiny neighbour material shows as a spike (0.35 for a true 0.078 on `demo`); physical
-  // lobes of roughness >= 0.05 fall by < 25% within 1 degree. Default 1 degree.
+  // of a shiny neighbour material shows as a spike (figures: docs/ACCURACY.md); physical lobes of
+  // roughness >= 0.05 fall by < 25% within 1 degree. Default 1 degree.
   double lobe_flat_deg = 1.0;
   // And below this fraction of each lobe's own width (the theta_h below which half its mass
   // lies, measured on a first fit; alpha for GGX): a smooth lobe falls by < 5% there at 0.15,
@@ -92,9 +92,9 @@ absl::StatusOr<WeightFitResult> FitWeights(const WeightFitOptions& options,
 // on the mesh is close to w -> (1 - alpha) w + alpha mean_neighbours(w). The Van Cittert step
 // w + alpha (w - mean_neighbours(w)), projected back onto the simplex, undoes it to first order.
 // alpha = 2 sigma^2 / d^2 for a blur of sigma pixels and neighbours d pixels apart. Holes (and
-// their neighbours' contributions) are left alone; an empty `hole` means none. (Iterating the step,
-// projected Van Cittert, was measured on the demo ceiling: +0.1 dB at alpha 0.41, -0.3 dB at 0.6;
-// one step it is.)
+// their neighbours' contributions) are left alone; an empty `hole` means none. One step: iterated
+// (projected Van Cittert) it gains little at weak blur and loses at the default photo_blur_px's
+// (figures: docs/ACCURACY.md).
 void DeblurWeights(const std::vector<std::vector<int>>& neighbours,
                    const std::vector<uint8_t>& hole, double alpha, Weights* weights);
 // The same with a strength per vertex (`alpha` has one entry per vertex).

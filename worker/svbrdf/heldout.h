@@ -1,11 +1,11 @@
 // The held-out error as the method defines it: the test photos against the fitted model rendered
 // from their cameras under the flash, pixel by pixel. The fit's own held-out RMSE is taken over
 // the samples of its mesh's vertices, and each geometry round's mesh has other vertices, other
-// visibility and another sample count, so those figures cannot rank the rounds: on `demo` with
-// the true mesh they fell 0.004195 -> 0.004122 -> 0.004107 over two rounds while the rendered
-// held-out PSNR fell 36.04 -> 35.06 dB. Here every model is scored on one fixed set of pixels:
-// those the first model scored covers fully (one pixel in from its silhouette) and the photo
-// does not saturate, so a mesh that shrinks is charged for what it no longer covers.
+// visibility and another sample count, so those figures cannot rank the rounds (they can fall
+// while the rendered error rises; figures: docs/ACCURACY.md). Here every model is scored on one
+// fixed set of pixels: those the first model scored covers fully (one pixel in from its
+// silhouette) and the photo does not saturate, so a mesh that shrinks is charged for what it no
+// longer covers.
 #pragma once
 
 #include <cstdint>

@@ -25,7 +25,7 @@
 namespace svbrdf::worker {
 
 // The points of geometry round `round` (1-based): the fitted vertices, moved by their
-// photometric offsets when measured, with their shading normals.
+// photometric offsets where those were computed, with their shading normals.
 struct OrientedPoints {
   int round = 0;
   std::vector<Eigen::Vector3d> positions, normals;

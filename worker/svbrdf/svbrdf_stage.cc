@@ -56,7 +56,8 @@ constexpr double kSampled = 0.1, kStarted = 0.45, kCalibrated = 0.6, kFitted = 0
 // Vertex sampling (SvbrdfOptions::vertex_footprint_px): the mesh remeshed to edges of about that
 // many pixels of a typical photo (`metres_per_px`), within the vertex budget. A geometry round's
 // mesh (screened Poisson's) is always remeshed: left as it was when its size happened to be
-// right, its irregular triangles cost detail; a polish (same_mesh) keeps its mesh.
+// right, its irregular triangles cost detail (figures: docs/ACCURACY.md); a polish (same_mesh)
+// keeps its mesh.
 absl::StatusOr<common::Mesh> SampleVertices(const SvbrdfOptions& options, const common::Mesh& mesh,
                                             const SvbrdfStart* start, double metres_per_px,
                                             const common::Progress& progress) {
@@ -217,7 +218,8 @@ std::vector<double> FlashSearchSteps(const SvbrdfOptions& options, std::span<con
 }
 
 // The weights were fitted to point lookups of blurred photos: one deconvolution step for that
-// blur (DeblurWeights), per vertex or for the mesh. The bases stay those of the blurred fit.
+// blur (DeblurWeights), per vertex or for the mesh. The bases stay those of the blurred fit:
+// refitted to the deblurred weights they came out worse (figures: docs/ACCURACY.md).
 void Deblur(const SvbrdfOptions& options, const FitProblem& problem,
             std::span<const PhotoView> views, double mesh_alpha, FitState* best,
             SvbrdfResult* result) {
