@@ -819,7 +819,8 @@ absl::StatusOr<std::optional<Job>> SqliteJobStore::AcquireLease(const std::strin
     int64_t job_id = 0;
     {
       // Fairness first (fewest running jobs, then longest since the owner's last lease), then
-      // priority, then age (ARCHITECTURE section 2; issue 5 "Scheduling").
+      // priority, then age, so that one user's many jobs cannot starve another's (ARCHITECTURE
+      // section 2).
       Stmt s(db_,
              "SELECT j.id FROM jobs j JOIN users u ON u.id = j.owner_id WHERE j.state = 'QUEUED' "
              "ORDER BY (SELECT COUNT(*) FROM jobs r WHERE r.owner_id = j.owner_id AND r.state = "

@@ -3,8 +3,8 @@
 # PatchMatch + fusion + Poisson -> svbrdf optimisation -> export) on a simulator capture, by
 # default the `bench` preset (60 photos, 1024x768). Writes OUT/pipeline.txt and prints it:
 # per-stage seconds and peak memory (report.json), the SfM steps' seconds, PatchMatch seconds per
-# depth map, the optimisation + export time against SfM's (issue 4: ratio <= 1), the visibility
-# pass's rays per second, and svbrdf-eval's figures of OUT/init and OUT/result.
+# depth map, the optimisation + export time against SfM's (goal: ratio <= 1, docs/BENCHMARKS.md),
+# the visibility pass's rays per second, and svbrdf-eval's figures of OUT/init and OUT/result.
 # Wall-clock figures: run on a quiet box.
 #
 # usage: pipeline_benchmark.sh [CAPTURE_DIR [BIN_DIR [OUT_DIR]]]

@@ -5,7 +5,8 @@
 # depth ranges and the sparse-only baseline use. Then mvs_tool builds the dense mesh and the
 # baseline, and svbrdf-eval compares both with the true mesh.
 #
-# Asserts: dense geo_mean_dist_rel <= 0.01 (issue 3's acceptance) and dense < sparse baseline.
+# Asserts: dense geo_mean_dist_rel <= 0.01 (the initial-geometry target, docs/ACCURACY.md) and
+# dense < sparse baseline.
 # usage: mvs_small.sh SVBRDF_SYNTH MVS_TOOL SVBRDF_EVAL WORK_DIR [PRESET]
 set -euo pipefail
 synth=$1 mvs_tool=$2 eval=$3 work=$4 preset=${5:-small}

@@ -3,9 +3,9 @@
 set(_pipe ${CMAKE_CURRENT_SOURCE_DIR})
 set(_work ${CMAKE_BINARY_DIR}/test-work)
 
-# All photos registered, camera_center_err_rel <= 0.005 (issue 3) on small (30 photos, ~70 s;
-# measured 0.0018-0.0023 over 3 runs) and on demo (40 photos at 640x480, ~4 min idle, ~10 min
-# loaded).
+# All photos registered, camera_center_err_rel <= 0.005 (the cameras' target; figures:
+# docs/ACCURACY.md) on small (30 photos, ~70 s) and on demo (40 photos at 640x480, ~4 min idle,
+# ~10 min loaded).
 set(_max_err_small 0.005)
 set(_max_err_demo 0.005)
 foreach(_preset small demo)

@@ -1,9 +1,8 @@
 #!/usr/bin/env bash
 # Integration (slow, ~10 min on 2 cores): the whole first half, ingest -> sfm -> mvs, on the
-# simulator's small capture; OUT/init scored against the truth. Thresholds: issue 3's acceptance,
-# camera_center_err_rel <= 0.005 (as sfm_registers_all.sh) and geo_mean_dist_rel <= 0.01
-# (measured 0.0041, the same as with the true cameras; it was 0.011-0.013 while SfM's focal
-# length came out 3-5% short, which shrinks the mesh against the aligned cameras).
+# simulator's small capture; OUT/init scored against the truth. Thresholds: the cameras' and
+# initial geometry's targets, camera_center_err_rel <= 0.005 (as sfm_registers_all.sh) and
+# geo_mean_dist_rel <= 0.01 (figures: docs/ACCURACY.md, pipeline_mvs_small).
 # usage: mvs_small.sh SYNTH WORKER EVAL WORK
 source "$(dirname "$0")/common.sh"
 synth=$1 worker=$2 eval=$3 work=$4

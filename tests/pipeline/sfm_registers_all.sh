@@ -1,10 +1,9 @@
 #!/usr/bin/env bash
 # Integration: svbrdf-worker --stop-after sfm registers every photo of a simulator preset, and the
 # cameras in OUT/init match the truth: camera_center_err_rel <= MAX_ERR after svbrdf-eval's
-# similarity alignment (mean centre error / truth bbox diagonal). Measured with radial distortion
-# held at 0 and the 1.5 px observation filter (worker/sfm/sfm.h): small 0.0018-0.0023 over 3 runs
-# (320x240 images with ~700 SIFT features each; COLMAP's mapper is not deterministic; it was
-# 0.0044-0.0060 with COLMAP's distortion estimate and 4 px filter). Limit: issue 3's 0.005.
+# similarity alignment (mean centre error / truth bbox diagonal). Limit: the cameras' target,
+# 0.005, above the runs' spread (COLMAP's mapper is not deterministic; figures: docs/ACCURACY.md,
+# pipeline_sfm_small).
 # usage: sfm_registers_all.sh SYNTH WORKER EVAL PRESET WORK MAX_ERR
 source "$(dirname "$0")/common.sh"
 synth=$1 worker=$2 eval=$3 preset=$4 work=$5 max_err=${6:-0.005}

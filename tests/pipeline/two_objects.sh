@@ -23,7 +23,8 @@ b_registered=$(echo "$names" | grep -c '^B_' || true)
 echo "A registered: $a_registered of 20; B registered: $b_registered of 12"
 [ "$b_registered" = 0 ] || fail "photos of the smaller set were registered with the larger one"
 # At least 15 of the 20: 20 photos around the object are 18 degrees apart, and COLMAP leaves a
-# few of them out (measured: 17 of 20, the same with looser mapper thresholds).
+# few of them out, even with looser mapper thresholds (figures: docs/ACCURACY.md,
+# pipeline_two_objects).
 [ "$a_registered" -ge 15 ] || fail "only $a_registered of the 20 photos of the larger set registered"
 [ "$(json "$report" 'sum(1 for n in r["sfm"]["unregistered"] if n.startswith("B_"))')" = 12 ] \
   || fail "the 12 photos of the other object should be listed as unregistered"

@@ -1,7 +1,8 @@
 // Upload throughput of svbrdf.v1.Reconstruction/UploadPhoto (real stores: SQLite + disk blob
 // store with sha256 verification, fsync and rename) against a raw gRPC client stream of the same
-// bytes into a sink that discards them, both on loopback. Prints MiB/s and the ratio
-// (issue 5 goal: >= 0.8). Usage: upload_benchmark [MiB per upload, default 64] [repetitions, 3]
+// bytes into a sink that discards them, both on loopback. Prints MiB/s and the ratio (goal:
+// >= 0.8, docs/BENCHMARKS.md).
+// Usage: upload_benchmark [MiB per upload, default 64] [repetitions, 3]
 #include <grpcpp/grpcpp.h>
 #include <unistd.h>
 

@@ -6,8 +6,8 @@
 #           report.json says ok, 30 photos registered; init/ within the pipeline's small
 #           thresholds (camera_center_err_rel <= 0.005, geo_mean_dist_rel <= 0.01:
 #           tests/pipeline), result/ within svbrdf_small_full's (tests/svbrdf/CMakeLists.txt:
-#           held-out >= 28 dB, albedo_rmse_scaled <= 0.06, B = 2), model.glb downloaded. Measured:
-#           cam 0.0021, geo 0.0042 (init) / 0.0029 (result), held-out 30.7 dB, albedo 0.046.
+#           held-out >= 28 dB, albedo_rmse_scaled <= 0.06, B = 2), model.glb downloaded
+#           (figures: docs/ACCURACY.md, service_worker_e2e_submit).
 #           One photo has a 200-byte name (the API's longest); no COLMAP log is left in TMPDIR.
 #   kill9   kill -9 of the worker while COLMAP runs: its COLMAP dies with it, the lease (4 s)
 #           expires, the restarted worker runs the job as attempt 2 and it SUCCEEDS.

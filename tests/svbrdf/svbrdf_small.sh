@@ -4,11 +4,11 @@
 #   MODE=given: true cameras, mesh and flash (--cameras/--mesh/--flash), so only the material fit
 #               is measured (~1 min);
 #   MODE=full:  the whole pipeline from the photos (SfM, MVS, svbrdf; ~5 min, label slow).
-# Thresholds (measured figures in tests/svbrdf/CMakeLists.txt) are looser than issue 4's `demo`
-# targets because small's photos are 320x240: the 4 mm material detail is 4 pixels wide, and
-# even the TRUE bases fitted with true normals leave a weight error of 0.07 RMS
+# Thresholds (set in tests/svbrdf/CMakeLists.txt; figures: docs/ACCURACY.md) are looser than the
+# `demo` targets because small's photos are 320x240: the 4 mm material detail is 4 pixels wide,
+# and even the TRUE bases fitted with true normals leave a weight error of 0.07 RMS
 # (svbrdf_fit_check), which caps the albedo and relighting figures.
-# MODE=full also requires the refined geometry to beat the initial mesh by issue 4's 25%
+# MODE=full also requires the refined geometry to beat the initial mesh by the demo target's 25%
 # (<= 0.75 x its geo_mean_dist_rel).
 # usage: svbrdf_small.sh SYNTH WORKER EVAL WORK MODE MIN_HELDOUT_DB MIN_NOVEL_DB MAX_ALBEDO
 #        MAX_NORMAL_DEG MAX_LOBE

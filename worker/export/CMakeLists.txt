@@ -1,4 +1,4 @@
-# svbrdf_export: the export stage of issue 4 ("Result"): UV atlas, texture baking, glTF 2.0
+# svbrdf_export: the export stage, a result's viewable files: UV atlas, texture baking, glTF 2.0
 # (model.glb) and OBJ writers, relit renders; svbrdf-export runs it on a model directory.
 svbrdf_library(NAME svbrdf_export SOURCES atlas.cc bake.cc gltf.cc obj.cc renders.cc export.cc
                DEPS Eigen3::Eigen svbrdf_status svbrdf_brdf svbrdf_mesh svbrdf_image

@@ -1,5 +1,6 @@
-// A UV atlas for the export (issue 4, "Result"): the mesh is cut into charts, each chart is
-// projected onto a plane and the charts are packed into one square texture with gutters.
+// A UV atlas for the export (the textures of a result's model.glb and obj/): the mesh is cut into
+// charts, each chart is projected onto a plane and the charts are packed into one square texture
+// with gutters.
 //
 // Charts: every triangle is labelled with the one of the six axis directions (+-x, +-y, +-z)
 // closest to its face normal (n . axis >= 1/sqrt(3)), labels are smoothed for a few passes

@@ -1,5 +1,5 @@
 // Baking the per-vertex SVBRDF of a native model into the textures of a glTF metallic-roughness
-// material (issue 4, "Result"), over the UV atlas of atlas.h.
+// material (a result's model.glb and obj/), over the UV atlas of atlas.h.
 //
 // What each texture holds (all values per texel, interpolated barycentrically from the atlas
 // triangle's three vertices, i.e. exactly what a rasteriser would interpolate):

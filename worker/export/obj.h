@@ -1,4 +1,4 @@
-// Wavefront OBJ + MTL export of the atlas mesh (issue 4, "Result": OUT/result/obj/).
+// Wavefront OBJ + MTL export of the atlas mesh (OUT/result/obj/).
 // model.obj holds one `v` (metres, native frame), `vt` and `vn` (the geometric normal, as in the
 // glTF) per atlas vertex, in the same order, and faces `f a/a/a b/b/b c/c/c` (1-based, counter-
 // clockwise seen from outside). OBJ's texture origin is the bottom-left corner, so vt = (u, 1-v)

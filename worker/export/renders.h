@@ -1,4 +1,4 @@
-// Relit previews of an exported model (issue 4, "Result": OUT/result/renders/):
+// Relit previews of an exported model (OUT/result/renders/):
 // - per held-out photo, a side-by-side PNG: the photo | the model rendered from that photo's
 //   camera under its flash | |photo - render| x diff_scale (shown only where the model covers
 //   the pixel). Exposure as ARCHITECTURE section 6: the render (radiance for the flash intensity
