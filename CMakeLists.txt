@@ -1,8 +1,8 @@
 cmake_minimum_required(VERSION 3.25)
 project(svbrdf VERSION 0.1.0 LANGUAGES C CXX)
 
-# Flash-photo SVBRDF reconstruction service (Nam et al. 2018). See README.md and
-# ../shared/ARCHITECTURE.md for the contracts between the parts below.
+# Flash-photo SVBRDF reconstruction service (Nam et al. 2018). See README.md, docs/DESIGN.md and
+# docs/FORMATS.md for the contracts between the parts below.
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -44,7 +44,8 @@ find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
 
 # Debian's OpenImageIO target lists /usr/include/opencv4, which libopenimageio-dev does not
-# install; CMake then refuses the target. Drop the missing directory (ARCHITECTURE section 7).
+# install; CMake then refuses the target. Drop the missing directory (docs/DESIGN.md,
+# "Dependencies").
 get_target_property(_oiio_includes OpenImageIO::OpenImageIO INTERFACE_INCLUDE_DIRECTORIES)
 if(_oiio_includes)
   list(FILTER _oiio_includes EXCLUDE REGEX "opencv4")

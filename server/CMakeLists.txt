@@ -1,5 +1,5 @@
-# The service side (ARCHITECTURE.md section 3): stores (jobs, blobs) are pure C++ without gRPC;
-# only api/ links svbrdf_proto.
+# The service side (docs/DESIGN.md, "The service"; server/README.md): stores (jobs, blobs) are
+# pure C++ without gRPC; only api/ links svbrdf_proto.
 find_package(SQLite3 REQUIRED)
 add_subdirectory(jobs)
 add_subdirectory(blobs)

@@ -1,5 +1,5 @@
-// The basis BRDF model of ARCHITECTURE section 5: per basis a Lambertian albedo plus a tabulated
-// 1D specular lobe T(theta_h) in the Cook-Torrance form
+// The basis BRDF model of the native model (docs/FORMATS.md): per basis a Lambertian albedo plus a
+// tabulated 1D specular lobe T(theta_h) in the Cook-Torrance form
 //   f_b(i,o) = rho_d / pi + T(theta_h) G(n,i,o) [F(theta_d) / F(0)] / (4 (n.i)(n.o)).
 // Under a co-located flash theta_d ~ 0, so F(0) folds into T; the Fresnel ratio only matters for
 // lights away from the camera. Everything here is evaluated from angles (BrdfAngles); the one

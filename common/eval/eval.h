@@ -1,5 +1,5 @@
 // The evaluator: compares a reconstructed native model (the result R) with ground truth (T),
-// both in the native model format of ARCHITECTURE section 5, after a similarity alignment of R's
+// both in the native model format (docs/FORMATS.md), after a similarity alignment of R's
 // cameras onto T's (SfM fixes no scale, position or orientation).
 //
 // What is measured (every figure is also described in EvalReport below):

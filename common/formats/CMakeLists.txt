@@ -1,6 +1,6 @@
 # svbrdf_formats: the project's file formats.
 #   colmap_model  COLMAP 3.8 sparse models, text and binary (depends on svbrdf_camera only)
-#   native_model  the native model directory of ARCHITECTURE section 5 (mesh, materials, cameras,
+#   native_model  the native model directory of docs/FORMATS.md (mesh, materials, cameras,
 #                 flash)
 # To add a format, append its sources and the libraries it needs to the two lists below
 # (e.g. native_model.cc with svbrdf_mesh svbrdf_brdf svbrdf_render nlohmann_json::nlohmann_json),

@@ -1,6 +1,7 @@
 // COLMAP sparse models (cameras, registered images, 3D points) in COLMAP 3.8's text and binary
 // layouts (https://colmap.github.io/format.html). The native model's sparse/ folder
-// (ARCHITECTURE section 5) is such a text model; the SfM stage reads what `colmap mapper` wrote.
+// (docs/FORMATS.md, "Native model") is such a text model; the SfM stage reads what `colmap mapper`
+// wrote.
 //
 // Frames and units: Image::cam_from_world maps world points into the camera frame (images.txt's
 // QW QX QY QZ TX TY TZ); points are in the model's world frame, in whatever unit the model has

@@ -1,5 +1,5 @@
-// The native model directory (ARCHITECTURE section 5), the contract between the simulator, the
-// pipeline, the exporter, the viewer and the evaluator:
+// The native model directory (docs/FORMATS.md, "Native model"), the contract between the simulator,
+// the pipeline, the exporter, the viewer and the evaluator:
 //   mesh.ply        x y z, nx ny nz (shading normals), w0..w{B-1} (blending weights), faces
 //   materials.json  {"format": "svbrdf.basis.v1", "model": {...}, "bases": [...]}
 //   sparse/         cameras as a COLMAP text model

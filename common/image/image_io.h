@@ -22,7 +22,7 @@
 namespace svbrdf::common {
 
 // The EXIF fields the pipeline uses (exposure s_k = exposure_time_s * iso / 100 / f_number^2,
-// ARCHITECTURE section 6; focal length for the SfM prior). Absent tags stay empty.
+// docs/FORMATS.md, "Radiometry"; focal length for the SfM prior). Absent tags stay empty.
 struct ExifData {
   std::optional<double> exposure_time_s;    // ExposureTime (0x829A), seconds
   std::optional<double> f_number;           // FNumber (0x829D), dimensionless

@@ -1,5 +1,5 @@
 // Indexed triangle mesh with optional per-vertex shading normals and named per-vertex float
-// properties (e.g. the blending weights w0..w{B-1} of the native model, ARCHITECTURE section 5).
+// properties (e.g. the blending weights w0..w{B-1} of the native model, docs/FORMATS.md).
 #pragma once
 
 #include <string>

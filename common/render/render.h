@@ -2,7 +2,7 @@
 // basis materials) under (a) a point light with shadows, e.g. the camera's flash, and (b) an
 // equirectangular environment map with importance sampling and shadows. Values are linear
 // radiance in the units of the light's intensity: a point light of intensity I at distance r
-// gives L = f (n.i) I / r^2 (ARCHITECTURE section 6); exposure is applied by the caller.
+// gives L = f (n.i) I / r^2 (docs/FORMATS.md, "Radiometry"); exposure is applied by the caller.
 #pragma once
 
 #include <Eigen/Core>

@@ -1,5 +1,5 @@
-// THE mapping from absl::Status to grpc::Status (ARCHITECTURE.md section 4: "One mapping
-// function, one place"). Every RPC handler returns through it.
+// THE mapping from absl::Status to grpc::Status, the only one (docs/DESIGN.md, "API errors: one
+// status mapping"). Every RPC handler returns through it.
 #pragma once
 
 #include <grpcpp/support/status.h>

@@ -1,7 +1,7 @@
-// Content-addressed blob store for photos and artifacts (ARCHITECTURE.md section 2: "never in
-// the database"). A blob is named by the SHA-256 of its bytes, so identical photos are stored
-// once (deduplication); callers keep the references (photos/artifacts rows) and remove a blob
-// only when the job store reports it unreferenced.
+// Content-addressed blob store for photos and artifacts, whose bytes never go in the database
+// (docs/DESIGN.md, "The service"). A blob is named by the SHA-256 of its bytes, so identical photos
+// are stored once (deduplication); callers keep the references (photos/artifacts rows) and remove a
+// blob only when the job store reports it unreferenced.
 //
 // Uploads are resumable: an upload has an id chosen by the caller (the API uses
 // "<job id>-<sha256>") and a committed offset. A broken stream leaves the bytes received so far;

@@ -1,5 +1,5 @@
 // The job store: users, bearer tokens (hashed), jobs with their state machine and leases,
-// photos, events and artifacts (ARCHITECTURE.md section 2: "Job state lives only in SQLite").
+// photos, events and artifacts. Job state lives only here (docs/DESIGN.md, "The service").
 //
 // Two implementations behave identically (one typed test suite checks both):
 // - SqliteJobStore (sqlite_job_store.h): the real one, a file in the data directory;

@@ -819,8 +819,8 @@ absl::StatusOr<std::optional<Job>> SqliteJobStore::AcquireLease(const std::strin
     int64_t job_id = 0;
     {
       // Fairness first (fewest running jobs, then longest since the owner's last lease), then
-      // priority, then age, so that one user's many jobs cannot starve another's (ARCHITECTURE
-      // section 2).
+      // priority, then age, so that one user's many jobs cannot starve another's (docs/DESIGN.md,
+      // "The service").
       Stmt s(db_,
              "SELECT j.id FROM jobs j JOIN users u ON u.id = j.owner_id WHERE j.state = 'QUEUED' "
              "ORDER BY (SELECT COUNT(*) FROM jobs r WHERE r.owner_id = j.owner_id AND r.state = "

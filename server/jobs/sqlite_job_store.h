@@ -1,4 +1,4 @@
-// JobStore on one SQLite file (ARCHITECTURE.md section 2): schema versioned in a
+// JobStore on one SQLite file (docs/DESIGN.md, "The service"): schema versioned in a
 // schema_migrations table and migrated on open, WAL journal, synchronous=FULL (a committed
 // transaction survives a crash of the process or the machine), foreign keys on, every write in
 // BEGIN IMMEDIATE ... COMMIT (so a second process waits instead of failing mid-transaction), and

@@ -1,4 +1,4 @@
-// svbrdf-server: the reconstruction service (ARCHITECTURE.md section 2).
+// svbrdf-server: the reconstruction service (docs/DESIGN.md, "The service").
 //   svbrdf-server --data-dir D [--grpc-listen 127.0.0.1:50051] [--local-workers N] [limits...]
 // On first start it creates the users "admin" and "local-worker" and writes their tokens to
 // D/admin.token and D/worker.token (mode 0600). SIGINT/SIGTERM shut it down gracefully.

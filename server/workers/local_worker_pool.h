@@ -1,5 +1,5 @@
-// Supervises the local worker processes of `svbrdf-server --local-workers N` (ARCHITECTURE.md
-// section 2): N copies of one command line, each in its own process group, restarted with
+// Supervises the local worker processes of `svbrdf-server --local-workers N` (docs/DESIGN.md,
+// "The service"): N copies of one command line, each in its own process group, restarted with
 // exponential backoff when they exit (1 s, 2 s, 4 s ... capped, reset after a minute of uptime),
 // and stopped with SIGTERM (then SIGKILL after a grace period) on Stop(). Output lines go to the
 // "workers" logger with the worker's index.

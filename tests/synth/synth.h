@@ -19,7 +19,7 @@ struct PhotoExposure {
   double exposure_time_s = 0;
   double f_number = 0;
   double iso = 0;
-  // s_k = ExposureTime * ISO/100 / FNumber^2 (ARCHITECTURE section 6).
+  // s_k = ExposureTime * ISO/100 / FNumber^2 (docs/FORMATS.md, "Radiometry").
   double Scale() const { return exposure_time_s * iso / 100.0 / (f_number * f_number); }
 };
 

@@ -1,4 +1,4 @@
-// The worker agent behind `svbrdf-worker serve` (ARCHITECTURE.md section 2; the protocol is
+// The worker agent behind `svbrdf-worker serve` (docs/DESIGN.md, "The service"; the protocol is
 // svbrdf.v1.WorkerService in proto/svbrdf/v1/worker.proto, server/README.md "For the worker
 // agent"). This header includes no gRPC or generated code; agent.cc is the only worker code that
 // does.

@@ -1,4 +1,4 @@
-// The export stage (ARCHITECTURE section 5): turns a result native model into
+// The export stage (docs/FORMATS.md, "Result directory"): turns a result native model into
 //   OUT/model.glb   glTF 2.0 binary: UV atlas (atlas.h), baked base colour / metallic-roughness /
 //                   tangent-space normal textures (bake.h), TANGENT attributes (gltf.h)
 //   OUT/obj/        model.obj + model.mtl + the same three PNG textures (obj.h)

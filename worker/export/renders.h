@@ -1,9 +1,9 @@
 // Relit previews of an exported model (OUT/result/renders/):
-// - per held-out photo, a side-by-side PNG: the photo | the model rendered from that photo's
-//   camera under its flash | |photo - render| x diff_scale (shown only where the model covers
-//   the pixel). Exposure as ARCHITECTURE section 6: the render (radiance for the flash intensity
-//   kappa of flash.json) is multiplied by s_k = ExposureTime * ISO/100 / FNumber^2 read from the
-//   photo's EXIF, so it is directly comparable with the photo's linear pixel values.
+// - per held-out photo, a side-by-side PNG: the photo | the model rendered from that photo's camera
+//   under its flash | |photo - render| x diff_scale (shown only where the model covers the pixel).
+//   Exposure as docs/FORMATS.md, "Radiometry": the render (radiance for the flash intensity kappa
+//   of flash.json) is multiplied by s_k = ExposureTime * ISO/100 / FNumber^2 read from the photo's
+//   EXIF, so it is directly comparable with the photo's linear pixel values.
 // - the object under a point light orbiting it (light_frames PNGs, one viewpoint).
 // - the object under a procedural sky (one PNG, same viewpoint).
 // Everything is linear radiance until the PNG edge (sRGB there, values clipped to [0, 1]).
@@ -44,8 +44,8 @@ struct RenderSetOptions {
   absl::Status Check() const;  // InvalidArgument naming the field
 };
 
-// A photo pixel with any channel at or above this linear level is saturated (ARCHITECTURE
-// section 6), and so is every pixel within kSaturationMarginPx of one (JPEG's 4:2:0 chroma and
+// A photo pixel with any channel at or above this linear level is saturated (docs/FORMATS.md,
+// "Radiometry"), and so is every pixel within kSaturationMarginPx of one (JPEG's 4:2:0 chroma and
 // ringing spread a clip: on the tiny capture, channels next to clipped pixels decode to 0.91-0.97
 // while the true value is 1.2-1.4). Their true values are unknown, so they are left out of the
 // RMSE and shown dim magenta in the difference panel.

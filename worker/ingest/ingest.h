@@ -12,8 +12,8 @@
 //      so 100 photos of 12 MP need ~150 MB, not 15 GB), applies the EXIF orientation, measures
 //      the saturated fraction, and rejects files whose pixels cannot be decoded (truncated);
 //   3. reads ExposureTime, FNumber, ISO, FocalLength, FocalLengthIn35mmFilm, Make and Model and
-//      derives the exposure scale s = ExposureTime * ISO/100 / FNumber^2 (ARCHITECTURE section
-//      6); a missing field takes the stated default of IngestOptions and adds a warning;
+//      derives the exposure scale s = ExposureTime * ISO/100 / FNumber^2 (docs/FORMATS.md,
+//      "Radiometry"); a missing field takes the stated default of IngestOptions and adds a warning;
 //   4. writes an 8-bit upright copy for COLMAP to `images_dir`/<the same file name>: JPEG and PNG
 //      files whose orientation is 1 are copied byte for byte; others are re-encoded (JPEG stays
 //      JPEG; every other format becomes 8-bit PNG data under the original name, which COLMAP's
@@ -49,7 +49,7 @@ struct IngestOptions {
   // Headers claiming more pixels than this (width * height, megapixels) are rejected before
   // decoding (decompression bombs). 100 MP is above every current phone and most cameras.
   double max_megapixels = 100.0;
-  // Saturation threshold on linearised values, any channel (ARCHITECTURE section 6).
+  // Saturation threshold on linearised values, any channel (docs/FORMATS.md, "Radiometry").
   double saturation_threshold = 0.98;
   // Used when a photo's EXIF lacks the field (a warning names the photo): seconds, f-number,
   // ISO. With all three defaults the exposure scale is 1/60 * 1 / 4 = 0.004167.

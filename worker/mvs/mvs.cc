@@ -278,7 +278,8 @@ absl::StatusOr<common::Mesh> MeshPointCloud(
     const MvsOptions& options, const std::vector<FusedPoint>& points, double point_spacing,
     const std::string& ply_path, const std::string& workspace_dir, const common::Progress& progress,
     const common::CancelToken* cancel, std::vector<std::string>* warnings) {
-  // colmap poisson_mesher segfaults on an empty cloud (ARCHITECTURE section 7): never call it so.
+  // colmap poisson_mesher segfaults on an empty cloud (docs/DESIGN.md, "Dependencies"): never
+  // call it so.
   if (points.empty()) {
     return absl::FailedPreconditionError(
         "no points to mesh: the photos gave no consistent depth; take more photos with more "

@@ -1,6 +1,6 @@
-// Stage `mvs`: dense initial geometry on the CPU. COLMAP's patch_match_stereo needs
-// CUDA, which the Debian build lacks (ARCHITECTURE section 7), so this stage computes depth and
-// normal maps itself:
+// Stage `mvs`: dense initial geometry on the CPU. COLMAP's patch_match_stereo needs CUDA, which
+// the Debian build lacks (docs/DESIGN.md, "Dependencies"), so this stage computes depth and normal
+// maps itself:
 //
 //   1. per registered photo, an undistorted grey view at reduced resolution with a foreground mask
 //      (flash photos have a near-black background, which carries no texture);

@@ -44,8 +44,8 @@ TEST(MvsOptionsTest, VisitFieldsReachesEveryConfigurableField) {
 }
 
 TEST(MeshPointCloudTest, AnEmptyCloudIsAnErrorAndNeverReachesColmap) {
-  // colmap poisson_mesher segfaults on an empty cloud (ARCHITECTURE section 7). A colmap that
-  // cannot exist proves that nothing is run: running it would fail differently.
+  // colmap poisson_mesher segfaults on an empty cloud (docs/DESIGN.md, "Dependencies"). A colmap
+  // that cannot exist proves that nothing is run: running it would fail differently.
   MvsOptions options;
   options.colmap = "/nonexistent/colmap";
   const std::string dir =

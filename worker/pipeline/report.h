@@ -1,6 +1,6 @@
-// The run report (OUT/report.json, ARCHITECTURE section 5): per-stage seconds and peak memory,
-// the photos that were rejected and why, SfM figures, MVS and mesh sizes, warnings. It is written
-// after every stage and when a stage fails, so a failed job still says what happened.
+// The run report (OUT/report.json, docs/FORMATS.md, "Result directory"): per-stage seconds and peak
+// memory, the photos that were rejected and why, SfM figures, MVS and mesh sizes, warnings. It is
+// written after every stage and when a stage fails, so a failed job still says what happened.
 //
 // JSON layout (keys are stable; absent stages are absent):
 //   {"status": "ok" | "failed" | "cancelled", "error": "...", "failed_stage": "sfm",

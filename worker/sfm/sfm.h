@@ -1,5 +1,5 @@
 // Stage `sfm`: camera poses and intrinsics by structure from motion with the real `colmap` binary
-// (COLMAP 3.8, CPU only: ARCHITECTURE section 7).
+// (COLMAP 3.8, CPU only: docs/DESIGN.md, "Dependencies").
 //
 // Steps, each a child process run through common::RunSubprocess (its own process group, killed on
 // cancel or timeout, output streamed into `workspace_dir`/<step>.log and into progress events):

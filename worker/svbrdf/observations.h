@@ -1,6 +1,6 @@
-// Radiometrically normalised reflectance samples of every mesh vertex in every photo that sees
-// it (ARCHITECTURE section 6). A sample stores L' = I * r_flash^2 / (s_k * kappa * falloff), the
-// pixel value with exposure, flash intensity and inverse-square distance divided out, so that
+// Radiometrically normalised reflectance samples of every mesh vertex in every photo that sees it
+// (docs/FORMATS.md, "Radiometry"). A sample stores L' = I * r_flash^2 / (s_k * kappa * falloff),
+// the pixel value with exposure, flash intensity and inverse-square distance divided out, so that
 // the model is L' = f(i, o; n) (n . i) for whatever normal n the fit tries.
 #pragma once
 
