@@ -296,6 +296,7 @@ class Driver {
     f["train_samples"] = static_cast<double>(fit.train_samples);
     f["test_samples"] = static_cast<double>(fit.test_samples);
     f["weight_holes"] = fit.weight_holes;
+    f["observed_vertex_fraction"] = fit.observed_vertex_fraction;
     f["normal_holes"] = fit.normal_holes;
     f["radiance_scale"] = fit.radiance_scale;
     f["deblur_alpha"] = fit.deblur_alpha;

@@ -75,7 +75,7 @@ absl::StatusOr<RenderedHeldOut> HeldOutScorer::Score(const SvbrdfResult& fit,
   options.supersampling = 2;  // the pixel's area, as the photo integrates it
   const bool first = compared_.empty();
   std::vector<std::vector<uint8_t>> fixed;  // the first call's pixels, kept once all are scored
-  double sum_sq = 0;
+  double sum_sq = 0, blank_sq = 0;
   for (size_t k = 0; k < photos_.size(); ++k) {
     SVBRDF_RETURN_IF_ERROR(cancel.Check("svbrdf: held-out renders"));
     const PhotoView& view = views_[k];
@@ -93,11 +93,15 @@ absl::StatusOr<RenderedHeldOut> HeldOutScorer::Score(const SvbrdfResult& fit,
       for (int c = 0; c < 3; ++c) {
         const double d = view.exposure_scale * out.radiance.pixels[3 * i + c] - photo[3 * i + c];
         sum_sq += d * d;
+        blank_sq += static_cast<double>(photo[3 * i + c]) * photo[3 * i + c];
       }
     }
   }
   if (first) compared_ = std::move(fixed);
-  if (scored.pixels > 0) scored.rmse = std::sqrt(sum_sq / (3.0 * scored.pixels));
+  if (scored.pixels > 0) {
+    scored.rmse = std::sqrt(sum_sq / (3.0 * scored.pixels));
+    scored.blank_rmse = std::sqrt(blank_sq / (3.0 * scored.pixels));
+  }
   return scored;
 }
 

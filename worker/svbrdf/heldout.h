@@ -25,6 +25,9 @@ namespace svbrdf::worker {
 struct RenderedHeldOut {
   double rmse = 0;    // linear photo values, over the fixed pixels and 3 channels
   size_t pixels = 0;  // pixels compared (the same for every model scored)
+  // A black render's RMSE over the same pixels (the photos' own RMS): a model that does not
+  // score below it explains nothing.
+  double blank_rmse = 0;
 };
 
 class HeldOutScorer {

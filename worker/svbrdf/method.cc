@@ -123,6 +123,15 @@ absl::StatusOr<MethodResult> RunGeometryRounds(int geometry_rounds, const Method
   const common::Progress first = share(0, 2, "");
   SVBRDF_ASSIGN_OR_RETURN(SvbrdfResult fit, steps.first_fit(fit_part(first)));
   SVBRDF_ASSIGN_OR_RETURN(Judged best, Judge(steps, fit, judge_part(first), &result.warnings));
+  if (const double blank = steps.blank_score ? steps.blank_score() : 0;
+      blank > 0 && !(best.rendered < blank)) {
+    return absl::FailedPreconditionError(absl::StrFormat(
+        "the fitted model renders the held-out photos no closer than a black image does (RMSE "
+        "%.4f against %.4f): the mesh and cameras do not explain the photos. Check report.json "
+        "(svbrdf observed_vertex_fraction, sfm registered), that the flash lights the object in "
+        "every photo, and that neighbouring photos overlap (README: capturing an object)",
+        best.rendered, blank));
+  }
   result.rounds.push_back(RoundRow(fit, 0, best));
   AddIterations(fit, 0, &result.iterations);
   result.bases_trials = fit.bases_trials;
@@ -170,6 +179,7 @@ absl::StatusOr<MethodResult> RunSvbrdfMethod(const SvbrdfOptions& options,
   // Every model is scored on the held-out photos of the first fit's split (the split depends
   // on the photo names alone, so it is the same for every round).
   std::optional<HeldOutScorer> scorer;
+  double blank = 0;  // a black render's score on the scorer's pixels
   MethodSteps steps;
   steps.first_fit = [&](const common::Progress& p) {
     return RunSvbrdf(RoundOptions(options, 0),
@@ -202,11 +212,13 @@ absl::StatusOr<MethodResult> RunSvbrdfMethod(const SvbrdfOptions& options,
     p.Report(common::Stage::kSvbrdf, 0, "rendering the held-out photos");
     SVBRDF_ASSIGN_OR_RETURN(const RenderedHeldOut scored, scorer->Score(fit, cancel));
     if (scored.pixels == 0) return BestTestRmse(fit);
+    blank = scored.blank_rmse;
     p.Report(common::Stage::kSvbrdf, 0,
              absl::StrFormat("held-out photos rendered: RMSE %.5f over %d pixels", scored.rmse,
                              static_cast<int>(scored.pixels)));
     return scored.rmse;
   };
+  steps.blank_score = [&] { return blank; };
   return RunGeometryRounds(options.geometry_rounds, steps, progress);
 }
 

@@ -93,10 +93,13 @@ struct MethodSteps {
   std::function<absl::StatusOr<SvbrdfResult>(const SvbrdfResult&, const common::Progress&)> polish;
   // The held-out photos' rendered RMSE of a fit (lower is closer).
   std::function<absl::StatusOr<double>(const SvbrdfResult&, const common::Progress&)> score;
+  // A black render's score on the same pixels, once a fit was scored; 0 or empty: no floor.
+  std::function<double()> blank_score;
 };
 
 // The rules. A fit is judged by its score, or its polish's when lower (the output is then the
-// polish). Rounds 1..geometry_rounds each refine the last kept fit, unpolished; a round is kept
+// polish). The first fit must score below blank_score, or the stage fails (FAILED_PRECONDITION
+// saying so): a model no closer to the held-out photos than a black image is no result. Rounds 1..geometry_rounds each refine the last kept fit, unpolished; a round is kept
 // when its judged score is lower than the best so far, and the first that is not ends the
 // rounds. A polish or a round that fails (not cancelled) leaves a warning and the fit as it
 // was; any other error, and a cancellation, is returned.

@@ -122,6 +122,24 @@ TEST(RunGeometryRoundsTest, TheOutputIsThePolishWhenItWins) {
   EXPECT_EQ(Kept(*result), (std::vector<bool>{true, false}));
 }
 
+// A first fit no closer to the held-out photos than a black image fails the stage, whatever the
+// rounds might do (a reversed Poisson surface renders black and would "win").
+TEST(RunGeometryRoundsTest, AFitNoBetterThanBlackFailsTheStage) {
+  Script script;
+  script.polish = false;
+  script.scores = {{"r0", 0.195}, {"r1", 0.122}};
+  MethodSteps steps = StepsOf(&script);
+  steps.blank_score = [] { return 0.122; };
+  auto result = RunGeometryRounds(3, steps, {});
+  EXPECT_EQ(result.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(result.status().message().find("no closer than a black image"), std::string::npos)
+      << result.status();
+  EXPECT_TRUE(script.refined_from.empty());  // no round ran
+  // Below the floor the rounds go on as usual.
+  steps.blank_score = [] { return 0.5; };
+  EXPECT_TRUE(RunGeometryRounds(1, steps, {}).ok());
+}
+
 TEST(RunGeometryRoundsTest, AFailedRoundKeepsThePreviousFitWithAWarning) {
   Script script;
   script.polish = false;

@@ -61,6 +61,10 @@ absl::Status SvbrdfOptions::Check() const {
     return absl::InvalidArgumentError(
         absl::StrCat("test_fraction must be in (0, 0.5), got ", test_fraction));
   }
+  if (!(min_observed_fraction >= 0 && min_observed_fraction < 1)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("min_observed_fraction must be in [0, 1), got ", min_observed_fraction));
+  }
   if (!(flash_search_step > 0 && flash_search_step <= 0.2)) {
     return absl::InvalidArgumentError(
         absl::StrCat("flash_search_step must be in (0, 0.2], got ", flash_search_step));

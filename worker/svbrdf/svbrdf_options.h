@@ -29,6 +29,10 @@ struct SvbrdfOptions {
   double converged_gain = 0.001;
   // Fraction of photos held out, in (0, 0.5): spread over the capture, never fitted.
   double test_fraction = 0.1;
+  // The fit fails when fewer than this fraction ([0, 1)) of the mesh's vertices have at least
+  // weight_fit.min_samples training samples: the mesh then faces away from the cameras, or lies
+  // mostly outside the photos, and a fit of the rest would pass for a result.
+  double min_observed_fraction = 0.25;
   bool refine_normals = true;
   // Flash calibration: a phone's flash sits 1-2 cm beside the lens, and SfM's free scale leaves
   // that offset unknown in model units. Once B is chosen the offset across the image plane
@@ -98,6 +102,8 @@ struct SvbrdfOptions {
     f("converged_gain", converged_gain,
       "the final fit also stops when an alternation lowers the held-out RMSE by less than this");
     f("test_fraction", test_fraction, "fraction of photos held out, never fitted");
+    f("min_observed_fraction", min_observed_fraction,
+      "the fit fails when fewer of the mesh's vertices than this have enough training samples");
     f("refine_normals", refine_normals, "fit per-vertex shading normals");
     f("calibrate_flash", calibrate_flash,
       "search the flash's offset from the lens (camera x, y) by the training RMSE");

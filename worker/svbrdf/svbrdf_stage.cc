@@ -83,6 +83,25 @@ absl::StatusOr<common::Mesh> SampleVertices(const SvbrdfOptions& options, const 
   return common::RemeshToEdgeLength(mesh, remesh);
 }
 
+// SvbrdfOptions::min_observed_fraction: the share of vertices with enough training samples.
+absl::Status CheckObserved(const SvbrdfOptions& options, const Observations& train,
+                           SvbrdfResult* result) {
+  const size_t nv = train.NumVertices();
+  size_t observed = 0;
+  for (size_t v = 0; v < nv; ++v) {
+    observed += static_cast<int>(train.OfVertex(v).size()) >= options.weight_fit.min_samples;
+  }
+  result->observed_vertex_fraction = nv > 0 ? static_cast<double>(observed) / nv : 0;
+  if (result->observed_vertex_fraction >= options.min_observed_fraction) return absl::OkStatus();
+  return absl::FailedPreconditionError(absl::StrFormat(
+      "only %zu of %zu mesh vertices (%.1f%%) are seen by at least %d training photos "
+      "(svbrdf.min_observed_fraction %.2f): the mesh faces away from the cameras, or most of it "
+      "lies outside the photos (a room around the object); check init/mesh.ply against the "
+      "photos, and that the photos cover the object from all around",
+      observed, nv, 100 * result->observed_vertex_fraction, options.weight_fit.min_samples,
+      options.min_observed_fraction));
+}
+
 // The samples of one mesh under a flash, divided by the radiance scale (set by the first
 // collection unless a start gives it) and split into training and held-out sets.
 class SampleCollector {
@@ -122,6 +141,7 @@ class SampleCollector {
     SplitObservations(all, is_test_, &train, &test);
     result_->train_samples = train.samples.size();
     result_->test_samples = test.samples.size();
+    SVBRDF_RETURN_IF_ERROR(CheckObserved(options_, train, result_));
     if (train.samples.empty() || test.samples.empty()) {
       return absl::FailedPreconditionError(
           "no usable samples on the mesh: check that the cameras see the mesh and photos are "

@@ -34,6 +34,9 @@ struct SvbrdfResult {
   std::vector<std::string> train, test;              // photo names
   int weight_holes = 0, normal_holes = 0;
   size_t train_samples = 0, test_samples = 0;
+  // Vertices with at least weight_fit.min_samples training samples, of all, under the first
+  // flash (SvbrdfOptions::min_observed_fraction).
+  double observed_vertex_fraction = 0;
   // The samples were divided by this before fitting (1 when the flash is calibrated): without a
   // flash calibration and with SfM's arbitrary scale, L' is known only up to a constant, and
   // albedos must stay <= 1. The flash's intensity times this renders the result as the photos.

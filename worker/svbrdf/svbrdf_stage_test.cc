@@ -185,6 +185,25 @@ TEST(RunSvbrdfTest, CalibratesTheFlashOffset) {
   EXPECT_EQ(result->flash.position_in_cam.z(), 0.0);  // z is kept as given
 }
 
+// A mesh turned inside out (every triangle reversed) faces away from every camera: no vertex
+// gets samples, and the fit fails saying so instead of succeeding with a black model.
+TEST(RunSvbrdfTest, AMeshFacingAwayFromTheCamerasFailsNamingIt) {
+  TinyCapture capture = MakeTinyCapture();
+  common::Mesh mesh = *capture.truth->mesh;
+  mesh.vertex_properties.clear();
+  mesh.normals.clear();
+  for (Eigen::Vector3i& t : mesh.triangles) std::swap(t[1], t[2]);
+  SvbrdfOptions options;
+  options.num_bases = 2;
+  options.max_iterations = 2;
+  auto result =
+      RunSvbrdf(options, {mesh, capture.views, capture.load, *capture.truth->flash}, {}, {});
+  ASSERT_FALSE(result.ok());
+  EXPECT_EQ(result.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(result.status().message().find("faces away from the cameras"), std::string::npos)
+      << result.status();
+}
+
 // The polish of a geometry's fit (SvbrdfStart::same_mesh): the fit goes on on its own
 // mesh, vertex for vertex, and a firm pull brings the shading normals to the geometric ones,
 // which on the true surface are the truth. Measured: mean angle to them 0.74 -> 0.05 deg at
@@ -408,6 +427,10 @@ TEST(HeldOutScorerTest, ScoresModelsOnTheFirstModelsPixels) {
       exact->rmse, smaller->rmse, doubled->rmse, exact->pixels);
   EXPECT_GT(smaller->rmse, 0.01);
   EXPECT_GT(doubled->rmse, 0.01);
+  // Twice the photo is as far from it as black is: the blank floor is the photos' own RMS.
+  EXPECT_GT(exact->blank_rmse, 0.01);
+  EXPECT_EQ(doubled->blank_rmse, exact->blank_rmse);
+  EXPECT_NEAR(doubled->rmse, exact->blank_rmse, 1e-4 * exact->blank_rmse);
 }
 
 TEST(HeldOutScorerTest, NamesAMissingTestPhoto) {
