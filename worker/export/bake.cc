@@ -70,6 +70,180 @@ Vector3d AnyPerpendicular(const Vector3d& n) {
   return (helper - n * n.dot(helper)).normalized();
 }
 
+// What the texels of a bake are shaded from; all of it outlives the bake.
+struct BakeInputs {
+  const AtlasMesh& atlas;
+  const ExportMesh& export_mesh;
+  const common::Mesh& mesh;
+  const common::Materials& materials;
+  const std::vector<std::vector<float>>& weights;  // per basis, per source vertex
+  const std::vector<double>& basis_roughness;      // per basis, sqrt of its GGX alpha
+  bool has_shading;                                // the mesh carries shading normals
+};
+
+// Fails, naming what is wrong, when the inputs of BakeTextures do not fit together.
+absl::Status CheckBakeInputs(const BakeOptions& options, const AtlasMesh& atlas,
+                             const ExportMesh& export_mesh, const common::Mesh& mesh,
+                             const common::Materials& materials) {
+  if (absl::Status s = options.Check(); !s.ok()) return s;
+  if (absl::Status s = materials.Validate(); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("bake: materials: ", s.message()));
+  }
+  const int num_bases = static_cast<int>(materials.bases.size());
+  if (num_bases < 1) return absl::InvalidArgumentError("bake: materials have no bases");
+  for (int b = 0; b < num_bases && num_bases > 1; ++b) {
+    if (mesh.FindProperty(absl::StrCat("w", b)) == nullptr) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("bake: the mesh has no weight property w", b, " for ", num_bases, " bases"));
+    }
+  }
+  if (export_mesh.positions.size() != atlas.uv.size()) {
+    return absl::InvalidArgumentError("bake: export mesh and atlas differ in vertex count");
+  }
+  return absl::OkStatus();
+}
+
+// Writes texel (x, y) of the three maps from triangle t at barycentric coordinates `bary`.
+void ShadeTexel(const BakeInputs& in, int t, const Vector3d& bary, int x, int y,
+                BakedTextures* out) {
+  const int num_bases = static_cast<int>(in.materials.bases.size());
+  const Eigen::Vector3i& tri = in.atlas.triangles[t];
+  common::Rgb albedo = common::Rgb::Zero();
+  double roughness = 0, wsum = 0;
+  Vector3d ng = Vector3d::Zero(), tg = Vector3d::Zero(), ns = Vector3d::Zero();
+  for (int k = 0; k < 3; ++k) {
+    const int v = tri[k], src = in.atlas.source_vertex[v];
+    for (int b = 0; b < num_bases; ++b) {
+      const double w = bary[k] * std::max(0.f, in.weights[b][src]);
+      albedo += w * in.materials.bases[b].diffuse;
+      roughness += w * in.basis_roughness[b];
+      wsum += w;
+    }
+    ng += bary[k] * in.export_mesh.normals[v].cast<double>();
+    tg += bary[k] * in.export_mesh.tangents[v].head<3>().cast<double>();
+    ns += bary[k] *
+          (in.has_shading ? in.mesh.normals[src] : in.export_mesh.normals[v].cast<double>());
+  }
+  if (wsum > 0) {
+    albedo /= wsum;
+    roughness /= wsum;
+  }
+  // The tangent frame as a viewer rebuilds it.
+  const Vector3d nn = ng.norm() > 0 ? ng.normalized() : Vector3d::UnitZ();
+  Vector3d tt = tg - nn * nn.dot(tg);
+  tt = tt.norm() > 1e-12 ? tt.normalized() : AnyPerpendicular(nn);
+  const double handedness = in.export_mesh.tangents[tri[0]].w();
+  const Vector3d bb = nn.cross(tt) * handedness;
+  Vector3d ts(ns.dot(tt), ns.dot(bb), ns.dot(nn));
+  ts = ts.norm() > 0 ? ts.normalized() : Vector3d::UnitZ();
+  for (int c = 0; c < 3; ++c) {
+    out->base_color.at(x, y, c) = static_cast<float>(std::clamp(albedo[c], 0.0, 1.0));
+    out->normal.at(x, y, c) = static_cast<float>(std::clamp(0.5 * ts[c] + 0.5, 0.0, 1.0));
+  }
+  out->metallic_roughness.at(x, y, 0) = 0.f;
+  out->metallic_roughness.at(x, y, 1) = static_cast<float>(std::clamp(roughness, 0.0, 1.0));
+  out->metallic_roughness.at(x, y, 2) = 0.f;  // metallic
+}
+
+// Two passes over the triangles: texel centres inside, then texels touched. `filled` is per
+// texel 0 empty, 1 inside, 0.5 touched.
+absl::Status RasterizeTriangles(const BakeInputs& in, const common::CancelToken& cancel,
+                                std::vector<float>* filled, BakedTextures* out) {
+  const AtlasMesh& atlas = in.atlas;
+  const int n = atlas.size_px;
+  const int num_tris = static_cast<int>(atlas.triangles.size());
+  for (int pass = 0; pass < 2; ++pass) {
+    for (int t = 0; t < num_tris; ++t) {
+      if (t % 4096 == 0) {
+        if (absl::Status s = cancel.Check("export: texture baking"); !s.ok()) return s;
+      }
+      const Eigen::Vector3i& tri = atlas.triangles[t];
+      const Vector2d a = atlas.uv[tri[0]] * n, b = atlas.uv[tri[1]] * n, c = atlas.uv[tri[2]] * n;
+      const Vector2d lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
+      const int x0 = std::max(0, static_cast<int>(std::floor(lo.x() - 1)));
+      const int y0 = std::max(0, static_cast<int>(std::floor(lo.y() - 1)));
+      const int x1 = std::min(n - 1, static_cast<int>(std::floor(hi.x() + 1)));
+      const int y1 = std::min(n - 1, static_cast<int>(std::floor(hi.y() + 1)));
+      const double det = (b - a).x() * (c - a).y() - (b - a).y() * (c - a).x();
+      for (int y = y0; y <= y1; ++y) {
+        for (int x = x0; x <= x1; ++x) {
+          float& f = (*filled)[static_cast<size_t>(y) * n + x];
+          if (f == 1.f || (pass == 1 && f > 0)) continue;
+          const Vector2d p(x + 0.5, y + 0.5);
+          Vector3d bary;
+          if (pass == 0) {
+            if (std::abs(det) < 1e-20) continue;
+            const double l1 = ((p - a).x() * (c - a).y() - (p - a).y() * (c - a).x()) / det;
+            const double l2 = ((b - a).x() * (p - a).y() - (b - a).y() * (p - a).x()) / det;
+            bary = Vector3d(1 - l1 - l2, l1, l2);
+            if (bary.minCoeff() < -1e-9) continue;
+          } else {
+            bary = ClosestBarycentric(p, a, b, c);
+            const Vector2d q = bary[0] * a + bary[1] * b + bary[2] * c;
+            if ((q - p).cwiseAbs().maxCoeff() > 0.75) continue;
+          }
+          ShadeTexel(in, t, bary.cwiseMax(0.0) / bary.cwiseMax(0.0).sum(), x, y, out);
+          f = pass == 0 ? 1.f : 0.5f;
+        }
+      }
+    }
+  }
+  return absl::OkStatus();
+}
+
+// Dilation: each round fills empty texels next to filled ones with their neighbours' mean.
+absl::Status DilateTextures(int rounds, const common::CancelToken& cancel,
+                            std::vector<float>* filled_texels, BakedTextures* out) {
+  std::vector<float>& filled = *filled_texels;
+  const int n = out->base_color.width;
+  for (int round = 0; round < rounds; ++round) {
+    if (absl::Status s = cancel.Check("export: texture dilation"); !s.ok()) return s;
+    std::vector<float> next = filled;
+    for (int y = 0; y < n; ++y) {
+      for (int x = 0; x < n; ++x) {
+        if (filled[static_cast<size_t>(y) * n + x] > 0) continue;
+        double acc[9] = {0};
+        int count = 0;
+        for (int dy = -1; dy <= 1; ++dy) {
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int xx = x + dx, yy = y + dy;
+            if (xx < 0 || yy < 0 || xx >= n || yy >= n) continue;
+            if (filled[static_cast<size_t>(yy) * n + xx] <= 0) continue;
+            for (int c = 0; c < 3; ++c) {
+              acc[c] += out->base_color.at(xx, yy, c);
+              acc[3 + c] += out->metallic_roughness.at(xx, yy, c);
+              acc[6 + c] += out->normal.at(xx, yy, c);
+            }
+            ++count;
+          }
+        }
+        if (count == 0) continue;
+        for (int c = 0; c < 3; ++c) {
+          out->base_color.at(x, y, c) = static_cast<float>(acc[c] / count);
+          out->metallic_roughness.at(x, y, c) = static_cast<float>(acc[3 + c] / count);
+          out->normal.at(x, y, c) = static_cast<float>(acc[6 + c] / count);
+        }
+        next[static_cast<size_t>(y) * n + x] = 0.25f;
+      }
+    }
+    filled.swap(next);
+  }
+  return absl::OkStatus();
+}
+
+// Texels no chart reaches: neutral values (black, fully rough, flat normal).
+void FillUnreachedTexels(const std::vector<float>& filled, BakedTextures* out) {
+  const int n = out->base_color.width;
+  for (int y = 0; y < n; ++y) {
+    for (int x = 0; x < n; ++x) {
+      if (filled[static_cast<size_t>(y) * n + x] > 0) continue;
+      out->metallic_roughness.at(x, y, 1) = 1.f;
+      out->normal.at(x, y, 0) = out->normal.at(x, y, 1) = 0.5f;
+      out->normal.at(x, y, 2) = 1.f;
+    }
+  }
+}
+
 }  // namespace
 
 GgxFit FitGgx(const common::BasisBrdf& basis, const common::LobeModel& model) {
@@ -190,21 +364,10 @@ absl::StatusOr<BakedTextures> BakeTextures(const BakeOptions& options, const Atl
                                            const ExportMesh& export_mesh, const common::Mesh& mesh,
                                            const common::Materials& materials,
                                            const common::CancelToken& cancel) {
-  if (absl::Status s = options.Check(); !s.ok()) return s;
-  if (absl::Status s = materials.Validate(); !s.ok()) {
-    return absl::InvalidArgumentError(absl::StrCat("bake: materials: ", s.message()));
+  if (absl::Status s = CheckBakeInputs(options, atlas, export_mesh, mesh, materials); !s.ok()) {
+    return s;
   }
   const int num_bases = static_cast<int>(materials.bases.size());
-  if (num_bases < 1) return absl::InvalidArgumentError("bake: materials have no bases");
-  for (int b = 0; b < num_bases && num_bases > 1; ++b) {
-    if (mesh.FindProperty(absl::StrCat("w", b)) == nullptr) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("bake: the mesh has no weight property w", b, " for ", num_bases, " bases"));
-    }
-  }
-  if (export_mesh.positions.size() != atlas.uv.size()) {
-    return absl::InvalidArgumentError("bake: export mesh and atlas differ in vertex count");
-  }
   const std::vector<std::vector<float>> weights = common::MeshWeights(mesh, num_bases);
   const bool has_shading = mesh.normals.size() == mesh.NumVertices();
 
@@ -221,128 +384,16 @@ absl::StatusOr<BakedTextures> BakeTextures(const BakeOptions& options, const Atl
   out.normal = common::FloatImage::Filled(n, n, 3, 0.5f);
   std::vector<float> filled(static_cast<size_t>(n) * n, 0.f);  // 0 empty, 1 inside, 0.5 touched
 
-  auto shade = [&](int t, const Vector3d& bary, int x, int y) {
-    const Eigen::Vector3i& tri = atlas.triangles[t];
-    common::Rgb albedo = common::Rgb::Zero();
-    double roughness = 0, wsum = 0;
-    Vector3d ng = Vector3d::Zero(), tg = Vector3d::Zero(), ns = Vector3d::Zero();
-    for (int k = 0; k < 3; ++k) {
-      const int v = tri[k], src = atlas.source_vertex[v];
-      for (int b = 0; b < num_bases; ++b) {
-        const double w = bary[k] * std::max(0.f, weights[b][src]);
-        albedo += w * materials.bases[b].diffuse;
-        roughness += w * basis_roughness[b];
-        wsum += w;
-      }
-      ng += bary[k] * export_mesh.normals[v].cast<double>();
-      tg += bary[k] * export_mesh.tangents[v].head<3>().cast<double>();
-      ns += bary[k] * (has_shading ? mesh.normals[src] : export_mesh.normals[v].cast<double>());
-    }
-    if (wsum > 0) {
-      albedo /= wsum;
-      roughness /= wsum;
-    }
-    // The tangent frame as a viewer rebuilds it.
-    const Vector3d nn = ng.norm() > 0 ? ng.normalized() : Vector3d::UnitZ();
-    Vector3d tt = tg - nn * nn.dot(tg);
-    tt = tt.norm() > 1e-12 ? tt.normalized() : AnyPerpendicular(nn);
-    const double handedness = export_mesh.tangents[tri[0]].w();
-    const Vector3d bb = nn.cross(tt) * handedness;
-    Vector3d ts(ns.dot(tt), ns.dot(bb), ns.dot(nn));
-    ts = ts.norm() > 0 ? ts.normalized() : Vector3d::UnitZ();
-    for (int c = 0; c < 3; ++c) {
-      out.base_color.at(x, y, c) = static_cast<float>(std::clamp(albedo[c], 0.0, 1.0));
-      out.normal.at(x, y, c) = static_cast<float>(std::clamp(0.5 * ts[c] + 0.5, 0.0, 1.0));
-    }
-    out.metallic_roughness.at(x, y, 0) = 0.f;
-    out.metallic_roughness.at(x, y, 1) = static_cast<float>(std::clamp(roughness, 0.0, 1.0));
-    out.metallic_roughness.at(x, y, 2) = 0.f;  // metallic
-  };
-
-  // Two passes over the triangles: texel centres inside, then texels touched.
-  const int num_tris = static_cast<int>(atlas.triangles.size());
-  for (int pass = 0; pass < 2; ++pass) {
-    for (int t = 0; t < num_tris; ++t) {
-      if (t % 4096 == 0) {
-        if (absl::Status s = cancel.Check("export: texture baking"); !s.ok()) return s;
-      }
-      const Eigen::Vector3i& tri = atlas.triangles[t];
-      const Vector2d a = atlas.uv[tri[0]] * n, b = atlas.uv[tri[1]] * n, c = atlas.uv[tri[2]] * n;
-      const Vector2d lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
-      const int x0 = std::max(0, static_cast<int>(std::floor(lo.x() - 1)));
-      const int y0 = std::max(0, static_cast<int>(std::floor(lo.y() - 1)));
-      const int x1 = std::min(n - 1, static_cast<int>(std::floor(hi.x() + 1)));
-      const int y1 = std::min(n - 1, static_cast<int>(std::floor(hi.y() + 1)));
-      const double det = (b - a).x() * (c - a).y() - (b - a).y() * (c - a).x();
-      for (int y = y0; y <= y1; ++y) {
-        for (int x = x0; x <= x1; ++x) {
-          float& f = filled[static_cast<size_t>(y) * n + x];
-          if (f == 1.f || (pass == 1 && f > 0)) continue;
-          const Vector2d p(x + 0.5, y + 0.5);
-          Vector3d bary;
-          if (pass == 0) {
-            if (std::abs(det) < 1e-20) continue;
-            const double l1 = ((p - a).x() * (c - a).y() - (p - a).y() * (c - a).x()) / det;
-            const double l2 = ((b - a).x() * (p - a).y() - (b - a).y() * (p - a).x()) / det;
-            bary = Vector3d(1 - l1 - l2, l1, l2);
-            if (bary.minCoeff() < -1e-9) continue;
-          } else {
-            bary = ClosestBarycentric(p, a, b, c);
-            const Vector2d q = bary[0] * a + bary[1] * b + bary[2] * c;
-            if ((q - p).cwiseAbs().maxCoeff() > 0.75) continue;
-          }
-          shade(t, bary.cwiseMax(0.0) / bary.cwiseMax(0.0).sum(), x, y);
-          f = pass == 0 ? 1.f : 0.5f;
-        }
-      }
-    }
-  }
+  const BakeInputs in{atlas, export_mesh, mesh, materials, weights, basis_roughness, has_shading};
+  if (absl::Status s = RasterizeTriangles(in, cancel, &filled, &out); !s.ok()) return s;
   size_t covered = 0;
   for (const float f : filled) covered += f > 0;
   out.filled_fraction = static_cast<double>(covered) / filled.size();
 
-  // Dilation: each round fills empty texels next to filled ones with their neighbours' mean.
-  for (int round = 0; round < options.dilation_px; ++round) {
-    if (absl::Status s = cancel.Check("export: texture dilation"); !s.ok()) return s;
-    std::vector<float> next = filled;
-    for (int y = 0; y < n; ++y) {
-      for (int x = 0; x < n; ++x) {
-        if (filled[static_cast<size_t>(y) * n + x] > 0) continue;
-        double acc[9] = {0};
-        int count = 0;
-        for (int dy = -1; dy <= 1; ++dy) {
-          for (int dx = -1; dx <= 1; ++dx) {
-            const int xx = x + dx, yy = y + dy;
-            if (xx < 0 || yy < 0 || xx >= n || yy >= n) continue;
-            if (filled[static_cast<size_t>(yy) * n + xx] <= 0) continue;
-            for (int c = 0; c < 3; ++c) {
-              acc[c] += out.base_color.at(xx, yy, c);
-              acc[3 + c] += out.metallic_roughness.at(xx, yy, c);
-              acc[6 + c] += out.normal.at(xx, yy, c);
-            }
-            ++count;
-          }
-        }
-        if (count == 0) continue;
-        for (int c = 0; c < 3; ++c) {
-          out.base_color.at(x, y, c) = static_cast<float>(acc[c] / count);
-          out.metallic_roughness.at(x, y, c) = static_cast<float>(acc[3 + c] / count);
-          out.normal.at(x, y, c) = static_cast<float>(acc[6 + c] / count);
-        }
-        next[static_cast<size_t>(y) * n + x] = 0.25f;
-      }
-    }
-    filled.swap(next);
+  if (absl::Status s = DilateTextures(options.dilation_px, cancel, &filled, &out); !s.ok()) {
+    return s;
   }
-  // Texels no chart reaches: neutral values (black, fully rough, flat normal).
-  for (int y = 0; y < n; ++y) {
-    for (int x = 0; x < n; ++x) {
-      if (filled[static_cast<size_t>(y) * n + x] > 0) continue;
-      out.metallic_roughness.at(x, y, 1) = 1.f;
-      out.normal.at(x, y, 0) = out.normal.at(x, y, 1) = 0.5f;
-      out.normal.at(x, y, 2) = 1.f;
-    }
-  }
+  FillUnreachedTexels(filled, &out);
   return out;
 }
 

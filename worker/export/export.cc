@@ -183,7 +183,7 @@ absl::StatusOr<ExportSummary> ExportModel(const ExportOptions& options,
     });
     SVBRDF_ASSIGN_OR_RETURN(
         summary.renders,
-        WriteRenderSet(options.renders, model, *renderer, photos.photos_dir, photos.test,
+        WriteRenderSet(options.renders, {model, *renderer, photos.photos_dir, photos.test},
                        (root / "renders").string(), render_progress, cancel));
     summary.render_seconds = summary.renders.seconds;
     for (const std::string& f : summary.renders.files) summary.files.push_back("renders/" + f);

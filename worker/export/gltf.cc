@@ -29,19 +29,37 @@ void AppendU32(std::string* out, uint32_t v) {
   out->append(b, 4);
 }
 
-}  // namespace
+// The binary chunk of a GLB with its buffer views and accessors.
+struct GlbBinary {
+  std::string bin;
+  json buffer_views = json::array();
+  json accessors = json::array();
 
-absl::StatusOr<std::string> ReadFileBytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::NotFoundError(absl::StrCat(path, ": cannot open for reading"));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) return absl::InternalError(absl::StrCat(path, ": read failed"));
-  return ss.str();
-}
+  // Appends `bytes` bytes at a 4-byte boundary as a buffer view; returns the view's index.
+  int AddView(const void* data, size_t bytes, int target) {
+    Pad4(&bin, '\0');
+    json view = {{"buffer", 0}, {"byteOffset", bin.size()}, {"byteLength", bytes}};
+    if (target != 0) view["target"] = target;
+    bin.append(static_cast<const char*>(data), bytes);
+    buffer_views.push_back(view);
+    return static_cast<int>(buffer_views.size()) - 1;
+  }
+  // Adds an accessor to buffer view `view`; returns the accessor's index.
+  int AddAccessor(int view, int component, size_t count, const char* type) {
+    accessors.push_back(
+        {{"bufferView", view}, {"componentType", component}, {"count", count}, {"type", type}});
+    return static_cast<int>(accessors.size()) - 1;
+  }
+};
 
-absl::Status WriteGlb(const std::string& path, const ExportMesh& mesh, const TexturePngs& pngs,
-                      const GlbOptions& options) {
+// Accessor indices of the mesh's attributes and of its triangle indices.
+struct MeshAccessors {
+  int position, normal, tangent, uv, indices;
+};
+
+// Fails, naming what is wrong, unless the mesh and textures can be written as a GLB.
+absl::Status CheckGlbInputs(const std::string& path, const ExportMesh& mesh,
+                            const TexturePngs& pngs) {
   const size_t nv = mesh.positions.size();
   if (nv == 0 || mesh.triangles.empty()) {
     return absl::InvalidArgumentError(absl::StrCat(path, ": the export mesh is empty"));
@@ -61,18 +79,12 @@ absl::Status WriteGlb(const std::string& path, const ExportMesh& mesh, const Tex
   if (pngs.base_color.empty() || pngs.metallic_roughness.empty() || pngs.normal.empty()) {
     return absl::InvalidArgumentError(absl::StrCat(path, ": a texture is empty"));
   }
+  return absl::OkStatus();
+}
 
-  std::string bin;
-  json buffer_views = json::array();
-  auto add_view = [&](const void* data, size_t bytes, int target) {
-    Pad4(&bin, '\0');
-    json view = {{"buffer", 0}, {"byteOffset", bin.size()}, {"byteLength", bytes}};
-    if (target != 0) view["target"] = target;
-    bin.append(static_cast<const char*>(data), bytes);
-    buffer_views.push_back(view);
-    return static_cast<int>(buffer_views.size()) - 1;
-  };
-
+// Vertex attributes (float) and triangle indices (uint32) as buffer views with accessors.
+MeshAccessors AddMeshBuffers(const ExportMesh& mesh, GlbBinary* binary) {
+  const size_t nv = mesh.positions.size();
   std::vector<float> pos(nv * 3), nrm(nv * 3), tan(nv * 4), uv(nv * 2);
   Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = Eigen::Vector3f::Constant(-1e30f);
   for (size_t v = 0; v < nv; ++v) {
@@ -95,39 +107,30 @@ absl::Status WriteGlb(const std::string& path, const ExportMesh& mesh, const Tex
     for (int k = 0; k < 3; ++k) indices.push_back(static_cast<uint32_t>(t[k]));
   }
 
-  json accessors = json::array();
-  auto add_accessor = [&](int view, int component, size_t count, const char* type) {
-    accessors.push_back(
-        {{"bufferView", view}, {"componentType", component}, {"count", count}, {"type", type}});
-    return static_cast<int>(accessors.size()) - 1;
-  };
-  const int a_pos =
-      add_accessor(add_view(pos.data(), pos.size() * 4, kArrayBuffer), kFloat, nv, "VEC3");
-  accessors[a_pos]["min"] = {lo.x(), lo.y(), lo.z()};
-  accessors[a_pos]["max"] = {hi.x(), hi.y(), hi.z()};
-  const int a_nrm =
-      add_accessor(add_view(nrm.data(), nrm.size() * 4, kArrayBuffer), kFloat, nv, "VEC3");
-  const int a_tan =
-      add_accessor(add_view(tan.data(), tan.size() * 4, kArrayBuffer), kFloat, nv, "VEC4");
-  const int a_uv =
-      add_accessor(add_view(uv.data(), uv.size() * 4, kArrayBuffer), kFloat, nv, "VEC2");
-  const int a_idx = add_accessor(add_view(indices.data(), indices.size() * 4, kElementArrayBuffer),
-                                 kUnsignedInt, indices.size(), "SCALAR");
+  GlbBinary& b = *binary;
+  MeshAccessors a;
+  a.position =
+      b.AddAccessor(b.AddView(pos.data(), pos.size() * 4, kArrayBuffer), kFloat, nv, "VEC3");
+  b.accessors[a.position]["min"] = {lo.x(), lo.y(), lo.z()};
+  b.accessors[a.position]["max"] = {hi.x(), hi.y(), hi.z()};
+  a.normal = b.AddAccessor(b.AddView(nrm.data(), nrm.size() * 4, kArrayBuffer), kFloat, nv, "VEC3");
+  a.tangent =
+      b.AddAccessor(b.AddView(tan.data(), tan.size() * 4, kArrayBuffer), kFloat, nv, "VEC4");
+  a.uv = b.AddAccessor(b.AddView(uv.data(), uv.size() * 4, kArrayBuffer), kFloat, nv, "VEC2");
+  a.indices = b.AddAccessor(b.AddView(indices.data(), indices.size() * 4, kElementArrayBuffer),
+                            kUnsignedInt, indices.size(), "SCALAR");
+  return a;
+}
 
-  json images = json::array(), textures = json::array();
-  for (const std::string* png : {&pngs.base_color, &pngs.metallic_roughness, &pngs.normal}) {
-    const int view = add_view(png->data(), png->size(), 0);
-    images.push_back({{"bufferView", view}, {"mimeType", "image/png"}});
-    textures.push_back({{"sampler", 0}, {"source", images.size() - 1}});
-  }
-  Pad4(&bin, '\0');
-
+// The glTF JSON: one node, one mesh with one primitive, one material with the three textures.
+json GltfDocument(const GlbOptions& options, const GlbBinary& binary, const MeshAccessors& a,
+                  const json& images, const json& textures) {
   json node = {{"mesh", 0}, {"name", "object"}};
   if (options.up_axis == UpAxis::kZ) {
     // -90 degrees about +x: (x, y, z) -> (x, z, -y), so native +z becomes glTF +y.
     node["rotation"] = {-0.70710678118654752, 0.0, 0.0, 0.70710678118654752};
   }
-  json doc = {
+  return {
       {"asset", {{"version", "2.0"}, {"generator", options.generator}}},
       {"scene", 0},
       {"scenes", {{{"nodes", {0}}}}},
@@ -136,8 +139,11 @@ absl::Status WriteGlb(const std::string& path, const ExportMesh& mesh, const Tex
        {{{"name", "object"},
          {"primitives",
           {{{"attributes",
-             {{"POSITION", a_pos}, {"NORMAL", a_nrm}, {"TANGENT", a_tan}, {"TEXCOORD_0", a_uv}}},
-            {"indices", a_idx},
+             {{"POSITION", a.position},
+              {"NORMAL", a.normal},
+              {"TANGENT", a.tangent},
+              {"TEXCOORD_0", a.uv}}},
+            {"indices", a.indices},
             {"material", 0},
             {"mode", 4}}}}}}},
       {"materials",
@@ -152,11 +158,54 @@ absl::Status WriteGlb(const std::string& path, const ExportMesh& mesh, const Tex
        {{{"magFilter", 9729}, {"minFilter", 9987}, {"wrapS", 33071}, {"wrapT", 33071}}}},
       {"textures", textures},
       {"images", images},
-      {"accessors", accessors},
-      {"bufferViews", buffer_views},
-      {"buffers", {{{"byteLength", bin.size()}}}},
+      {"accessors", binary.accessors},
+      {"bufferViews", binary.buffer_views},
+      {"buffers", {{{"byteLength", binary.bin.size()}}}},
   };
-  std::string json_chunk = doc.dump();
+}
+
+// Writes `bytes` to path.tmp, then renames it to `path` so that readers never see half a file.
+absl::Status WriteFileAtomically(const std::string& path, const std::string& bytes) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) return absl::InternalError(absl::StrCat(tmp, ": cannot open for writing"));
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    if (!out) return absl::InternalError(absl::StrCat(tmp, ": write failed (disk full?)"));
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) return absl::InternalError(absl::StrCat(path, ": cannot rename: ", ec.message()));
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<std::string> ReadFileBytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return absl::NotFoundError(absl::StrCat(path, ": cannot open for reading"));
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  if (in.bad()) return absl::InternalError(absl::StrCat(path, ": read failed"));
+  return ss.str();
+}
+
+absl::Status WriteGlb(const std::string& path, const ExportMesh& mesh, const TexturePngs& pngs,
+                      const GlbOptions& options) {
+  if (absl::Status s = CheckGlbInputs(path, mesh, pngs); !s.ok()) return s;
+
+  GlbBinary binary;
+  const MeshAccessors accessors = AddMeshBuffers(mesh, &binary);
+  json images = json::array(), textures = json::array();
+  for (const std::string* png : {&pngs.base_color, &pngs.metallic_roughness, &pngs.normal}) {
+    const int view = binary.AddView(png->data(), png->size(), 0);
+    images.push_back({{"bufferView", view}, {"mimeType", "image/png"}});
+    textures.push_back({{"sampler", 0}, {"source", images.size() - 1}});
+  }
+  Pad4(&binary.bin, '\0');
+  const std::string& bin = binary.bin;
+
+  std::string json_chunk = GltfDocument(options, binary, accessors, images, textures).dump();
   Pad4(&json_chunk, ' ');
 
   std::string glb;
@@ -174,18 +223,7 @@ absl::Status WriteGlb(const std::string& path, const ExportMesh& mesh, const Tex
   AppendU32(&glb, static_cast<uint32_t>(bin.size()));
   AppendU32(&glb, 0x004E4942u);  // "BIN\0"
   glb += bin;
-
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) return absl::InternalError(absl::StrCat(tmp, ": cannot open for writing"));
-    out.write(glb.data(), static_cast<std::streamsize>(glb.size()));
-    if (!out) return absl::InternalError(absl::StrCat(tmp, ": write failed (disk full?)"));
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) return absl::InternalError(absl::StrCat(path, ": cannot rename: ", ec.message()));
-  return absl::OkStatus();
+  return WriteFileAtomically(path, glb);
 }
 
 }  // namespace svbrdf::worker

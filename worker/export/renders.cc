@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <numbers>
 
 #include "absl/strings/str_cat.h"
@@ -34,6 +35,161 @@ std::string Stem(const std::string& name) {
     if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_') c = '_';
   }
   return s;
+}
+
+// What every render of one WriteRenderSet call shares; all of it outlives the call.
+struct RenderContext {
+  const RenderSetOptions& options;
+  const RenderSetInputs& in;
+  const fs::path& root;             // the renders folder
+  const common::RenderOptions& ro;  // supersampling and seed
+  const common::CancelToken& cancel;
+  const std::function<void(const std::string&)>& report;  // counts one render done, [i/n]
+};
+
+// The camera of the orbit and sky renders, and the object's bounding sphere.
+struct Viewpoint {
+  Camera camera;
+  Rigid3d pose;
+  Vector3d center;
+  double radius;
+};
+
+// Held-out comparisons: each test photo beside its render and their difference. Writes the first
+// test photo with a camera to *view_image (untouched when there is none).
+absl::Status WriteHeldOutComparisons(const RenderContext& ctx, RenderSetSummary* summary,
+                                     const common::Image** view_image) {
+  const common::NativeModel& model = ctx.in.model;
+  const common::Flash flash = model.flash.value_or(common::Flash{});
+  for (const std::string& name : ctx.in.test_photos) {
+    SVBRDF_RETURN_IF_ERROR(ctx.cancel.Check("export: renders"));
+    const common::Image* image = model.cameras ? model.cameras->FindImageByName(name) : nullptr;
+    if (image == nullptr) {
+      summary->warnings.push_back(absl::StrCat("test photo ", name,
+                                               ": no camera in the model; "
+                                               "not rendered"));
+      ctx.report(name);
+      continue;
+    }
+    if (*view_image == nullptr) *view_image = image;
+    if (ctx.in.photos_dir.empty()) {
+      summary->warnings.push_back("no photo folder given: held-out comparisons skipped");
+      break;
+    }
+    const std::string path = (fs::path(ctx.in.photos_dir) / name).string();
+    common::ExifData exif;
+    absl::StatusOr<FloatImage> photo = common::ReadImage(path, &exif);
+    if (!photo.ok()) {
+      summary->warnings.push_back(
+          absl::StrCat("test photo ", name, ": ", photo.status().message()));
+      ctx.report(name);
+      continue;
+    }
+    HeldOutRender held;
+    held.photo = name;
+    if (exif.exposure_time_s && exif.f_number && exif.iso && *exif.f_number > 0) {
+      held.exposure = *exif.exposure_time_s * *exif.iso / 100.0 / (*exif.f_number * *exif.f_number);
+    } else {
+      held.exif_missing = true;
+      summary->warnings.push_back(absl::StrCat(
+          "test photo ", name, ": no ExposureTime/FNumber/ISO in EXIF; rendered with s_k = 1"));
+    }
+    const Camera& full = model.cameras->cameras.at(image->camera_id);
+    // The camera as it sees the stored photo (a photo of another size than the camera model
+    // describes is taken as the same view, scaled).
+    const Camera at_photo = (photo->width == full.width && photo->height == full.height)
+                                ? full
+                                : common::ResizedCamera(full, photo->width, photo->height);
+    const Camera camera = common::DownscaledToWidth(at_photo, ctx.options.max_width_px);
+    const int w = camera.width, h = camera.height;
+    const FloatImage small =
+        (w == photo->width && h == photo->height) ? *photo : common::Resize(*photo, w, h);
+    common::RenderOutput out = ctx.in.renderer.RenderPointLight(
+        camera, image->cam_from_world, common::FlashLight(flash, image->cam_from_world), ctx.ro);
+    for (float& v : out.radiance.pixels) v = static_cast<float>(v * held.exposure);
+    const FloatImage panel = SideBySide(small, out.radiance, out.coverage, ctx.options.diff_scale,
+                                        &held.rmse, &held.saturated_fraction);
+    held.file = absl::StrCat("heldout_", Stem(name), ".png");
+    SVBRDF_RETURN_IF_ERROR(WritePng(ctx.root / held.file, panel));
+    summary->files.push_back(held.file);
+    summary->held_out.push_back(held);
+    ctx.report(name);
+  }
+  return absl::OkStatus();
+}
+
+// The viewpoint of the orbit and sky renders: `view_image`'s camera, else the model's first
+// camera, else a default view from above the object's side.
+Viewpoint OrbitViewpoint(const RenderSetOptions& options, const common::NativeModel& model,
+                         const common::Image* view_image) {
+  Viewpoint view;
+  const common::Aabb box = common::BoundingBox(*model.mesh);
+  view.center = 0.5 * (box.min + box.max);
+  view.radius = std::max(0.5 * box.Diagonal().norm(), 1e-6);
+  if (view_image == nullptr && model.cameras && !model.cameras->images.empty()) {
+    view_image = &model.cameras->images.begin()->second;
+  }
+  if (view_image != nullptr) {
+    const Camera& full = model.cameras->cameras.at(view_image->camera_id);
+    view.camera = common::DownscaledToWidth(full, options.max_width_px);
+    view.pose = view_image->cam_from_world;
+  } else {
+    const int w = std::min(320, options.max_width_px), h = std::max(1, w * 3 / 4);
+    const double dist = 3 * view.radius;
+    const Vector3d eye =
+        view.center + dist * Vector3d(std::cos(-1.0) * std::cos(0.5),
+                                      std::sin(-1.0) * std::cos(0.5), std::sin(0.5));
+    view.camera = Camera::Pinhole(1, w, h, 0.5 * h / std::tan(std::asin(1 / 3.0) * 1.15));
+    view.pose = common::LookAt(eye, view.center, Vector3d::UnitZ());
+  }
+  return view;
+}
+
+// The orbit: options.light_frames renders with a point light circling the object.
+absl::Status WriteLightFrames(const RenderContext& ctx, const Viewpoint& view,
+                              RenderSetSummary* summary) {
+  const RenderSetOptions& options = ctx.options;
+  const Vector3d& center = view.center;
+  const Vector3d eye = view.pose.Inverse().translation;
+  const double start_az = std::atan2(eye.y() - center.y(), eye.x() - center.x());
+  const double light_dist = 3 * view.radius, elev = options.light_elevation_deg * kRadPerDeg;
+  for (int k = 0; k < options.light_frames; ++k) {
+    SVBRDF_RETURN_IF_ERROR(ctx.cancel.Check("export: renders"));
+    const double az = start_az + 2 * std::numbers::pi * k / options.light_frames;
+    common::PointLight light;
+    light.position_in_world =
+        center + light_dist * Vector3d(std::cos(elev) * std::cos(az), std::cos(elev) * std::sin(az),
+                                       std::sin(elev));
+    light.intensity =
+        Rgb::Constant(options.light_white * std::numbers::pi * light_dist * light_dist);
+    const common::RenderOutput out =
+        ctx.in.renderer.RenderPointLight(view.camera, view.pose, light, ctx.ro);
+    const std::string file = absl::StrFormat("light_%02d.png", k);
+    SVBRDF_RETURN_IF_ERROR(WritePng(ctx.root / file, out.radiance));
+    summary->files.push_back(file);
+    ctx.report(file);
+  }
+  return absl::OkStatus();
+}
+
+// The object under a procedural sky (when options.env_samples > 0).
+absl::Status WriteSkyRender(const RenderContext& ctx, const Viewpoint& view,
+                            RenderSetSummary* summary) {
+  const RenderSetOptions& options = ctx.options;
+  if (options.env_samples > 0) {
+    SVBRDF_RETURN_IF_ERROR(ctx.cancel.Check("export: renders"));
+    SVBRDF_ASSIGN_OR_RETURN(const common::EnvironmentMap sky,
+                            common::EnvironmentMap::Create(
+                                common::MakeProceduralSky(options.env_width, options.env_height)));
+    common::RenderOptions eo = ctx.ro;
+    eo.env_samples = options.env_samples;
+    const common::RenderOutput out =
+        ctx.in.renderer.RenderEnvironment(view.camera, view.pose, sky, eo);
+    SVBRDF_RETURN_IF_ERROR(WritePng(ctx.root / "sky.png", out.radiance));
+    summary->files.push_back("sky.png");
+    ctx.report("sky.png");
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace
@@ -115,13 +271,13 @@ FloatImage SideBySide(const FloatImage& photo, const FloatImage& render, const F
   return out;
 }
 
-absl::StatusOr<RenderSetSummary> WriteRenderSet(
-    const RenderSetOptions& options, const common::NativeModel& model,
-    const common::Renderer& renderer, const std::string& photos_dir,
-    const std::vector<std::string>& test_photos, const std::string& out_dir,
-    const common::Progress& progress, const common::CancelToken& cancel) {
+absl::StatusOr<RenderSetSummary> WriteRenderSet(const RenderSetOptions& options,
+                                                const RenderSetInputs& in,
+                                                const std::string& out_dir,
+                                                const common::Progress& progress,
+                                                const common::CancelToken& cancel) {
   SVBRDF_RETURN_IF_ERROR(options.Check());
-  if (!model.mesh || !model.materials) {
+  if (!in.model.mesh || !in.model.materials) {
     return absl::InvalidArgumentError("renders: the model needs mesh.ply and materials.json");
   }
   const auto start = std::chrono::steady_clock::now();
@@ -133,123 +289,21 @@ absl::StatusOr<RenderSetSummary> WriteRenderSet(
   common::RenderOptions ro;
   ro.supersampling = options.supersampling;
   ro.seed = options.seed;
-  const common::Flash flash = model.flash.value_or(common::Flash{});
-  const int total = static_cast<int>(test_photos.size()) + options.light_frames +
+  const int total = static_cast<int>(in.test_photos.size()) + options.light_frames +
                     (options.env_samples > 0 ? 1 : 0);
   int done = 0;
-  auto report = [&](const std::string& what) {
+  const std::function<void(const std::string&)> report = [&](const std::string& what) {
     ++done;
     progress.Report(common::Stage::kExport, total > 0 ? double(done) / total : 1.0,
                     absl::StrCat("[", done, "/", total, "] ", what));
   };
+  const RenderContext ctx{options, in, root, ro, cancel, report};
 
-  // Held-out comparisons.
   const common::Image* view_image = nullptr;
-  for (const std::string& name : test_photos) {
-    SVBRDF_RETURN_IF_ERROR(cancel.Check("export: renders"));
-    const common::Image* image = model.cameras ? model.cameras->FindImageByName(name) : nullptr;
-    if (image == nullptr) {
-      summary.warnings.push_back(absl::StrCat("test photo ", name,
-                                              ": no camera in the model; "
-                                              "not rendered"));
-      report(name);
-      continue;
-    }
-    if (view_image == nullptr) view_image = image;
-    if (photos_dir.empty()) {
-      summary.warnings.push_back("no photo folder given: held-out comparisons skipped");
-      break;
-    }
-    const std::string path = (fs::path(photos_dir) / name).string();
-    common::ExifData exif;
-    absl::StatusOr<FloatImage> photo = common::ReadImage(path, &exif);
-    if (!photo.ok()) {
-      summary.warnings.push_back(absl::StrCat("test photo ", name, ": ", photo.status().message()));
-      report(name);
-      continue;
-    }
-    HeldOutRender held;
-    held.photo = name;
-    if (exif.exposure_time_s && exif.f_number && exif.iso && *exif.f_number > 0) {
-      held.exposure = *exif.exposure_time_s * *exif.iso / 100.0 / (*exif.f_number * *exif.f_number);
-    } else {
-      held.exif_missing = true;
-      summary.warnings.push_back(absl::StrCat(
-          "test photo ", name, ": no ExposureTime/FNumber/ISO in EXIF; rendered with s_k = 1"));
-    }
-    const Camera& full = model.cameras->cameras.at(image->camera_id);
-    // The camera as it sees the stored photo (a photo of another size than the camera model
-    // describes is taken as the same view, scaled).
-    const Camera at_photo = (photo->width == full.width && photo->height == full.height)
-                                ? full
-                                : common::ResizedCamera(full, photo->width, photo->height);
-    const Camera camera = common::DownscaledToWidth(at_photo, options.max_width_px);
-    const int w = camera.width, h = camera.height;
-    const FloatImage small =
-        (w == photo->width && h == photo->height) ? *photo : common::Resize(*photo, w, h);
-    common::RenderOutput out = renderer.RenderPointLight(
-        camera, image->cam_from_world, common::FlashLight(flash, image->cam_from_world), ro);
-    for (float& v : out.radiance.pixels) v = static_cast<float>(v * held.exposure);
-    const FloatImage panel = SideBySide(small, out.radiance, out.coverage, options.diff_scale,
-                                        &held.rmse, &held.saturated_fraction);
-    held.file = absl::StrCat("heldout_", Stem(name), ".png");
-    SVBRDF_RETURN_IF_ERROR(WritePng(root / held.file, panel));
-    summary.files.push_back(held.file);
-    summary.held_out.push_back(held);
-    report(name);
-  }
-
-  // The viewpoint of the orbit and sky renders.
-  Camera view_camera;
-  Rigid3d view_pose;
-  const common::Aabb box = common::BoundingBox(*model.mesh);
-  const Vector3d center = 0.5 * (box.min + box.max);
-  const double radius = std::max(0.5 * box.Diagonal().norm(), 1e-6);
-  if (view_image == nullptr && model.cameras && !model.cameras->images.empty()) {
-    view_image = &model.cameras->images.begin()->second;
-  }
-  if (view_image != nullptr) {
-    const Camera& full = model.cameras->cameras.at(view_image->camera_id);
-    view_camera = common::DownscaledToWidth(full, options.max_width_px);
-    view_pose = view_image->cam_from_world;
-  } else {
-    const int w = std::min(320, options.max_width_px), h = std::max(1, w * 3 / 4);
-    const double dist = 3 * radius;
-    const Vector3d eye = center + dist * Vector3d(std::cos(-1.0) * std::cos(0.5),
-                                                  std::sin(-1.0) * std::cos(0.5), std::sin(0.5));
-    view_camera = Camera::Pinhole(1, w, h, 0.5 * h / std::tan(std::asin(1 / 3.0) * 1.15));
-    view_pose = common::LookAt(eye, center, Vector3d::UnitZ());
-  }
-  const Vector3d eye = view_pose.Inverse().translation;
-  const double start_az = std::atan2(eye.y() - center.y(), eye.x() - center.x());
-  const double light_dist = 3 * radius, elev = options.light_elevation_deg * kRadPerDeg;
-  for (int k = 0; k < options.light_frames; ++k) {
-    SVBRDF_RETURN_IF_ERROR(cancel.Check("export: renders"));
-    const double az = start_az + 2 * std::numbers::pi * k / options.light_frames;
-    common::PointLight light;
-    light.position_in_world =
-        center + light_dist * Vector3d(std::cos(elev) * std::cos(az), std::cos(elev) * std::sin(az),
-                                       std::sin(elev));
-    light.intensity =
-        Rgb::Constant(options.light_white * std::numbers::pi * light_dist * light_dist);
-    const common::RenderOutput out = renderer.RenderPointLight(view_camera, view_pose, light, ro);
-    const std::string file = absl::StrFormat("light_%02d.png", k);
-    SVBRDF_RETURN_IF_ERROR(WritePng(root / file, out.radiance));
-    summary.files.push_back(file);
-    report(file);
-  }
-  if (options.env_samples > 0) {
-    SVBRDF_RETURN_IF_ERROR(cancel.Check("export: renders"));
-    SVBRDF_ASSIGN_OR_RETURN(const common::EnvironmentMap sky,
-                            common::EnvironmentMap::Create(
-                                common::MakeProceduralSky(options.env_width, options.env_height)));
-    common::RenderOptions eo = ro;
-    eo.env_samples = options.env_samples;
-    const common::RenderOutput out = renderer.RenderEnvironment(view_camera, view_pose, sky, eo);
-    SVBRDF_RETURN_IF_ERROR(WritePng(root / "sky.png", out.radiance));
-    summary.files.push_back("sky.png");
-    report("sky.png");
-  }
+  SVBRDF_RETURN_IF_ERROR(WriteHeldOutComparisons(ctx, &summary, &view_image));
+  const Viewpoint view = OrbitViewpoint(options, in.model, view_image);
+  SVBRDF_RETURN_IF_ERROR(WriteLightFrames(ctx, view, &summary));
+  SVBRDF_RETURN_IF_ERROR(WriteSkyRender(ctx, view, &summary));
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
 }

@@ -76,16 +76,24 @@ struct RenderSetSummary {
   double seconds = 0;
 };
 
+// What the renders are made of; all of it outlives the call.
+struct RenderSetInputs {
+  const common::NativeModel& model;
+  const common::Renderer& renderer;             // of model's mesh and materials
+  const std::string& photos_dir;                // the held-out photos' folder; may be empty
+  const std::vector<std::string>& test_photos;  // names, as in split.json; may be empty
+};
+
 // Writes the renders of `model` (mesh + materials required; cameras and flash for the held-out
 // comparisons) into `out_dir` (created). `photos_dir` and `test_photos` may be empty: then only
 // the orbit and sky renders are made, from the first camera (or a default view when the model has
 // no cameras). A test photo that is missing, unreadable or without a camera is a warning, not an
 // error (the other outputs are still useful). Errors: InvalidArgument for bad options or a model
 // without mesh/materials, Internal for write failures, CANCELLED.
-absl::StatusOr<RenderSetSummary> WriteRenderSet(
-    const RenderSetOptions& options, const common::NativeModel& model,
-    const common::Renderer& renderer, const std::string& photos_dir,
-    const std::vector<std::string>& test_photos, const std::string& out_dir,
-    const common::Progress& progress, const common::CancelToken& cancel);
+absl::StatusOr<RenderSetSummary> WriteRenderSet(const RenderSetOptions& options,
+                                                const RenderSetInputs& in,
+                                                const std::string& out_dir,
+                                                const common::Progress& progress,
+                                                const common::CancelToken& cancel);
 
 }  // namespace svbrdf::worker
