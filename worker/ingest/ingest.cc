@@ -140,6 +140,261 @@ absl::Status WriteCopy(const common::FloatImage& image, const std::string& exten
   return absl::OkStatus();
 }
 
+// A photo that passed every check, decoded upright.
+struct DecodedPhoto {
+  common::ImageHeader header;
+  std::string sha256;
+  common::ExifData exif;
+  common::FloatImage image;
+};
+
+// Names of the accepted photos that the warnings after the loop are about.
+struct PhotoNotes {
+  std::vector<std::string> missing_time, missing_fnumber, missing_iso, saturated;
+};
+
+// The regular, non-hidden files of photos_dir, sorted; creates images_dir.
+absl::StatusOr<std::vector<fs::path>> ListPhotoFiles(const std::string& photos_dir,
+                                                     const std::string& images_dir) {
+  std::error_code error;
+  if (!fs::is_directory(photos_dir, error)) {
+    return absl::NotFoundError(absl::StrCat("photo folder ", photos_dir,
+                                            " does not exist or is not a folder; pass the folder "
+                                            "that holds the photos"));
+  }
+  fs::create_directories(images_dir, error);
+  if (error) {
+    return absl::PermissionDeniedError(
+        absl::StrCat("cannot create ", images_dir, ": ", error.message()));
+  }
+
+  std::vector<fs::path> files;
+  for (const fs::directory_entry& entry : fs::directory_iterator(photos_dir, error)) {
+    const std::string name = entry.path().filename().string();
+    if (name.empty() || name[0] == '.') continue;
+    if (!entry.is_regular_file(error)) continue;
+    files.push_back(entry.path());
+  }
+  if (error) {
+    return absl::PermissionDeniedError(
+        absl::StrCat("cannot list ", photos_dir, ": ", error.message()));
+  }
+  std::sort(files.begin(), files.end());
+  return files;
+}
+
+// Checks one photo cheapest test first and decodes it into *decoded. Returns why the photo is
+// rejected, or nothing when it is accepted.
+std::optional<std::string> CheckAndDecodePhoto(
+    const IngestOptions& options, const fs::path& file,
+    const std::map<std::string, std::string>& name_by_hash, DecodedPhoto* decoded) {
+  const std::string path = file.string();
+  const std::string name = file.filename().string();
+  std::error_code error;
+  if (name.find_first_of(" \t\r\n") != std::string::npos) {
+    return "the file name contains whitespace, which COLMAP's model files cannot hold; rename "
+           "the photo (e.g. replace spaces by _) and upload it again";
+  }
+  const uintmax_t bytes = fs::file_size(file, error);
+  if (error) return absl::StrCat("cannot be read (", error.message(), "); upload it again");
+  if (bytes == 0) {
+    return "file is empty (0 bytes): the upload or copy was cut short; upload it again";
+  }
+  const double max_pixels = options.max_megapixels * 1e6;
+  auto bomb = [&](double width, double height) {
+    return absl::StrFormat(
+        "header claims %.0f x %.0f pixels (%.0f MP), more than the limit of %.0f MP, so it was "
+        "not decoded (a decompression bomb or a huge panorama); resize it or raise "
+        "ingest.max_megapixels",
+        width, height, width * height / 1e6, options.max_megapixels);
+  };
+  if (auto claimed = SniffClaimedSize(path);
+      claimed && static_cast<double>(claimed->first) * claimed->second > max_pixels) {
+    return bomb(claimed->first, claimed->second);
+  }
+  absl::StatusOr<common::ImageHeader> header = common::ReadImageHeader(path);
+  if (!header.ok()) return Reason(header.status(), path);
+  const double pixels = static_cast<double>(header->width) * header->height;
+  if (pixels > max_pixels) return bomb(header->width, header->height);
+  if (std::min(header->width, header->height) < options.min_size_px) {
+    return absl::StrFormat(
+        "only %d x %d pixels; photos need at least %d pixels on the short side to be matched: "
+        "upload the full-resolution original",
+        header->width, header->height, options.min_size_px);
+  }
+  absl::StatusOr<std::string> sha = Sha256File(path);
+  if (!sha.ok()) return Reason(sha.status(), path);
+  if (auto it = name_by_hash.find(*sha); it != name_by_hash.end()) {
+    return absl::StrCat("exact duplicate of ", it->second,
+                        " (same bytes); only the first copy is used");
+  }
+  absl::StatusOr<common::ExifData> exif = common::ReadExif(path);
+  if (!exif.ok()) return Reason(exif.status(), path);
+  common::ReadImageOptions read_options;
+  read_options.apply_exif_orientation = true;
+  absl::StatusOr<common::FloatImage> image = common::ReadImage(path, nullptr, read_options);
+  if (!image.ok()) {
+    return absl::StrCat(Reason(image.status(), path),
+                        " (the pixels could not be decoded; the file may be truncated: upload "
+                        "it again)");
+  }
+  *decoded = DecodedPhoto{*std::move(header), *std::move(sha), *std::move(exif), *std::move(image)};
+  return std::nullopt;
+}
+
+// The report entry of an accepted photo: size, saturation, exposure scale and focal length.
+// Notes the photo's name where EXIF lacks a field or too many pixels are saturated.
+IngestedPhoto DescribePhoto(const IngestOptions& options, const fs::path& file,
+                            const std::string& images_dir, const DecodedPhoto& decoded,
+                            PhotoNotes* notes) {
+  const std::string name = file.filename().string();
+  const common::ExifData& exif = decoded.exif;
+  const common::FloatImage& image = decoded.image;
+  IngestedPhoto photo;
+  photo.name = name;
+  photo.source_path = file.string();
+  photo.sfm_path = (fs::path(images_dir) / name).string();
+  photo.format = decoded.header.format;
+  photo.width = image.width;
+  photo.height = image.height;
+  photo.exif = exif;
+  photo.sha256 = decoded.sha256;
+
+  // Saturation: the fraction of pixels with any channel at or above the threshold.
+  size_t saturated_pixels = 0;
+  const float threshold = static_cast<float>(options.saturation_threshold);
+  for (size_t p = 0; p < image.NumPixels(); ++p) {
+    const float* px = &image.pixels[p * image.channels];
+    if (px[0] >= threshold || px[1] >= threshold || px[2] >= threshold) ++saturated_pixels;
+  }
+  photo.saturated_fraction =
+      static_cast<double>(saturated_pixels) / std::max<size_t>(1, image.NumPixels());
+  if (photo.saturated_fraction > 0.05) notes->saturated.push_back(name);
+
+  // Exposure scale s = t * ISO/100 / N^2 with defaults for missing fields.
+  const double t = exif.exposure_time_s.value_or(options.default_exposure_time_s);
+  const double f_number = exif.f_number.value_or(options.default_f_number);
+  const double iso = exif.iso.value_or(options.default_iso);
+  if (!exif.exposure_time_s) notes->missing_time.push_back(name);
+  if (!exif.f_number) notes->missing_fnumber.push_back(name);
+  if (!exif.iso) notes->missing_iso.push_back(name);
+  photo.exposure_from_exif = exif.exposure_time_s && exif.f_number && exif.iso;
+  photo.exposure_scale = t * iso / 100.0 / (f_number * f_number);
+  if (exif.focal_length_35mm) {
+    photo.focal_px = *exif.focal_length_35mm * std::max(photo.width, photo.height) / 36.0;
+  }
+  return photo;
+}
+
+// The copy COLMAP reads: verbatim when the stored pixels are already upright 8-bit-ish
+// JPEG/PNG, else re-encoded upright.
+absl::Status WriteSfmCopy(const IngestOptions& options, const fs::path& file,
+                          const DecodedPhoto& decoded, const std::string& sfm_path) {
+  const bool is_jpeg = decoded.header.format == "jpeg";
+  const bool is_png = decoded.header.format == "png";
+  absl::Status copied;
+  if ((is_jpeg || is_png) && decoded.exif.orientation == 1) {
+    std::error_code error;
+    fs::copy_file(file, sfm_path, fs::copy_options::overwrite_existing, error);
+    if (error) {
+      copied = absl::PermissionDeniedError(
+          absl::StrCat(sfm_path, ": cannot be written (", error.message(), ")"));
+    }
+  } else {
+    common::WriteOptions write_options;
+    write_options.jpeg_quality = options.jpeg_quality;
+    if (is_jpeg) {
+      common::ExifData upright = decoded.exif;
+      upright.orientation = 1;
+      write_options.exif = upright;
+    }
+    copied = WriteCopy(decoded.image, is_jpeg ? "jpg" : "png", write_options, sfm_path);
+  }
+  return copied;
+}
+
+// Camera groups: (make, model, upright size, focal within tolerance).
+void GroupCameras(double focal_group_tolerance, IngestResult* result) {
+  for (IngestedPhoto& photo : result->photos) {
+    const std::string make = photo.exif.make.value_or("");
+    const std::string model = photo.exif.model.value_or("");
+    int found = -1;
+    for (size_t g = 0; g < result->groups.size(); ++g) {
+      const CameraGroup& group = result->groups[g];
+      if (group.make == make && group.model == model && group.width == photo.width &&
+          group.height == photo.height &&
+          SameFocal(group.focal_px, photo.focal_px, focal_group_tolerance)) {
+        found = static_cast<int>(g);
+        break;
+      }
+    }
+    if (found < 0) {
+      found = static_cast<int>(result->groups.size());
+      result->groups.push_back({make, model, photo.width, photo.height, photo.focal_px, {}});
+    }
+    photo.group = found;
+    result->groups[found].members.push_back(photo.name);
+  }
+}
+
+// Warnings about missing EXIF fields, saturated photos and a mix of cameras.
+void AddPhotoWarnings(const IngestOptions& options, const PhotoNotes& notes, IngestResult* result) {
+  if (!notes.missing_time.empty()) {
+    result->warnings.push_back(absl::StrFormat(
+        "%d of %d photos have no EXIF ExposureTime (%s): assumed %g s, so their exposure scale "
+        "may be wrong",
+        notes.missing_time.size(), result->photos.size(), NameList(notes.missing_time),
+        options.default_exposure_time_s));
+  }
+  if (!notes.missing_fnumber.empty()) {
+    result->warnings.push_back(absl::StrFormat(
+        "%d of %d photos have no EXIF FNumber (%s): assumed f/%g, so their exposure scale may be "
+        "wrong",
+        notes.missing_fnumber.size(), result->photos.size(), NameList(notes.missing_fnumber),
+        options.default_f_number));
+  }
+  if (!notes.missing_iso.empty()) {
+    result->warnings.push_back(absl::StrFormat(
+        "%d of %d photos have no EXIF ISO (%s): assumed ISO %g, so their exposure scale may be "
+        "wrong",
+        notes.missing_iso.size(), result->photos.size(), NameList(notes.missing_iso),
+        options.default_iso));
+  }
+  if (!notes.saturated.empty()) {
+    result->warnings.push_back(absl::StrFormat(
+        "%d photos have more than 5%% saturated pixels (%s): those pixels are not used for the "
+        "material fit; lower the exposure or move back from the object",
+        notes.saturated.size(), NameList(notes.saturated)));
+  }
+  if (result->groups.size() > 1) {
+    std::vector<std::string> described;
+    for (const CameraGroup& group : result->groups) {
+      described.push_back(absl::StrCat(group.Describe(), ": ", group.members.size(), " photos"));
+    }
+    result->warnings.push_back(absl::StrCat(
+        result->groups.size(),
+        " cameras (make, model, focal length, size): ", absl::StrJoin(described, "; ")));
+  }
+}
+
+// The error when fewer than options.min_photos photos were accepted, with the rejections' reasons.
+absl::Status TooFewPhotosError(const IngestOptions& options, const std::string& photos_dir,
+                               const IngestResult& result) {
+  std::vector<std::string> reasons;  // one per distinct reason, as in the log
+  for (const ReasonGroup& group : GroupByReason(result.rejected)) {
+    reasons.push_back(group.names.size() == 1
+                          ? absl::StrCat(group.names[0], ": ", group.reason)
+                          : absl::StrCat(group.names.size(), " photos (", NameList(group.names),
+                                         "): ", group.reason));
+  }
+  return absl::FailedPreconditionError(absl::StrCat(
+      "only ", result.photos.size(), " usable photo", result.photos.size() == 1 ? "" : "s", " in ",
+      photos_dir, " (", result.files_seen, " files, ", result.rejected.size(),
+      " rejected); at least ", options.min_photos,
+      " are needed: take more photos all around the object (30 or more, about 70% overlap)",
+      reasons.empty() ? "" : absl::StrCat(". Rejected: ", absl::StrJoin(reasons, "; "))));
+}
+
 }  // namespace
 
 absl::Status IngestOptions::Check() const {
@@ -197,240 +452,42 @@ absl::StatusOr<IngestResult> RunIngest(const IngestOptions& options, const std::
                                        IngestResult* partial_result) {
   SVBRDF_RETURN_IF_ERROR(options.Check());
   auto log = common::GetLogger("ingest");
-  std::error_code error;
-  if (!fs::is_directory(photos_dir, error)) {
-    return absl::NotFoundError(absl::StrCat("photo folder ", photos_dir,
-                                            " does not exist or is not a folder; pass the folder "
-                                            "that holds the photos"));
-  }
-  fs::create_directories(images_dir, error);
-  if (error) {
-    return absl::PermissionDeniedError(
-        absl::StrCat("cannot create ", images_dir, ": ", error.message()));
-  }
-
-  std::vector<fs::path> files;
-  for (const fs::directory_entry& entry : fs::directory_iterator(photos_dir, error)) {
-    const std::string name = entry.path().filename().string();
-    if (name.empty() || name[0] == '.') continue;
-    if (!entry.is_regular_file(error)) continue;
-    files.push_back(entry.path());
-  }
-  if (error) {
-    return absl::PermissionDeniedError(
-        absl::StrCat("cannot list ", photos_dir, ": ", error.message()));
-  }
-  std::sort(files.begin(), files.end());
+  SVBRDF_ASSIGN_OR_RETURN(const std::vector<fs::path> files,
+                          ListPhotoFiles(photos_dir, images_dir));
 
   IngestResult result;
   result.images_dir = images_dir;
   result.files_seen = static_cast<int>(files.size());
   std::map<std::string, std::string> name_by_hash;
-  std::vector<std::string> missing_time, missing_fnumber, missing_iso, saturated;
+  PhotoNotes notes;
   const int n = static_cast<int>(files.size());
 
   for (int i = 0; i < n; ++i) {
     SVBRDF_RETURN_IF_ERROR(cancel.Check("ingest"));
-    const std::string path = files[i].string();
     const std::string name = files[i].filename().string();
     progress.Report(common::Stage::kIngest, static_cast<double>(i) / std::max(1, n),
                     absl::StrCat("[", i + 1, "/", n, "] ", name));
-    // Logged at debug here; the warning lines come after the loop, one per distinct reason.
-    auto reject = [&](const std::string& reason) {
-      log->debug("{}: rejected: {}", name, reason);
-      result.rejected.push_back({name, reason});
-    };
-
-    if (name.find_first_of(" \t\r\n") != std::string::npos) {
-      reject(
-          "the file name contains whitespace, which COLMAP's model files cannot hold; rename "
-          "the photo (e.g. replace spaces by _) and upload it again");
+    DecodedPhoto decoded;
+    if (std::optional<std::string> reason =
+            CheckAndDecodePhoto(options, files[i], name_by_hash, &decoded)) {
+      // Logged at debug here; the warning lines come after the loop, one per distinct reason.
+      log->debug("{}: rejected: {}", name, *reason);
+      result.rejected.push_back({name, *reason});
       continue;
     }
-    const uintmax_t bytes = fs::file_size(files[i], error);
-    if (error) {
-      reject(absl::StrCat("cannot be read (", error.message(), "); upload it again"));
-      continue;
-    }
-    if (bytes == 0) {
-      reject("file is empty (0 bytes): the upload or copy was cut short; upload it again");
-      continue;
-    }
-    const double max_pixels = options.max_megapixels * 1e6;
-    auto reject_bomb = [&](double width, double height) {
-      reject(absl::StrFormat(
-          "header claims %.0f x %.0f pixels (%.0f MP), more than the limit of %.0f MP, so it was "
-          "not decoded (a decompression bomb or a huge panorama); resize it or raise "
-          "ingest.max_megapixels",
-          width, height, width * height / 1e6, options.max_megapixels));
-    };
-    if (auto claimed = SniffClaimedSize(path);
-        claimed && static_cast<double>(claimed->first) * claimed->second > max_pixels) {
-      reject_bomb(claimed->first, claimed->second);
-      continue;
-    }
-    absl::StatusOr<common::ImageHeader> header = common::ReadImageHeader(path);
-    if (!header.ok()) {
-      reject(Reason(header.status(), path));
-      continue;
-    }
-    const double pixels = static_cast<double>(header->width) * header->height;
-    if (pixels > max_pixels) {
-      reject_bomb(header->width, header->height);
-      continue;
-    }
-    if (std::min(header->width, header->height) < options.min_size_px) {
-      reject(absl::StrFormat(
-          "only %d x %d pixels; photos need at least %d pixels on the short side to be matched: "
-          "upload the full-resolution original",
-          header->width, header->height, options.min_size_px));
-      continue;
-    }
-    absl::StatusOr<std::string> sha = Sha256File(path);
-    if (!sha.ok()) {
-      reject(Reason(sha.status(), path));
-      continue;
-    }
-    if (auto it = name_by_hash.find(*sha); it != name_by_hash.end()) {
-      reject(absl::StrCat("exact duplicate of ", it->second,
-                          " (same bytes); only the first copy is used"));
-      continue;
-    }
-    absl::StatusOr<common::ExifData> exif = common::ReadExif(path);
-    if (!exif.ok()) {
-      reject(Reason(exif.status(), path));
-      continue;
-    }
-    common::ReadImageOptions read_options;
-    read_options.apply_exif_orientation = true;
-    absl::StatusOr<common::FloatImage> image = common::ReadImage(path, nullptr, read_options);
-    if (!image.ok()) {
-      reject(absl::StrCat(Reason(image.status(), path),
-                          " (the pixels could not be decoded; the file may be truncated: upload "
-                          "it again)"));
-      continue;
-    }
-
-    IngestedPhoto photo;
-    photo.name = name;
-    photo.source_path = path;
-    photo.sfm_path = (fs::path(images_dir) / name).string();
-    photo.format = header->format;
-    photo.width = image->width;
-    photo.height = image->height;
-    photo.exif = *exif;
-    photo.sha256 = *sha;
-
-    // Saturation: the fraction of pixels with any channel at or above the threshold.
-    size_t saturated_pixels = 0;
-    const float threshold = static_cast<float>(options.saturation_threshold);
-    for (size_t p = 0; p < image->NumPixels(); ++p) {
-      const float* px = &image->pixels[p * image->channels];
-      if (px[0] >= threshold || px[1] >= threshold || px[2] >= threshold) ++saturated_pixels;
-    }
-    photo.saturated_fraction =
-        static_cast<double>(saturated_pixels) / std::max<size_t>(1, image->NumPixels());
-    if (photo.saturated_fraction > 0.05) saturated.push_back(name);
-
-    // Exposure scale s = t * ISO/100 / N^2 with defaults for missing fields.
-    const double t = exif->exposure_time_s.value_or(options.default_exposure_time_s);
-    const double f_number = exif->f_number.value_or(options.default_f_number);
-    const double iso = exif->iso.value_or(options.default_iso);
-    if (!exif->exposure_time_s) missing_time.push_back(name);
-    if (!exif->f_number) missing_fnumber.push_back(name);
-    if (!exif->iso) missing_iso.push_back(name);
-    photo.exposure_from_exif = exif->exposure_time_s && exif->f_number && exif->iso;
-    photo.exposure_scale = t * iso / 100.0 / (f_number * f_number);
-    if (exif->focal_length_35mm) {
-      photo.focal_px = *exif->focal_length_35mm * std::max(photo.width, photo.height) / 36.0;
-    }
-
-    // The copy COLMAP reads: verbatim when the stored pixels are already upright 8-bit-ish
-    // JPEG/PNG, else re-encoded upright.
-    const bool is_jpeg = header->format == "jpeg";
-    const bool is_png = header->format == "png";
-    absl::Status copied;
-    if ((is_jpeg || is_png) && exif->orientation == 1) {
-      fs::copy_file(files[i], photo.sfm_path, fs::copy_options::overwrite_existing, error);
-      if (error) {
-        copied = absl::PermissionDeniedError(
-            absl::StrCat(photo.sfm_path, ": cannot be written (", error.message(), ")"));
-      }
-    } else {
-      common::WriteOptions write_options;
-      write_options.jpeg_quality = options.jpeg_quality;
-      if (is_jpeg) {
-        common::ExifData upright = *exif;
-        upright.orientation = 1;
-        write_options.exif = upright;
-      }
-      copied = WriteCopy(*image, is_jpeg ? "jpg" : "png", write_options, photo.sfm_path);
-    }
+    IngestedPhoto photo = DescribePhoto(options, files[i], images_dir, decoded, &notes);
     // A copy that cannot be written is the worker's problem (disk, permissions), not the photo's.
-    if (!copied.ok()) return copied;
-    name_by_hash[*sha] = name;
+    if (absl::Status copied = WriteSfmCopy(options, files[i], decoded, photo.sfm_path);
+        !copied.ok()) {
+      return copied;
+    }
+    name_by_hash[decoded.sha256] = name;
     result.photos.push_back(std::move(photo));
   }
 
   for (const std::string& line : RejectionLogLines(result.rejected)) log->warn("{}", line);
-
-  // Camera groups: (make, model, upright size, focal within tolerance).
-  for (IngestedPhoto& photo : result.photos) {
-    const std::string make = photo.exif.make.value_or("");
-    const std::string model = photo.exif.model.value_or("");
-    int found = -1;
-    for (size_t g = 0; g < result.groups.size(); ++g) {
-      const CameraGroup& group = result.groups[g];
-      if (group.make == make && group.model == model && group.width == photo.width &&
-          group.height == photo.height &&
-          SameFocal(group.focal_px, photo.focal_px, options.focal_group_tolerance)) {
-        found = static_cast<int>(g);
-        break;
-      }
-    }
-    if (found < 0) {
-      found = static_cast<int>(result.groups.size());
-      result.groups.push_back({make, model, photo.width, photo.height, photo.focal_px, {}});
-    }
-    photo.group = found;
-    result.groups[found].members.push_back(photo.name);
-  }
-
-  if (!missing_time.empty()) {
-    result.warnings.push_back(absl::StrFormat(
-        "%d of %d photos have no EXIF ExposureTime (%s): assumed %g s, so their exposure scale "
-        "may be wrong",
-        missing_time.size(), result.photos.size(), NameList(missing_time),
-        options.default_exposure_time_s));
-  }
-  if (!missing_fnumber.empty()) {
-    result.warnings.push_back(absl::StrFormat(
-        "%d of %d photos have no EXIF FNumber (%s): assumed f/%g, so their exposure scale may be "
-        "wrong",
-        missing_fnumber.size(), result.photos.size(), NameList(missing_fnumber),
-        options.default_f_number));
-  }
-  if (!missing_iso.empty()) {
-    result.warnings.push_back(absl::StrFormat(
-        "%d of %d photos have no EXIF ISO (%s): assumed ISO %g, so their exposure scale may be "
-        "wrong",
-        missing_iso.size(), result.photos.size(), NameList(missing_iso), options.default_iso));
-  }
-  if (!saturated.empty()) {
-    result.warnings.push_back(absl::StrFormat(
-        "%d photos have more than 5%% saturated pixels (%s): those pixels are not used for the "
-        "material fit; lower the exposure or move back from the object",
-        saturated.size(), NameList(saturated)));
-  }
-  if (result.groups.size() > 1) {
-    std::vector<std::string> described;
-    for (const CameraGroup& group : result.groups) {
-      described.push_back(absl::StrCat(group.Describe(), ": ", group.members.size(), " photos"));
-    }
-    result.warnings.push_back(absl::StrCat(
-        result.groups.size(),
-        " cameras (make, model, focal length, size): ", absl::StrJoin(described, "; ")));
-  }
+  GroupCameras(options.focal_group_tolerance, &result);
+  AddPhotoWarnings(options, notes, &result);
   for (const std::string& warning : result.warnings) log->warn("{}", warning);
 
   progress.Report(common::ProgressEvent{
@@ -441,20 +498,9 @@ absl::StatusOr<IngestResult> RunIngest(const IngestOptions& options, const std::
        {"rejected", static_cast<double>(result.rejected.size())}}});
 
   if (static_cast<int>(result.photos.size()) < options.min_photos) {
-    std::vector<std::string> reasons;  // one per distinct reason, as in the log
-    for (const ReasonGroup& group : GroupByReason(result.rejected)) {
-      reasons.push_back(group.names.size() == 1
-                            ? absl::StrCat(group.names[0], ": ", group.reason)
-                            : absl::StrCat(group.names.size(), " photos (", NameList(group.names),
-                                           "): ", group.reason));
-    }
+    absl::Status error = TooFewPhotosError(options, photos_dir, result);
     if (partial_result != nullptr) *partial_result = result;
-    return absl::FailedPreconditionError(absl::StrCat(
-        "only ", result.photos.size(), " usable photo", result.photos.size() == 1 ? "" : "s",
-        " in ", photos_dir, " (", result.files_seen, " files, ", result.rejected.size(),
-        " rejected); at least ", options.min_photos,
-        " are needed: take more photos all around the object (30 or more, about 70% overlap)",
-        reasons.empty() ? "" : absl::StrCat(". Rejected: ", absl::StrJoin(reasons, "; "))));
+    return error;
   }
   return result;
 }
