@@ -112,13 +112,30 @@ absl::Status CheckEnough(const SfmOptions& options, const SfmResult& result) {
   return absl::OkStatus();
 }
 
+// What every step of one RunSfm call shares; all of it outlives the call.
+struct SfmRun {
+  const SfmOptions& options;
+  const IngestResult& photos;
+  const std::string& workspace_dir;
+  const common::Progress& progress;
+  const common::CancelToken& cancel;
+};
+
+// The SfM workspace's files and folders.
+struct SfmPaths {
+  fs::path workspace;
+  fs::path database;  // COLMAP's features and matches
+  fs::path sparse;    // the mapper's models, one folder per attempt
+  fs::path lists;     // the photo list of each camera group
+};
+
 // Step 4 (SfmOptions::refine_filter_factor): point_filtering at that many times the mean
 // reprojection error, then bundle_adjuster, from `model_dir` to `out`; the result replaces
 // result->model when it keeps every registered photo. A failure here is a warning: the mapper's
 // model stands.
-absl::Status RefineModel(const SfmOptions& options, const fs::path& model_dir, const fs::path& out,
-                         const std::string& workspace_dir, const common::Progress& progress,
-                         const common::CancelToken& cancel, SfmResult* result) {
+absl::Status RefineModel(const SfmRun& run, const fs::path& model_dir, const fs::path& out,
+                         SfmResult* result) {
+  const SfmOptions& options = run.options;
   const double threshold =
       std::min(options.max_reproj_error_px,
                options.refine_filter_factor * MeanReprojectionError(result->model));
@@ -128,10 +145,10 @@ absl::Status RefineModel(const SfmOptions& options, const fs::path& model_dir, c
   const fs::path filtered = out / "filtered", adjusted = out / "adjusted";
   fs::create_directories(filtered, error);
   fs::create_directories(adjusted, error);
-  progress.Report(common::Stage::kSfm, 1.0,
-                  absl::StrFormat("refining: observations beyond %.2f px dropped, bundle "
-                                  "adjustment",
-                                  threshold));
+  run.progress.Report(common::Stage::kSfm, 1.0,
+                      absl::StrFormat("refining: observations beyond %.2f px dropped, bundle "
+                                      "adjustment",
+                                      threshold));
   Step filter;
   filter.name = "point_filtering";
   filter.args = {"--input_path",    model_dir.string(),   "--output_path",
@@ -150,7 +167,7 @@ absl::Status RefineModel(const SfmOptions& options, const fs::path& model_dir, c
   adjust.timeout_s = options.mapper_timeout_s;
   std::string failure;
   for (const Step* step : {&filter, &adjust}) {
-    absl::StatusOr<double> seconds = RunColmap(options, *step, workspace_dir, cancel);
+    absl::StatusOr<double> seconds = RunColmap(options, *step, run.workspace_dir, run.cancel);
     if (seconds.status().code() == absl::StatusCode::kCancelled) return seconds.status();
     if (!seconds.ok()) {
       failure = std::string(seconds.status().message());
@@ -179,6 +196,255 @@ absl::Status RefineModel(const SfmOptions& options, const fs::path& model_dir, c
       absl::StrCat("the SfM refinement (filtering at ", absl::StrFormat("%.2f", threshold),
                    " px, bundle adjustment) failed, the mapper's model is kept: ", failure));
   return absl::OkStatus();
+}
+
+// Empties the workspace of a previous run's database, models, lists and logs, and creates it.
+absl::StatusOr<SfmPaths> PrepareWorkspace(const std::string& workspace_dir) {
+  std::error_code error;
+  SfmPaths paths;
+  paths.workspace = fs::path(workspace_dir);
+  const fs::path& workspace = paths.workspace;
+  paths.database = workspace / "database.db";
+  paths.sparse = workspace / "sparse";
+  paths.lists = workspace / "image_lists";
+  fs::create_directories(workspace, error);
+  fs::remove(paths.database, error);
+  fs::remove(workspace / "database.db-shm", error);
+  fs::remove(workspace / "database.db-wal", error);
+  fs::remove_all(paths.sparse, error);
+  fs::remove_all(paths.lists, error);
+  for (const char* step :
+       {"feature_extractor", "exhaustive_matcher", "sequential_matcher", "mapper"}) {
+    fs::remove(workspace / absl::StrCat(step, ".log"), error);
+  }
+  fs::create_directories(paths.sparse, error);
+  fs::create_directories(paths.lists, error);
+  if (error) {
+    return absl::PermissionDeniedError(
+        absl::StrCat("cannot create the SfM workspace ", workspace_dir, ": ", error.message()));
+  }
+  return paths;
+}
+
+// 1. Features, one COLMAP camera per ingest group.
+absl::Status ExtractFeatures(const SfmRun& run, const SfmPaths& paths, SfmResult* result) {
+  const SfmOptions& options = run.options;
+  const IngestResult& photos = run.photos;
+  const int total = static_cast<int>(photos.photos.size());
+  const std::string threads = absl::StrCat(options.num_threads);
+  int extracted_before = 0;
+  for (size_t g = 0; g < photos.groups.size(); ++g) {
+    const CameraGroup& group = photos.groups[g];
+    const fs::path list = paths.lists / absl::StrCat("group_", g, ".txt");
+    {
+      std::ofstream out(list);
+      for (const std::string& name : group.members) out << name << "\n";
+    }
+    Step step;
+    step.name = "feature_extractor";
+    step.args = {"--database_path",
+                 paths.database.string(),
+                 "--image_path",
+                 photos.images_dir,
+                 "--image_list_path",
+                 list.string(),
+                 "--ImageReader.single_camera",
+                 "1",
+                 "--ImageReader.camera_model",
+                 "SIMPLE_RADIAL",
+                 "--SiftExtraction.use_gpu",
+                 "0",
+                 "--SiftExtraction.num_threads",
+                 threads,
+                 "--SiftExtraction.max_image_size",
+                 absl::StrCat(options.max_image_size_px),
+                 "--SiftExtraction.max_num_features",
+                 absl::StrCat(options.max_num_features)};
+    if (options.use_exif_focal_prior && group.focal_px) {
+      step.args.push_back("--ImageReader.camera_params");
+      step.args.push_back(absl::StrFormat("%.6f,%.6f,%.6f,0", *group.focal_px, group.width / 2.0,
+                                          group.height / 2.0));
+    }
+    step.timeout_s = options.feature_timeout_s;
+    static const std::regex kProcessed(R"(Processed file \[(\d+)/(\d+)\])");
+    step.on_line = [&, before = extracted_before](const std::string& line) {
+      std::smatch m;
+      if (std::regex_search(line, m, kProcessed)) {
+        const int done = before + std::stoi(m[1]);
+        run.progress.Report(common::Stage::kSfm, kFeatureShare * done / total,
+                            absl::StrCat("[", done, "/", total, "] features"));
+      }
+    };
+    SVBRDF_ASSIGN_OR_RETURN(const double seconds,
+                            RunColmap(options, step, run.workspace_dir, run.cancel));
+    result->feature_seconds += seconds;
+    extracted_before += static_cast<int>(group.members.size());
+  }
+  return absl::OkStatus();
+}
+
+// 2. Matching: exhaustive up to options.exhaustive_max_photos photos, else sequential.
+absl::Status MatchFeatures(const SfmRun& run, const SfmPaths& paths, SfmResult* result) {
+  const SfmOptions& options = run.options;
+  const int total = static_cast<int>(run.photos.photos.size());
+  Step step;
+  const bool exhaustive = total <= options.exhaustive_max_photos;
+  step.name = exhaustive ? "exhaustive_matcher" : "sequential_matcher";
+  step.args = {"--database_path",
+               paths.database.string(),
+               "--SiftMatching.use_gpu",
+               "0",
+               "--SiftMatching.num_threads",
+               absl::StrCat(options.num_threads)};
+  if (!exhaustive) {
+    step.args.insert(step.args.end(),
+                     {"--SequentialMatching.overlap", absl::StrCat(options.sequential_overlap),
+                      "--SequentialMatching.quadratic_overlap", "1",
+                      "--SequentialMatching.loop_detection", "0"});
+  }
+  step.timeout_s = options.matching_timeout_s;
+  static const std::regex kBlock(R"(Matching block \[(\d+)/(\d+), (\d+)/(\d+)\])");
+  static const std::regex kImage(R"(Matching image \[(\d+)/(\d+)\])");
+  step.on_line = [&](const std::string& line) {
+    std::smatch m;
+    double fraction = -1;
+    if (std::regex_search(line, m, kBlock)) {
+      const double a = std::stod(m[1]), na = std::stod(m[2]);
+      const double b = std::stod(m[3]), nb = std::stod(m[4]);
+      fraction = ((a - 1) * nb + b) / (na * nb);
+    } else if (std::regex_search(line, m, kImage)) {
+      fraction = std::stod(m[1]) / std::stod(m[2]);
+    }
+    if (fraction >= 0) {
+      run.progress.Report(common::Stage::kSfm, kFeatureShare + kMatchingShare * fraction,
+                          absl::StrFormat("matching %.0f%%", 100 * fraction));
+    }
+  };
+  common::GetLogger("sfm")->info("{} matching of {} photos",
+                                 exhaustive ? "exhaustive" : "sequential", total);
+  SVBRDF_ASSIGN_OR_RETURN(result->matching_seconds,
+                          RunColmap(options, step, run.workspace_dir, run.cancel));
+  return absl::OkStatus();
+}
+
+// One mapper attempt's parameters: the looser retry halves the angle and the inliers.
+struct MapperAttempt {
+  double init_angle_deg;
+  int abs_pose_min_inliers;
+};
+
+// The mapper call of one attempt, writing its models into `out`.
+Step MapperStep(const SfmRun& run, const SfmPaths& paths, const fs::path& out,
+                const MapperAttempt& attempt) {
+  const SfmOptions& options = run.options;
+  const int total = static_cast<int>(run.photos.photos.size());
+  Step step;
+  step.name = "mapper";
+  step.args = {"--database_path",
+               paths.database.string(),
+               "--image_path",
+               run.photos.images_dir,
+               "--output_path",
+               out.string(),
+               "--Mapper.num_threads",
+               absl::StrCat(options.num_threads),
+               "--Mapper.init_min_tri_angle",
+               absl::StrCat(attempt.init_angle_deg),
+               "--Mapper.abs_pose_min_num_inliers",
+               absl::StrCat(attempt.abs_pose_min_inliers),
+               "--Mapper.min_model_size",
+               absl::StrCat(std::min(10, std::max(3, total / 2))),
+               "--Mapper.filter_max_reproj_error",
+               absl::StrCat(options.max_reproj_error_px),
+               "--Mapper.ba_refine_extra_params",
+               options.refine_distortion ? "1" : "0"};
+  step.timeout_s = options.mapper_timeout_s;
+  static const std::regex kRegistering(R"(Registering image #(\d+) \((\d+)\))");
+  const common::Progress& progress = run.progress;
+  step.on_line = [&progress, total](const std::string& line) {
+    std::smatch m;
+    if (std::regex_search(line, m, kRegistering)) {
+      const int count = std::stoi(m[2]);
+      progress.Report(common::ProgressEvent{
+          common::Stage::kSfm,
+          kFeatureShare + kMatchingShare +
+              (1 - kFeatureShare - kMatchingShare) * std::min(1.0, 1.0 * count / total),
+          absl::StrCat("[", count, "/", total, "] registering image #", std::string(m[1])),
+          {{"registered", static_cast<double>(count)}}});
+    }
+  };
+  return step;
+}
+
+// 3. Mapping, with one looser retry when photos stay unregistered. Keeps the largest model in
+// result->model and returns its folder (empty when the mapper built none).
+absl::StatusOr<fs::path> MapModels(const SfmRun& run, const SfmPaths& paths, SfmResult* result) {
+  const SfmOptions& options = run.options;
+  const int total = static_cast<int>(run.photos.photos.size());
+  auto log = common::GetLogger("sfm");
+  std::error_code error;
+  std::vector<MapperAttempt> attempts = {{options.init_min_tri_angle_deg, 30}};
+  if (options.retry_unregistered) attempts.push_back({options.init_min_tri_angle_deg / 2, 15});
+  int best_registered = -1;
+  int best_attempt_models = 0;  // how many models the attempt with the best one built
+  fs::path best_dir;            // COLMAP's binary model of the best one
+  for (size_t a = 0; a < attempts.size(); ++a) {
+    const fs::path out = paths.sparse / absl::StrCat("attempt_", a);
+    fs::create_directories(out, error);
+    const Step step = MapperStep(run, paths, out, attempts[a]);
+    absl::StatusOr<double> seconds = RunColmap(options, step, run.workspace_dir, run.cancel);
+    if (seconds.status().code() == absl::StatusCode::kInternal) {
+      // The mapper exits with an error when nothing can be reconstructed ("No images with
+      // matches found in the database", "failed to create sparse model"): that is the photos'
+      // fault, reported below as too few registered photos; the log keeps COLMAP's words.
+      log->warn("{}", std::string(seconds.status().message()));
+      break;
+    }
+    if (!seconds.ok()) return seconds.status();
+    result->mapper_seconds += *seconds;
+
+    // Keep the largest model of this attempt if it beats the best so far.
+    int models = 0;
+    for (const fs::directory_entry& entry : fs::directory_iterator(out, error)) {
+      if (!entry.is_directory()) continue;
+      absl::StatusOr<common::SparseModel> model = common::ReadColmapModel(entry.path().string());
+      if (!model.ok()) {
+        result->warnings.push_back(absl::StrCat("COLMAP model ", entry.path().string(),
+                                                " unreadable: ", model.status().message()));
+        continue;
+      }
+      ++models;
+      const int registered = static_cast<int>(model->images.size());
+      if (registered > best_registered) {
+        best_registered = registered;
+        best_dir = entry.path();
+        result->model = *std::move(model);
+        best_attempt_models = -1;  // this attempt holds the best: count its models
+      }
+    }
+    if (best_attempt_models < 0) best_attempt_models = models;
+    log->info("mapper attempt {} (init angle {} deg): {} model(s), best so far {}/{} registered",
+              a + 1, attempts[a].init_angle_deg, models, std::max(0, best_registered), total);
+    if (best_registered >= total) break;
+    SVBRDF_RETURN_IF_ERROR(run.cancel.Check("sfm"));
+  }
+  result->num_models = best_attempt_models;
+  return best_dir;
+}
+
+// Warnings about separate models and unregistered photos.
+void AddModelWarnings(int total, SfmResult* result) {
+  if (result->num_models > 1) {
+    result->warnings.push_back(absl::StrCat("COLMAP built ", result->num_models,
+                                            " separate models (the photos do not form one "
+                                            "connected capture); kept the largest, with ",
+                                            result->registered, " photos"));
+  }
+  if (!result->unregistered.empty()) {
+    result->warnings.push_back(absl::StrCat(result->unregistered.size(), " of ", total,
+                                            " photos could not be registered and are not used: ",
+                                            absl::StrJoin(result->unregistered, ", ")));
+  }
 }
 
 }  // namespace
@@ -246,225 +512,23 @@ absl::StatusOr<SfmResult> RunSfm(const SfmOptions& options, const IngestResult& 
   if (total < 2) {
     return absl::FailedPreconditionError(PhotographerMessage(0, total));
   }
-  std::error_code error;
-  const fs::path workspace(workspace_dir);
-  const fs::path database = workspace / "database.db";
-  const fs::path sparse = workspace / "sparse";
-  const fs::path lists = workspace / "image_lists";
-  fs::create_directories(workspace, error);
-  fs::remove(database, error);
-  fs::remove(workspace / "database.db-shm", error);
-  fs::remove(workspace / "database.db-wal", error);
-  fs::remove_all(sparse, error);
-  fs::remove_all(lists, error);
-  for (const char* step :
-       {"feature_extractor", "exhaustive_matcher", "sequential_matcher", "mapper"}) {
-    fs::remove(workspace / absl::StrCat(step, ".log"), error);
-  }
-  fs::create_directories(sparse, error);
-  fs::create_directories(lists, error);
-  if (error) {
-    return absl::PermissionDeniedError(
-        absl::StrCat("cannot create the SfM workspace ", workspace_dir, ": ", error.message()));
-  }
-  const std::string threads = absl::StrCat(options.num_threads);
+  SVBRDF_ASSIGN_OR_RETURN(const SfmPaths paths, PrepareWorkspace(workspace_dir));
+  const SfmRun run{options, photos, workspace_dir, progress, cancel};
   SfmResult result;
+  SVBRDF_RETURN_IF_ERROR(ExtractFeatures(run, paths, &result));
+  SVBRDF_RETURN_IF_ERROR(MatchFeatures(run, paths, &result));
+  SVBRDF_ASSIGN_OR_RETURN(const fs::path best_dir, MapModels(run, paths, &result));
 
-  // 1. Features, one COLMAP camera per ingest group.
-  int extracted_before = 0;
-  for (size_t g = 0; g < photos.groups.size(); ++g) {
-    const CameraGroup& group = photos.groups[g];
-    const fs::path list = lists / absl::StrCat("group_", g, ".txt");
-    {
-      std::ofstream out(list);
-      for (const std::string& name : group.members) out << name << "\n";
-    }
-    Step step;
-    step.name = "feature_extractor";
-    step.args = {"--database_path",
-                 database.string(),
-                 "--image_path",
-                 photos.images_dir,
-                 "--image_list_path",
-                 list.string(),
-                 "--ImageReader.single_camera",
-                 "1",
-                 "--ImageReader.camera_model",
-                 "SIMPLE_RADIAL",
-                 "--SiftExtraction.use_gpu",
-                 "0",
-                 "--SiftExtraction.num_threads",
-                 threads,
-                 "--SiftExtraction.max_image_size",
-                 absl::StrCat(options.max_image_size_px),
-                 "--SiftExtraction.max_num_features",
-                 absl::StrCat(options.max_num_features)};
-    if (options.use_exif_focal_prior && group.focal_px) {
-      step.args.push_back("--ImageReader.camera_params");
-      step.args.push_back(absl::StrFormat("%.6f,%.6f,%.6f,0", *group.focal_px, group.width / 2.0,
-                                          group.height / 2.0));
-    }
-    step.timeout_s = options.feature_timeout_s;
-    static const std::regex kProcessed(R"(Processed file \[(\d+)/(\d+)\])");
-    step.on_line = [&, before = extracted_before](const std::string& line) {
-      std::smatch m;
-      if (std::regex_search(line, m, kProcessed)) {
-        const int done = before + std::stoi(m[1]);
-        progress.Report(common::Stage::kSfm, kFeatureShare * done / total,
-                        absl::StrCat("[", done, "/", total, "] features"));
-      }
-    };
-    SVBRDF_ASSIGN_OR_RETURN(const double seconds, RunColmap(options, step, workspace_dir, cancel));
-    result.feature_seconds += seconds;
-    extracted_before += static_cast<int>(group.members.size());
-  }
-
-  // 2. Matching.
-  {
-    Step step;
-    const bool exhaustive = total <= options.exhaustive_max_photos;
-    step.name = exhaustive ? "exhaustive_matcher" : "sequential_matcher";
-    step.args = {"--database_path",
-                 database.string(),
-                 "--SiftMatching.use_gpu",
-                 "0",
-                 "--SiftMatching.num_threads",
-                 threads};
-    if (!exhaustive) {
-      step.args.insert(step.args.end(),
-                       {"--SequentialMatching.overlap", absl::StrCat(options.sequential_overlap),
-                        "--SequentialMatching.quadratic_overlap", "1",
-                        "--SequentialMatching.loop_detection", "0"});
-    }
-    step.timeout_s = options.matching_timeout_s;
-    static const std::regex kBlock(R"(Matching block \[(\d+)/(\d+), (\d+)/(\d+)\])");
-    static const std::regex kImage(R"(Matching image \[(\d+)/(\d+)\])");
-    step.on_line = [&](const std::string& line) {
-      std::smatch m;
-      double fraction = -1;
-      if (std::regex_search(line, m, kBlock)) {
-        const double a = std::stod(m[1]), na = std::stod(m[2]);
-        const double b = std::stod(m[3]), nb = std::stod(m[4]);
-        fraction = ((a - 1) * nb + b) / (na * nb);
-      } else if (std::regex_search(line, m, kImage)) {
-        fraction = std::stod(m[1]) / std::stod(m[2]);
-      }
-      if (fraction >= 0) {
-        progress.Report(common::Stage::kSfm, kFeatureShare + kMatchingShare * fraction,
-                        absl::StrFormat("matching %.0f%%", 100 * fraction));
-      }
-    };
-    log->info("{} matching of {} photos", exhaustive ? "exhaustive" : "sequential", total);
-    SVBRDF_ASSIGN_OR_RETURN(result.matching_seconds,
-                            RunColmap(options, step, workspace_dir, cancel));
-  }
-
-  // 3. Mapping, with one looser retry when photos stay unregistered.
-  struct Attempt {
-    double init_angle_deg;
-    int abs_pose_min_inliers;
-  };
-  std::vector<Attempt> attempts = {{options.init_min_tri_angle_deg, 30}};
-  if (options.retry_unregistered) attempts.push_back({options.init_min_tri_angle_deg / 2, 15});
-  int best_registered = -1;
-  int best_attempt_models = 0;  // how many models the attempt with the best one built
-  fs::path best_dir;            // COLMAP's binary model of the best one
-  for (size_t a = 0; a < attempts.size(); ++a) {
-    const fs::path out = sparse / absl::StrCat("attempt_", a);
-    fs::create_directories(out, error);
-    Step step;
-    step.name = "mapper";
-    step.args = {"--database_path",
-                 database.string(),
-                 "--image_path",
-                 photos.images_dir,
-                 "--output_path",
-                 out.string(),
-                 "--Mapper.num_threads",
-                 threads,
-                 "--Mapper.init_min_tri_angle",
-                 absl::StrCat(attempts[a].init_angle_deg),
-                 "--Mapper.abs_pose_min_num_inliers",
-                 absl::StrCat(attempts[a].abs_pose_min_inliers),
-                 "--Mapper.min_model_size",
-                 absl::StrCat(std::min(10, std::max(3, total / 2))),
-                 "--Mapper.filter_max_reproj_error",
-                 absl::StrCat(options.max_reproj_error_px),
-                 "--Mapper.ba_refine_extra_params",
-                 options.refine_distortion ? "1" : "0"};
-    step.timeout_s = options.mapper_timeout_s;
-    static const std::regex kRegistering(R"(Registering image #(\d+) \((\d+)\))");
-    step.on_line = [&](const std::string& line) {
-      std::smatch m;
-      if (std::regex_search(line, m, kRegistering)) {
-        const int count = std::stoi(m[2]);
-        progress.Report(common::ProgressEvent{
-            common::Stage::kSfm,
-            kFeatureShare + kMatchingShare +
-                (1 - kFeatureShare - kMatchingShare) * std::min(1.0, 1.0 * count / total),
-            absl::StrCat("[", count, "/", total, "] registering image #", std::string(m[1])),
-            {{"registered", static_cast<double>(count)}}});
-      }
-    };
-    absl::StatusOr<double> seconds = RunColmap(options, step, workspace_dir, cancel);
-    if (seconds.status().code() == absl::StatusCode::kInternal) {
-      // The mapper exits with an error when nothing can be reconstructed ("No images with
-      // matches found in the database", "failed to create sparse model"): that is the photos'
-      // fault, reported below as too few registered photos; the log keeps COLMAP's words.
-      log->warn("{}", std::string(seconds.status().message()));
-      break;
-    }
-    if (!seconds.ok()) return seconds.status();
-    result.mapper_seconds += *seconds;
-
-    // Keep the largest model of this attempt if it beats the best so far.
-    int models = 0;
-    for (const fs::directory_entry& entry : fs::directory_iterator(out, error)) {
-      if (!entry.is_directory()) continue;
-      absl::StatusOr<common::SparseModel> model = common::ReadColmapModel(entry.path().string());
-      if (!model.ok()) {
-        result.warnings.push_back(absl::StrCat("COLMAP model ", entry.path().string(),
-                                               " unreadable: ", model.status().message()));
-        continue;
-      }
-      ++models;
-      const int registered = static_cast<int>(model->images.size());
-      if (registered > best_registered) {
-        best_registered = registered;
-        best_dir = entry.path();
-        result.model = *std::move(model);
-        best_attempt_models = -1;  // this attempt holds the best: count its models
-      }
-    }
-    if (best_attempt_models < 0) best_attempt_models = models;
-    log->info("mapper attempt {} (init angle {} deg): {} model(s), best so far {}/{} registered",
-              a + 1, attempts[a].init_angle_deg, models, std::max(0, best_registered), total);
-    if (best_registered >= total) break;
-    SVBRDF_RETURN_IF_ERROR(cancel.Check("sfm"));
-  }
-
-  result.num_models = best_attempt_models;
   if (options.refine_filter_factor > 0 && !best_dir.empty()) {
-    SVBRDF_RETURN_IF_ERROR(RefineModel(options, best_dir, sparse / "refined", workspace_dir,
-                                       progress, cancel, &result));
+    SVBRDF_RETURN_IF_ERROR(RefineModel(run, best_dir, paths.sparse / "refined", &result));
   }
   Summarise(photos, &result);
-  if (result.num_models > 1) {
-    result.warnings.push_back(absl::StrCat("COLMAP built ", result.num_models,
-                                           " separate models (the photos do not form one "
-                                           "connected capture); kept the largest, with ",
-                                           result.registered, " photos"));
-  }
-  if (!result.unregistered.empty()) {
-    result.warnings.push_back(absl::StrCat(result.unregistered.size(), " of ", total,
-                                           " photos could not be registered and are not used: ",
-                                           absl::StrJoin(result.unregistered, ", ")));
-  }
+  AddModelWarnings(total, &result);
   if (absl::Status enough = CheckEnough(options, result); !enough.ok()) {
     if (partial_result != nullptr) *partial_result = result;
     return enough;
   }
-  result.model_dir = (workspace / "model").string();
+  result.model_dir = (paths.workspace / "model").string();
   SVBRDF_RETURN_IF_ERROR(common::Annotate(common::WriteColmapText(result.model_dir, result.model),
                                           "writing the SfM model"));
   for (const std::string& warning : result.warnings) log->warn("{}", warning);
