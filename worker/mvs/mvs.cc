@@ -274,10 +274,15 @@ absl::Status MvsOptions::Check() const {
   return absl::OkStatus();
 }
 
-absl::StatusOr<common::Mesh> MeshPointCloud(
-    const MvsOptions& options, const std::vector<FusedPoint>& points, double point_spacing,
-    const std::string& ply_path, const std::string& workspace_dir, const common::Progress& progress,
-    const common::CancelToken* cancel, std::vector<std::string>* warnings) {
+absl::StatusOr<common::Mesh> MeshPointCloud(const MvsOptions& options,
+                                            const PointCloudInputs& cloud,
+                                            const common::Progress& progress,
+                                            const common::CancelToken* cancel,
+                                            std::vector<std::string>* warnings) {
+  const std::vector<FusedPoint>& points = cloud.points;
+  const double point_spacing = cloud.point_spacing;
+  const std::string& ply_path = cloud.ply_path;
+  const std::string& workspace_dir = cloud.workspace_dir;
   // colmap poisson_mesher segfaults on an empty cloud (ARCHITECTURE section 7): never call it so.
   if (points.empty()) {
     return absl::FailedPreconditionError(
@@ -413,28 +418,28 @@ absl::Status RunColmapDense(const MvsOptions& options, const MvsInput& input,
   return absl::OkStatus();
 }
 
-}  // namespace
+// What every step of one RunMvs call shares; all of it outlives the call.
+struct MvsRun {
+  const MvsOptions& options;
+  const MvsInput& input;
+  const std::vector<const common::Image*>& images;  // with a file, in name order
+  const common::Progress& progress;
+  const common::CancelToken& cancel;
+};
 
-absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& input,
-                                 const std::string& workspace_dir, const common::Progress& progress,
-                                 const common::CancelToken& cancel) {
-  SVBRDF_RETURN_IF_ERROR(options.Check());
-  if (input.model == nullptr) return absl::InvalidArgumentError("MvsInput.model is null");
-  const common::SparseModel& model = *input.model;
-  MvsResult result;
-  std::error_code ec;
-  std::filesystem::create_directories(workspace_dir, ec);
-  if (ec) {
-    return absl::PermissionDeniedError(
-        absl::StrCat("cannot create the mvs workspace ", workspace_dir, ": ", ec.message()));
-  }
-  const std::string fused_path = (std::filesystem::path(workspace_dir) / "fused.ply").string();
+// The fused cloud and its typical point distance (model units; 0 when unknown).
+struct DenseCloud {
+  std::vector<FusedPoint> points;
+  double spacing = 0;
+};
 
-  // Images with a file, in name order.
+// Images with a file, in name order; warns about registered images without one.
+absl::StatusOr<std::vector<const common::Image*>> ImagesWithFiles(
+    const MvsInput& input, std::vector<std::string>* warnings) {
   std::vector<const common::Image*> images;
-  for (const auto& [id, image] : model.images) {
+  for (const auto& [id, image] : input.model->images) {
     if (input.image_paths.count(image.name) == 0) {
-      result.warnings.push_back(
+      warnings->push_back(
           absl::StrCat("mvs: no file for registered image ", image.name, "; skipped"));
       continue;
     }
@@ -446,7 +451,11 @@ absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& inpu
     return absl::InvalidArgumentError(
         absl::StrCat("mvs needs at least 2 registered photos with files, got ", images.size()));
   }
+  return images;
+}
 
+// Whether COLMAP's CUDA stereo is used: options.use_colmap_cuda, "auto" asking `colmap -h`.
+absl::StatusOr<bool> UseColmapDense(const MvsOptions& options, const common::CancelToken& cancel) {
   bool use_colmap = false;
   if (options.use_colmap_cuda != "off") {
     absl::StatusOr<bool> cuda = ColmapHasCuda(options, &cancel);
@@ -457,137 +466,173 @@ absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& inpu
           "\"auto\" or \"off\" to use the CPU PatchMatch");
     }
   }
+  return use_colmap;
+}
 
-  std::vector<FusedPoint> points;
-  double spacing = 0;
-  if (use_colmap) {
-    SVBRDF_RETURN_IF_ERROR(
-        RunColmapDense(options, input, workspace_dir, fused_path, progress, cancel));
-    SVBRDF_ASSIGN_OR_RETURN(common::Mesh cloud, common::ReadPly(fused_path));
-    for (size_t i = 0; i < cloud.positions.size(); ++i) {
-      FusedPoint p;
-      p.position = cloud.positions[i].cast<float>();
-      if (i < cloud.normals.size()) p.normal = cloud.normals[i].cast<float>();
-      points.push_back(p);
+// The cloud of COLMAP's dense stereo, read back from fused_path; the spacing is the median
+// pixel footprint at the aim point.
+absl::Status ColmapDenseCloud(const MvsRun& run, const std::string& workspace_dir,
+                              const std::string& fused_path, DenseCloud* dense, MvsResult* result) {
+  const std::vector<const common::Image*>& images = run.images;
+  const common::SparseModel& model = *run.input.model;
+  SVBRDF_RETURN_IF_ERROR(
+      RunColmapDense(run.options, run.input, workspace_dir, fused_path, run.progress, run.cancel));
+  SVBRDF_ASSIGN_OR_RETURN(common::Mesh cloud, common::ReadPly(fused_path));
+  for (size_t i = 0; i < cloud.positions.size(); ++i) {
+    FusedPoint p;
+    p.position = cloud.positions[i].cast<float>();
+    if (i < cloud.normals.size()) p.normal = cloud.normals[i].cast<float>();
+    dense->points.push_back(p);
+  }
+  result->depth_maps = static_cast<int>(images.size());
+  std::vector<double> depths;
+  for (const common::Image* image : images) {
+    depths.push_back((image->CenterInWorld() - AimPoint(images)).norm() /
+                     model.cameras.at(image->camera_id).FocalLength());
+  }
+  dense->spacing = common::Median(depths);
+  return absl::OkStatus();
+}
+
+// 1. Views: each image read and prepared for stereo, in parallel.
+absl::StatusOr<std::vector<StereoView>> LoadStereoViews(const MvsRun& run) {
+  const MvsOptions& options = run.options;
+  const common::SparseModel& model = *run.input.model;
+  const int n = static_cast<int>(run.images.size());
+  std::vector<StereoView> views(n);
+  std::vector<absl::Status> load_status(n);
+  run.progress.Report(kStage, 0.0, absl::StrCat("preparing ", n, " views"));
+  tbb::parallel_for(0, n, [&](int i) {
+    if (run.cancel.IsCancelled()) return;
+    const common::Image& image = *run.images[i];
+    auto camera = model.cameras.find(image.camera_id);
+    if (camera == model.cameras.end()) {
+      load_status[i] = absl::InvalidArgumentError(
+          absl::StrCat("image ", image.name, " names missing camera ", image.camera_id));
+      return;
     }
-    result.depth_maps = static_cast<int>(images.size());
+    absl::StatusOr<common::FloatImage> photo =
+        common::ReadImage(run.input.image_paths.at(image.name));
+    if (!photo.ok()) {
+      load_status[i] = photo.status();
+      return;
+    }
+    absl::StatusOr<StereoView> view =
+        PrepareStereoView(camera->second, image, *photo, options.max_image_size_px,
+                          static_cast<float>(options.black_level), options.mask_erode_px);
+    if (!view.ok()) {
+      load_status[i] = view.status();
+      return;
+    }
+    views[i] = std::move(*view);
+  });
+  SVBRDF_RETURN_IF_ERROR(run.cancel.Check("mvs"));
+  for (const absl::Status& s : load_status) SVBRDF_RETURN_IF_ERROR(s);
+  return views;
+}
+
+// A depth map of a view that has no neighbour: no depth anywhere, the worst cost.
+DepthMap EmptyDepthMap(const StereoView& view) {
+  DepthMap map;
+  map.width = view.width;
+  map.height = view.height;
+  map.depth.assign(view.grey.size(), 0.0f);
+  map.normal.assign(view.grey.size(), Eigen::Vector3f::Zero());
+  map.cost.assign(view.grey.size(), 2.0f);
+  return map;
+}
+
+// 3. PatchMatch per view, with each view's depth range from the sparse points around `aim`.
+absl::StatusOr<std::vector<DepthMap>> ComputeDepthMaps(
+    const MvsRun& run, const std::vector<StereoView>& views,
+    const std::vector<std::vector<int>>& neighbours, const Eigen::Vector3d& aim, double radius,
+    MvsResult* result) {
+  const MvsOptions& options = run.options;
+  const int n = static_cast<int>(views.size());
+  std::vector<DepthMap> maps(n);
+  double patch_match_seconds = 0;
+  for (int i = 0; i < n; ++i) {
+    SVBRDF_RETURN_IF_ERROR(run.cancel.Check("mvs"));
+    common::ProgressEvent event;
+    event.stage = kStage;
+    event.fraction = 0.05 + 0.8 * i / n;
+    event.message = absl::StrCat("[", i + 1, "/", n, "] depth map of ", views[i].name);
+    run.progress.Report(event);
+    if (neighbours[i].empty()) {
+      result->warnings.push_back(
+          absl::StrCat("mvs: ", views[i].name, " has no neighbour view; no depth map"));
+      maps[i] = EmptyDepthMap(views[i]);
+      continue;
+    }
+    std::vector<const StereoView*> sources;
+    for (int j : neighbours[i]) sources.push_back(&views[j]);
+    PatchMatchParams params;
+    std::tie(params.min_depth, params.max_depth) =
+        DepthRange(options, *run.input.model, views[i], aim, radius);
+    params.patch_radius_px = options.patch_radius_px;
+    params.patch_step_px = options.patch_step_px;
+    params.iterations = options.iterations;
+    params.num_best = options.num_best_views;
+    params.refinement_steps = options.refinement_steps;
+    params.min_triangulation_angle_deg = options.min_triangulation_angle_deg;
+    params.seed = options.seed * 1000003 + i;
+    const auto start = std::chrono::steady_clock::now();
+    SVBRDF_ASSIGN_OR_RETURN(maps[i], RunPatchMatch(views[i], sources, params, &run.cancel));
+    patch_match_seconds +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    ++result->depth_maps;
+  }
+  result->seconds_per_depth_map = patch_match_seconds / std::max(1, result->depth_maps);
+  return maps;
+}
+
+// 4. Consistency filtering and fusion; the voxel is fusion_voxel_px median pixel footprints.
+DenseCloud FuseCloud(const MvsOptions& options, const std::vector<StereoView>& views,
+                     const std::vector<DepthMap>& maps,
+                     const std::vector<std::vector<int>>& neighbours) {
+  const int n = static_cast<int>(views.size());
+  std::vector<double> footprints;
+  for (int i = 0; i < n; ++i) {
     std::vector<double> depths;
-    for (const common::Image* image : images) {
-      depths.push_back((image->CenterInWorld() - AimPoint(images)).norm() /
-                       model.cameras.at(image->camera_id).FocalLength());
+    for (size_t p = 0; p < maps[i].depth.size(); p += 7) {
+      if (maps[i].depth[p] > 0 && maps[i].cost[p] <= options.max_cost)
+        depths.push_back(maps[i].depth[p]);
     }
-    spacing = common::Median(depths);
-  } else {
-    // 1. Views.
-    const int n = static_cast<int>(images.size());
-    std::vector<StereoView> views(n);
-    std::vector<absl::Status> load_status(n);
-    progress.Report(kStage, 0.0, absl::StrCat("preparing ", n, " views"));
-    tbb::parallel_for(0, n, [&](int i) {
-      if (cancel.IsCancelled()) return;
-      const common::Image& image = *images[i];
-      auto camera = model.cameras.find(image.camera_id);
-      if (camera == model.cameras.end()) {
-        load_status[i] = absl::InvalidArgumentError(
-            absl::StrCat("image ", image.name, " names missing camera ", image.camera_id));
-        return;
-      }
-      absl::StatusOr<common::FloatImage> photo =
-          common::ReadImage(input.image_paths.at(image.name));
-      if (!photo.ok()) {
-        load_status[i] = photo.status();
-        return;
-      }
-      absl::StatusOr<StereoView> view =
-          PrepareStereoView(camera->second, image, *photo, options.max_image_size_px,
-                            static_cast<float>(options.black_level), options.mask_erode_px);
-      if (!view.ok()) {
-        load_status[i] = view.status();
-        return;
-      }
-      views[i] = std::move(*view);
-    });
-    SVBRDF_RETURN_IF_ERROR(cancel.Check("mvs"));
-    for (const absl::Status& s : load_status) SVBRDF_RETURN_IF_ERROR(s);
-
-    // 2. Neighbours and depth ranges.
-    const Eigen::Vector3d aim = AimPoint(images);
-    const std::vector<std::vector<int>> neighbours = SelectNeighbours(options, model, images, aim);
-    const double radius = SilhouetteRadius(views, aim);
-
-    // 3. PatchMatch per view.
-    std::vector<DepthMap> maps(n);
-    double patch_match_seconds = 0;
-    for (int i = 0; i < n; ++i) {
-      SVBRDF_RETURN_IF_ERROR(cancel.Check("mvs"));
-      common::ProgressEvent event;
-      event.stage = kStage;
-      event.fraction = 0.05 + 0.8 * i / n;
-      event.message = absl::StrCat("[", i + 1, "/", n, "] depth map of ", views[i].name);
-      progress.Report(event);
-      if (neighbours[i].empty()) {
-        result.warnings.push_back(
-            absl::StrCat("mvs: ", views[i].name, " has no neighbour view; no depth map"));
-        maps[i].width = views[i].width;
-        maps[i].height = views[i].height;
-        maps[i].depth.assign(views[i].grey.size(), 0.0f);
-        maps[i].normal.assign(views[i].grey.size(), Eigen::Vector3f::Zero());
-        maps[i].cost.assign(views[i].grey.size(), 2.0f);
-        continue;
-      }
-      std::vector<const StereoView*> sources;
-      for (int j : neighbours[i]) sources.push_back(&views[j]);
-      PatchMatchParams params;
-      std::tie(params.min_depth, params.max_depth) =
-          DepthRange(options, model, views[i], aim, radius);
-      params.patch_radius_px = options.patch_radius_px;
-      params.patch_step_px = options.patch_step_px;
-      params.iterations = options.iterations;
-      params.num_best = options.num_best_views;
-      params.refinement_steps = options.refinement_steps;
-      params.min_triangulation_angle_deg = options.min_triangulation_angle_deg;
-      params.seed = options.seed * 1000003 + i;
-      const auto start = std::chrono::steady_clock::now();
-      SVBRDF_ASSIGN_OR_RETURN(maps[i], RunPatchMatch(views[i], sources, params, &cancel));
-      patch_match_seconds +=
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      ++result.depth_maps;
-    }
-    result.seconds_per_depth_map = patch_match_seconds / std::max(1, result.depth_maps);
-
-    // 4. Consistency filtering and fusion.
-    progress.Report(kStage, 0.86, absl::StrCat("fusing ", n, " depth maps"));
-    std::vector<double> footprints;
-    for (int i = 0; i < n; ++i) {
-      std::vector<double> depths;
-      for (size_t p = 0; p < maps[i].depth.size(); p += 7) {
-        if (maps[i].depth[p] > 0 && maps[i].cost[p] <= options.max_cost)
-          depths.push_back(maps[i].depth[p]);
-      }
-      if (!depths.empty()) footprints.push_back(common::Median(depths) / views[i].K(0, 0));
-    }
-    FusionParams fusion;
-    fusion.max_cost = static_cast<float>(options.max_cost);
-    fusion.min_consistent_views = options.min_consistent_views;
-    fusion.max_reprojection_px = options.max_reprojection_px;
-    fusion.max_relative_depth = options.max_relative_depth;
-    fusion.max_normal_angle_deg = options.max_normal_angle_deg;
-    spacing = options.fusion_voxel_px * common::Median(footprints);
-    fusion.voxel_size = spacing;
-    if (spacing > 0) points = FuseDepthMaps(views, maps, neighbours, fusion);
+    if (!depths.empty()) footprints.push_back(common::Median(depths) / views[i].K(0, 0));
   }
-  result.points = static_cast<int>(points.size());
-  SVBRDF_RETURN_IF_ERROR(cancel.Check("mvs"));
-  if (result.points < options.min_points) {
-    return absl::FailedPreconditionError(absl::StrCat(
-        "dense stereo found only ", result.points, " consistent points (need ", options.min_points,
-        "): the photos need more overlap (about 70% between neighbours), texture and light"));
-  }
+  FusionParams fusion;
+  fusion.max_cost = static_cast<float>(options.max_cost);
+  fusion.min_consistent_views = options.min_consistent_views;
+  fusion.max_reprojection_px = options.max_reprojection_px;
+  fusion.max_relative_depth = options.max_relative_depth;
+  fusion.max_normal_angle_deg = options.max_normal_angle_deg;
+  DenseCloud dense;
+  dense.spacing = options.fusion_voxel_px * common::Median(footprints);
+  fusion.voxel_size = dense.spacing;
+  if (dense.spacing > 0) dense.points = FuseDepthMaps(views, maps, neighbours, fusion);
+  return dense;
+}
 
-  // 5. Poisson, cleanup, remeshing.
-  SVBRDF_ASSIGN_OR_RETURN(
-      result.mesh, MeshPointCloud(options, points, spacing, fused_path, workspace_dir, progress,
-                                  &cancel, &result.warnings));
+// Our CPU stereo: views, neighbours and depth ranges, PatchMatch, fusion (steps 1-4).
+absl::Status PatchMatchCloud(const MvsRun& run, DenseCloud* dense, MvsResult* result) {
+  SVBRDF_ASSIGN_OR_RETURN(const std::vector<StereoView> views, LoadStereoViews(run));
+  const int n = static_cast<int>(views.size());
+
+  // 2. Neighbours and depth ranges.
+  const Eigen::Vector3d aim = AimPoint(run.images);
+  const std::vector<std::vector<int>> neighbours =
+      SelectNeighbours(run.options, *run.input.model, run.images, aim);
+  const double radius = SilhouetteRadius(views, aim);
+
+  SVBRDF_ASSIGN_OR_RETURN(const std::vector<DepthMap> maps,
+                          ComputeDepthMaps(run, views, neighbours, aim, radius, result));
+  run.progress.Report(kStage, 0.86, absl::StrCat("fusing ", n, " depth maps"));
+  *dense = FuseCloud(run.options, views, maps, neighbours);
+  return absl::OkStatus();
+}
+
+// The final progress event of the stage, with its metrics.
+void ReportMvsDone(const MvsResult& result, const common::Progress& progress) {
   common::ProgressEvent done;
   done.stage = kStage;
   done.fraction = 1.0;
@@ -598,6 +643,47 @@ absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& inpu
                   {"seconds_per_depth_map", result.seconds_per_depth_map},
                   {"vertices", static_cast<double>(result.mesh.NumVertices())}};
   progress.Report(done);
+}
+
+}  // namespace
+
+absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& input,
+                                 const std::string& workspace_dir, const common::Progress& progress,
+                                 const common::CancelToken& cancel) {
+  SVBRDF_RETURN_IF_ERROR(options.Check());
+  if (input.model == nullptr) return absl::InvalidArgumentError("MvsInput.model is null");
+  MvsResult result;
+  std::error_code ec;
+  std::filesystem::create_directories(workspace_dir, ec);
+  if (ec) {
+    return absl::PermissionDeniedError(
+        absl::StrCat("cannot create the mvs workspace ", workspace_dir, ": ", ec.message()));
+  }
+  const std::string fused_path = (std::filesystem::path(workspace_dir) / "fused.ply").string();
+  SVBRDF_ASSIGN_OR_RETURN(const std::vector<const common::Image*> images,
+                          ImagesWithFiles(input, &result.warnings));
+  SVBRDF_ASSIGN_OR_RETURN(const bool use_colmap, UseColmapDense(options, cancel));
+
+  const MvsRun run{options, input, images, progress, cancel};
+  DenseCloud dense;
+  if (use_colmap) {
+    SVBRDF_RETURN_IF_ERROR(ColmapDenseCloud(run, workspace_dir, fused_path, &dense, &result));
+  } else {
+    SVBRDF_RETURN_IF_ERROR(PatchMatchCloud(run, &dense, &result));
+  }
+  result.points = static_cast<int>(dense.points.size());
+  SVBRDF_RETURN_IF_ERROR(cancel.Check("mvs"));
+  if (result.points < options.min_points) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "dense stereo found only ", result.points, " consistent points (need ", options.min_points,
+        "): the photos need more overlap (about 70% between neighbours), texture and light"));
+  }
+
+  // 5. Poisson, cleanup, remeshing.
+  SVBRDF_ASSIGN_OR_RETURN(
+      result.mesh, MeshPointCloud(options, {dense.points, dense.spacing, fused_path, workspace_dir},
+                                  progress, &cancel, &result.warnings));
+  ReportMvsDone(result, progress);
   return result;
 }
 
@@ -666,8 +752,8 @@ absl::StatusOr<common::Mesh> MeshFromSparsePoints(const MvsOptions& options,
   });
   if (cancel != nullptr) SVBRDF_RETURN_IF_ERROR(cancel->Check("sparse meshing"));
   const std::string ply = (std::filesystem::path(workspace_dir) / "sparse_points.ply").string();
-  return MeshPointCloud(options, points, common::Median(nn_distance), ply, workspace_dir, progress,
-                        cancel, nullptr);
+  return MeshPointCloud(options, {points, common::Median(nn_distance), ply, workspace_dir},
+                        progress, cancel, nullptr);
 }
 
 }  // namespace svbrdf::worker

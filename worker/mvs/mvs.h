@@ -209,13 +209,22 @@ absl::StatusOr<common::Mesh> MeshFromSparsePoints(const MvsOptions& options,
                                                   const common::Progress& progress = {},
                                                   const common::CancelToken* cancel = nullptr);
 
+// The oriented cloud MeshPointCloud meshes and where its files go; all of it outlives the call.
+struct PointCloudInputs {
+  const std::vector<FusedPoint>& points;
+  // The cloud's typical point distance (model units), used for removing faces far from points.
+  double point_spacing;
+  const std::string& ply_path;       // written, in COLMAP's fused.ply layout
+  const std::string& workspace_dir;  // WORKSPACE/meshed.ply is read back from here
+};
+
 // Screened Poisson of an oriented cloud via `colmap poisson_mesher`, then cleanup and remeshing
-// (steps 5 above); `point_spacing` is the cloud's typical point distance (model units), used for
-// removing faces far from points. Never runs colmap on an empty cloud: FailedPrecondition instead.
-// `ply_path` is written (COLMAP's fused.ply layout) and WORKSPACE/meshed.ply read back.
-absl::StatusOr<common::Mesh> MeshPointCloud(
-    const MvsOptions& options, const std::vector<FusedPoint>& points, double point_spacing,
-    const std::string& ply_path, const std::string& workspace_dir, const common::Progress& progress,
-    const common::CancelToken* cancel, std::vector<std::string>* warnings);
+// (steps 5 above). Never runs colmap on an empty cloud: FailedPrecondition instead.
+// `cloud.ply_path` is written (COLMAP's fused.ply layout) and WORKSPACE/meshed.ply read back.
+absl::StatusOr<common::Mesh> MeshPointCloud(const MvsOptions& options,
+                                            const PointCloudInputs& cloud,
+                                            const common::Progress& progress,
+                                            const common::CancelToken* cancel,
+                                            std::vector<std::string>* warnings);
 
 }  // namespace svbrdf::worker

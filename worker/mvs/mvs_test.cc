@@ -51,7 +51,7 @@ TEST(MeshPointCloudTest, AnEmptyCloudIsAnErrorAndNeverReachesColmap) {
   const std::string dir =
       (std::filesystem::temp_directory_path() / "mvs_test_empty_cloud").string();
   std::filesystem::create_directories(dir);
-  absl::StatusOr<common::Mesh> mesh = MeshPointCloud(options, {}, 0.01, dir + "/fused.ply", dir,
+  absl::StatusOr<common::Mesh> mesh = MeshPointCloud(options, {{}, 0.01, dir + "/fused.ply", dir},
                                                      common::Progress(), nullptr, nullptr);
   EXPECT_EQ(mesh.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_NE(mesh.status().message().find("no points"), std::string::npos);
@@ -78,7 +78,7 @@ TEST(MeshPointCloudTest, PassesThreadsDepthAndTrimToColmap) {
   options.poisson_depth = 7;
   std::vector<FusedPoint> points(1);
   absl::StatusOr<common::Mesh> mesh =
-      MeshPointCloud(options, points, 0.01, (dir / "fused.ply").string(), dir.string(),
+      MeshPointCloud(options, {points, 0.01, (dir / "fused.ply").string(), dir.string()},
                      common::Progress(), nullptr, nullptr);
   EXPECT_EQ(mesh.status().code(), absl::StatusCode::kInternal);
   EXPECT_NE(mesh.status().message().find("exit 3"), std::string::npos) << mesh.status();

@@ -299,10 +299,9 @@ absl::StatusOr<StereoView> PrepareStereoView(const common::Camera& camera,
 }
 
 float PlaneCost(const StereoView& ref, const std::vector<const StereoView*>& sources,
-                const PatchMatchParams& params, int x, int y, double depth,
-                const Eigen::Vector3d& normal_in_cam) {
+                const PatchMatchParams& params, int x, int y, const PlaneHypothesis& plane) {
   const CostEvaluator evaluator(ref, sources, params);
-  return evaluator.Cost(x, y, depth, normal_in_cam);
+  return evaluator.Cost(x, y, plane.depth, plane.normal_in_cam);
 }
 
 absl::StatusOr<DepthMap> RunPatchMatch(const StereoView& ref,

@@ -93,12 +93,17 @@ struct PatchMatchParams {
   uint64_t seed = 1;                         // random initialisation and refinement
 };
 
-// Photometric cost of the plane hypothesis (depth, normal) at pixel (x, y) of `ref`: the mean of
-// the best params.num_best values of 1 - NCC over `sources`, windows warped by the plane-induced
+// A plane through a pixel's ray, in the reference camera's frame.
+struct PlaneHypothesis {
+  double depth;                   // along the camera's z axis, model units
+  Eigen::Vector3d normal_in_cam;  // unit
+};
+
+// Photometric cost of the plane hypothesis at pixel (x, y) of `ref`: the mean of the best
+// params.num_best values of 1 - NCC over `sources`, windows warped by the plane-induced
 // homography. 2 when no source sees the window.
 float PlaneCost(const StereoView& ref, const std::vector<const StereoView*>& sources,
-                const PatchMatchParams& params, int x, int y, double depth,
-                const Eigen::Vector3d& normal_in_cam);
+                const PatchMatchParams& params, int x, int y, const PlaneHypothesis& plane);
 
 // PatchMatch stereo (random init, red-black propagation of planes, random refinement) on the
 // foreground pixels of `ref` against `sources`. Multithreaded (TBB). Returns CANCELLED if `cancel`

@@ -28,13 +28,22 @@ double ValueNoise(double u, double v, double cell) {
          b * ((1 - a) * hash(i, j + 1) + a * hash(i + 1, j + 1));
 }
 
+// Image size and focal length of a test view, in pixels.
+struct ViewSize {
+  int width;
+  int height;
+  double focal;
+};
+
 // A pinhole view at `center` looking at `target`, its image rendered by `shade`, which gets the
 // camera ray (origin, unit direction) in world coordinates and returns (depth along ray, grey);
 // depth <= 0 means background.
-StereoView MakeView(const std::string& name, int width, int height, double focal,
-                    const Eigen::Vector3d& center, const Eigen::Vector3d& target,
+StereoView MakeView(const std::string& name, const ViewSize& size, const Eigen::Vector3d& center,
+                    const Eigen::Vector3d& target,
                     const std::function<std::pair<double, double>(const Eigen::Vector3d&,
                                                                   const Eigen::Vector3d&)>& shade) {
+  const int width = size.width, height = size.height;
+  const double focal = size.focal;
   StereoView view;
   view.name = name;
   view.width = width;
@@ -104,9 +113,9 @@ TEST(PatchMatchTest, RecoversASlantedPlaneSeenFromThreeCameras) {
   Plane plane;
   plane.normal = Eigen::Vector3d(std::sin(0.35), 0, -std::cos(0.35));
   const Eigen::Vector3d target(0, 0, 1);
-  const StereoView ref = MakeView("ref", 96, 72, 80, {0, 0, 0}, target, plane);
-  const StereoView right = MakeView("right", 96, 72, 80, {0.15, 0, 0}, target, plane);
-  const StereoView up = MakeView("up", 96, 72, 80, {0, -0.15, 0}, target, plane);
+  const StereoView ref = MakeView("ref", {96, 72, 80}, {0, 0, 0}, target, plane);
+  const StereoView right = MakeView("right", {96, 72, 80}, {0.15, 0, 0}, target, plane);
+  const StereoView up = MakeView("up", {96, 72, 80}, {0, -0.15, 0}, target, plane);
   PatchMatchParams params;
   params.min_depth = 0.5;
   params.max_depth = 2.0;
@@ -140,13 +149,13 @@ TEST(PatchMatchTest, TrueHypothesisCostsLessThanAWrongOne) {
   Plane plane;
   plane.normal = Eigen::Vector3d(0, 0, -1);
   const Eigen::Vector3d target(0, 0, 1);
-  const StereoView ref = MakeView("ref", 64, 48, 60, {0, 0, 0}, target, plane);
-  const StereoView src = MakeView("src", 64, 48, 60, {0.2, 0, 0}, target, plane);
+  const StereoView ref = MakeView("ref", {64, 48, 60}, {0, 0, 0}, target, plane);
+  const StereoView src = MakeView("src", {64, 48, 60}, {0.2, 0, 0}, target, plane);
   PatchMatchParams params;
   params.num_best = 1;
   const Eigen::Vector3d n = ref.R * plane.normal;
-  const double right = PlaneCost(ref, {&src}, params, 32, 24, 1.0, n);
-  const double wrong = PlaneCost(ref, {&src}, params, 32, 24, 1.1, n);
+  const double right = PlaneCost(ref, {&src}, params, 32, 24, {1.0, n});
+  const double wrong = PlaneCost(ref, {&src}, params, 32, 24, {1.1, n});
   EXPECT_LT(right, 0.05);
   EXPECT_GT(wrong, 0.3);
 }
@@ -175,7 +184,7 @@ TEST(FusionTest, ConsistentDepthMapsOfASphereGivePointsOnTheSphere) {
   for (int k = 0; k < 8; ++k) {
     const double a = k * 2 * std::numbers::pi / 8 * 0.25;  // a 90-degree arc, 12.9 degrees apart
     const Eigen::Vector3d center(2 * std::sin(a), 0.3, -2 * std::cos(a));
-    views.push_back(MakeView("v" + std::to_string(k), 80, 60, 70, center, {0, 0, 0}, sphere));
+    views.push_back(MakeView("v" + std::to_string(k), {80, 60, 70}, center, {0, 0, 0}, sphere));
     const StereoView& view = views.back();
     DepthMap map;
     map.width = view.width;
@@ -223,9 +232,9 @@ TEST(FusionTest, InconsistentDepthMapsGiveNoPoints) {
   auto wall = [](const Eigen::Vector3d& origin, const Eigen::Vector3d& ray) {
     return std::pair<double, double>{(1.0 - origin.z()) / ray.z(), 0.5};
   };
-  std::vector<StereoView> views = {MakeView("a", 40, 30, 40, {0, 0, 0}, {0, 0, 1}, wall),
-                                   MakeView("b", 40, 30, 40, {0.1, 0, 0}, {0.1, 0, 1}, wall),
-                                   MakeView("c", 40, 30, 40, {0, 0.1, 0}, {0, 0.1, 1}, wall)};
+  std::vector<StereoView> views = {MakeView("a", {40, 30, 40}, {0, 0, 0}, {0, 0, 1}, wall),
+                                   MakeView("b", {40, 30, 40}, {0.1, 0, 0}, {0.1, 0, 1}, wall),
+                                   MakeView("c", {40, 30, 40}, {0, 0.1, 0}, {0, 0.1, 1}, wall)};
   std::vector<DepthMap> maps(3);
   for (int i = 0; i < 3; ++i) {
     maps[i].width = 40;

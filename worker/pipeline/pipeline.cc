@@ -373,7 +373,7 @@ class Driver {
     mvs.poisson_point_weight = oriented.point_weight;
     std::vector<std::string> warnings;
     absl::StatusOr<common::Mesh> mesh =
-        MeshPointCloud(mvs, points, oriented.spacing, (dir / "points.ply").string(), dir.string(),
+        MeshPointCloud(mvs, {points, oriented.spacing, (dir / "points.ply").string(), dir.string()},
                        progress, &cancel_, &warnings);
     AddWarnings(warnings);
     return mesh;
