@@ -172,41 +172,59 @@ common::Mesh RemoveDegenerate(const common::Mesh& mesh) {
 }
 
 // Removes faces whose centroid is farther than max_distance from every point.
-common::Mesh RemoveFacesFarFromPoints(const common::Mesh& mesh,
-                                      const std::vector<FusedPoint>& points, double max_distance) {
-  auto key = [&](const Eigen::Vector3d& p) {
-    const Eigen::Vector3d g = (p / max_distance).array().floor();
-    return std::array<int64_t, 3>{static_cast<int64_t>(g.x()), static_cast<int64_t>(g.y()),
-                                  static_cast<int64_t>(g.z())};
-  };
-  auto hash = [](const std::array<int64_t, 3>& k) {
-    return static_cast<uint64_t>(k[0] * 73856093LL) ^ static_cast<uint64_t>(k[1] * 19349663LL) ^
-           static_cast<uint64_t>(k[2] * 83492791LL);
-  };
-  std::unordered_map<uint64_t, std::vector<Eigen::Vector3d>> grid;
-  for (const FusedPoint& p : points) {
-    const Eigen::Vector3d q = p.position.cast<double>();
-    grid[hash(key(q))].push_back(q);
+// The points hashed into cells of `cell` size, for the nearest point within that distance.
+class PointGrid {
+ public:
+  PointGrid(const std::vector<FusedPoint>& points, double cell) : points_(points), cell_(cell) {
+    for (size_t i = 0; i < points.size(); ++i) {
+      cells_[Hash(Key(points[i].position.cast<double>()))].push_back(i);
+    }
   }
-  std::vector<uint8_t> keep(mesh.triangles.size(), 0);
-  const double max2 = max_distance * max_distance;
-  tbb::parallel_for(size_t{0}, mesh.triangles.size(), [&](size_t f) {
-    const Eigen::Vector3i& t = mesh.triangles[f];
-    const Eigen::Vector3d c =
-        (mesh.positions[t[0]] + mesh.positions[t[1]] + mesh.positions[t[2]]) / 3.0;
-    const auto k = key(c);
-    for (int dz = -1; dz <= 1 && !keep[f]; ++dz)
-      for (int dy = -1; dy <= 1 && !keep[f]; ++dy)
-        for (int dx = -1; dx <= 1 && !keep[f]; ++dx) {
-          auto it = grid.find(hash({k[0] + dx, k[1] + dy, k[2] + dz}));
-          if (it == grid.end()) continue;
-          for (const Eigen::Vector3d& q : it->second) {
-            if ((q - c).squaredNorm() <= max2) {
-              keep[f] = 1;
-              break;
+  // The nearest point within `cell` of c, or -1.
+  int Nearest(const Eigen::Vector3d& c) const {
+    const auto k = Key(c);
+    int best = -1;
+    double best2 = cell_ * cell_;
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          auto it = cells_.find(Hash({k[0] + dx, k[1] + dy, k[2] + dz}));
+          if (it == cells_.end()) continue;
+          for (size_t i : it->second) {
+            const double d2 = (points_[i].position.cast<double>() - c).squaredNorm();
+            if (d2 <= best2) {
+              best2 = d2;
+              best = static_cast<int>(i);
             }
           }
         }
+    return best;
+  }
+
+ private:
+  std::array<int64_t, 3> Key(const Eigen::Vector3d& p) const {
+    const Eigen::Vector3d g = (p / cell_).array().floor();
+    return {static_cast<int64_t>(g.x()), static_cast<int64_t>(g.y()), static_cast<int64_t>(g.z())};
+  }
+  static uint64_t Hash(const std::array<int64_t, 3>& k) {
+    return static_cast<uint64_t>(k[0] * 73856093LL) ^ static_cast<uint64_t>(k[1] * 19349663LL) ^
+           static_cast<uint64_t>(k[2] * 83492791LL);
+  }
+  const std::vector<FusedPoint>& points_;
+  double cell_;
+  std::unordered_map<uint64_t, std::vector<size_t>> cells_;
+};
+
+Eigen::Vector3d FaceCentre(const common::Mesh& mesh, const Eigen::Vector3i& t) {
+  return (mesh.positions[t[0]] + mesh.positions[t[1]] + mesh.positions[t[2]]) / 3.0;
+}
+
+common::Mesh RemoveFacesFarFromPoints(const common::Mesh& mesh,
+                                      const std::vector<FusedPoint>& points, double max_distance) {
+  const PointGrid grid(points, max_distance);
+  std::vector<uint8_t> keep(mesh.triangles.size(), 0);
+  tbb::parallel_for(size_t{0}, mesh.triangles.size(), [&](size_t f) {
+    keep[f] = grid.Nearest(FaceCentre(mesh, mesh.triangles[f])) >= 0;
   });
   common::Mesh out;
   out.positions = mesh.positions;
@@ -216,15 +234,29 @@ common::Mesh RemoveFacesFarFromPoints(const common::Mesh& mesh,
   return out;
 }
 
-double SignedVolume(const common::Mesh& mesh) {
-  double v = 0;
-  for (const Eigen::Vector3i& t : mesh.triangles) {
-    v += mesh.positions[t[0]].dot(mesh.positions[t[1]].cross(mesh.positions[t[2]])) / 6.0;
-  }
-  return v;
-}
-
 }  // namespace
+
+bool OrientLikePoints(const std::vector<FusedPoint>& points, double radius, common::Mesh* mesh) {
+  if (points.empty() || !(radius > 0) || mesh->triangles.empty()) return false;
+  const PointGrid grid(points, radius);
+  // At most ~20000 faces vote: plenty for a majority, cheap on a million-face mesh.
+  const size_t stride = std::max<size_t>(1, mesh->triangles.size() / 20000);
+  int64_t agree = 0, disagree = 0;
+  for (size_t f = 0; f < mesh->triangles.size(); f += stride) {
+    const Eigen::Vector3i& t = mesh->triangles[f];
+    const Eigen::Vector3d c = FaceCentre(*mesh, t);
+    const int nearest = grid.Nearest(c);
+    if (nearest < 0) continue;
+    const Eigen::Vector3d n = (mesh->positions[t[1]] - mesh->positions[t[0]])
+                                  .cross(mesh->positions[t[2]] - mesh->positions[t[0]]);
+    const double dot = n.dot(points[nearest].normal.cast<double>());
+    if (dot > 0) ++agree;
+    if (dot < 0) ++disagree;
+  }
+  if (disagree <= agree) return false;
+  for (Eigen::Vector3i& t : mesh->triangles) std::swap(t[1], t[2]);
+  return true;
+}
 
 absl::Status MvsOptions::Check() const {
   auto bad = [](const std::string& field, const std::string& need, auto value) {
@@ -350,9 +382,11 @@ absl::StatusOr<common::Mesh> MeshPointCloud(const MvsOptions& options,
         "the Poisson mesh has no faces near the fused points; raise "
         "mvs.max_face_distance_voxels or lower poisson_trim");
   }
-  if (SignedVolume(mesh) < 0) {
-    for (Eigen::Vector3i& t : mesh.triangles) std::swap(t[1], t[2]);
-  }
+  // Poisson keeps its points' orientation; should the winding come out reversed, the points'
+  // normals (facing their cameras, or a geometry round's fitted shading normals) turn it back.
+  // A signed volume cannot: an open, trimmed surface (an object on its floor) has none.
+  OrientLikePoints(
+      points, std::max(3 * point_spacing, options.max_face_distance_voxels * point_spacing), &mesh);
   if (options.target_vertices > 0) {
     progress.Report(kStage, 0.97,
                     absl::StrCat("remeshing ", mesh.NumVertices(), " vertices to about ",

@@ -215,6 +215,11 @@ struct PointCloudInputs {
   const std::string& workspace_dir;  // WORKSPACE/meshed.ply is read back from here
 };
 
+// Reverses every triangle of `mesh` when most faces (near a point, within `radius`) point against
+// the nearest oriented point's normal; returns whether it did. Oriented points know which side
+// the cameras saw; a mesh's signed volume does not, for an open surface.
+bool OrientLikePoints(const std::vector<FusedPoint>& points, double radius, common::Mesh* mesh);
+
 // Screened Poisson of an oriented cloud via `colmap poisson_mesher`, then cleanup and remeshing
 // (steps 5 above). Never runs colmap on an empty cloud: FailedPrecondition instead.
 // `cloud.ply_path` is written (COLMAP's fused.ply layout) and WORKSPACE/meshed.ply read back.

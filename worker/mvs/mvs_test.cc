@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -89,6 +90,57 @@ TEST(MeshPointCloudTest, PassesThreadsDepthAndTrimToColmap) {
   EXPECT_NE(args.str().find("--PoissonMeshing.depth 7"), std::string::npos) << args.str();
   EXPECT_NE(args.str().find("--PoissonMeshing.trim 5"), std::string::npos) << args.str();
   std::filesystem::remove_all(dir);
+}
+
+// An open surface (a half sphere, as an object's top or a bowl) wound against its points' normals
+// is turned to face them, one wound with them is left alone; a signed volume cannot tell either.
+TEST(OrientLikePointsTest, FollowsThePointsOnAnOpenSurface) {
+  common::Mesh half;
+  const int rings = 12, segments = 24;
+  for (int r = 0; r <= rings; ++r) {
+    const double theta = 0.5 * M_PI * r / rings;  // from the pole to the equator
+    for (int s = 0; s < segments; ++s) {
+      const double phi = 2 * M_PI * s / segments;
+      half.positions.emplace_back(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi),
+                                  std::cos(theta));
+    }
+  }
+  for (int r = 0; r < rings; ++r) {
+    for (int s = 0; s < segments; ++s) {
+      const int a = r * segments + s, b = r * segments + (s + 1) % segments;
+      const int c = a + segments, d = b + segments;
+      half.triangles.emplace_back(a, c, d);  // outward (counter-clockwise seen from outside)
+      half.triangles.emplace_back(a, d, b);
+    }
+  }
+  // The points: the surface's vertices, normals outward (where the cameras were).
+  std::vector<FusedPoint> points;
+  for (const Eigen::Vector3d& p : half.positions) {
+    FusedPoint point;
+    point.position = p.cast<float>();
+    point.normal = p.normalized().cast<float>();
+    points.push_back(point);
+  }
+  const auto outward_fraction = [](const common::Mesh& mesh) {
+    const std::vector<Eigen::Vector3d> normals = common::ComputeVertexNormals(mesh);
+    int outward = 0;
+    for (size_t v = 0; v < normals.size(); ++v) outward += normals[v].dot(mesh.positions[v]) > 0;
+    return static_cast<double>(outward) / normals.size();
+  };
+  common::Mesh right = half;
+  EXPECT_FALSE(OrientLikePoints(points, 0.3, &right));
+  EXPECT_EQ(right.triangles, half.triangles);
+  EXPECT_GT(outward_fraction(right), 0.99);
+  common::Mesh reversed = half;
+  for (Eigen::Vector3i& t : reversed.triangles) std::swap(t[1], t[2]);
+  EXPECT_LT(outward_fraction(reversed), 0.01);
+  EXPECT_TRUE(OrientLikePoints(points, 0.3, &reversed));
+  EXPECT_GT(outward_fraction(reversed), 0.99);
+  // Seen from inside (a bowl photographed from above its rim): the points' normals decide.
+  for (FusedPoint& p : points) p.normal = -p.normal;
+  common::Mesh bowl = half;
+  EXPECT_TRUE(OrientLikePoints(points, 0.3, &bowl));
+  EXPECT_LT(outward_fraction(bowl), 0.01);
 }
 
 TEST(RunMvsTest, RejectsAMissingModelAndTooFewImages) {
