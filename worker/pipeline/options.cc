@@ -80,8 +80,10 @@ absl::Status ApplyConfigJson(const std::string& text, const std::string& source,
       return absl::InvalidArgumentError(
           absl::StrCat(source, ": \"", section, "\" must be an object of options"));
     }
-    for (const auto& [name, value] : values.items()) {
-      const std::string key = absl::StrCat(section, ".", name);
+    for (const auto& item : values.items()) {
+      // Not a structured binding: clang (the fuzz build) refuses capturing one in a lambda.
+      const nlohmann::json& value = item.value();
+      const std::string key = absl::StrCat(section, ".", item.key());
       auto it = by_key.find(key);
       if (it == by_key.end()) {
         return absl::InvalidArgumentError(absl::StrCat(
