@@ -3,6 +3,7 @@
 # <- main.
 add_subdirectory(ingest)
 add_subdirectory(sfm)
+add_subdirectory(region)  # where the object is (before mvs, which keeps only it)
 add_subdirectory(mvs)
 add_subdirectory(svbrdf)
 add_subdirectory(export)  # glTF/OBJ/renders of a result (before pipeline, which calls it)

@@ -4,6 +4,7 @@ svbrdf_library(
   NAME svbrdf_mvs
   SOURCES mvs.cc stereo.cc
   DEPS svbrdf_formats svbrdf_mesh svbrdf_camera svbrdf_image svbrdf_progress svbrdf_status
+       svbrdf_region
   PRIVATE_DEPS svbrdf_subprocess svbrdf_stats TBB::tbb absl::str_format)
 
 add_executable(mvs_tool mvs_tool.cc)

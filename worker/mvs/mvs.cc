@@ -18,6 +18,7 @@
 #include "common/stats/stats.h"
 #include "common/status/status_macros.h"
 #include "common/subprocess/subprocess.h"
+#include "worker/region/object_region.h"
 
 namespace svbrdf::worker {
 namespace {
@@ -29,19 +30,6 @@ double Deg(double rad) { return rad * 180.0 / std::numbers::pi; }
 double AngleBetween(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   const double c = a.dot(b) / std::max(1e-300, a.norm() * b.norm());
   return std::acos(std::clamp(c, -1.0, 1.0));
-}
-
-// The point closest (least squares) to every camera's optical axis: where the photographer aimed.
-Eigen::Vector3d AimPoint(const std::vector<const common::Image*>& images) {
-  Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
-  Eigen::Vector3d b = Eigen::Vector3d::Zero();
-  for (const common::Image* image : images) {
-    const Eigen::Vector3d d = image->ViewDirectionInWorld().normalized();
-    const Eigen::Matrix3d P = Eigen::Matrix3d::Identity() - d * d.transpose();
-    A += P;
-    b += P * image->CenterInWorld();
-  }
-  return A.ldlt().solve(b);
 }
 
 absl::StatusOr<bool> ColmapHasCuda(const MvsOptions& options, const common::CancelToken* cancel) {
@@ -110,14 +98,16 @@ std::vector<std::vector<int>> SelectNeighbours(const MvsOptions& options,
   return neighbours;
 }
 
-// Depth range of a view: the sparse points that project into it, widened by depth_margin; with
-// fewer than 20 such points, the aim point's depth +- 1.5 object radii from the silhouettes.
-std::pair<double, double> DepthRange(const MvsOptions& options, const common::SparseModel& model,
+// Depth range of a view: the sparse points (of the object, when its region is known) that project
+// into it, widened by depth_margin; with fewer than 20 such points, the aim point's depth +- 1.5
+// object radii.
+std::pair<double, double> DepthRange(const MvsOptions& options,
+                                     const std::vector<Eigen::Vector3d>& points,
                                      const StereoView& view, const Eigen::Vector3d& aim_point,
                                      double object_radius) {
   std::vector<double> depths;
-  for (const common::Point3D& point : model.points3d) {
-    const Eigen::Vector3d in_cam = view.R * point.xyz + view.t;
+  for (const Eigen::Vector3d& point : points) {
+    const Eigen::Vector3d in_cam = view.R * point + view.t;
     if (in_cam.z() <= 0) continue;
     const Eigen::Vector3d h = view.K * in_cam;
     const double u = h.x() / h.z(), v = h.y() / h.z();
@@ -258,6 +248,13 @@ bool OrientLikePoints(const std::vector<FusedPoint>& points, double radius, comm
   return true;
 }
 
+RegionOptions MvsOptions::Region() const {
+  RegionOptions region;
+  region.object_region = object_region;
+  region.keep_support = keep_support;
+  return region;
+}
+
 absl::Status MvsOptions::Check() const {
   auto bad = [](const std::string& field, const std::string& need, auto value) {
     return absl::InvalidArgumentError(
@@ -266,6 +263,9 @@ absl::Status MvsOptions::Check() const {
   if (max_image_size_px < 32) return bad("max_image_size_px", ">= 32", max_image_size_px);
   if (!(black_level >= 0 && black_level < 1)) return bad("black_level", "in [0, 1)", black_level);
   if (mask_erode_px < 0) return bad("mask_erode_px", ">= 0", mask_erode_px);
+  if (object_region != "auto" && object_region != "off") {
+    SVBRDF_RETURN_IF_ERROR(ParseRegionBox(object_region).status());
+  }
   if (num_neighbours < 1) return bad("num_neighbours", ">= 1", num_neighbours);
   if (!(min_triangulation_angle_deg >= 0 && min_triangulation_angle_deg < 90))
     return bad("min_triangulation_angle_deg", "in [0, 90)", min_triangulation_angle_deg);
@@ -458,9 +458,40 @@ struct MvsRun {
   const MvsOptions& options;
   const MvsInput& input;
   const std::vector<const common::Image*>& images;  // with a file, in name order
+  const std::optional<ObjectRegion>& region;        // the object's; none: the whole scene
   const common::Progress& progress;
   const common::CancelToken& cancel;
 };
+
+// The SfM points stereo takes its depth ranges from: the object's, when its region is known.
+std::vector<Eigen::Vector3d> ObjectPoints(const MvsRun& run) {
+  std::vector<Eigen::Vector3d> points;
+  for (const common::Point3D& point : run.input.model->points3d) {
+    if (!run.region || run.region->Contains(point.xyz)) points.push_back(point.xyz);
+  }
+  return points;
+}
+
+// Pixels whose ray misses the object's box are background: no depth is estimated there.
+void MaskOutsideRegion(const ObjectRegion& region, StereoView* view) {
+  const Eigen::Vector3d origin = -view->R.transpose() * view->t;
+  for (int y = 0; y < view->height; ++y) {
+    for (int x = 0; x < view->width; ++x) {
+      uint8_t& m = view->mask[static_cast<size_t>(y) * view->width + x];
+      if (m == 0) continue;
+      const Eigen::Vector3d ray =
+          view->R.transpose() * (view->K_inv * Eigen::Vector3d(x + 0.5, y + 0.5, 1));
+      if (!region.RayMayHit(origin, ray)) m = 0;
+    }
+  }
+}
+
+// Drops the fused points outside the object's region (the floor, the walls).
+void KeepObjectPoints(const std::optional<ObjectRegion>& region, std::vector<FusedPoint>* points) {
+  if (!region) return;
+  std::erase_if(*points,
+                [&](const FusedPoint& p) { return !region->Contains(p.position.cast<double>()); });
+}
 
 // The fused cloud and its typical point distance (model units; 0 when unknown).
 struct DenseCloud {
@@ -559,6 +590,7 @@ absl::StatusOr<std::vector<StereoView>> LoadStereoViews(const MvsRun& run) {
       load_status[i] = view.status();
       return;
     }
+    if (run.region) MaskOutsideRegion(*run.region, &*view);
     views[i] = std::move(*view);
   });
   SVBRDF_RETURN_IF_ERROR(run.cancel.Check("mvs"));
@@ -585,6 +617,7 @@ absl::StatusOr<std::vector<DepthMap>> ComputeDepthMaps(
   const MvsOptions& options = run.options;
   const int n = static_cast<int>(views.size());
   std::vector<DepthMap> maps(n);
+  const std::vector<Eigen::Vector3d> object_points = ObjectPoints(run);
   double patch_match_seconds = 0;
   for (int i = 0; i < n; ++i) {
     SVBRDF_RETURN_IF_ERROR(run.cancel.Check("mvs"));
@@ -603,7 +636,7 @@ absl::StatusOr<std::vector<DepthMap>> ComputeDepthMaps(
     for (int j : neighbours[i]) sources.push_back(&views[j]);
     PatchMatchParams params;
     std::tie(params.min_depth, params.max_depth) =
-        DepthRange(options, *run.input.model, views[i], aim, radius);
+        DepthRange(options, object_points, views[i], aim, radius);
     params.patch_radius_px = options.patch_radius_px;
     params.patch_step_px = options.patch_step_px;
     params.iterations = options.iterations;
@@ -657,7 +690,7 @@ absl::Status PatchMatchCloud(const MvsRun& run, DenseCloud* dense, MvsResult* re
   const Eigen::Vector3d aim = AimPoint(run.images);
   const std::vector<std::vector<int>> neighbours =
       SelectNeighbours(run.options, *run.input.model, run.images, aim);
-  const double radius = SilhouetteRadius(views, aim);
+  const double radius = run.region ? run.region->Radius() : SilhouetteRadius(views, aim);
 
   SVBRDF_ASSIGN_OR_RETURN(const std::vector<DepthMap> maps,
                           ComputeDepthMaps(run, views, neighbours, aim, radius, result));
@@ -699,19 +732,31 @@ absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& inpu
                           ImagesWithFiles(input, &result.warnings));
   SVBRDF_ASSIGN_OR_RETURN(const bool use_colmap, UseColmapDense(options, cancel));
 
-  const MvsRun run{options, input, images, progress, cancel};
+  SVBRDF_ASSIGN_OR_RETURN(result.region,
+                          FindObjectRegion(*input.model, options.Region(), &result.warnings));
+  if (result.region) progress.Report(kStage, 0.0, DescribeRegion(*result.region));
+
+  const MvsRun run{options, input, images, result.region, progress, cancel};
   DenseCloud dense;
   if (use_colmap) {
     SVBRDF_RETURN_IF_ERROR(ColmapDenseCloud(run, workspace_dir, fused_path, &dense, &result));
   } else {
     SVBRDF_RETURN_IF_ERROR(PatchMatchCloud(run, &dense, &result));
   }
+  const size_t fused = dense.points.size();
+  KeepObjectPoints(result.region, &dense.points);
   result.points = static_cast<int>(dense.points.size());
+  result.points_outside_region = static_cast<int>(fused - dense.points.size());
   SVBRDF_RETURN_IF_ERROR(cancel.Check("mvs"));
   if (result.points < options.min_points) {
     return absl::FailedPreconditionError(absl::StrCat(
-        "dense stereo found only ", result.points, " consistent points (need ", options.min_points,
-        "): the photos need more overlap (about 70% between neighbours), texture and light"));
+        "dense stereo found only ", result.points, " consistent points",
+        result.region ? absl::StrCat(" on the object (", result.points_outside_region,
+                                     " more outside its region)")
+                      : "",
+        " (need ", options.min_points,
+        "): the photos need more overlap (about 70% between neighbours), texture and light",
+        result.region ? "; if the object's region is wrong, give mvs.object_region as a box" : ""));
   }
 
   // 5. Poisson, cleanup, remeshing.

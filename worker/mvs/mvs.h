@@ -25,6 +25,7 @@
 #pragma once
 
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -34,6 +35,7 @@
 #include "common/mesh/mesh.h"
 #include "common/progress/progress.h"
 #include "worker/mvs/stereo.h"
+#include "worker/region/object_region.h"
 
 namespace svbrdf::worker {
 
@@ -47,6 +49,16 @@ struct MvsOptions {
   double black_level = 0.06;
   // Foreground mask erosion, pixels of the reduced image. Default 1.
   int mask_erode_px = 1;
+
+  // --- The object's region (worker/region) ---
+  // "auto": found from the SfM points (framed by the cameras, above the support planes); "off":
+  // the whole scene; or a box "xmin,ymin,zmin,xmax,ymax,zmax" in SfM's frame. Stereo looks only
+  // through it and the mesh keeps only the points inside. Default auto.
+  std::string object_region = "auto";
+  // Keep the floor or table under the object in the mesh instead of cutting it. Default false.
+  bool keep_support = false;
+  // The region options these two set (the others at their defaults).
+  RegionOptions Region() const;
 
   // --- Neighbour selection ---
   // Source views per reference view, the best by co-visibility. Default 5: more gain little
@@ -132,6 +144,9 @@ struct MvsOptions {
     f("max_image_size_px", max_image_size_px, "longer side of the images PatchMatch uses (px)");
     f("black_level", black_level, "grey level (sRGB 0-1) below which a pixel is background");
     f("mask_erode_px", mask_erode_px, "foreground mask erosion (px of the reduced image)");
+    f("object_region", object_region,
+      "the object's region: auto, off, or a box xmin,ymin,zmin,xmax,ymax,zmax in SfM's frame");
+    f("keep_support", keep_support, "keep the floor or table under the object in the mesh");
     f("num_neighbours", num_neighbours, "source views per reference view");
     f("min_triangulation_angle_deg", min_triangulation_angle_deg,
       "shared points below this triangulation angle do not count (degrees)");
@@ -176,7 +191,9 @@ struct MvsInput {
 
 struct MvsResult {
   common::Mesh mesh;  // closed-ish triangle mesh with vertex normals, model units and frame
-  int points = 0;     // fused points (fused.ply's vertex count)
+  int points = 0;     // fused points kept (fused.ply's vertex count)
+  int points_outside_region = 0;       // fused points dropped outside the object's region
+  std::optional<ObjectRegion> region;  // the object's region, none when the scene was kept
   int depth_maps = 0;
   double seconds_per_depth_map = 0;  // wall clock of PatchMatch, averaged
   std::vector<std::string> warnings;

@@ -41,7 +41,7 @@ TEST(MvsOptionsTest, VisitFieldsReachesEveryConfigurableField) {
   });
   EXPECT_TRUE(saw_poisson_threads);
   EXPECT_EQ(options.poisson_num_threads, 2);
-  EXPECT_EQ(count, 29);  // every field of MvsOptions: a new field needs a line in VisitFields
+  EXPECT_EQ(count, 31);  // every field of MvsOptions: a new field needs a line in VisitFields
 }
 
 TEST(MeshPointCloudTest, AnEmptyCloudIsAnErrorAndNeverReachesColmap) {

@@ -3,6 +3,7 @@
 //
 //   mvs_tool --sparse DIR --images DIR --out DIR [--baseline DIR] [--max-image-size N] ...
 //   mvs_tool --sparse DIR --images DIR --baseline DIR     (the sparse-points baseline alone)
+//   mvs_tool --sparse DIR --region-only                   (the object's region as JSON)
 //
 // Writes OUT/mesh.ply and OUT/sparse/ (the input model as COLMAP text): a native model directory
 // without materials, which svbrdf-eval compares with ground truth. --baseline DIR writes the
@@ -42,7 +43,7 @@ int main(int argc, char** argv) {
   std::string sparse_dir, images_dir, out_dir, baseline_dir, workspace;
   svbrdf::worker::MvsOptions options;
   app.add_option("--sparse", sparse_dir, "COLMAP model (text or binary)")->required();
-  app.add_option("--images", images_dir, "folder of the photos named in the model")->required();
+  app.add_option("--images", images_dir, "folder of the photos named in the model");
   app.add_option("--out", out_dir, "output model directory of the dense mesh (mesh.ply, sparse/)");
   app.add_option("--baseline", baseline_dir, "also write the sparse-points baseline model here");
   app.add_option("--workspace", workspace, "scratch folder (default OUT/mvs)");
@@ -66,12 +67,18 @@ int main(int argc, char** argv) {
   app.add_option("--max-cost", options.max_cost, "max 1 - NCC")->capture_default_str();
   app.add_option("--use-colmap-cuda", options.use_colmap_cuda, "auto, on or off")
       ->capture_default_str();
+  app.add_option("--object-region", options.object_region,
+                 "auto, off or xmin,ymin,zmin,xmax,ymax,zmax")
+      ->capture_default_str();
+  app.add_flag("--keep-support", options.keep_support, "keep the floor under the object");
+  bool region_only = false;
+  app.add_flag("--region-only", region_only, "print the object's region (JSON) and stop");
   bool quiet = false;
   app.add_flag("--quiet", quiet, "no progress lines on stderr");
   CLI11_PARSE(app, argc, argv);
-  if (out_dir.empty() && baseline_dir.empty()) {
-    std::cerr
-        << "mvs_tool: give --out DIR (dense mesh), --baseline DIR (sparse baseline) or both\n";
+  if (!region_only && (out_dir.empty() && baseline_dir.empty() || images_dir.empty())) {
+    std::cerr << "mvs_tool: give --images DIR and --out DIR (dense mesh), --baseline DIR (sparse "
+                 "baseline) or both, or --region-only\n";
     return 2;
   }
   if (workspace.empty() && !out_dir.empty()) workspace = (fs::path(out_dir) / "mvs").string();
@@ -80,6 +87,19 @@ int main(int argc, char** argv) {
   if (!model.ok()) {
     std::cerr << "mvs_tool: " << model.status().message() << "\n";
     return 2;
+  }
+  if (region_only) {
+    std::vector<std::string> warnings;
+    absl::StatusOr<std::optional<svbrdf::worker::ObjectRegion>> region =
+        svbrdf::worker::FindObjectRegion(*model, options.Region(), &warnings);
+    if (!region.ok()) {
+      std::cerr << "mvs_tool: " << region.status().message() << "\n";
+      return 2;
+    }
+    for (const std::string& warning : warnings) std::cerr << "mvs_tool: " << warning << "\n";
+    std::cout << (region->has_value() ? svbrdf::worker::RegionToJson(**region) : "null")
+              << std::endl;
+    return 0;
   }
   svbrdf::worker::MvsInput input;
   input.model = &*model;

@@ -204,6 +204,10 @@ class Driver {
     stage.figures["points"] = result->points;
     stage.figures["depth_maps"] = result->depth_maps;
     stage.figures["seconds_per_depth_map"] = result->seconds_per_depth_map;
+    stage.figures["points_outside_region"] = result->points_outside_region;
+    if (result->region) {
+      stage.details_json = absl::StrCat("{\"object_region\": ", RegionToJson(*result->region), "}");
+    }
     AddWarnings(result->warnings);
     return WriteMesh(result->mesh, "mvs");
   }
