@@ -15,11 +15,13 @@
 #include <iterator>
 #include <memory>
 #include <system_error>
+#include <tuple>
 #include <vector>
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "common/status/status_macros.h"
 
 namespace svbrdf::common {
 namespace {
@@ -140,6 +142,23 @@ ExifData ExifFromSpec(const OIIO::ImageSpec& spec) {
   exif.make = FindString(spec, "Make");
   exif.model = FindString(spec, "Model");
   exif.orientation = spec.get_int_attribute("Orientation", 1);
+  exif.focal_plane_x_resolution = FindNumber(spec, "Exif:FocalPlaneXResolution", true);
+  exif.focal_plane_y_resolution = FindNumber(spec, "Exif:FocalPlaneYResolution", true);
+  for (std::optional<double>* r :
+       {&exif.focal_plane_x_resolution, &exif.focal_plane_y_resolution}) {
+    if (*r && !(**r > 0.0)) r->reset();
+  }
+  if (std::optional<double> unit = FindNumber(spec, "Exif:FocalPlaneResolutionUnit", false)) {
+    exif.focal_plane_resolution_unit = static_cast<int>(std::lround(*unit));
+  }
+  // Sizes of 0 (some editors) or beyond int say nothing.
+  auto dimension = [&](const char* name) -> std::optional<int> {
+    const std::optional<double> value = FindNumber(spec, name, false);
+    if (!value || !(*value >= 1.0 && *value < 2147483648.0)) return std::nullopt;
+    return static_cast<int>(std::lround(*value));
+  };
+  exif.pixel_x_dimension = dimension("Exif:PixelXDimension");
+  exif.pixel_y_dimension = dimension("Exif:PixelYDimension");
   return exif;
 }
 
@@ -277,6 +296,31 @@ absl::StatusOr<uint16_t> ToShort(double value, const char* field) {
   return static_cast<uint16_t>(std::lround(value));
 }
 
+// The focal-plane resolution and pixel dimensions of `exif` into the Exif IFD.
+absl::Status AddFocalPlane(const ExifData& exif, IfdBuilder* exif_ifd) {
+  if (exif.focal_plane_x_resolution) exif_ifd->Rational(0xA20E, *exif.focal_plane_x_resolution);
+  if (exif.focal_plane_y_resolution) exif_ifd->Rational(0xA20F, *exif.focal_plane_y_resolution);
+  if (exif.focal_plane_resolution_unit) {
+    const int unit = *exif.focal_plane_resolution_unit;
+    if (unit < 1 || unit > 5) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "exif.focal_plane_resolution_unit must be 1-5 (2 inch, 3 cm, 4 mm), got ", unit));
+    }
+    exif_ifd->Short(0xA210, static_cast<uint16_t>(unit));
+  }
+  for (const auto& [value, tag, field] :
+       {std::tuple{exif.pixel_x_dimension, uint16_t{0xA002}, "pixel_x_dimension"},
+        std::tuple{exif.pixel_y_dimension, uint16_t{0xA003}, "pixel_y_dimension"}}) {
+    if (!value) continue;
+    if (*value < 1) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("exif.", field, " must be >= 1 pixel, got ", *value));
+    }
+    exif_ifd->Long(tag, static_cast<uint32_t>(*value));
+  }
+  return absl::OkStatus();
+}
+
 // The APP1 payload ("Exif\0\0" + TIFF structure) for `exif`.
 absl::StatusOr<std::string> BuildExifPayload(const ExifData& exif) {
   if (exif.orientation < 1 || exif.orientation > 8) {
@@ -285,7 +329,9 @@ absl::StatusOr<std::string> BuildExifPayload(const ExifData& exif) {
   }
   for (const auto& [value, field] :
        {std::pair{exif.exposure_time_s, "exposure_time_s"}, std::pair{exif.f_number, "f_number"},
-        std::pair{exif.focal_length_mm, "focal_length_mm"}}) {
+        std::pair{exif.focal_length_mm, "focal_length_mm"},
+        std::pair{exif.focal_plane_x_resolution, "focal_plane_x_resolution"},
+        std::pair{exif.focal_plane_y_resolution, "focal_plane_y_resolution"}}) {
     if (value && !(*value > 0.0 && std::isfinite(*value))) {
       return absl::InvalidArgumentError(
           absl::StrCat("exif.", field, " must be positive and finite, got ", *value));
@@ -305,6 +351,7 @@ absl::StatusOr<std::string> BuildExifPayload(const ExifData& exif) {
     if (!f35.ok()) return f35.status();
     exif_ifd.Short(0xA405, *f35);
   }
+  SVBRDF_RETURN_IF_ERROR(AddFocalPlane(exif, &exif_ifd));
   if (!exif_ifd.empty()) exif_ifd.Undefined(0x9000, "0230");  // ExifVersion, mandatory
   // IFD0 points to the Exif IFD, which follows it; its size does not depend on that offset.
   auto make_ifd0 = [&](uint32_t exif_ifd_offset) {
@@ -380,6 +427,19 @@ void SetOiioExif(const ExifData& exif, OIIO::ImageSpec* spec) {
   if (exif.make) spec->attribute("Make", *exif.make);
   if (exif.model) spec->attribute("Model", *exif.model);
   spec->attribute("Orientation", exif.orientation);
+  if (exif.focal_plane_x_resolution) {
+    spec->attribute("Exif:FocalPlaneXResolution",
+                    static_cast<float>(*exif.focal_plane_x_resolution));
+  }
+  if (exif.focal_plane_y_resolution) {
+    spec->attribute("Exif:FocalPlaneYResolution",
+                    static_cast<float>(*exif.focal_plane_y_resolution));
+  }
+  if (exif.focal_plane_resolution_unit) {
+    spec->attribute("Exif:FocalPlaneResolutionUnit", *exif.focal_plane_resolution_unit);
+  }
+  if (exif.pixel_x_dimension) spec->attribute("Exif:PixelXDimension", *exif.pixel_x_dimension);
+  if (exif.pixel_y_dimension) spec->attribute("Exif:PixelYDimension", *exif.pixel_y_dimension);
 }
 
 uint8_t Quantize(float value) {

@@ -32,6 +32,20 @@ struct ExifData {
   std::optional<std::string> make;          // Make (0x010F)
   std::optional<std::string> model;         // Model (0x0110)
   int orientation = 1;                      // Orientation (0x0112), 1-8; 1 when absent
+  // The sensor's pixel density: pixels of the image the camera recorded per
+  // focal_plane_resolution_unit on the focal plane. With FocalLength it gives the focal length in
+  // those pixels; a photo resized since has other pixels (see pixel_x_dimension).
+  std::optional<double> focal_plane_x_resolution;  // FocalPlaneXResolution (0xA20E)
+  std::optional<double> focal_plane_y_resolution;  // FocalPlaneYResolution (0xA20F)
+  // FocalPlaneResolutionUnit (0xA210): 2 = inch, 3 = cm, 4 = mm (TIFF 6 and EXIF 2.3 define 2
+  // and 3; 4 and 5 = um are extensions some cameras write); empty when absent (EXIF's default
+  // is then inch).
+  std::optional<int> focal_plane_resolution_unit;
+  // PixelXDimension / PixelYDimension (0xA002 / 0xA003): the image size when the EXIF block was
+  // written (mandatory in camera JPEGs); a resizing tool that copies EXIF verbatim leaves it at
+  // the original size.
+  std::optional<int> pixel_x_dimension;
+  std::optional<int> pixel_y_dimension;
 };
 
 // What a file holds, from its header only (no pixel decoding).
@@ -70,7 +84,8 @@ struct WriteOptions {
   int jpeg_quality = 92;  // 1-100
   // EXIF to embed. In JPEG every ExifData field is written as an EXIF APP1 block, rationals
   // exactly (1/N or a continued-fraction approximation to 1e-12 relative); iso and
-  // focal_length_35mm are EXIF SHORTs, so they are rounded to integers in 0-65535. Other formats
+  // focal_length_35mm are EXIF SHORTs, so they are rounded to integers in 0-65535; the pixel
+  // dimensions are LONGs (1 to 2^31 - 1) and the resolution unit a SHORT (1-5). Other formats
   // get the fields as OpenImageIO metadata (float precision; PNG may drop them).
   std::optional<ExifData> exif;
   bool exr_half = false;  // EXR as 16-bit half instead of 32-bit float

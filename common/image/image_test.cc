@@ -179,6 +179,41 @@ TEST_F(ImageIoTest, ExifValuesOfOtherShapesRoundTrip) {
   EXPECT_EQ(ReadExif(path)->exposure_time_s, 2.5);
 }
 
+// A DSLR's focal-plane tags as a Canon EOS 5DS R writes them (8688 px over 36 mm: 2413.33 px per
+// cm), for a photo resized afterwards: PixelXDimension still says the recorded size.
+TEST_F(ImageIoTest, FocalPlaneTagsRoundTrip) {
+  const std::string path = Path("dslr.jpg");
+  ExifData written;
+  written.focal_length_mm = 24;
+  written.focal_plane_x_resolution = 8688.0 / 3.6;
+  written.focal_plane_y_resolution = 5792.0 / 2.4;
+  written.focal_plane_resolution_unit = 3;
+  written.pixel_x_dimension = 8688;
+  written.pixel_y_dimension = 5792;
+  ASSERT_TRUE(WriteImage(path, Gradient(24, 16), WithExif(written)).ok());
+  absl::StatusOr<ExifData> exif = ReadExif(path);
+  ASSERT_TRUE(exif.ok()) << exif.status();
+  ASSERT_TRUE(exif->focal_plane_x_resolution.has_value());
+  EXPECT_NEAR(*exif->focal_plane_x_resolution, 8688.0 / 3.6, 1e-3);
+  ASSERT_TRUE(exif->focal_plane_y_resolution.has_value());
+  EXPECT_NEAR(*exif->focal_plane_y_resolution, 5792.0 / 2.4, 1e-3);
+  EXPECT_EQ(exif->focal_plane_resolution_unit, 3);
+  EXPECT_EQ(exif->pixel_x_dimension, 8688);
+  EXPECT_EQ(exif->pixel_y_dimension, 5792);
+
+  // Absent tags stay empty.
+  ASSERT_TRUE(WriteImage(path, Gradient(8, 8), WithExif(PhoneExif())).ok());
+  exif = ReadExif(path);
+  ASSERT_TRUE(exif.ok()) << exif.status();
+  EXPECT_FALSE(exif->focal_plane_x_resolution.has_value());
+  EXPECT_FALSE(exif->focal_plane_resolution_unit.has_value());
+  EXPECT_FALSE(exif->pixel_x_dimension.has_value());
+
+  written.focal_plane_resolution_unit = 7;
+  const absl::Status status = WriteImage(path, Gradient(8, 8), WithExif(written));
+  EXPECT_NE(status.message().find("exif.focal_plane_resolution_unit"), std::string::npos) << status;
+}
+
 TEST_F(ImageIoTest, BadExifIsRejected) {
   ExifData exif;
   exif.iso = 100000;  // EXIF SHORT
