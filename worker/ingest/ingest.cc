@@ -117,6 +117,89 @@ std::vector<std::string> RejectionLogLines(const std::vector<RejectedPhoto>& rej
   return lines;
 }
 
+// Millimetres per FocalPlaneResolutionUnit, empty for 1 ("no absolute unit") and unknown codes;
+// an absent unit is EXIF's default, inch.
+std::optional<double> MillimetresPerUnit(const std::optional<int>& unit) {
+  switch (unit.value_or(2)) {
+    case 2:
+      return 25.4;
+    case 3:
+      return 10.0;
+    case 4:
+      return 1.0;
+    case 5:
+      return 0.001;
+    default:
+      return std::nullopt;
+  }
+}
+
+// The focal-plane part of FocalFromExif: the focal length (pixels of the stored image) from
+// FocalLength and FocalPlaneXResolution, or why it cannot be had (in `note`).
+std::optional<double> FocalFromFocalPlane(const common::ExifData& exif, int stored_width,
+                                          int stored_height, FocalEstimate* estimate) {
+  if (!exif.focal_length_mm || !(*exif.focal_length_mm > 0)) {
+    estimate->note = "EXIF has neither FocalLengthIn35mmFilm nor FocalLength";
+    return std::nullopt;
+  }
+  if (!exif.focal_plane_x_resolution) {
+    estimate->note =
+        "EXIF has FocalLength but neither FocalLengthIn35mmFilm nor "
+        "FocalPlaneXResolution (the sensor size)";
+    return std::nullopt;
+  }
+  const std::optional<double> mm_per_unit = MillimetresPerUnit(exif.focal_plane_resolution_unit);
+  if (!mm_per_unit) {
+    estimate->note =
+        absl::StrCat("FocalPlaneResolutionUnit ", exif.focal_plane_resolution_unit.value_or(0),
+                     " is not a length (2 inch, 3 cm, 4 mm, 5 um)");
+    return std::nullopt;
+  }
+  if (!exif.pixel_x_dimension) {
+    estimate->note =
+        "EXIF has FocalPlaneXResolution but no PixelXDimension, so the width it "
+        "refers to is unknown (the photo may have been resized since the camera "
+        "wrote it)";
+    return std::nullopt;
+  }
+  const double px_per_mm_x = *exif.focal_plane_x_resolution / *mm_per_unit;
+  const double recorded_w = *exif.pixel_x_dimension;
+  const double recorded_h = exif.pixel_y_dimension.value_or(0);
+  // The stored photo is the recorded image resized (same aspect) or, rarely, with its pixels
+  // turned by 90 degrees and the tag dropped; a different aspect means a crop, which keeps the
+  // focal length in pixels but breaks the width ratio.
+  double scale = stored_width / recorded_w;
+  if (recorded_h > 0) {
+    auto same = [](double a, double b) { return std::abs(a - b) <= 0.02 * std::max(a, b); };
+    if (same(scale, stored_height / recorded_h)) {
+      // resized (or not at all)
+    } else if (same(stored_height / recorded_w, stored_width / recorded_h)) {
+      scale = stored_height / recorded_w;
+    } else {
+      estimate->note = absl::StrFormat(
+          "the photo's %d x %d pixels do not have the aspect of EXIF's PixelX/YDimension %.0f x "
+          "%.0f (cropped?), so the focal-plane resolution does not give the focal length",
+          stored_width, stored_height, recorded_w, recorded_h);
+      return std::nullopt;
+    }
+  }
+  const double px_per_mm_y =
+      exif.focal_plane_y_resolution.value_or(*exif.focal_plane_x_resolution) / *mm_per_unit;
+  const double sensor_mm =
+      std::max(recorded_w / px_per_mm_x, recorded_h > 0 ? recorded_h / px_per_mm_y : 0.0);
+  // Image sensors of cameras and phones are 2-60 mm wide; outside that the tags are wrong.
+  if (!(sensor_mm >= 2.0 && sensor_mm <= 100.0)) {
+    estimate->note = absl::StrFormat(
+        "FocalPlaneXResolution %.4g per unit %d and PixelXDimension %.0f give a %.3g mm sensor, "
+        "which no camera has",
+        *exif.focal_plane_x_resolution, exif.focal_plane_resolution_unit.value_or(2), recorded_w,
+        sensor_mm);
+    return std::nullopt;
+  }
+  estimate->sensor_width_mm = sensor_mm;
+  return *exif.focal_length_mm * px_per_mm_x * scale;
+}
+
 bool SameFocal(const std::optional<double>& a, const std::optional<double>& b, double tolerance) {
   if (!a || !b) return !a && !b;
   return std::abs(*a - *b) <= tolerance * std::max(*a, *b);
@@ -151,6 +234,7 @@ struct DecodedPhoto {
 // Names of the accepted photos that the warnings after the loop are about.
 struct PhotoNotes {
   std::vector<std::string> missing_time, missing_fnumber, missing_iso, saturated;
+  std::vector<std::string> weak_focal;  // no focal length from EXIF
 };
 
 // The regular, non-hidden files of photos_dir, sorted; creates images_dir.
@@ -280,9 +364,10 @@ IngestedPhoto DescribePhoto(const IngestOptions& options, const fs::path& file,
   if (!exif.iso) notes->missing_iso.push_back(name);
   photo.exposure_from_exif = exif.exposure_time_s && exif.f_number && exif.iso;
   photo.exposure_scale = t * iso / 100.0 / (f_number * f_number);
-  if (exif.focal_length_35mm) {
-    photo.focal_px = *exif.focal_length_35mm * std::max(photo.width, photo.height) / 36.0;
-  }
+  photo.focal = FocalFromExif(exif, decoded.header.width, decoded.header.height,
+                              options.default_focal_factor);
+  photo.focal_px = photo.focal.focal_px;
+  if (photo.focal.weak()) notes->weak_focal.push_back(name);
   return photo;
 }
 
@@ -322,15 +407,26 @@ void GroupCameras(double focal_group_tolerance, IngestResult* result) {
     for (size_t g = 0; g < result->groups.size(); ++g) {
       const CameraGroup& group = result->groups[g];
       if (group.make == make && group.model == model && group.width == photo.width &&
-          group.height == photo.height &&
-          SameFocal(group.focal_px, photo.focal_px, focal_group_tolerance)) {
+          group.height == photo.height && group.focal_source == photo.focal.source &&
+          SameFocal(group.focal_px, photo.focal_px, focal_group_tolerance) &&
+          SameFocal(group.focal_length_mm, photo.exif.focal_length_mm, focal_group_tolerance)) {
         found = static_cast<int>(g);
         break;
       }
     }
     if (found < 0) {
       found = static_cast<int>(result->groups.size());
-      result->groups.push_back({make, model, photo.width, photo.height, photo.focal_px, {}});
+      CameraGroup group;
+      group.make = make;
+      group.model = model;
+      group.width = photo.width;
+      group.height = photo.height;
+      group.focal_px = photo.focal_px;
+      group.focal_source = photo.focal.source;
+      group.focal_weak = photo.focal.weak();
+      group.focal_length_mm = photo.exif.focal_length_mm;
+      group.sensor_width_mm = photo.focal.sensor_width_mm;
+      result->groups.push_back(std::move(group));
     }
     photo.group = found;
     result->groups[found].members.push_back(photo.name);
@@ -365,6 +461,14 @@ void AddPhotoWarnings(const IngestOptions& options, const PhotoNotes& notes, Ing
         "%d photos have more than 5%% saturated pixels (%s): those pixels are not used for the "
         "material fit; lower the exposure or move back from the object",
         notes.saturated.size(), NameList(notes.saturated)));
+  }
+  if (!notes.weak_focal.empty()) {
+    const IngestedPhoto* first = result->Find(notes.weak_focal.front());
+    result->warnings.push_back(absl::StrFormat(
+        "%d of %d photos give no focal length (%s: %s): assumed %g x the longer side (a 45 "
+        "degree view for 1.2), which SfM refines; upload the camera's original files",
+        notes.weak_focal.size(), result->photos.size(), NameList(notes.weak_focal),
+        first ? first->focal.note : "", options.default_focal_factor));
   }
   if (result->groups.size() > 1) {
     std::vector<std::string> described;
@@ -423,6 +527,9 @@ absl::Status IngestOptions::Check() const {
   if (!(focal_group_tolerance >= 0 && focal_group_tolerance < 1)) {
     return bad("focal_group_tolerance", "in [0, 1)", focal_group_tolerance);
   }
+  if (!(default_focal_factor >= 0.1 && default_focal_factor <= 10)) {
+    return bad("default_focal_factor", "in [0.1, 10]", default_focal_factor);
+  }
   return absl::OkStatus();
 }
 
@@ -431,11 +538,47 @@ std::string CameraGroup::Describe() const {
       {make.empty() ? "unknown make" : make, model.empty() ? "unknown model" : model}, " ");
   absl::StrAppend(&name, " ", width, "x", height);
   if (focal_px) {
-    absl::StrAppend(&name, absl::StrFormat(" f=%.1fpx", *focal_px));
+    absl::StrAppend(&name,
+                    absl::StrFormat(" f=%.1fpx (%s)", *focal_px, FocalSourceName(focal_source)));
   } else {
     absl::StrAppend(&name, " focal unknown");
   }
   return name;
+}
+
+std::string FocalSourceName(FocalSource source) {
+  switch (source) {
+    case FocalSource::kExif35mm:
+      return "exif_35mm";
+    case FocalSource::kFocalPlane:
+      return "focal_plane";
+    case FocalSource::kTypicalFov:
+      break;
+  }
+  return "typical_fov";
+}
+
+FocalEstimate FocalFromExif(const common::ExifData& exif, int stored_width, int stored_height,
+                            double default_focal_factor) {
+  FocalEstimate estimate;
+  const double longer = std::max(stored_width, stored_height);
+  if (exif.focal_length_35mm && *exif.focal_length_35mm > 0) {
+    estimate.source = FocalSource::kExif35mm;
+    estimate.focal_px = *exif.focal_length_35mm * longer / 36.0;
+    if (exif.focal_length_mm && *exif.focal_length_mm > 0) {
+      estimate.sensor_width_mm = 36.0 * *exif.focal_length_mm / *exif.focal_length_35mm;
+    }
+    return estimate;
+  }
+  if (std::optional<double> focal =
+          FocalFromFocalPlane(exif, stored_width, stored_height, &estimate)) {
+    estimate.source = FocalSource::kFocalPlane;
+    estimate.focal_px = *focal;
+    return estimate;
+  }
+  estimate.source = FocalSource::kTypicalFov;
+  estimate.focal_px = default_focal_factor * longer;
+  return estimate;
 }
 
 const IngestedPhoto* IngestResult::Find(const std::string& name) const {

@@ -19,8 +19,11 @@
 //      JPEG; every other format becomes 8-bit PNG data under the original name, which COLMAP's
 //      FreeImage and OpenImageIO both recognise by content). Keeping the names keeps the sparse
 //      model's image names equal to the uploaded names, which svbrdf-eval and the reports use.
-//   5. groups the accepted photos into COLMAP cameras by (Make, Model, focal length, upright
-//      size): one group is one set of intrinsics for SfM.
+//   5. groups the accepted photos into COLMAP cameras by (Make, Model, focal length and its
+//      source, FocalLength in mm, upright size): one group is one set of intrinsics for SfM.
+//      A camera's portrait frames rotated upright by their Orientation tag form a group of their
+//      own (COLMAP's camera has one width and height); frames stored sideways without a tag
+//      share the landscape group (to SfM they are the same camera rolled by 90 degrees).
 //
 // A rejected photo does not fail the stage while at least `min_photos` remain; each rejection
 // carries a reason a photographer can act on (IngestResult::rejected lists every photo) and is
@@ -60,6 +63,12 @@ struct IngestOptions {
   int jpeg_quality = 95;
   // Focal lengths (pixels, upright image) within this relative difference share a camera group.
   double focal_group_tolerance = 0.01;
+  // Focal length assumed, in units of the photo's longer side, when EXIF gives none (a weak
+  // prior: SfM estimates the focal length). 1.2 is COLMAP's own default: 45 degrees across the
+  // longer side, a 43 mm lens on 35 mm film, the geometric middle of the 24-85 mm that cameras
+  // without a 35 mm-equivalent tag (not phones, which write it) mostly carry, so such lenses are
+  // off by at most a factor 1.9, which COLMAP's focal estimation recovers from.
+  double default_focal_factor = 1.2;
 
   // OK, or InvalidArgument naming the bad field ("ingest.min_photos must be >= 1, got 0").
   absl::Status Check() const;
@@ -80,8 +89,41 @@ struct IngestOptions {
     f("jpeg_quality", jpeg_quality, "JPEG quality (1-100) of re-encoded (rotated) JPEG copies");
     f("focal_group_tolerance", focal_group_tolerance,
       "relative focal-length difference within which photos share a camera");
+    f("default_focal_factor", default_focal_factor,
+      "focal length (x the longer side) assumed when EXIF gives none: a weak prior");
   }
 };
+
+// Where a photo's focal length (pixels) comes from, best first.
+enum class FocalSource {
+  kExif35mm,    // FocalLengthIn35mmFilm * max(w, h) / 36
+  kFocalPlane,  // FocalLength (mm) * FocalPlaneXResolution (px/mm) * width / PixelXDimension
+  kTypicalFov,  // IngestOptions::default_focal_factor * max(w, h): a weak prior
+};
+// "exif_35mm", "focal_plane", "typical_fov" (report.json's names).
+std::string FocalSourceName(FocalSource source);
+
+struct FocalEstimate {
+  double focal_px = 0;  // pixels; the same for the stored and the upright image
+  FocalSource source = FocalSource::kTypicalFov;
+  // Only a starting value (kTypicalFov): SfM is to estimate the focal length, not trust it.
+  bool weak() const { return source == FocalSource::kTypicalFov; }
+  // Longer side of the sensor (mm) when EXIF tells it (35 mm-equivalent and real focal length,
+  // or the focal-plane resolution); crop factor = 36 / sensor_width_mm.
+  std::optional<double> sensor_width_mm;
+  // Why a better source was not used ("" when none was missing), for the report.
+  std::string note;
+};
+
+// The focal length of a photo from its EXIF: FocalLengthIn35mmFilm when present; else FocalLength
+// with the sensor's pixel density (FocalPlaneXResolution in FocalPlaneResolutionUnit: 2 = inch,
+// 3 = cm, 4 = mm, 5 = um), which counts pixels of the image the camera recorded, so the focal
+// length is scaled by stored_width / PixelXDimension (the recorded width); without
+// PixelXDimension the photo may have been resized since (by an unknown factor) and the
+// focal-plane tags are not used; else `default_focal_factor` * max(w, h), weak. `stored_width`
+// and `stored_height` are the pixels as stored, before EXIF orientation.
+FocalEstimate FocalFromExif(const common::ExifData& exif, int stored_width, int stored_height,
+                            double default_focal_factor);
 
 // One accepted photo.
 struct IngestedPhoto {
@@ -95,9 +137,11 @@ struct IngestedPhoto {
   // s = ExposureTime * ISO/100 / FNumber^2, with defaults for missing fields.
   double exposure_scale = 0;
   bool exposure_from_exif = false;  // all three fields were present
-  // Focal length in pixels of the upright image from EXIF: FocalLengthIn35mmFilm * max(w, h) /
-  // 36 (the 35 mm frame is 36 mm wide), else empty. (COLMAP's own reader divides by 35.)
+  // Focal length in pixels of the upright image (FocalFromExif; the 35 mm frame is 36 mm wide,
+  // while COLMAP's own reader divides by 35), with its source; empty only for photos that
+  // RunIngest did not describe.
   std::optional<double> focal_px;
+  FocalEstimate focal;
   double saturated_fraction = 0;  // pixels with any channel >= saturation_threshold
   int group = 0;                  // index into IngestResult::groups
   std::string sha256;             // hex digest of the file's bytes
@@ -109,9 +153,13 @@ struct CameraGroup {
   std::string model;  // "" when EXIF lacks it
   int width = 0;      // upright pixels
   int height = 0;
-  std::optional<double> focal_px;    // EXIF prior (pixels), empty when unknown
-  std::vector<std::string> members;  // photo names, sorted
-  std::string Describe() const;      // "SynthCam Flash One 320x240 f=311.1px"
+  std::optional<double> focal_px;  // prior (pixels), empty when unknown
+  FocalSource focal_source = FocalSource::kTypicalFov;
+  bool focal_weak = true;                 // focal_px is only a starting value
+  std::optional<double> focal_length_mm;  // EXIF FocalLength (the real lens), mm
+  std::optional<double> sensor_width_mm;  // longer side of the sensor, when EXIF tells it
+  std::vector<std::string> members;       // photo names, sorted
+  std::string Describe() const;           // "SynthCam Flash One 320x240 f=311.1px (exif_35mm)"
 };
 
 struct RejectedPhoto {

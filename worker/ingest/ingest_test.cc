@@ -268,14 +268,173 @@ TEST_F(IngestTest, OrientsGroupsAndWarnsAboutMissingExif) {
   ASSERT_EQ(result->groups.size(), 3u);  // landscape, portrait, the PNG camera
   EXPECT_EQ(result->groups[result->Find("a_0.jpg")->group].members.size(), 4u);
   EXPECT_EQ(result->groups[rotated->group].members.size(), 3u);
+  // The portrait group is the same lens: the same focal length in pixels.
+  EXPECT_NEAR(*result->groups[rotated->group].focal_px,
+              *result->groups[result->Find("a_0.jpg")->group].focal_px, 1e-9);
   const IngestedPhoto* png = result->Find("c_1.png");
   ASSERT_NE(png, nullptr);
   EXPECT_FALSE(png->exposure_from_exif);
+  EXPECT_EQ(result->groups[png->group].focal_source, FocalSource::kTypicalFov);
   EXPECT_NEAR(png->exposure_scale, 1.0 / 60.0 / 4.0, 1e-12);  // the stated defaults
   bool warned = false;
   for (const std::string& w : result->warnings) {
     if (w.find("no EXIF ExposureTime") != std::string::npos &&
         w.find("c_0.png") != std::string::npos) {
+      warned = true;
+    }
+  }
+  EXPECT_TRUE(warned);
+}
+
+// EXIF of a full-frame DSLR without a 35 mm-equivalent tag, as rodin-a's Canon EOS 5DS R writes
+// it: 24 mm lens, 8688 x 5792 px on 36 x 24 mm (2413.33 px/cm).
+common::ExifData DslrExif() {
+  common::ExifData exif;
+  exif.exposure_time_s = 1.0 / 125.0;
+  exif.f_number = 13;
+  exif.iso = 200;
+  exif.focal_length_mm = 24;
+  exif.make = "Canon";
+  exif.model = "Canon EOS 5DS R";
+  exif.focal_plane_x_resolution = 8688.0 / 3.6;
+  exif.focal_plane_y_resolution = 5792.0 / 2.4;
+  exif.focal_plane_resolution_unit = 3;
+  exif.pixel_x_dimension = 8688;
+  exif.pixel_y_dimension = 5792;
+  return exif;
+}
+
+TEST(FocalFromExifTest, ThirtyFiveMillimetreEquivalentComesFirst) {
+  const common::ExifData exif = PhoneExif();  // 36 mm equivalent, 4.3 mm lens
+  const FocalEstimate focal = FocalFromExif(exif, 400, 300, 1.2);
+  EXPECT_EQ(focal.source, FocalSource::kExif35mm);
+  EXPECT_FALSE(focal.weak());
+  EXPECT_NEAR(focal.focal_px, 400.0, 1e-9);  // 36 mm on a 36 mm frame: f = the longer side
+  ASSERT_TRUE(focal.sensor_width_mm.has_value());
+  EXPECT_NEAR(*focal.sensor_width_mm, 4.3, 1e-9);  // crop factor 36 / 4.3
+}
+
+// The focal-plane resolution counts pixels of the recorded image: 24 mm * 241.33 px/mm = 5792 px
+// at 8688 px wide, 724 px for the same photo resized to 1086 px.
+TEST(FocalFromExifTest, FocalPlaneScalesToTheStoredWidth) {
+  common::ExifData exif = DslrExif();
+  FocalEstimate focal = FocalFromExif(exif, 8688, 5792, 1.2);
+  EXPECT_EQ(focal.source, FocalSource::kFocalPlane);
+  EXPECT_NEAR(focal.focal_px, 5792.0, 1e-6);
+  ASSERT_TRUE(focal.sensor_width_mm.has_value());
+  EXPECT_NEAR(*focal.sensor_width_mm, 36.0, 1e-9);
+  focal = FocalFromExif(exif, 1086, 724, 1.2);
+  EXPECT_EQ(focal.source, FocalSource::kFocalPlane);
+  EXPECT_NEAR(focal.focal_px, 724.0, 1e-6);
+  // Pixels turned by 90 degrees with the tag dropped: the same focal length.
+  focal = FocalFromExif(exif, 724, 1086, 1.2);
+  EXPECT_EQ(focal.source, FocalSource::kFocalPlane);
+  EXPECT_NEAR(focal.focal_px, 724.0, 1e-6);
+  // A crop (other aspect) breaks the width ratio: not used, and the note says why.
+  focal = FocalFromExif(exif, 1086, 1086, 1.2);
+  EXPECT_EQ(focal.source, FocalSource::kTypicalFov);
+  EXPECT_NE(focal.note.find("cropped"), std::string::npos) << focal.note;
+}
+
+TEST(FocalFromExifTest, EveryResolutionUnitGivesTheSameFocalLength) {
+  common::ExifData exif = DslrExif();
+  exif.pixel_y_dimension.reset();
+  exif.focal_plane_y_resolution.reset();
+  const double px_per_mm = 8688.0 / 36.0;
+  for (const auto& [unit, mm] : {std::pair{2, 25.4}, {3, 10.0}, {4, 1.0}, {5, 0.001}}) {
+    exif.focal_plane_resolution_unit = unit;
+    exif.focal_plane_x_resolution = px_per_mm * mm;
+    const FocalEstimate focal = FocalFromExif(exif, 2172, 1448, 1.2);
+    EXPECT_EQ(focal.source, FocalSource::kFocalPlane) << "unit " << unit << ": " << focal.note;
+    EXPECT_NEAR(focal.focal_px, 24.0 * px_per_mm / 4.0, 1e-6) << "unit " << unit;
+  }
+  // No unit tag: EXIF's default, inch.
+  exif.focal_plane_resolution_unit.reset();
+  exif.focal_plane_x_resolution = px_per_mm * 25.4;
+  EXPECT_NEAR(FocalFromExif(exif, 8688, 5792, 1.2).focal_px, 5792.0, 1e-6);
+  // 1 = "no absolute unit": unusable.
+  exif.focal_plane_resolution_unit = 1;
+  const FocalEstimate focal = FocalFromExif(exif, 8688, 5792, 1.2);
+  EXPECT_EQ(focal.source, FocalSource::kTypicalFov);
+  EXPECT_NE(focal.note.find("not a length"), std::string::npos) << focal.note;
+}
+
+// rodin-a's case: the photo was resized after the camera wrote EXIF and PixelXDimension is gone,
+// so FocalPlaneXResolution (of the 8688 px original) would give 5792 px instead of 724 for a
+// 1086 px wide photo: it is not used, and the weak prior is 1.2 * 1086.
+TEST(FocalFromExifTest, WithoutPixelDimensionsTheFocalPlaneIsNotTrusted) {
+  common::ExifData exif = DslrExif();
+  exif.pixel_x_dimension.reset();
+  exif.pixel_y_dimension.reset();
+  const FocalEstimate focal = FocalFromExif(exif, 1086, 724, 1.2);
+  EXPECT_EQ(focal.source, FocalSource::kTypicalFov);
+  EXPECT_TRUE(focal.weak());
+  EXPECT_NEAR(focal.focal_px, 1.2 * 1086, 1e-9);
+  EXPECT_NE(focal.note.find("PixelXDimension"), std::string::npos) << focal.note;
+  EXPECT_FALSE(focal.sensor_width_mm.has_value());
+
+  // An implausible sensor (0.9 mm) is refused too.
+  exif = DslrExif();
+  exif.pixel_x_dimension = 217;
+  exif.pixel_y_dimension = 145;
+  EXPECT_EQ(FocalFromExif(exif, 217, 145, 1.2).source, FocalSource::kTypicalFov);
+  // Nothing at all.
+  const FocalEstimate none = FocalFromExif(common::ExifData{}, 640, 480, 0.8);
+  EXPECT_EQ(none.source, FocalSource::kTypicalFov);
+  EXPECT_NEAR(none.focal_px, 512.0, 1e-9);
+  EXPECT_NE(none.note.find("neither FocalLengthIn35mmFilm nor FocalLength"), std::string::npos);
+}
+
+// Two lenses on one body, a third set of photos without focal EXIF: one camera per lens, each
+// with its focal source, and a warning naming the photos without a focal length.
+TEST_F(IngestTest, MixedLensesAndFocalSourcesMakeOneGroupEach) {
+  for (int i = 0; i < 3; ++i) {
+    common::WriteOptions options;
+    options.exif = DslrExif();
+    options.exif->pixel_x_dimension = 8688;
+    ASSERT_TRUE(
+        common::WriteImage(Photo(absl::StrFormat("a_%d.jpg", i)), Noise(543, 362, i), options)
+            .ok());
+    options.exif->focal_length_mm = 50;
+    ASSERT_TRUE(
+        common::WriteImage(Photo(absl::StrFormat("b_%d.jpg", i)), Noise(543, 362, 10 + i), options)
+            .ok());
+    options.exif->pixel_x_dimension.reset();  // resized, origin unknown
+    options.exif->pixel_y_dimension.reset();
+    ASSERT_TRUE(
+        common::WriteImage(Photo(absl::StrFormat("c_%d.jpg", i)), Noise(543, 362, 20 + i), options)
+            .ok());
+    // The 24 mm lens again, stored sideways (portrait, no Orientation tag): same camera.
+    options.exif = DslrExif();
+    ASSERT_TRUE(
+        common::WriteImage(Photo(absl::StrFormat("d_%d.jpg", i)), Noise(543, 362, 30 + i), options)
+            .ok());
+  }
+  IngestOptions options;
+  options.min_photos = 12;
+  absl::StatusOr<IngestResult> result =
+      RunIngest(options, (root_ / "photos").string(), Images(), {}, {});
+  ASSERT_TRUE(result.ok()) << result.status();
+  ASSERT_EQ(result->groups.size(), 3u);
+  const CameraGroup& wide = result->groups[result->Find("a_0.jpg")->group];
+  const CameraGroup& normal = result->groups[result->Find("b_2.jpg")->group];
+  const CameraGroup& unknown = result->groups[result->Find("c_1.jpg")->group];
+  EXPECT_EQ(wide.members.size(), 6u);  // a_* and d_*
+  EXPECT_EQ(wide.focal_source, FocalSource::kFocalPlane);
+  EXPECT_FALSE(wide.focal_weak);
+  // Within 1e-4 px: OpenImageIO hands the 2413.33 px/cm rational over as a 32-bit float.
+  EXPECT_NEAR(*wide.focal_px, 24.0 * 8688.0 / 36.0 * 543.0 / 8688.0, 1e-4);  // 362 px
+  EXPECT_EQ(normal.members.size(), 3u);
+  EXPECT_NEAR(*normal.focal_px, 50.0 * 543.0 / 36.0, 1e-4);
+  EXPECT_EQ(unknown.members.size(), 3u);
+  EXPECT_EQ(unknown.focal_source, FocalSource::kTypicalFov);
+  EXPECT_TRUE(unknown.focal_weak);
+  ASSERT_TRUE(unknown.focal_length_mm.has_value());
+  EXPECT_EQ(*unknown.focal_length_mm, 50.0);
+  bool warned = false;
+  for (const std::string& w : result->warnings) {
+    if (w.find("3 of 12 photos give no focal length") != std::string::npos &&
+        w.find("c_0.jpg") != std::string::npos && w.find("PixelXDimension") != std::string::npos) {
       warned = true;
     }
   }
@@ -289,6 +448,9 @@ TEST_F(IngestTest, ChecksOptionsAndFolder) {
   options = IngestOptions{};
   options.max_megapixels = -1;
   EXPECT_NE(options.Check().message().find("ingest.max_megapixels"), std::string::npos);
+  options = IngestOptions{};
+  options.default_focal_factor = 0;
+  EXPECT_NE(options.Check().message().find("ingest.default_focal_factor"), std::string::npos);
   EXPECT_EQ(
       RunIngest(IngestOptions{}, (root_ / "missing").string(), Images(), {}, {}).status().code(),
       absl::StatusCode::kNotFound);
