@@ -166,6 +166,7 @@ class Driver {
       s.figures["mapper_seconds"] = seen.mapper_seconds;
     }
     s.unregistered = seen.unregistered;
+    report_.sfm_cameras = seen.cameras;
     AddWarnings(seen.warnings);
     if (!result.ok()) return result.status();
     sfm_ = *std::move(result);

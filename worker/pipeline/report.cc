@@ -73,6 +73,47 @@ const StageReport* Report::FindStage(const std::string& name) const {
   return nullptr;
 }
 
+namespace {
+
+// report.json's ingest "cameras": one entry per camera group, with where its focal came from.
+json CameraGroupsJson(const std::vector<CameraGroup>& cameras) {
+  json list = json::array();
+  auto optional = [](const std::optional<double>& v) { return v ? json(*v) : json(nullptr); };
+  for (const CameraGroup& g : cameras) {
+    list.push_back({{"make", g.make},
+                    {"model", g.model},
+                    {"width", g.width},
+                    {"height", g.height},
+                    {"photos", g.members.size()},
+                    {"focal_px", optional(g.focal_px)},
+                    {"focal_source", FocalSourceName(g.focal_source)},
+                    {"focal_weak", g.focal_weak},
+                    {"focal_length_mm", optional(g.focal_length_mm)},
+                    {"sensor_width_mm", optional(g.sensor_width_mm)}});
+  }
+  return list;
+}
+
+// report.json's sfm "cameras": the model, prior and result of each camera group.
+json SfmCamerasJson(const std::vector<SfmCamera>& cameras) {
+  json list = json::array();
+  for (const SfmCamera& c : cameras) {
+    list.push_back({{"camera", c.group},
+                    {"model", c.model},
+                    {"model_reason", c.model_reason},
+                    {"prior_focal_px", c.prior_focal_px},
+                    {"prior_source", c.prior_source},
+                    {"prior_weak", c.prior_weak},
+                    {"registered", c.registered},
+                    {"focal_px", c.focal_px},
+                    {"k1", c.k1},
+                    {"k2", c.k2}});
+  }
+  return list;
+}
+
+}  // namespace
+
 std::string Report::ToJson() const {
   json j = json::object();
   j["status"] = status;
@@ -105,21 +146,14 @@ std::string Report::ToJson() const {
     if (!stage.details_json.empty()) {
       s["details"] = json::parse(stage.details_json, nullptr, /*allow_exceptions=*/false);
     }
-    if (name == "sfm") s["unregistered"] = stage.unregistered;
+    if (name == "sfm") {
+      s["unregistered"] = stage.unregistered;
+      if (!sfm_cameras.empty()) s["cameras"] = SfmCamerasJson(sfm_cameras);
+    }
     if (name == "ingest") {
       s["files"] = files_seen;
       s["accepted"] = photos.size();
-      json cams = json::array();
-      for (const CameraGroup& g : cameras) {
-        json c = {{"make", g.make},
-                  {"model", g.model},
-                  {"width", g.width},
-                  {"height", g.height},
-                  {"photos", g.members.size()}};
-        c["focal_px"] = g.focal_px ? json(*g.focal_px) : json(nullptr);
-        cams.push_back(c);
-      }
-      s["cameras"] = cams;
+      s["cameras"] = CameraGroupsJson(cameras);
     }
     j[name] = s;
   }
@@ -129,6 +163,8 @@ std::string Report::ToJson() const {
                           {"exposure_scale", p.exposure_scale},
                           {"exposure_from_exif", p.exposure_from_exif},
                           {"camera", p.group},
+                          {"focal_px", p.focal_px ? json(*p.focal_px) : json(nullptr)},
+                          {"focal_source", FocalSourceName(p.focal.source)},
                           {"width", p.width},
                           {"height", p.height},
                           {"saturated_fraction", p.saturated_fraction},

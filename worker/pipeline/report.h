@@ -30,6 +30,7 @@
 
 #include "absl/status/status.h"
 #include "worker/ingest/ingest.h"
+#include "worker/sfm/sfm.h"
 
 namespace svbrdf::worker {
 
@@ -57,6 +58,7 @@ struct Report {
   int files_seen = 0;
   std::vector<IngestedPhoto> photos;
   std::vector<CameraGroup> cameras;
+  std::vector<SfmCamera> sfm_cameras;  // what SfM made of each camera group
   std::vector<RejectedPhoto> rejected;
   std::vector<std::string> warnings;
 

@@ -163,7 +163,7 @@ absl::Status RefineModel(const SfmRun& run, const fs::path& model_dir, const fs:
                  "--BundleAdjustment.refine_principal_point",
                  "0",
                  "--BundleAdjustment.refine_extra_params",
-                 options.refine_distortion ? "1" : "0"};
+                 "1"};
   adjust.timeout_s = options.mapper_timeout_s;
   std::string failure;
   for (const Step* step : {&filter, &adjust}) {
@@ -226,6 +226,29 @@ absl::StatusOr<SfmPaths> PrepareWorkspace(const std::string& workspace_dir) {
   return paths;
 }
 
+// --ImageReader.camera_params for `model` with focal length f and the principal point at the
+// image centre, distortion 0.
+std::string InitialParams(const std::string& model, double f, const CameraGroup& group) {
+  const double cx = group.width / 2.0, cy = group.height / 2.0;
+  if (model == "SIMPLE_PINHOLE") return absl::StrFormat("%.6f,%.6f,%.6f", f, cx, cy);
+  if (model == "SIMPLE_RADIAL") return absl::StrFormat("%.6f,%.6f,%.6f,0", f, cx, cy);
+  if (model == "RADIAL") return absl::StrFormat("%.6f,%.6f,%.6f,0,0", f, cx, cy);
+  return absl::StrFormat("%.6f,%.6f,%.6f,%.6f,0,0,0,0", f, f, cx, cy);  // OPENCV
+}
+
+// The SfmCamera entry of `group` before extraction: model and the prior COLMAP gets.
+SfmCamera PlanCamera(const SfmOptions& options, const CameraGroup& group, int index) {
+  SfmCamera camera;
+  camera.group = index;
+  const CameraModelChoice choice = ChooseCameraModel(options, group);
+  camera.model = choice.model;
+  camera.model_reason = choice.reason;
+  camera.prior_focal_px = group.focal_px.value_or(0);
+  camera.prior_source = FocalSourceName(group.focal_source);
+  camera.prior_weak = group.focal_weak || !group.focal_px || !options.use_exif_focal_prior;
+  return camera;
+}
+
 // 1. Features, one COLMAP camera per ingest group.
 absl::Status ExtractFeatures(const SfmRun& run, const SfmPaths& paths, SfmResult* result) {
   const SfmOptions& options = run.options;
@@ -233,8 +256,12 @@ absl::Status ExtractFeatures(const SfmRun& run, const SfmPaths& paths, SfmResult
   const int total = static_cast<int>(photos.photos.size());
   const std::string threads = absl::StrCat(options.num_threads);
   int extracted_before = 0;
+  result->cameras.clear();
+  result->cameras.reserve(photos.groups.size());  // `camera` below stays valid
   for (size_t g = 0; g < photos.groups.size(); ++g) {
     const CameraGroup& group = photos.groups[g];
+    result->cameras.push_back(PlanCamera(options, group, static_cast<int>(g)));
+    SfmCamera& camera = result->cameras.back();
     const fs::path list = paths.lists / absl::StrCat("group_", g, ".txt");
     {
       std::ofstream out(list);
@@ -251,7 +278,7 @@ absl::Status ExtractFeatures(const SfmRun& run, const SfmPaths& paths, SfmResult
                  "--ImageReader.single_camera",
                  "1",
                  "--ImageReader.camera_model",
-                 "SIMPLE_RADIAL",
+                 camera.model,
                  "--SiftExtraction.use_gpu",
                  "0",
                  "--SiftExtraction.num_threads",
@@ -260,19 +287,33 @@ absl::Status ExtractFeatures(const SfmRun& run, const SfmPaths& paths, SfmResult
                  absl::StrCat(options.max_image_size_px),
                  "--SiftExtraction.max_num_features",
                  absl::StrCat(options.max_num_features)};
-    if (options.use_exif_focal_prior && group.focal_px) {
+    if (!camera.prior_weak) {
       step.args.push_back("--ImageReader.camera_params");
-      step.args.push_back(absl::StrFormat("%.6f,%.6f,%.6f,0", *group.focal_px, group.width / 2.0,
-                                          group.height / 2.0));
+      step.args.push_back(InitialParams(camera.model, camera.prior_focal_px, group));
+    } else if (group.focal_weak && group.focal_px) {
+      // No camera_params: COLMAP's EXIF reader tries its sensor database, else this factor.
+      step.args.push_back("--ImageReader.default_focal_length_factor");
+      step.args.push_back(
+          absl::StrFormat("%.6f", *group.focal_px / std::max(group.width, group.height)));
     }
     step.timeout_s = options.feature_timeout_s;
     static const std::regex kProcessed(R"(Processed file \[(\d+)/(\d+)\])");
+    static const std::regex kFocal(R"(Focal Length:\s+([0-9.]+)px( \(Prior\))?)");
+    bool focal_seen = false;
     step.on_line = [&, before = extracted_before](const std::string& line) {
       std::smatch m;
       if (std::regex_search(line, m, kProcessed)) {
         const int done = before + std::stoi(m[1]);
         run.progress.Report(common::Stage::kSfm, kFeatureShare * done / total,
                             absl::StrCat("[", done, "/", total, "] features"));
+      } else if (!focal_seen && camera.prior_weak && std::regex_search(line, m, kFocal)) {
+        // What COLMAP started the group's shared camera from (its first photo).
+        focal_seen = true;
+        camera.prior_focal_px = std::stod(m[1]);
+        if (m[2].matched) {
+          camera.prior_source = "colmap_sensor_database";
+          camera.prior_weak = false;
+        }
       }
     };
     SVBRDF_ASSIGN_OR_RETURN(const double seconds,
@@ -340,24 +381,15 @@ Step MapperStep(const SfmRun& run, const SfmPaths& paths, const fs::path& out,
   const int total = static_cast<int>(run.photos.photos.size());
   Step step;
   step.name = "mapper";
-  step.args = {"--database_path",
-               paths.database.string(),
-               "--image_path",
-               run.photos.images_dir,
-               "--output_path",
-               out.string(),
-               "--Mapper.num_threads",
-               absl::StrCat(options.num_threads),
-               "--Mapper.init_min_tri_angle",
-               absl::StrCat(attempt.init_angle_deg),
-               "--Mapper.abs_pose_min_num_inliers",
-               absl::StrCat(attempt.abs_pose_min_inliers),
-               "--Mapper.min_model_size",
+  step.args = {"--database_path", paths.database.string(), "--image_path", run.photos.images_dir,
+               "--output_path", out.string(), "--Mapper.num_threads",
+               absl::StrCat(options.num_threads), "--Mapper.init_min_tri_angle",
+               absl::StrCat(attempt.init_angle_deg), "--Mapper.abs_pose_min_num_inliers",
+               absl::StrCat(attempt.abs_pose_min_inliers), "--Mapper.min_model_size",
                absl::StrCat(std::min(10, std::max(3, total / 2))),
-               "--Mapper.filter_max_reproj_error",
-               absl::StrCat(options.max_reproj_error_px),
-               "--Mapper.ba_refine_extra_params",
-               options.refine_distortion ? "1" : "0"};
+               "--Mapper.filter_max_reproj_error", absl::StrCat(options.max_reproj_error_px),
+               // Per group through the camera model: pinhole models have no extra parameters.
+               "--Mapper.ba_refine_extra_params", "1"};
   step.timeout_s = options.mapper_timeout_s;
   static const std::regex kRegistering(R"(Registering image #(\d+) \((\d+)\))");
   const common::Progress& progress = run.progress;
@@ -432,6 +464,40 @@ absl::StatusOr<fs::path> MapModels(const SfmRun& run, const SfmPaths& paths, Sfm
   return best_dir;
 }
 
+// What the model found per camera group: registered photos, focal length, distortion.
+void DescribeCameras(const IngestResult& photos, SfmResult* result) {
+  for (SfmCamera& camera : result->cameras) {
+    camera.registered = 0;
+    camera.focal_px = camera.k1 = camera.k2 = 0;
+  }
+  for (const auto& [id, image] : result->model.images) {
+    const IngestedPhoto* photo = photos.Find(image.name);
+    if (photo == nullptr || photo->group >= static_cast<int>(result->cameras.size())) continue;
+    SfmCamera& camera = result->cameras[photo->group];
+    ++camera.registered;
+    const auto found = result->model.cameras.find(image.camera_id);
+    if (found == result->model.cameras.end()) continue;
+    const common::Camera& model_camera = found->second;
+    camera.focal_px = model_camera.FocalLength();
+    // The reader keeps SIMPLE_RADIAL (f, cx, cy, k) and turns RADIAL into OPENCV (k1 at 4).
+    if (model_camera.model == common::CameraModel::kSimpleRadial) {
+      camera.k1 = model_camera.params[3];
+    } else if (model_camera.model == common::CameraModel::kOpenCV) {
+      camera.k1 = model_camera.params[4];
+      camera.k2 = model_camera.params[5];
+    }
+  }
+  auto log = common::GetLogger("sfm");
+  for (const SfmCamera& camera : result->cameras) {
+    log->info(
+        "camera group {}: {} ({}), prior {:.1f} px from {}{}, {} registered, f = {:.1f} px, k1 "
+        "= {:.4f}, k2 = {:.4f}",
+        camera.group, camera.model, camera.model_reason, camera.prior_focal_px, camera.prior_source,
+        camera.prior_weak ? " (weak: estimated)" : "", camera.registered, camera.focal_px,
+        camera.k1, camera.k2);
+  }
+}
+
 // Warnings about separate models and unregistered photos.
 void AddModelWarnings(int total, SfmResult* result) {
   if (result->num_models > 1) {
@@ -449,12 +515,40 @@ void AddModelWarnings(int total, SfmResult* result) {
 
 }  // namespace
 
+CameraModelChoice ChooseCameraModel(const SfmOptions& options, const CameraGroup& group) {
+  if (options.camera_model != "auto") return {options.camera_model, "sfm.camera_model"};
+  if (group.sensor_width_mm) {
+    const double mm = *group.sensor_width_mm;
+    if (mm >= options.distortion_min_sensor_mm) {
+      return {"RADIAL", absl::StrFormat("sensor %.1f mm wide: a large-sensor camera", mm)};
+    }
+    return {"SIMPLE_PINHOLE",
+            absl::StrFormat("sensor %.1f mm wide: phone-like, distortion corrected in camera", mm)};
+  }
+  if (group.focal_length_mm && *group.focal_length_mm >= options.distortion_min_focal_mm) {
+    return {"RADIAL", absl::StrFormat("%.0f mm lens: a large-sensor camera (sensor size unknown)",
+                                      *group.focal_length_mm)};
+  }
+  return {"SIMPLE_PINHOLE", "no sensor size or long lens in EXIF"};
+}
+
 absl::Status SfmOptions::Check() const {
   auto bad = [](const std::string& field, const std::string& rule, const std::string& value) {
     return absl::InvalidArgumentError(
         absl::StrCat("sfm.", field, " must be ", rule, ", got ", value));
   };
   if (colmap_binary.empty()) return bad("colmap_binary", "a program name or path", "\"\"");
+  static const std::set<std::string> kModels = {"auto", "SIMPLE_PINHOLE", "SIMPLE_RADIAL", "RADIAL",
+                                                "OPENCV"};
+  if (kModels.count(camera_model) == 0) {
+    return bad("camera_model", "auto, SIMPLE_PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV",
+               absl::StrCat("\"", camera_model, "\""));
+  }
+  for (const auto& [field, value] :
+       {std::pair{"distortion_min_sensor_mm", distortion_min_sensor_mm},
+        {"distortion_min_focal_mm", distortion_min_focal_mm}}) {
+    if (!(value > 0) || !std::isfinite(value)) return bad(field, "> 0", absl::StrCat(value));
+  }
   if (num_threads == 0 || num_threads < -1) {
     return bad("num_threads", "-1 or >= 1", absl::StrCat(num_threads));
   }
@@ -523,6 +617,7 @@ absl::StatusOr<SfmResult> RunSfm(const SfmOptions& options, const IngestResult& 
     SVBRDF_RETURN_IF_ERROR(RefineModel(run, best_dir, paths.sparse / "refined", &result));
   }
   Summarise(photos, &result);
+  DescribeCameras(photos, &result);
   AddModelWarnings(total, &result);
   if (absl::Status enough = CheckEnough(options, result); !enough.ok()) {
     if (partial_result != nullptr) *partial_result = result;

@@ -4,15 +4,17 @@
 // Steps, each a child process run through common::RunSubprocess (its own process group, killed on
 // cancel or timeout, output streamed into `workspace_dir`/<step>.log and into progress events):
 //   1. `colmap feature_extractor`, once per ingest camera group (--image_list_path with the
-//      group's photos, --ImageReader.single_camera 1, SIMPLE_RADIAL), so that every group is one
-//      COLMAP camera and image names stay the uploaded file names. Where EXIF gives a focal length
-//      the group gets it as a prior (--ImageReader.camera_params f,cx,cy,0): ingest computes it as
-//      FocalLengthIn35mmFilm * max(w, h) / 36, whereas COLMAP's own EXIF reader divides by 35
-//      (3% too long).
+//      group's photos, --ImageReader.single_camera 1, the model ChooseCameraModel picks), so that
+//      every group is one COLMAP camera with its own intrinsics and image names stay the uploaded
+//      file names. Where EXIF gives a focal length (ingest's FocalFromExif) the group gets it as
+//      a prior (--ImageReader.camera_params f,cx,cy,0..); ingest's 35 mm rule divides by 36,
+//      whereas COLMAP's own EXIF reader divides by 35 (3% too long). For a weak prior (no focal
+//      length in EXIF) COLMAP's reader may still find one from its sensor-width database by make
+//      and model; else it starts from ingest's typical field of view and estimates the focal.
 //   2. `colmap exhaustive_matcher` for up to `exhaustive_max_photos` photos, else
 //      `colmap sequential_matcher` (photos in name order, which is capture order for cameras and
 //      phones; no vocabulary tree is shipped, so no loop detection).
-//   3. `colmap mapper` (radial distortion held at 0 unless `refine_distortion`, observations
+//   3. `colmap mapper` (distortion estimated for the groups whose model has it, observations
 //      beyond `max_reproj_error_px` filtered); when it leaves photos unregistered it is re-run
 //      with looser initialisation and registration thresholds (`retry_unregistered`), keeping
 //      the attempt that registers the most photos.
@@ -46,13 +48,21 @@ struct SfmOptions {
   int max_num_features = 8192;
   // Pass the EXIF focal length (ingest's focal_px) to COLMAP as a prior.
   bool use_exif_focal_prior = true;
-  // Let COLMAP estimate the radial distortion k of its SIMPLE_RADIAL cameras. Off (the default),
-  // k stays 0: a pinhole camera with one focal length and the principal point at the image
-  // centre. Phones correct lens distortion before writing JPEG/HEIC, and around a small object
-  // the features sit near the image centre, where k and the focal length cannot be told apart:
-  // refining k shortens the focal length by a few percent (figures: docs/ACCURACY.md). Turn it on
-  // for uncorrected lenses (camera RAW, wide-angle lenses).
-  bool refine_distortion = false;
+  // COLMAP camera model of every camera group: "auto" (ChooseCameraModel: RADIAL, k1 and k2
+  // estimated, for cameras with a large sensor, SIMPLE_PINHOLE otherwise), or one of
+  // SIMPLE_PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV for all groups (distortion estimated for the
+  // last three). Phones correct lens distortion before writing JPEG/HEIC, and around a small
+  // object the features sit near the image centre, where k and the focal length cannot be told
+  // apart: refining k there shortens the focal length by a few percent (docs/ACCURACY.md).
+  std::string camera_model = "auto";
+  // "auto": a group whose sensor is at least this wide (mm; from EXIF's 35 mm-equivalent and real
+  // focal length, or its focal-plane resolution) gets RADIAL. 15 mm takes Micro Four Thirds
+  // (17.3), APS-C (23.5) and full frame (36), whose lenses' distortion stays in JPEGs and raw
+  // conversions, and leaves phones (4-10 mm, crop factor 4-7) and most compacts at pinhole.
+  double distortion_min_sensor_mm = 15;
+  // "auto" without a sensor size: a real focal length (EXIF FocalLength, mm) at least this long
+  // gets RADIAL: phone lenses are 2-10 mm, so such a lens sits on a large sensor.
+  double distortion_min_focal_mm = 15;
   // Exhaustive matching up to this many photos (~0.18 s per pair on 2 cores), sequential above.
   int exhaustive_max_photos = 60;
   // Sequential matching: each photo is matched with this many following photos (and, by
@@ -96,8 +106,13 @@ struct SfmOptions {
     f("max_image_size_px", max_image_size_px, "SIFT downscales images to this longer side (px)");
     f("max_num_features", max_num_features, "most SIFT features per image");
     f("use_exif_focal_prior", use_exif_focal_prior, "give COLMAP the EXIF focal length as a prior");
-    f("refine_distortion", refine_distortion,
-      "estimate radial distortion k (off: k = 0, pinhole; on for uncorrected lenses)");
+    f("camera_model", camera_model,
+      "COLMAP camera model: auto (RADIAL for large sensors, else SIMPLE_PINHOLE), "
+      "SIMPLE_PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV");
+    f("distortion_min_sensor_mm", distortion_min_sensor_mm,
+      "auto: sensors at least this wide (mm) get lens distortion estimated (RADIAL)");
+    f("distortion_min_focal_mm", distortion_min_focal_mm,
+      "auto, sensor size unknown: EXIF FocalLength at least this (mm) gets RADIAL");
     f("exhaustive_max_photos", exhaustive_max_photos,
       "exhaustive matching up to this many photos, sequential above");
     f("sequential_overlap", sequential_overlap, "sequential matching: neighbours per photo");
@@ -119,6 +134,21 @@ struct SfmOptions {
   }
 };
 
+// One ingest camera group as SfM modelled it.
+struct SfmCamera {
+  int group = 0;              // index into IngestResult::groups
+  std::string model;          // COLMAP camera model: SIMPLE_PINHOLE, RADIAL, ...
+  std::string model_reason;   // why (ChooseCameraModel)
+  double prior_focal_px = 0;  // the focal length COLMAP started from, pixels
+  // Where that came from: ingest's FocalSourceName, or "colmap_sensor_database" when COLMAP's own
+  // EXIF reader found the sensor width of the camera's make and model (for a weak ingest prior).
+  std::string prior_source;
+  bool prior_weak = true;  // COLMAP was to estimate the focal length (no prior)
+  int registered = 0;      // photos of the group in the model
+  double focal_px = 0;     // found (mean focal length), 0 when none registered
+  double k1 = 0, k2 = 0;   // radial distortion found (0 for pinhole models)
+};
+
 struct SfmResult {
   common::SparseModel model;              // the largest model (registered images only)
   int registered = 0;                     // images in `model`
@@ -128,7 +158,8 @@ struct SfmResult {
   int points = 0;                         // 3D points in `model`
   std::vector<std::string> unregistered;  // photo names not in `model`, sorted
   std::vector<std::string> warnings;
-  std::string model_dir;  // text copy of `model` (workspace_dir/model)
+  std::vector<SfmCamera> cameras;  // one per ingest group (RunSfm only)
+  std::string model_dir;           // text copy of `model` (workspace_dir/model)
   double feature_seconds = 0, matching_seconds = 0, mapper_seconds = 0;
 };
 
@@ -151,6 +182,13 @@ absl::StatusOr<SfmResult> RunSfm(const SfmOptions& options, const IngestResult& 
 // InvalidArgument when the model cannot be read or shares no image name with the photos.
 absl::StatusOr<SfmResult> LoadKnownCameras(const std::string& model_dir, const IngestResult& photos,
                                            const std::string& workspace_dir);
+
+struct CameraModelChoice {
+  std::string model;   // COLMAP name
+  std::string reason;  // "sensor 36.0 mm wide (>= 15 mm)", "sfm.camera_model", ...
+};
+// The COLMAP camera model of `group` under options.camera_model (see there).
+CameraModelChoice ChooseCameraModel(const SfmOptions& options, const CameraGroup& group);
 
 // Mean reprojection error of `model` over all observations (sum of point error * track length /
 // total track length), pixels; 0 without points.

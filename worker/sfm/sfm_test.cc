@@ -60,7 +60,7 @@ while [ $# -gt 0 ]; do
 done
 case $step in
   point_filtering|bundle_adjuster) cp -r "$in"/. "$out"/;;
-  feature_extractor) echo "Processed file [1/2]"; echo "Processed file [2/2]";;
+  feature_extractor) echo "Processed file [1/2]"; [ -n "$FAKE_FOCAL" ] && echo "  Focal Length:    $FAKE_FOCAL"; echo "Processed file [2/2]";;
   exhaustive_matcher|sequential_matcher) echo "Matching block [1/1, 1/1] in 0.1s";;
   mapper) echo "Registering image #3 (3)"; cp -r "$FAKE_MODELS"/. "$out"/ 2>/dev/null;;
 esac
@@ -78,8 +78,17 @@ exit 0
     unsetenv("FAKE_SLEEP");
     unsetenv("FAKE_MAPPER_FAIL");
     unsetenv("FAKE_REFINE_FAIL");
+    unsetenv("FAKE_FOCAL");
     photos_.images_dir = (root_ / "images").string();
-    photos_.groups.push_back({"Make", "Model", 320, 240, 300.0, {}});
+    CameraGroup group;
+    group.make = "Make";
+    group.model = "Model";
+    group.width = 320;
+    group.height = 240;
+    group.focal_px = 300.0;
+    group.focal_source = FocalSource::kExif35mm;
+    group.focal_weak = false;
+    photos_.groups.push_back(group);
     for (int i = 0; i < 10; ++i) {
       IngestedPhoto photo;
       photo.name = "IMG_" + std::to_string(i) + ".jpg";
@@ -249,6 +258,96 @@ TEST_F(SfmTest, KnownCamerasAreMatchedByName) {
   EXPECT_FALSE(LoadKnownCameras((root_ / "none").string(), photos_, (root_ / "ws").string()).ok());
 }
 
+// Two lenses: a full-frame group with a focal-plane prior gets RADIAL and its prior as camera
+// parameters; a group without a focal length in EXIF gets no parameters, only the typical field
+// of view as COLMAP's default, and COLMAP's reader reports a prior from its sensor database.
+TEST_F(SfmTest, EachGroupGetsItsModelAndPrior) {
+  photos_.groups[0].sensor_width_mm = 36.0;
+  photos_.groups[0].focal_source = FocalSource::kFocalPlane;
+  CameraGroup weak = photos_.groups[0];
+  weak.focal_px = 384.0;  // 1.2 x 320
+  weak.focal_source = FocalSource::kTypicalFov;
+  weak.focal_weak = true;
+  weak.sensor_width_mm.reset();
+  weak.focal_length_mm = 4.0;
+  weak.members.clear();
+  for (int i = 5; i < 10; ++i) {
+    photos_.photos[i].group = 1;
+    weak.members.push_back(photos_.photos[i].name);
+  }
+  photos_.groups[0].members.resize(5);
+  photos_.groups.push_back(weak);
+  // The model: group 0's photos on an OPENCV camera (RADIAL read back) with k1 = -0.1.
+  common::SparseModel model = ModelOf(Names(0, 10));
+  common::Camera radial = model.cameras[1];
+  radial.camera_id = 2;
+  radial.model = common::CameraModel::kOpenCV;
+  radial.params = {310, 310, 160, 120, -0.1, 0.02, 0, 0};
+  model.cameras[2] = radial;
+  for (int id = 1; id <= 5; ++id) model.images[id].camera_id = 2;
+  ASSERT_TRUE(common::WriteColmapText((root_ / "models" / "0").string(), model).ok());
+  setenv("FAKE_FOCAL", "296.00px (Prior)", 1);
+
+  absl::StatusOr<SfmResult> result = RunSfm(options_, photos_, (root_ / "ws").string(), {}, {});
+  ASSERT_TRUE(result.ok()) << result.status();
+  const std::string log = ReadText(root_ / "ws" / "feature_extractor.log");
+  EXPECT_NE(log.find("--ImageReader.camera_model RADIAL"), std::string::npos) << log;
+  EXPECT_NE(log.find("--ImageReader.camera_params 300.000000,160.000000,120.000000,0,0"),
+            std::string::npos)
+      << log;
+  EXPECT_NE(log.find("--ImageReader.camera_model SIMPLE_PINHOLE"), std::string::npos) << log;
+  EXPECT_NE(log.find("--ImageReader.default_focal_length_factor 1.200000"), std::string::npos)
+      << log;
+  EXPECT_NE(ReadText(root_ / "ws" / "mapper.log").find("--Mapper.ba_refine_extra_params 1"),
+            std::string::npos);
+  ASSERT_EQ(result->cameras.size(), 2u);
+  const SfmCamera& wide = result->cameras[0];
+  EXPECT_EQ(wide.model, "RADIAL");
+  EXPECT_EQ(wide.prior_source, "focal_plane");
+  EXPECT_FALSE(wide.prior_weak);
+  EXPECT_EQ(wide.registered, 5);
+  EXPECT_DOUBLE_EQ(wide.focal_px, 310);
+  EXPECT_DOUBLE_EQ(wide.k1, -0.1);
+  EXPECT_DOUBLE_EQ(wide.k2, 0.02);
+  const SfmCamera& other = result->cameras[1];
+  EXPECT_EQ(other.model, "SIMPLE_PINHOLE");
+  EXPECT_EQ(other.prior_source, "colmap_sensor_database");
+  EXPECT_FALSE(other.prior_weak);
+  EXPECT_DOUBLE_EQ(other.prior_focal_px, 296);
+  EXPECT_EQ(other.registered, 5);
+  EXPECT_DOUBLE_EQ(other.k1, 0);
+
+  // Without "(Prior)" COLMAP took the typical field of view: the prior stays weak.
+  setenv("FAKE_FOCAL", "384.00px", 1);
+  result = RunSfm(options_, photos_, (root_ / "ws2").string(), {}, {});
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(result->cameras[1].prior_source, "typical_fov");
+  EXPECT_TRUE(result->cameras[1].prior_weak);
+}
+
+TEST(ChooseCameraModelTest, LargeSensorsGetRadialDistortion) {
+  SfmOptions options;
+  CameraGroup group;
+  group.sensor_width_mm = 36.0;  // full frame
+  EXPECT_EQ(ChooseCameraModel(options, group).model, "RADIAL");
+  group.sensor_width_mm = 17.3;  // Micro Four Thirds
+  EXPECT_EQ(ChooseCameraModel(options, group).model, "RADIAL");
+  group.sensor_width_mm = 5.6;  // a phone: corrected in camera
+  EXPECT_EQ(ChooseCameraModel(options, group).model, "SIMPLE_PINHOLE");
+  group.focal_length_mm = 24;  // the sensor size decides when known
+  EXPECT_EQ(ChooseCameraModel(options, group).model, "SIMPLE_PINHOLE");
+  group.sensor_width_mm.reset();  // unknown sensor, a 24 mm lens: not a phone
+  const CameraModelChoice choice = ChooseCameraModel(options, group);
+  EXPECT_EQ(choice.model, "RADIAL");
+  EXPECT_NE(choice.reason.find("24 mm lens"), std::string::npos) << choice.reason;
+  group.focal_length_mm = 4.2;
+  EXPECT_EQ(ChooseCameraModel(options, group).model, "SIMPLE_PINHOLE");
+  group.focal_length_mm.reset();
+  EXPECT_EQ(ChooseCameraModel(options, group).model, "SIMPLE_PINHOLE");
+  options.camera_model = "OPENCV";  // forced for every group
+  EXPECT_EQ(ChooseCameraModel(options, group).model, "OPENCV");
+}
+
 TEST(SfmOptionsTest, CheckNamesTheField) {
   SfmOptions options;
   EXPECT_TRUE(options.Check().ok());
@@ -262,6 +361,11 @@ TEST(SfmOptionsTest, CheckNamesTheField) {
   EXPECT_NE(options.Check().message().find("sfm.refine_filter_factor"), std::string::npos);
   options.refine_filter_factor = 0;  // off
   EXPECT_TRUE(options.Check().ok());
+  options.camera_model = "FISHEYE";
+  EXPECT_NE(options.Check().message().find("sfm.camera_model"), std::string::npos);
+  options = SfmOptions{};
+  options.distortion_min_sensor_mm = 0;
+  EXPECT_NE(options.Check().message().find("sfm.distortion_min_sensor_mm"), std::string::npos);
 }
 
 TEST(SfmOptionsTest, MeanReprojectionErrorWeighsByTrackLength) {
