@@ -29,6 +29,8 @@ absl::Status Get(const json& j, const std::string& key, const std::string& path,
   const std::string field = path.empty() ? key : absl::StrCat(path, ".", key);
   if constexpr (std::is_same_v<T, std::string>) {
     if (!v.is_string()) return FieldError(field, "must be a string");
+  } else if constexpr (std::is_same_v<T, bool>) {
+    if (!v.is_boolean()) return FieldError(field, "must be true or false");
   } else if constexpr (std::is_integral_v<T>) {
     if (!v.is_number_integer()) return FieldError(field, "must be an integer");
   } else {
@@ -143,7 +145,11 @@ absl::Status ParseCapture(const json& j, CaptureSpec* c) {
   SVBRDF_RETURN_IF_ERROR(Get(j, "height", p, &c->height));
   SVBRDF_RETURN_IF_ERROR(Get(j, "focal_35mm", p, &c->focal_35mm));
   SVBRDF_RETURN_IF_ERROR(Get(j, "focal_mm", p, &c->focal_mm));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "exif_focal", p, &c->exif_focal));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "focal_plane_unit", p, &c->focal_plane_unit));
   SVBRDF_RETURN_IF_ERROR(Get(j, "radial_k", p, &c->radial_k));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "portrait_fraction", p, &c->portrait_fraction));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "portrait_tag", p, &c->portrait_tag));
   SVBRDF_RETURN_IF_ERROR(Get(j, "distance_min", p, &c->distance_min));
   SVBRDF_RETURN_IF_ERROR(Get(j, "distance_max", p, &c->distance_max));
   SVBRDF_RETURN_IF_ERROR(Get(j, "elevation_min_deg", p, &c->elevation_min_deg));
@@ -254,6 +260,13 @@ absl::Status ValidateScene(const SceneSpec& s) {
   SVBRDF_RETURN_IF_ERROR(InRange(c.focal_35mm, 8, 300, "capture.focal_35mm"));
   SVBRDF_RETURN_IF_ERROR(Positive(c.focal_mm, "capture.focal_mm"));
   SVBRDF_RETURN_IF_ERROR(InRange(c.radial_k, -0.5, 0.5, "capture.radial_k"));
+  if (c.exif_focal != "35mm" && c.exif_focal != "focal_plane" && c.exif_focal != "none") {
+    return FieldError(
+        "capture.exif_focal",
+        absl::StrCat("must be \"35mm\", \"focal_plane\" or \"none\", got \"", c.exif_focal, "\""));
+  }
+  SVBRDF_RETURN_IF_ERROR(InRange(c.focal_plane_unit, 2, 4, "capture.focal_plane_unit"));
+  SVBRDF_RETURN_IF_ERROR(InRange(c.portrait_fraction, 0, 1, "capture.portrait_fraction"));
   SVBRDF_RETURN_IF_ERROR(InRange(c.distance_min, 1.2, 100, "capture.distance_min"));
   SVBRDF_RETURN_IF_ERROR(InRange(c.distance_max, c.distance_min, 100, "capture.distance_max"));
   SVBRDF_RETURN_IF_ERROR(InRange(c.elevation_min_deg, -89, 89, "capture.elevation_min_deg"));
@@ -423,7 +436,11 @@ std::string SceneToJson(const SceneSpec& s) {
         {"height", c.height},
         {"focal_35mm", c.focal_35mm},
         {"focal_mm", c.focal_mm},
+        {"exif_focal", c.exif_focal},
+        {"focal_plane_unit", c.focal_plane_unit},
         {"radial_k", c.radial_k},
+        {"portrait_fraction", c.portrait_fraction},
+        {"portrait_tag", c.portrait_tag},
         {"distance_min", c.distance_min},
         {"distance_max", c.distance_max},
         {"elevation_min_deg", c.elevation_min_deg},

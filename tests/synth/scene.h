@@ -59,9 +59,20 @@ struct CaptureSpec {
   int photos = 30;
   int width = 320;
   int height = 240;
-  double focal_35mm = 35;     // EXIF FocalLengthIn35mmFilm; focal_px = f35 * max(w,h) / 36
-  double focal_mm = 4.3;      // EXIF FocalLength (phone-like)
-  double radial_k = 0.0;      // SIMPLE_RADIAL k of the true camera
+  double focal_35mm = 35;  // field of view as a 35 mm-equivalent; focal_px = f35 * max(w,h) / 36
+  double focal_mm = 4.3;   // EXIF FocalLength (phone-like); sensor = 36 mm * focal_mm / f35
+  // Which EXIF tags carry the focal length: "35mm" (FocalLengthIn35mmFilm and FocalLength, as
+  // phones), "focal_plane" (FocalLength, FocalPlaneX/YResolution in focal_plane_unit and
+  // PixelX/YDimension, as cameras without a 35 mm tag) or "none" (no focal length at all).
+  std::string exif_focal = "35mm";
+  int focal_plane_unit = 3;  // FocalPlaneResolutionUnit written: 2 inch, 3 cm, 4 mm
+  double radial_k = 0.0;     // SIMPLE_RADIAL k of the true camera, applied to the photos
+  // Fraction of the photos shot in portrait (camera rolled by 90 degrees), chosen at random.
+  double portrait_fraction = 0;
+  // Portrait photos are stored as the sensor's landscape pixels with EXIF Orientation 6, as
+  // cameras and phones write them (true: the truth describes the upright image, a second camera
+  // of height x width), or sideways without a tag (false, as rodin-a: the landscape camera).
+  bool portrait_tag = true;
   double distance_min = 2.5;  // camera distance, in units of the object's bounding radius
   double distance_max = 3.5;
   double elevation_min_deg = -10;  // camera height as elevation above the object's equator

@@ -152,9 +152,31 @@ void AssignWeights(const MaterialSpec& spec, unsigned seed, Mesh* mesh) {
 }
 
 struct Shot {
-  Rigid3d cam_from_world;
+  Rigid3d cam_from_world;  // of the sensor's (landscape) image, as rendered
   PhotoExposure exposure;
+  bool portrait = false;  // camera rolled by 90 degrees
 };
+
+// For a photo stored with EXIF Orientation 6 (shown turned 90 degrees clockwise): upright pixel
+// (x_u, y_u) = (H - y_s, x_s) of stored pixel (x_s, y_s) in a W x H image, so in camera
+// coordinates (x right, y down) upright = (-y_stored, x_stored, z).
+const Eigen::Quaterniond& UprightFromStoredCam() {
+  static const Eigen::Quaterniond rotation(
+      Eigen::AngleAxisd(std::numbers::pi / 2, Eigen::Vector3d::UnitZ()));
+  return rotation;
+}
+
+// The true camera of the upright image of a tagged portrait photo: `camera` turned by 90 degrees
+// (radial distortion is unchanged by the turn).
+Camera PortraitCamera(const Camera& camera) {
+  Camera portrait = camera;
+  portrait.camera_id = 2;
+  portrait.width = camera.height;
+  portrait.height = camera.width;
+  portrait.params[1] = camera.params[2];
+  portrait.params[2] = camera.params[1];
+  return portrait;
+}
 
 // Camera path: a ring around the object with a slow up-and-down, jittered like a hand-held
 // walk-around; distances, look-at target and roll vary per shot.
@@ -163,6 +185,8 @@ std::vector<Shot> PlanShots(const SceneSpec& scene, double bounding_radius) {
   std::mt19937 rng(scene.seed * 7 + 3);
   std::uniform_real_distribution<double> u01(0, 1);
   std::normal_distribution<double> gauss(0, 1);
+  // Portrait shots from a generator of their own, so that the other draws stay as they were.
+  std::mt19937 portrait_rng(scene.seed * 11 + 5);
   std::vector<Shot> shots;
   for (int k = 0; k < c.photos; ++k) {
     const double azimuth =
@@ -182,7 +206,9 @@ std::vector<Shot> PlanShots(const SceneSpec& scene, double bounding_radius) {
                                    std::sqrt(3.0);
     const double roll = c.roll_deg * kDegToRad * (2 * u01(rng) - 1);
     Shot shot;
-    shot.cam_from_world = common::LookAt(eye, target, Eigen::Vector3d::UnitZ(), roll);
+    shot.portrait = u01(portrait_rng) < c.portrait_fraction;
+    shot.cam_from_world = common::LookAt(eye, target, Eigen::Vector3d::UnitZ(),
+                                         roll + (shot.portrait ? std::numbers::pi / 2 : 0.0));
     shot.exposure = {c.exposure_time_s, c.f_number, c.iso};
     if (u01(rng) < c.exposure_variation) {
       switch (static_cast<int>(u01(rng) * 3)) {
@@ -200,6 +226,34 @@ std::vector<Shot> PlanShots(const SceneSpec& scene, double bounding_radius) {
     shots.push_back(shot);
   }
   return shots;
+}
+
+// The EXIF block of one photo: exposure, camera, the focal tags capture.exif_focal asks for and
+// the orientation of a tagged portrait shot.
+common::ExifData PhotoExif(const CaptureSpec& c, const Shot& shot) {
+  common::ExifData exif;
+  exif.exposure_time_s = shot.exposure.exposure_time_s;
+  exif.f_number = shot.exposure.f_number;
+  exif.iso = shot.exposure.iso;
+  exif.make = c.make;
+  exif.model = c.model;
+  exif.orientation = shot.portrait && c.portrait_tag ? 6 : 1;
+  if (c.exif_focal == "35mm") {
+    exif.focal_length_mm = c.focal_mm;
+    exif.focal_length_35mm = c.focal_35mm;
+  } else if (c.exif_focal == "focal_plane") {
+    exif.focal_length_mm = c.focal_mm;
+    // Square pixels: the sensor's longer side (36 mm / crop factor) holds max(w, h) pixels.
+    const double sensor_mm = 36.0 * c.focal_mm / c.focal_35mm;
+    const double mm_per_unit = c.focal_plane_unit == 2 ? 25.4 : c.focal_plane_unit == 3 ? 10 : 1;
+    const double px_per_unit = std::max(c.width, c.height) / sensor_mm * mm_per_unit;
+    exif.focal_plane_x_resolution = px_per_unit;
+    exif.focal_plane_y_resolution = px_per_unit;
+    exif.focal_plane_resolution_unit = c.focal_plane_unit;
+    exif.pixel_x_dimension = c.width;
+    exif.pixel_y_dimension = c.height;
+  }
+  return exif;
 }
 
 double BoundingRadius(const Mesh& mesh) {
@@ -239,6 +293,13 @@ absl::StatusOr<common::NativeModel> BuildTruth(const SceneSpec& scene) {
     image.camera_id = 1;
     image.name = PhotoName(k);
     image.cam_from_world = shots[k].cam_from_world;
+    if (shots[k].portrait && c.portrait_tag) {
+      // What the pipeline sees after turning the photo upright.
+      sparse.cameras[2] = PortraitCamera(camera);
+      image.camera_id = 2;
+      image.cam_from_world.rotation = UprightFromStoredCam() * image.cam_from_world.rotation;
+      image.cam_from_world.translation = UprightFromStoredCam() * image.cam_from_world.translation;
+    }
     sparse.images[image.image_id] = image;
   }
   truth.cameras = std::move(sparse);
@@ -317,15 +378,7 @@ absl::StatusOr<SynthSummary> Synthesize(const SceneSpec& scene, const std::strin
         }
       }
     }
-    common::ExifData exif;
-    exif.exposure_time_s = shot.exposure.exposure_time_s;
-    exif.f_number = shot.exposure.f_number;
-    exif.iso = shot.exposure.iso;
-    exif.focal_length_mm = c.focal_mm;
-    exif.focal_length_35mm = c.focal_35mm;
-    exif.make = c.make;
-    exif.model = c.model;
-    exif.orientation = 1;
+    common::ExifData exif = PhotoExif(c, shot);
     common::WriteOptions write;
     write.jpeg_quality = c.jpeg_quality;
     write.exif = exif;

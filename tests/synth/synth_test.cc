@@ -8,6 +8,7 @@
 
 #include "common/image/image_io.h"
 #include "common/mesh/ply.h"
+#include "common/render/render.h"
 
 namespace svbrdf::synth {
 namespace {
@@ -161,6 +162,127 @@ TEST(SynthTest, TinyCaptureWritesPhotosWithExifAndIsDeterministic) {
   auto truth = common::ReadNativeModel(a + "/truth");
   ASSERT_TRUE(truth.ok()) << truth.status();
   EXPECT_EQ(truth->cameras->images.size(), 3u);
+}
+
+// The share of pixels whose green channel exceeds 0.05 (the lit object on black).
+double BrightShare(const common::FloatImage& photo) {
+  int bright = 0;
+  for (size_t i = 0; i < photo.NumPixels(); ++i) bright += photo.pixels[i * 3 + 1] > 0.05f;
+  return static_cast<double>(bright) / photo.NumPixels();
+}
+
+// A camera without a 35 mm tag: FocalLength and the focal-plane resolution give the true focal
+// length; "none" writes no focal length at all.
+TEST(SynthTest, FocalPlaneExifGivesTheTrueFocalLength) {
+  SceneSpec scene = *PresetScene("tiny");
+  scene.capture.photos = 1;
+  scene.capture.exif_focal = "focal_plane";
+  scene.capture.focal_mm = 24;
+  scene.capture.focal_35mm = 24;  // full frame
+  for (int unit : {2, 3, 4}) {
+    scene.capture.focal_plane_unit = unit;
+    const std::string dir = TempDir("focal_plane");
+    ASSERT_TRUE(Synthesize(scene, dir).ok());
+    auto exif = common::ReadExif(dir + "/photos/IMG_0001.jpg");
+    ASSERT_TRUE(exif.ok()) << exif.status();
+    EXPECT_FALSE(exif->focal_length_35mm.has_value());
+    ASSERT_TRUE(exif->focal_length_mm && exif->focal_plane_x_resolution);
+    EXPECT_EQ(exif->focal_plane_resolution_unit, unit);
+    EXPECT_EQ(exif->pixel_x_dimension, scene.capture.width);
+    const double mm_per_unit = unit == 2 ? 25.4 : unit == 3 ? 10 : 1;
+    const double focal_px = *exif->focal_length_mm * *exif->focal_plane_x_resolution / mm_per_unit;
+    auto truth = common::ReadNativeModel(dir + "/truth");
+    ASSERT_TRUE(truth.ok()) << truth.status();
+    EXPECT_NEAR(focal_px, truth->cameras->cameras.at(1).FocalLength(), 1e-3) << "unit " << unit;
+  }
+  scene.capture.exif_focal = "none";
+  const std::string dir = TempDir("no_focal");
+  ASSERT_TRUE(Synthesize(scene, dir).ok());
+  auto exif = common::ReadExif(dir + "/photos/IMG_0001.jpg");
+  ASSERT_TRUE(exif.ok()) << exif.status();
+  EXPECT_FALSE(exif->focal_length_35mm || exif->focal_length_mm || exif->focal_plane_x_resolution);
+  scene.capture.exif_focal = "film";
+  EXPECT_NE(ValidateScene(scene).message().find("capture.exif_focal"), std::string::npos);
+}
+
+// radial_k is in the truth and in the photos: barrel distortion (k < 0) pulls the image towards
+// its centre, so the object covers fewer pixels than without it (same poses, same noise).
+TEST(SynthTest, RadialDistortionIsInTheTruthAndThePhotos) {
+  SceneSpec scene = *PresetScene("tiny");
+  scene.capture.photos = 2;
+  const std::string straight = TempDir("k0"), barrel = TempDir("k1");
+  ASSERT_TRUE(Synthesize(scene, straight).ok());
+  scene.capture.radial_k = -0.2;
+  ASSERT_TRUE(Synthesize(scene, barrel).ok());
+  auto truth = common::ReadNativeModel(barrel + "/truth");
+  ASSERT_TRUE(truth.ok()) << truth.status();
+  const common::Camera& camera = truth->cameras->cameras.at(1);
+  ASSERT_EQ(camera.model, common::CameraModel::kSimpleRadial);
+  EXPECT_DOUBLE_EQ(camera.params[3], -0.2);
+  for (const char* name : {"/photos/IMG_0001.jpg", "/photos/IMG_0002.jpg"}) {
+    auto a = common::ReadImage(straight + name);
+    auto b = common::ReadImage(barrel + name);
+    ASSERT_TRUE(a.ok() && b.ok());
+    // k = -0.2 shrinks radii by 1-6% over the object's extent: its area by well over 1%.
+    EXPECT_LT(BrightShare(*b), 0.99 * BrightShare(*a)) << name;
+  }
+}
+
+// Portrait shots stored with Orientation 6: the truth holds the upright camera (height x width)
+// and pose, and rendering the truth there gives the photo as ingest turns it upright.
+TEST(SynthTest, TaggedPortraitPhotosHaveAnUprightTruth) {
+  SceneSpec scene = *PresetScene("tiny");
+  scene.capture.photos = 2;
+  scene.capture.portrait_fraction = 1;
+  const std::string dir = TempDir("portrait");
+  ASSERT_TRUE(Synthesize(scene, dir).ok());
+  auto truth = common::ReadNativeModel(dir + "/truth");
+  ASSERT_TRUE(truth.ok()) << truth.status();
+  const common::Camera& upright = truth->cameras->cameras.at(2);
+  EXPECT_EQ(upright.width, scene.capture.height);
+  EXPECT_EQ(upright.height, scene.capture.width);
+  const common::Image& image = truth->cameras->images.at(1);
+  ASSERT_EQ(image.camera_id, 2);
+  // The world's up (+z) points up the upright image (-y).
+  EXPECT_LT((image.cam_from_world.rotation * Eigen::Vector3d::UnitZ()).y(), -0.5);
+
+  const std::string path = dir + "/photos/IMG_0001.jpg";
+  auto exif = common::ReadExif(path);
+  ASSERT_TRUE(exif.ok());
+  EXPECT_EQ(exif->orientation, 6);
+  common::ReadImageOptions read;
+  read.apply_exif_orientation = true;
+  auto photo = common::ReadImage(path, nullptr, read);
+  ASSERT_TRUE(photo.ok()) << photo.status();
+  ASSERT_EQ(photo->width, upright.width);
+  auto renderer = common::Renderer::Create(*truth->mesh, *truth->materials);
+  ASSERT_TRUE(renderer.ok());
+  common::Flash flash = *truth->flash;  // the flash turns with the camera
+  flash.position_in_cam = Eigen::Vector3d(-flash.position_in_cam.y(), flash.position_in_cam.x(),
+                                          flash.position_in_cam.z());
+  const common::FloatImage render =
+      (*renderer)
+          ->RenderPointLight(upright, image.cam_from_world,
+                             common::FlashLight(flash, image.cam_from_world), {})
+          .radiance;
+  auto turned = common::ApplyOrientation(render, 3);  // 180 degrees: what a wrong turn gives
+  ASSERT_TRUE(turned.ok());
+  // Residual after the best exposure scale (the photo is exposed, noisy and 8-bit).
+  auto residual = [&](const common::FloatImage& rendered) {
+    double pr = 0, rr = 0;
+    for (size_t i = 0; i < rendered.pixels.size(); ++i) {
+      pr += photo->pixels[i] * rendered.pixels[i];
+      rr += rendered.pixels[i] * rendered.pixels[i];
+    }
+    const double scale = rr > 0 ? pr / rr : 0;
+    double sum = 0;
+    for (size_t i = 0; i < rendered.pixels.size(); ++i) {
+      sum += std::abs(scale * rendered.pixels[i] - photo->pixels[i]);
+    }
+    return sum;
+  };
+  const double same = residual(render), wrong = residual(*turned);
+  EXPECT_LT(same, 0.5 * wrong) << "same " << same << " wrong " << wrong;
 }
 
 }  // namespace
