@@ -1,7 +1,7 @@
 # The capture simulator: library (for tests) + svbrdf-synth.
-svbrdf_library(NAME svbrdf_synth SOURCES scene.cc synth.cc
+svbrdf_library(NAME svbrdf_synth SOURCES scene.cc synth.cc room.cc
                DEPS svbrdf_formats svbrdf_render svbrdf_status
-               PRIVATE_DEPS svbrdf_shapes svbrdf_image svbrdf_mesh svbrdf_logging nlohmann_json::nlohmann_json)
+               PRIVATE_DEPS svbrdf_shapes svbrdf_image svbrdf_mesh svbrdf_logging nlohmann_json::nlohmann_json TBB::tbb)
 add_executable(svbrdf-synth synth_main.cc)
 target_link_libraries(svbrdf-synth PRIVATE svbrdf_synth svbrdf_logging CLI11::CLI11)
 svbrdf_test(NAME synth_test SOURCES synth_test.cc LIBS svbrdf_synth svbrdf_image svbrdf_mesh)

@@ -1,5 +1,6 @@
 #include "tests/synth/scene.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -29,6 +30,8 @@ absl::Status Get(const json& j, const std::string& key, const std::string& path,
   const std::string field = path.empty() ? key : absl::StrCat(path, ".", key);
   if constexpr (std::is_same_v<T, std::string>) {
     if (!v.is_string()) return FieldError(field, "must be a string");
+  } else if constexpr (std::is_same_v<T, bool>) {
+    if (!v.is_boolean()) return FieldError(field, "must be true or false");
   } else if constexpr (std::is_integral_v<T>) {
     if (!v.is_number_integer()) return FieldError(field, "must be an integer");
   } else {
@@ -168,6 +171,73 @@ absl::Status ParseCapture(const json& j, CaptureSpec* c) {
   return absl::OkStatus();
 }
 
+// Rejects keys of a section that the parser does not know (a typo would silently do nothing).
+absl::Status KnownKeys(const json& j, const std::string& path,
+                       const std::vector<std::string>& keys) {
+  for (const auto& item : j.items()) {
+    if (std::find(keys.begin(), keys.end(), item.key()) == keys.end()) {
+      return FieldError(absl::StrCat(path, ".", item.key()),
+                        absl::StrCat("is not a known field; expected ", absl::StrJoin(keys, ", ")));
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ParseFloor(const json& j, FloorSpec* f) {
+  const std::string p = "room.floor";
+  SVBRDF_RETURN_IF_ERROR(
+      KnownKeys(j, p,
+                {"albedo", "albedo_variation", "plank_width_m", "plank_length_m", "gap_m",
+                 "grain_size_m", "grain_strength", "specular_scale", "roughness"}));
+  SVBRDF_RETURN_IF_ERROR(GetRgb(j, "albedo", p, &f->albedo));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "albedo_variation", p, &f->albedo_variation));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "plank_width_m", p, &f->plank_width_m));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "plank_length_m", p, &f->plank_length_m));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "gap_m", p, &f->gap_m));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "grain_size_m", p, &f->grain_size_m));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "grain_strength", p, &f->grain_strength));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "specular_scale", p, &f->specular_scale));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "roughness", p, &f->roughness));
+  return absl::OkStatus();
+}
+
+absl::Status ParseWalls(const json& j, WallSpec* w) {
+  const std::string p = "room.walls";
+  SVBRDF_RETURN_IF_ERROR(KnownKeys(j, p,
+                                   {"albedo", "dado_albedo", "dado_height", "mottling_size_m",
+                                    "mottling_strength", "paintings", "ceiling_albedo"}));
+  SVBRDF_RETURN_IF_ERROR(GetRgb(j, "albedo", p, &w->albedo));
+  SVBRDF_RETURN_IF_ERROR(GetRgb(j, "dado_albedo", p, &w->dado_albedo));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "dado_height", p, &w->dado_height));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "mottling_size_m", p, &w->mottling_size_m));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "mottling_strength", p, &w->mottling_strength));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "paintings", p, &w->paintings));
+  SVBRDF_RETURN_IF_ERROR(GetRgb(j, "ceiling_albedo", p, &w->ceiling_albedo));
+  return absl::OkStatus();
+}
+
+absl::Status ParseRoom(const json& j, RoomSpec* r) {
+  const std::string p = "room";
+  SVBRDF_RETURN_IF_ERROR(KnownKeys(j, p,
+                                   {"enabled", "wall_distance", "height", "ceiling", "sink",
+                                    "ambient", "camera_clearance", "floor", "walls"}));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "enabled", p, &r->enabled));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "wall_distance", p, &r->wall_distance));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "height", p, &r->height));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "ceiling", p, &r->ceiling));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "sink", p, &r->sink));
+  SVBRDF_RETURN_IF_ERROR(GetRgb(j, "ambient", p, &r->ambient));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "camera_clearance", p, &r->camera_clearance));
+  for (const char* key : {"floor", "walls"}) {
+    if (j.contains(key) && !j[key].is_object()) {
+      return FieldError(absl::StrCat(p, ".", key), "must be an object");
+    }
+  }
+  if (j.contains("floor")) SVBRDF_RETURN_IF_ERROR(ParseFloor(j["floor"], &r->floor));
+  if (j.contains("walls")) SVBRDF_RETURN_IF_ERROR(ParseWalls(j["walls"], &r->walls));
+  return absl::OkStatus();
+}
+
 absl::Status Positive(double v, const std::string& field) {
   if (!(v > 0) || !std::isfinite(v)) return FieldError(field, absl::StrCat("must be > 0, got ", v));
   return absl::OkStatus();
@@ -176,6 +246,47 @@ absl::Status InRange(double v, double lo, double hi, const std::string& field) {
   if (!(v >= lo && v <= hi)) {
     return FieldError(field, absl::StrCat("must be in [", lo, ", ", hi, "], got ", v));
   }
+  return absl::OkStatus();
+}
+
+absl::Status RgbInRange(const Rgb& v, double lo, double hi, const std::string& field) {
+  for (int c = 0; c < 3; ++c) SVBRDF_RETURN_IF_ERROR(InRange(v[c], lo, hi, field));
+  return absl::OkStatus();
+}
+
+// Ranges of the room's fields. Whether the cameras stay inside the room depends on the object's
+// size and the camera path: BuildTruth checks that on the planned shots.
+absl::Status ValidateRoom(const RoomSpec& r, const CaptureSpec& c) {
+  SVBRDF_RETURN_IF_ERROR(InRange(r.camera_clearance, 0, 10, "room.camera_clearance"));
+  // Every camera is at most distance_max from the centre, horizontally too.
+  SVBRDF_RETURN_IF_ERROR(InRange(r.wall_distance, c.distance_max + r.camera_clearance, 1000,
+                                 "room.wall_distance (capture.distance_max + "
+                                 "room.camera_clearance at least)"));
+  SVBRDF_RETURN_IF_ERROR(InRange(r.height, 2, 1000, "room.height"));
+  SVBRDF_RETURN_IF_ERROR(InRange(r.sink, 0, 0.99, "room.sink"));
+  SVBRDF_RETURN_IF_ERROR(RgbInRange(r.ambient, 0, 10, "room.ambient"));
+  const FloorSpec& f = r.floor;
+  SVBRDF_RETURN_IF_ERROR(RgbInRange(f.albedo, 0, 1, "room.floor.albedo"));
+  SVBRDF_RETURN_IF_ERROR(InRange(f.albedo_variation, 0, 0.9, "room.floor.albedo_variation"));
+  SVBRDF_RETURN_IF_ERROR(Positive(f.plank_width_m, "room.floor.plank_width_m"));
+  SVBRDF_RETURN_IF_ERROR(Positive(f.plank_length_m, "room.floor.plank_length_m"));
+  SVBRDF_RETURN_IF_ERROR(InRange(f.gap_m, 0, 0.5 * f.plank_width_m,
+                                 "room.floor.gap_m (half room.floor.plank_width_m at most)"));
+  SVBRDF_RETURN_IF_ERROR(Positive(f.grain_size_m, "room.floor.grain_size_m"));
+  SVBRDF_RETURN_IF_ERROR(InRange(f.grain_strength, 0, 1, "room.floor.grain_strength"));
+  SVBRDF_RETURN_IF_ERROR(InRange(f.specular_scale, 0, 1, "room.floor.specular_scale"));
+  if (!(f.roughness > 0.01 && f.roughness <= 1)) {
+    return FieldError("room.floor.roughness",
+                      absl::StrCat("must be in (0.01, 1], got ", f.roughness));
+  }
+  const WallSpec& w = r.walls;
+  SVBRDF_RETURN_IF_ERROR(RgbInRange(w.albedo, 0, 1, "room.walls.albedo"));
+  SVBRDF_RETURN_IF_ERROR(RgbInRange(w.dado_albedo, 0, 1, "room.walls.dado_albedo"));
+  SVBRDF_RETURN_IF_ERROR(RgbInRange(w.ceiling_albedo, 0, 1, "room.walls.ceiling_albedo"));
+  SVBRDF_RETURN_IF_ERROR(InRange(w.dado_height, 0, 1, "room.walls.dado_height"));
+  SVBRDF_RETURN_IF_ERROR(Positive(w.mottling_size_m, "room.walls.mottling_size_m"));
+  SVBRDF_RETURN_IF_ERROR(InRange(w.mottling_strength, 0, 1, "room.walls.mottling_strength"));
+  SVBRDF_RETURN_IF_ERROR(InRange(w.paintings, 0, 20, "room.walls.paintings"));
   return absl::OkStatus();
 }
 
@@ -188,6 +299,38 @@ BasisSpec Basis(const std::string& name, Rgb diffuse, const std::string& lobe, d
   b.roughness = roughness;
   b.specular_scale = Rgb::Constant(scale);
   return b;
+}
+
+json RgbJson(const Rgb& c) { return json::array({c[0], c[1], c[2]}); }
+
+json RoomToJson(const RoomSpec& r) {
+  return {
+      {"enabled", r.enabled},
+      {"wall_distance", r.wall_distance},
+      {"height", r.height},
+      {"ceiling", r.ceiling},
+      {"sink", r.sink},
+      {"ambient", RgbJson(r.ambient)},
+      {"camera_clearance", r.camera_clearance},
+      {"floor",
+       {{"albedo", RgbJson(r.floor.albedo)},
+        {"albedo_variation", r.floor.albedo_variation},
+        {"plank_width_m", r.floor.plank_width_m},
+        {"plank_length_m", r.floor.plank_length_m},
+        {"gap_m", r.floor.gap_m},
+        {"grain_size_m", r.floor.grain_size_m},
+        {"grain_strength", r.floor.grain_strength},
+        {"specular_scale", r.floor.specular_scale},
+        {"roughness", r.floor.roughness}}},
+      {"walls",
+       {{"albedo", RgbJson(r.walls.albedo)},
+        {"dado_albedo", RgbJson(r.walls.dado_albedo)},
+        {"dado_height", r.walls.dado_height},
+        {"mottling_size_m", r.walls.mottling_size_m},
+        {"mottling_strength", r.walls.mottling_strength},
+        {"paintings", r.walls.paintings},
+        {"ceiling_albedo", RgbJson(r.walls.ceiling_albedo)}}},
+  };
 }
 
 }  // namespace
@@ -273,6 +416,8 @@ absl::Status ValidateScene(const SceneSpec& s) {
   SVBRDF_RETURN_IF_ERROR(InRange(c.read_noise, 0, 1, "capture.read_noise"));
   SVBRDF_RETURN_IF_ERROR(InRange(c.jpeg_quality, 1, 100, "capture.jpeg_quality"));
   SVBRDF_RETURN_IF_ERROR(InRange(c.supersampling, 1, 8, "capture.supersampling"));
+  // A disabled room is not checked: its fields do nothing.
+  if (s.room.enabled) SVBRDF_RETURN_IF_ERROR(ValidateRoom(s.room, c));
   return absl::OkStatus();
 }
 
@@ -286,10 +431,10 @@ absl::StatusOr<SceneSpec> ParseScene(const std::string& json_text, const std::st
   if (!j.is_object()) return fail(absl::InvalidArgumentError("top level must be an object"));
   for (const auto& [key, value] : j.items()) {
     if (key != "seed" && key != "preset" && key != "shape" && key != "materials" &&
-        key != "capture" && key != "comment") {
+        key != "capture" && key != "room" && key != "comment") {
       return fail(absl::InvalidArgumentError(
           absl::StrCat("unknown top-level field \"", key,
-                       "\"; expected seed, preset, shape, materials, capture")));
+                       "\"; expected seed, preset, shape, materials, capture, room")));
     }
   }
   SceneSpec scene;
@@ -301,7 +446,7 @@ absl::StatusOr<SceneSpec> ParseScene(const std::string& json_text, const std::st
     scene = *preset;
   }
   if (auto s = Get(j, "seed", "", &scene.seed); !s.ok()) return fail(s);
-  for (const char* key : {"shape", "materials", "capture"}) {
+  for (const char* key : {"shape", "materials", "capture", "room"}) {
     if (auto s = ObjectOrAbsent(j, key); !s.ok()) return fail(s);
   }
   if (j.contains("shape")) {
@@ -312,6 +457,9 @@ absl::StatusOr<SceneSpec> ParseScene(const std::string& json_text, const std::st
   }
   if (j.contains("capture")) {
     if (auto s = ParseCapture(j["capture"], &scene.capture); !s.ok()) return fail(s);
+  }
+  if (j.contains("room")) {
+    if (auto s = ParseRoom(j["room"], &scene.room); !s.ok()) return fail(s);
   }
   if (auto s = ValidateScene(scene); !s.ok()) return fail(s);
   return scene;
@@ -327,7 +475,7 @@ absl::StatusOr<SceneSpec> ReadSceneFile(const std::string& path) {
   return ParseScene(text.str(), path, std::filesystem::path(path).parent_path().string());
 }
 
-std::vector<std::string> PresetNames() { return {"tiny", "small", "demo", "bench"}; }
+std::vector<std::string> PresetNames() { return {"tiny", "small", "demo", "bench", "room"}; }
 
 absl::StatusOr<SceneSpec> PresetScene(const std::string& name) {
   SceneSpec s;
@@ -365,6 +513,18 @@ absl::StatusOr<SceneSpec> PresetScene(const std::string& name) {
     s.capture.photos = 60;
     s.capture.width = 1024;
     s.capture.height = 768;
+  } else if (name == "room") {
+    // demo's object and camera resting on a parquet floor in a lit room, through a lens with
+    // barrel distortion; the cameras stay above the floor (elevation >= 0).
+    s.shape.subdivisions = 7;
+    s.materials.bases = {cream, blue, red};
+    s.materials.detail_size_m = 0.003;
+    s.capture.photos = 40;
+    s.capture.width = 640;
+    s.capture.height = 480;
+    s.capture.radial_k = -0.1;
+    s.capture.elevation_min_deg = 0;
+    s.room.enabled = true;
   } else {
     return absl::InvalidArgumentError(absl::StrCat(
         "unknown preset \"", name, "\"; known presets: ", absl::StrJoin(PresetNames(), ", ")));
@@ -390,6 +550,7 @@ std::string SceneToJson(const SceneSpec& s) {
   }
   const ShapeSpec& sh = s.shape;
   const CaptureSpec& c = s.capture;
+
   json j = {
       {"seed", s.seed},
       {"shape",
@@ -445,6 +606,7 @@ std::string SceneToJson(const SceneSpec& s) {
         {"supersampling", c.supersampling},
         {"make", c.make},
         {"model", c.model}}},
+      {"room", RoomToJson(s.room)},
   };
   return j.dump(2) + "\n";
 }

@@ -86,11 +86,58 @@ struct CaptureSpec {
   std::string model = "Flash One";
 };
 
+// A room around the object, off by default (the presets tiny..bench have none: a black
+// background). The object rests on the floor, which is the support plane z = the object's lowest
+// point (minus `sink`); four walls and an optional ceiling make an axis-aligned box around it.
+// Room surfaces are Lambertian with procedural albedo textures (the floor may add a small GGX
+// lobe); they are lit by the flash (inverse square, beam falloff, the object's shadow) and by
+// the room light, a uniform ambient radiance that also lights the object (tests/synth/README.md).
+struct FloorSpec {
+  // Parquet: rows of planks along x, staggered per row, each plank its own tone, with grain.
+  Rgb albedo{0.42, 0.27, 0.15};   // mean plank albedo, linear RGB in [0, 1]
+  double albedo_variation = 0.3;  // relative spread of plank tones (0 = all alike), [0, 0.9]
+  double plank_width_m = 0.07;    // across a plank (y)
+  double plank_length_m = 0.42;   // along a plank (x)
+  double gap_m = 0.002;           // dark joint between planks (albedo x 0.3); 0 = none
+  double grain_size_m = 0.003;    // grain cells across the plank; 8x longer along it
+  double grain_strength = 0.35;   // relative albedo modulation by the grain, [0, 1]
+  double specular_scale = 0.02;   // normal-incidence reflectance of a GGX lobe; 0 = matte
+  double roughness = 0.25;        // GGX alpha of that lobe, (0.01, 1]
+};
+
+struct WallSpec {
+  Rgb albedo{0.72, 0.70, 0.64};       // plaster above the dado rail, linear RGB in [0, 1]
+  Rgb dado_albedo{0.30, 0.36, 0.42};  // panelled band below the rail
+  double dado_height = 0.3;           // rail height as a fraction of the wall height, [0, 1]
+  double mottling_size_m = 0.04;      // plaster mottling (fBm) cell size
+  double mottling_strength = 0.15;    // relative albedo modulation, [0, 1]
+  int paintings = 3;                  // framed pictures per wall (procedural), 0..20
+  Rgb ceiling_albedo{0.80, 0.80, 0.78};
+};
+
+struct RoomSpec {
+  bool enabled = false;
+  // Box size, in bounding radii of the object (as capture.distance_*), from the object's centre:
+  // walls at x, y = +-wall_distance; the ceiling `height` above the floor.
+  double wall_distance = 8;
+  double height = 10;
+  bool ceiling = true;  // false: open above the walls (black there)
+  double sink = 0;      // depth of the object below the floor, in bounding radii, [0, 1)
+  // Room light: the linear pixel value a white Lambertian gets from it alone at the base
+  // exposure (as capture.target_white is for the flash). Independent of the flash and of r.
+  Rgb ambient{0.03, 0.027, 0.024};
+  // Every camera must stay this far from floor, walls and ceiling (bounding radii).
+  double camera_clearance = 0.3;
+  FloorSpec floor;
+  WallSpec walls;
+};
+
 struct SceneSpec {
   unsigned seed = 1;
   ShapeSpec shape;
   MaterialSpec materials;
   CaptureSpec capture;
+  RoomSpec room;
 };
 
 // Parses a scene.json file. Errors name the file and the field ("scene.json: shape.radius_m must
@@ -99,7 +146,7 @@ absl::StatusOr<SceneSpec> ReadSceneFile(const std::string& path);
 // Parses JSON text; `source` names it in errors. `base_dir` resolves relative ply paths.
 absl::StatusOr<SceneSpec> ParseScene(const std::string& json_text, const std::string& source,
                                      const std::string& base_dir = ".");
-// Presets: "tiny", "small", "demo", "bench". Unknown names list the known ones.
+// Presets: "tiny", "small", "demo", "bench", "room". Unknown names list the known ones.
 absl::StatusOr<SceneSpec> PresetScene(const std::string& name);
 std::vector<std::string> PresetNames();
 // The scene as JSON (all fields, defaults filled in), e.g. to store beside the output.

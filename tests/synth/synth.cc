@@ -4,7 +4,10 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <nlohmann/json.hpp>
 #include <numbers>
+#include <optional>
 #include <random>
 
 #include "absl/strings/str_cat.h"
@@ -15,6 +18,8 @@
 #include "common/render/render.h"
 #include "common/shapes/shapes.h"
 #include "common/status/status_macros.h"
+#include "tests/synth/noise.h"
+#include "tests/synth/room.h"
 
 namespace svbrdf::synth {
 namespace {
@@ -25,47 +30,6 @@ using common::CameraModel;
 using common::Mesh;
 using common::Rigid3d;
 constexpr double kDegToRad = std::numbers::pi / 180.0;
-
-// Deterministic lattice hash -> [-1, 1].
-double LatticeValue(int64_t x, int64_t y, int64_t z, uint64_t salt) {
-  uint64_t h = static_cast<uint64_t>(x) * 0x9E3779B185EBCA87ULL ^
-               static_cast<uint64_t>(y) * 0xC2B2AE3D27D4EB4FULL ^
-               static_cast<uint64_t>(z) * 0x165667B19E3779F9ULL ^ salt * 0x27D4EB2F165667C5ULL;
-  h ^= h >> 29;
-  h *= 0xBF58476D1CE4E5B9ULL;
-  h ^= h >> 32;
-  return (h >> 11) * 0x1.0p-53 * 2.0 - 1.0;
-}
-
-// Smooth 3D value noise in [-1, 1] with unit lattice spacing.
-double ValueNoise(const Eigen::Vector3d& p, uint64_t salt) {
-  const Eigen::Vector3d f = p.array().floor();
-  const Eigen::Vector3d t = p - f;
-  const Eigen::Vector3d s = t.array() * t.array() * (3.0 - 2.0 * t.array());  // smoothstep
-  const int64_t x = static_cast<int64_t>(f.x()), y = static_cast<int64_t>(f.y()),
-                z = static_cast<int64_t>(f.z());
-  double v = 0;
-  for (int dz = 0; dz < 2; ++dz) {
-    for (int dy = 0; dy < 2; ++dy) {
-      for (int dx = 0; dx < 2; ++dx) {
-        const double w =
-            (dx ? s.x() : 1 - s.x()) * (dy ? s.y() : 1 - s.y()) * (dz ? s.z() : 1 - s.z());
-        v += w * LatticeValue(x + dx, y + dy, z + dz, salt);
-      }
-    }
-  }
-  return v;
-}
-
-double Fbm(const Eigen::Vector3d& p, uint64_t salt, int octaves) {
-  double v = 0, amp = 1, norm = 0;
-  for (int o = 0; o < octaves; ++o) {
-    v += amp * ValueNoise(p * std::pow(2.0, o), salt + 131 * o);
-    norm += amp;
-    amp *= 0.5;
-  }
-  return v / norm;
-}
 
 absl::StatusOr<Mesh> BuildShape(const SceneSpec& scene) {
   const ShapeSpec& s = scene.shape;
@@ -210,6 +174,77 @@ double BoundingRadius(const Mesh& mesh) {
 
 std::string PhotoName(int k) { return absl::StrFormat("IMG_%04d.jpg", k + 1); }
 
+// The room around the object: its floor touches the object's lowest point (less room.sink).
+Room MakeRoom(const SceneSpec& scene, const Mesh& object) {
+  double min_z = std::numeric_limits<double>::infinity();
+  for (const auto& p : object.positions) min_z = std::min(min_z, p.z());
+  return Room(scene.room, min_z, BoundingRadius(object), scene.seed, scene.materials.model);
+}
+
+// L_a: the room light's radiance in the flash's units, so that a white Lambertian (radiance
+// 1 * L_a) reaches room.ambient at the base exposure.
+Rgb AmbientRadiance(const SceneSpec& scene) {
+  const CaptureSpec& c = scene.capture;
+  return scene.room.ambient / PhotoExposure{c.exposure_time_s, c.f_number, c.iso}.Scale();
+}
+
+// Every camera stays room.camera_clearance away from the floor, walls and ceiling; the error
+// names the photo and the field to change.
+absl::Status CheckCamerasInRoom(const SceneSpec& scene, const Room& room,
+                                const std::vector<Shot>& shots, double radius) {
+  const double clearance_m = scene.room.camera_clearance * radius;
+  for (size_t k = 0; k < shots.size(); ++k) {
+    const Eigen::Vector3d eye = shots[k].cam_from_world.Inverse().translation;
+    RoomSurface nearest = RoomSurface::kNone;
+    const double d = room.Clearance(eye, &nearest);
+    if (d >= clearance_m) continue;
+    const char* what = "floor";
+    const char* advice = "raise capture.elevation_min_deg or lower room.sink";
+    if (nearest == RoomSurface::kWall) {
+      what = "nearest wall";
+      advice = "raise room.wall_distance or lower capture.distance_max";
+    } else if (nearest == RoomSurface::kCeiling) {
+      what = "ceiling";
+      advice = "raise room.height or lower capture.elevation_max_deg";
+    }
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "%s: the camera is %.3f m from the %s, closer than room.camera_clearance (%.3f m); %s",
+        PhotoName(static_cast<int>(k)), d, what, clearance_m, advice));
+  }
+  return absl::OkStatus();
+}
+
+// truth/room.ply (floor, walls, ceiling; inward normals) and truth/room.json (the support
+// plane and the room box in the truth frame, the room light).
+absl::Status WriteRoomTruth(const fs::path& truth_dir, const Room& room, const Rgb& ambient) {
+  SVBRDF_RETURN_IF_ERROR(common::WritePly((truth_dir / "room.ply").string(), room.ToMesh()));
+  const auto vec = [](const Eigen::Vector3d& v) {
+    return nlohmann::json::array({v[0], v[1], v[2]});
+  };
+  const Rgb& pixel = room.spec().ambient;
+  const nlohmann::json j = {
+      {"format", "svbrdf.synth.room.v1"},
+      {"frame", "truth (the frame of sparse/ and mesh.ply), metres"},
+      {"support_plane",
+       {{"normal", {0.0, 0.0, 1.0}},
+        {"offset", -room.floor_z()},
+        {"comment", "points x on the plane: normal . x + offset = 0; the object is above it"}}},
+      {"box_min", vec(room.box_min())},
+      {"box_max", vec(room.box_max())},
+      {"ceiling", room.spec().ceiling},
+      {"room_mesh", "room.ply"},
+      {"ambient_pixel_white", {pixel[0], pixel[1], pixel[2]}},
+      {"ambient_radiance", {ambient[0], ambient[1], ambient[2]}},
+  };
+  std::ofstream out(truth_dir / "room.json");
+  out << j.dump(2) << "\n";
+  if (!out) {
+    return absl::InternalError(
+        absl::StrCat((truth_dir / "room.json").string(), ": cannot write; check the disk"));
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::StatusOr<common::NativeModel> BuildTruth(const SceneSpec& scene) {
@@ -242,6 +277,9 @@ absl::StatusOr<common::NativeModel> BuildTruth(const SceneSpec& scene) {
     sparse.images[image.image_id] = image;
   }
   truth.cameras = std::move(sparse);
+  if (scene.room.enabled) {
+    SVBRDF_RETURN_IF_ERROR(CheckCamerasInRoom(scene, MakeRoom(scene, mesh), shots, radius));
+  }
 
   // Flash: exposed so that a white Lambertian facing the camera at the mean distance reaches
   // target_white at the base exposure: s * (1/pi) * I / d^2 = target.
@@ -271,6 +309,11 @@ absl::StatusOr<SynthSummary> Synthesize(const SceneSpec& scene, const std::strin
     std::ofstream out(root / "scene.json");
     out << SceneToJson(scene);
   }
+  std::optional<Room> room;  // none: a black background, as without a room section
+  if (scene.room.enabled) {
+    room.emplace(MakeRoom(scene, *truth.mesh));
+    SVBRDF_RETURN_IF_ERROR(WriteRoomTruth(root / "truth", *room, AmbientRadiance(scene)));
+  }
 
   SVBRDF_ASSIGN_OR_RETURN(auto renderer, common::Renderer::Create(*truth.mesh, *truth.materials));
   const CaptureSpec& c = scene.capture;
@@ -290,7 +333,10 @@ absl::StatusOr<SynthSummary> Synthesize(const SceneSpec& scene, const std::strin
     const Shot& shot = shots[k];
     const common::PointLight light = common::FlashLight(*truth.flash, shot.cam_from_world);
     common::RenderOutput out =
-        renderer->RenderPointLight(camera, shot.cam_from_world, light, options);
+        room ? RenderWithRoom({renderer.get(), &*room, &camera, shot.cam_from_world, light,
+                               AmbientRadiance(scene)},
+                              options)
+             : renderer->RenderPointLight(camera, shot.cam_from_world, light, options);
     // Sensor: exposure, vignetting, shot + read noise, clipping. Noise is seeded per photo.
     std::mt19937 rng(scene.seed * 1315423911u + k);
     std::normal_distribution<float> gauss(0.f, 1.f);

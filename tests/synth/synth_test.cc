@@ -4,10 +4,14 @@
 
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
+#include <numbers>
 #include <sstream>
 
 #include "common/image/image_io.h"
 #include "common/mesh/ply.h"
+#include "common/render/render.h"
+#include "tests/synth/room.h"
 
 namespace svbrdf::synth {
 namespace {
@@ -161,6 +165,243 @@ TEST(SynthTest, TinyCaptureWritesPhotosWithExifAndIsDeterministic) {
   auto truth = common::ReadNativeModel(a + "/truth");
   ASSERT_TRUE(truth.ok()) << truth.status();
   EXPECT_EQ(truth->cameras->images.size(), 3u);
+}
+
+// The room preset at unit-test size: 3 photos of 160x120, one sample per pixel.
+SceneSpec SmallRoomScene() {
+  SceneSpec scene = *PresetScene("room");
+  scene.shape.subdivisions = 5;
+  scene.capture.photos = 3;
+  scene.capture.width = 160;
+  scene.capture.height = 120;
+  scene.capture.supersampling = 1;
+  return scene;
+}
+
+TEST(RoomSceneTest, ParsesValidatesAndRoundTrips) {
+  auto scene = ParseScene(R"({"preset": "tiny", "room": {"enabled": true, "wall_distance": 6,
+      "ceiling": false, "ambient": [0.1, 0.2, 0.3], "floor": {"plank_width_m": 0.05},
+      "walls": {"paintings": 5}}})",
+                          "room.json");
+  ASSERT_TRUE(scene.ok()) << scene.status();
+  EXPECT_TRUE(scene->room.enabled);
+  EXPECT_EQ(scene->room.wall_distance, 6);
+  EXPECT_FALSE(scene->room.ceiling);
+  EXPECT_EQ(scene->room.ambient[2], 0.3);
+  EXPECT_EQ(scene->room.floor.plank_width_m, 0.05);
+  EXPECT_EQ(scene->room.walls.paintings, 5);
+  EXPECT_EQ(scene->room.height, RoomSpec().height);  // untouched fields keep their defaults
+  auto again = ParseScene(SceneToJson(*scene), "again.json");
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_EQ(SceneToJson(*again), SceneToJson(*scene));
+
+  // Every preset but "room" has none; "room" adds lens distortion and keeps cameras up.
+  for (const std::string& name : PresetNames()) {
+    EXPECT_EQ(PresetScene(name)->room.enabled, name == "room") << name;
+  }
+  EXPECT_EQ(PresetScene("room")->capture.radial_k, -0.1);
+}
+
+TEST(RoomSceneTest, BadRoomFieldsAreNamed) {
+  // Parses {"preset": "tiny", "room": `room`}.
+  const auto message = [](const std::string& room) {
+    auto scene = ParseScene(R"({"preset": "tiny", "room": )" + room + "}", "r.json");
+    return scene.ok() ? std::string("parsed") : std::string(scene.status().message());
+  };
+  EXPECT_NE(message(R"({"enabled": 1})").find("room.enabled must be true or false"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"wals": {}})").find("room.wals is not a known field"), std::string::npos);
+  EXPECT_NE(message(R"({"floor": {"plank_widht_m": 1}})")
+                .find("room.floor.plank_widht_m is not a known field"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"enabled": true, "floor": {"plank_width_m": -1}})")
+                .find("room.floor.plank_width_m must be > 0"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"enabled": true, "walls": {"albedo": [0.5, 1.5, 0.5]}})")
+                .find("room.walls.albedo"),
+            std::string::npos);
+  // Walls closer than the farthest camera.
+  EXPECT_NE(message(R"({"enabled": true, "wall_distance": 3})").find("room.wall_distance"),
+            std::string::npos);
+  EXPECT_NE(message(R"([])").find("room must be an object"), std::string::npos);
+  // A disabled room is not checked: its fields do nothing.
+  EXPECT_EQ(message(R"({"enabled": false, "wall_distance": 3})"), "parsed");
+}
+
+TEST(RoomSceneTest, CamerasBelowTheFloorAreRefused) {
+  SceneSpec scene = SmallRoomScene();
+  scene.capture.elevation_min_deg = -30;  // well under the object's lowest point
+  auto truth = BuildTruth(scene);
+  ASSERT_FALSE(truth.ok());
+  EXPECT_NE(truth.status().message().find("from the floor"), std::string::npos) << truth.status();
+  EXPECT_NE(truth.status().message().find("capture.elevation_min_deg"), std::string::npos);
+  scene.capture.elevation_min_deg = 0;
+  EXPECT_TRUE(BuildTruth(scene).ok());
+}
+
+TEST(RoomTest, FlashFallsOffWithTheSquareOfTheDistance) {
+  RoomSpec spec;
+  spec.enabled = true;
+  spec.floor.specular_scale = 0;  // Lambertian: f = rho / pi
+  const Room room(spec, -0.1, 0.1, 1, common::LobeModel());
+  const RoomHit hit = room.Intersect(Eigen::Vector3d(0.3, 0.2, 0.0), -Eigen::Vector3d::UnitZ());
+  ASSERT_EQ(hit.surface, RoomSurface::kFloor);
+  EXPECT_NEAR(hit.position_in_world.z(), -0.1, 1e-12);
+  EXPECT_NEAR(hit.t, 0.1, 1e-12);
+  const Rgb albedo(0.4, 0.3, 0.2);
+  common::PointLight light;
+  light.intensity = Rgb::Constant(2.0);
+  Rgb radiance[2];
+  for (int k = 0; k < 2; ++k) {  // the flash straight above at 0.5 m, then at 1 m
+    light.position_in_world = hit.position_in_world + Eigen::Vector3d(0, 0, 0.5 * (k + 1));
+    radiance[k] = room.FlashRadiance(hit, albedo, light.position_in_world, light);
+  }
+  // Straight above: L = rho / pi * I / r^2.
+  EXPECT_NEAR(radiance[0][0], 0.4 / std::numbers::pi * 2.0 / 0.25, 1e-12);
+  EXPECT_NEAR(radiance[0][1] / radiance[1][1], 4.0, 1e-9);
+}
+
+TEST(RoomTest, ObjectShadowsTheFloorAndRoomLightIsAmbient) {
+  SceneSpec scene = SmallRoomScene();
+  scene.materials.bases.resize(1);  // one basis: the object's albedo is that basis' diffuse
+  auto truth = BuildTruth(scene);
+  ASSERT_TRUE(truth.ok()) << truth.status();
+  double min_z = 1e9, radius = 0;
+  for (const auto& p : truth->mesh->positions) {
+    min_z = std::min(min_z, p.z());
+    radius = std::max(radius, p.norm());
+  }
+  const Room room(scene.room, min_z, radius, scene.seed, scene.materials.model);
+  auto renderer = common::Renderer::Create(*truth->mesh, *truth->materials);
+  ASSERT_TRUE(renderer.ok()) << renderer.status();
+  const common::Camera& camera = truth->cameras->cameras.at(1);
+  RoomShot shot;
+  shot.object = renderer->get();
+  shot.room = &room;
+  shot.camera = &camera;
+  shot.cam_from_world = common::LookAt(Eigen::Vector3d(0.05, 0.02, 0.6), Eigen::Vector3d::Zero(),
+                                       Eigen::Vector3d::UnitY(), 0);
+  // A lamp low at +x: the object's shadow falls on the floor at -x.
+  shot.flash.position_in_world = Eigen::Vector3d(0.5, 0, min_z + 0.15);
+  shot.flash.intensity = Rgb::Constant(1.0);
+  common::RenderOptions options;
+  options.supersampling = 1;
+  options.jitter = false;
+  const auto pixel_of = [&](const Eigen::Vector3d& p) {
+    const Eigen::Vector2d uv = camera.ImageFromCam(shot.cam_from_world * p);
+    return Eigen::Vector2i(static_cast<int>(uv.x()), static_cast<int>(uv.y()));
+  };
+  const common::RenderOutput lit = RenderWithRoom(shot, options);
+  const Eigen::Vector2i shadowed = pixel_of(Eigen::Vector3d(-1.6 * radius, 0, min_z));
+  const Eigen::Vector2i open = pixel_of(Eigen::Vector3d(-1.6 * radius, 1.6 * radius, min_z));
+  ASSERT_EQ(lit.coverage.at(shadowed.x(), shadowed.y(), 0), 0.f);  // the floor, not the object
+  EXPECT_EQ(lit.radiance.at(shadowed.x(), shadowed.y(), 1), 0.f);  // no ambient: black shadow
+  EXPECT_GT(lit.radiance.at(open.x(), open.y(), 1), 0.f);
+
+  // Room light alone: the object's pixels are rho_d * L_a, the room's rho(x) * L_a <= L_a.
+  shot.flash.intensity = Rgb::Zero();
+  shot.ambient_radiance = Rgb::Constant(2.0);
+  const common::RenderOutput ambient = RenderWithRoom(shot, options);
+  const double rho = scene.materials.bases[0].diffuse[1];
+  int object_pixels = 0;
+  for (int y = 0; y < camera.height; ++y) {
+    for (int x = 0; x < camera.width; ++x) {
+      const float g = ambient.radiance.at(x, y, 1);
+      if (ambient.coverage.at(x, y, 0) == 1.f) {
+        ++object_pixels;
+        ASSERT_NEAR(g, 2.0 * rho, 1e-5) << x << "," << y;
+      } else if (ambient.coverage.at(x, y, 0) == 0.f) {
+        ASSERT_GT(g, 0.f) << x << "," << y;
+        ASSERT_LE(g, 2.0f) << x << "," << y;
+      }
+    }
+  }
+  EXPECT_GT(object_pixels, camera.width * camera.height / 20);
+}
+
+// Mean linear green of photo `k` over the pixels the object does not cover (in a render of
+// `truth`'s object alone from that photo's camera).
+double BackgroundMean(const std::string& photo_path, const common::NativeModel& truth, int k) {
+  auto photo = common::ReadImage(photo_path);
+  EXPECT_TRUE(photo.ok()) << photo.status();
+  auto renderer = common::Renderer::Create(*truth.mesh, *truth.materials);
+  EXPECT_TRUE(renderer.ok());
+  const common::Rigid3d& pose = truth.cameras->images.at(k + 1).cam_from_world;
+  common::RenderOptions options;
+  options.supersampling = 1;
+  const common::RenderOutput object = (*renderer)->RenderPointLight(
+      truth.cameras->cameras.at(1), pose, common::FlashLight(*truth.flash, pose), options);
+  double sum = 0;
+  int n = 0;
+  for (int y = 0; y < photo->height; ++y) {
+    for (int x = 0; x < photo->width; ++x) {
+      if (object.coverage.at(x, y, 0) > 0) continue;
+      sum += photo->at(x, y, 1);
+      ++n;
+    }
+  }
+  EXPECT_GT(n, photo->width * photo->height / 10);
+  return n ? sum / n : 0;
+}
+
+TEST(RoomSynthTest, RoomIsInThePhotosNotInTheTruthMesh) {
+  const SceneSpec scene = SmallRoomScene();
+  const std::string a = TempDir("room_a"), b = TempDir("room_b"), c = TempDir("room_c");
+  SceneSpec no_room = scene;
+  no_room.room.enabled = false;
+  ASSERT_TRUE(Synthesize(scene, a).ok());
+  ASSERT_TRUE(Synthesize(no_room, c).ok());
+  auto truth = common::ReadNativeModel(a + "/truth");
+  ASSERT_TRUE(truth.ok()) << truth.status();
+  // The background (wherever the object is not) shows the floor and walls: far from black.
+  // Without the room it holds only read noise (~0.001).
+  for (int k = 0; k < 3; ++k) {
+    const std::string photo = "/photos/IMG_000" + std::to_string(k + 1) + ".jpg";
+    const double with_room = BackgroundMean(a + photo, *truth, k);
+    const double without = BackgroundMean(c + photo, *truth, k);
+    EXPECT_GT(with_room, 0.01) << k;
+    EXPECT_GT(with_room, 10 * without) << k;
+  }
+  // truth/mesh.ply is the object alone, byte for byte the same as without the room.
+  EXPECT_EQ(ReadBytes(a + "/truth/mesh.ply"), ReadBytes(c + "/truth/mesh.ply"));
+  EXPECT_FALSE(fs::exists(c + "/truth/room.ply"));
+  // The room and its support plane: the object touches the plane from above.
+  auto room_mesh = common::ReadPly(a + "/truth/room.ply");
+  ASSERT_TRUE(room_mesh.ok()) << room_mesh.status();
+  EXPECT_EQ(room_mesh->NumTriangles(), 12u);  // floor, four walls, ceiling
+  const nlohmann::json plane =
+      nlohmann::json::parse(ReadBytes(a + "/truth/room.json"))["support_plane"];
+  const Eigen::Vector3d normal(plane["normal"][0], plane["normal"][1], plane["normal"][2]);
+  const double offset = plane["offset"];
+  double lowest = 1e9;
+  for (const auto& p : truth->mesh->positions) lowest = std::min(lowest, normal.dot(p) + offset);
+  EXPECT_NEAR(lowest, 0.0, 1e-6);  // float PLY positions
+  // Determinism: same scene and seed, same bytes; another seed, another capture.
+  ASSERT_TRUE(Synthesize(scene, b).ok());
+  for (const char* file : {"/photos/IMG_0002.jpg", "/truth/room.ply", "/truth/room.json"}) {
+    EXPECT_EQ(ReadBytes(a + file), ReadBytes(b + file)) << file;
+  }
+  SceneSpec other = scene;
+  other.seed = 7;
+  ASSERT_TRUE(Synthesize(other, b).ok());
+  EXPECT_NE(ReadBytes(a + "/photos/IMG_0002.jpg"), ReadBytes(b + "/photos/IMG_0002.jpg"));
+}
+
+TEST(RoomSynthTest, DisabledRoomLeavesTheCaptureUnchanged) {
+  SceneSpec plain = *PresetScene("tiny");
+  plain.capture.photos = 2;
+  SceneSpec disabled = plain;
+  disabled.room.wall_distance = 5;  // changed fields of a disabled room do nothing
+  disabled.room.ambient = Rgb::Constant(0.5);
+  disabled.room.floor.plank_width_m = 0.2;
+  const std::string a = TempDir("plain"), b = TempDir("disabled");
+  ASSERT_TRUE(Synthesize(plain, a).ok());
+  ASSERT_TRUE(Synthesize(disabled, b).ok());
+  for (const char* file : {"/photos/IMG_0001.jpg", "/photos/IMG_0002.jpg", "/truth/mesh.ply",
+                           "/truth/sparse/images.txt", "/truth/flash.json"}) {
+    EXPECT_EQ(ReadBytes(a + file), ReadBytes(b + file)) << file;
+  }
+  EXPECT_FALSE(fs::exists(b + "/truth/room.json"));
 }
 
 }  // namespace
