@@ -38,7 +38,14 @@ printf 'ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty floa
 printf '{"preset": "tiny", "shape": {"type": "ply", "ply_path": "wrong_counts.ply"}}' > "$work/wrong_counts.json"
 expect_error ply_wrong_counts "wrong_counts.ply" "8" -- --scene "$work/wrong_counts.json"
 
-expect_error unknown_preset "unknown preset" "tiny, small, demo, bench" -- --preset huge
+printf '{"preset": "room", "capture": {"photos": 12, "width": 160, "height": 120, "elevation_min_deg": -40}}' \
+  > "$work/camera_below_floor.json"
+expect_error camera_below_floor "IMG_" "from the floor" "capture.elevation_min_deg" \
+  -- --scene "$work/camera_below_floor.json"
+printf '{"preset": "tiny", "room": {"enabeld": true}}' > "$work/room_typo.json"
+expect_error room_typo "room_typo.json" "room.enabeld is not a known field" -- --scene "$work/room_typo.json"
+
+expect_error unknown_preset "unknown preset" "tiny, small, demo, bench, room" -- --preset huge
 expect_error missing_scene_file "nowhere.json" -- --scene "$work/nowhere.json"
 
 echo "$passed passed, $failed failed"
