@@ -208,8 +208,9 @@ absl::Status CheckCamerasInRoom(const SceneSpec& scene, const Room& room,
       advice = "raise room.height or lower capture.elevation_max_deg";
     }
     return absl::InvalidArgumentError(absl::StrFormat(
-        "%s: the camera is %.3f m from the %s, closer than room.camera_clearance (%.3f m); %s",
-        PhotoName(static_cast<int>(k)), d, what, clearance_m, advice));
+        "%s: the camera is %.3f m %s the %s, closer than room.camera_clearance (%.3f m); %s",
+        PhotoName(static_cast<int>(k)), std::abs(d), d < 0 ? "beyond" : "from", what, clearance_m,
+        advice));
   }
   return absl::OkStatus();
 }
