@@ -199,10 +199,15 @@ Rgb Room::FloorAlbedo(const Eigen::Vector3d& p) const {
   Rgb albedo = f.albedo * tone;
   albedo[0] *= 1 + hue;
   albedo[2] *= 1 - hue;
-  // Grain: fBm stretched 8x along the plank, independent per plank.
+  // Grain, independent per plank: fBm stretched 8x along the plank, plus dark pores (blobs of
+  // about 3 x 1 grain cells where a second field peaks), which give SIFT corners to find.
   const Eigen::Vector3d q((p.x() + shift) / (8 * f.grain_size_m), p.y() / f.grain_size_m, 0.5);
   const uint64_t plank_salt = salt_ + 7919ULL * static_cast<uint64_t>(r * 1000003 + c);
   albedo *= 1 + f.grain_strength * Fbm(q, plank_salt, 3);
+  const Eigen::Vector3d pore_q((p.x() + shift) / (3 * f.grain_size_m), p.y() / f.grain_size_m, 1.5);
+  const double pore = Fbm(pore_q, plank_salt + 3, 2);
+  const double ramp = std::clamp((pore - 0.25) / 0.2, 0.0, 1.0);  // smooth edge: no aliasing
+  albedo *= 1 - f.grain_strength * 0.6 * ramp * ramp * (3 - 2 * ramp);
   const double half_gap = 0.5 * f.gap_m;
   if (std::min(across, f.plank_width_m - across) < half_gap ||
       std::min(along, f.plank_length_m - along) < half_gap) {

@@ -94,13 +94,13 @@ struct CaptureSpec {
 // the room light, a uniform ambient radiance that also lights the object (tests/synth/README.md).
 struct FloorSpec {
   // Parquet: rows of planks along x, staggered per row, each plank its own tone, with grain.
-  Rgb albedo{0.42, 0.27, 0.15};   // mean plank albedo, linear RGB in [0, 1]
+  Rgb albedo{0.55, 0.38, 0.22};   // mean plank albedo, linear RGB in [0, 1]
   double albedo_variation = 0.3;  // relative spread of plank tones (0 = all alike), [0, 0.9]
   double plank_width_m = 0.07;    // across a plank (y)
   double plank_length_m = 0.42;   // along a plank (x)
   double gap_m = 0.002;           // dark joint between planks (albedo x 0.3); 0 = none
   double grain_size_m = 0.003;    // grain cells across the plank; 8x longer along it
-  double grain_strength = 0.35;   // relative albedo modulation by the grain, [0, 1]
+  double grain_strength = 0.6;    // relative albedo modulation by grain and pores, [0, 1]
   double specular_scale = 0.02;   // normal-incidence reflectance of a GGX lobe; 0 = matte
   double roughness = 0.25;        // GGX alpha of that lobe, (0.01, 1]
 };
