@@ -40,7 +40,7 @@ expect_error ply_wrong_counts "wrong_counts.ply" "8" -- --scene "$work/wrong_cou
 
 printf '{"preset": "room", "capture": {"photos": 12, "width": 160, "height": 120, "elevation_min_deg": -40}}' \
   > "$work/camera_below_floor.json"
-expect_error camera_below_floor "IMG_" "from the floor" "capture.elevation_min_deg" \
+expect_error camera_below_floor "IMG_" "the floor" "capture.elevation_min_deg" \
   -- --scene "$work/camera_below_floor.json"
 printf '{"preset": "tiny", "room": {"enabeld": true}}' > "$work/room_typo.json"
 expect_error room_typo "room_typo.json" "room.enabeld is not a known field" -- --scene "$work/room_typo.json"

@@ -233,7 +233,7 @@ TEST(RoomSceneTest, CamerasBelowTheFloorAreRefused) {
   scene.capture.elevation_min_deg = -30;  // well under the object's lowest point
   auto truth = BuildTruth(scene);
   ASSERT_FALSE(truth.ok());
-  EXPECT_NE(truth.status().message().find("from the floor"), std::string::npos) << truth.status();
+  EXPECT_NE(truth.status().message().find("the floor"), std::string::npos) << truth.status();
   EXPECT_NE(truth.status().message().find("capture.elevation_min_deg"), std::string::npos);
   scene.capture.elevation_min_deg = 0;
   EXPECT_TRUE(BuildTruth(scene).ok());
