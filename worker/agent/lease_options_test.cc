@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -96,14 +97,26 @@ TEST(ApplyJobSpecTest, SvbrdfSettingsReachTheSvbrdfStageOrGiveANote) {
   }
 }
 
-// Every text option names a program or a machine capability: each is the worker's own. A new
-// one must be added to kWorkerOnlyOptions or shown here to be safe for a job to set.
-TEST(IsWorkerOnlyOptionTest, EveryTextOptionIsTheWorkers) {
+// A text option either names a program or a machine capability (the worker's own) or is one of
+// a job's choices that Check() holds to a fixed form. A new one must be added to
+// kWorkerOnlyOptions or here, shown to refuse anything else.
+TEST(IsWorkerOnlyOptionTest, EveryTextOptionIsTheWorkersOrChecked) {
+  const std::vector<std::string> job_choices = {"sfm.camera_model", "mvs.object_region"};
   PipelineOptions options;
   int text_options = 0;
   for (const OptionField& f : ListOptions(&options)) {
     if (!std::holds_alternative<std::string*>(f.field)) continue;
     ++text_options;
+    if (std::find(job_choices.begin(), job_choices.end(), f.key) != job_choices.end()) {
+      EXPECT_FALSE(IsWorkerOnlyOption(f.key)) << f.key;
+      std::string* field = std::get<std::string*>(f.field);
+      const std::string kept = *field;
+      *field = "/bin/sh -c id";
+      EXPECT_EQ(options.Check().code(), absl::StatusCode::kInvalidArgument) << f.key;
+      *field = kept;
+      EXPECT_TRUE(options.Check().ok()) << f.key;
+      continue;
+    }
     EXPECT_TRUE(IsWorkerOnlyOption(f.key)) << f.key;
   }
   EXPECT_GE(text_options, 2);
