@@ -414,12 +414,19 @@ absl::StatusOr<EvalReport> Evaluate(const NativeModel& truth, const NativeModel&
       if (counts(i)) angles_deg.push_back(angle);
       report.closest_point_uncertified += !truth_to_result[i].certified;
     }
+    std::vector<double> truth_seen_distances, result_distances;
+    for (size_t i = 0; i < nt; ++i) {
+      if (counts(i)) truth_seen_distances.push_back(truth_to_result[i].distance);
+    }
     for (size_t i = 0; i < nr; ++i) {
       distances.push_back(result_to_truth[i].distance);
+      result_distances.push_back(result_to_truth[i].distance);
       report.closest_point_uncertified += !result_to_truth[i].certified;
     }
     report.geo_mean_dist_rel = Mean(distances) / diagonal;
     report.geo_p95_dist_rel = Quantile(&distances, 0.95) / diagonal;
+    report.geo_p95_truth_to_result_seen = Quantile(&truth_seen_distances, 0.95) / diagonal;
+    report.geo_p95_result_to_truth = Quantile(&result_distances, 0.95) / diagonal;
     report.normal_err_deg_mean = Mean(angles_deg);
     report.normal_err_deg_median = Quantile(&angles_deg, 0.5);
     report.normal_err_deg_mean_all = Mean(angles_deg_all);
@@ -712,6 +719,8 @@ std::string ReportToJson(const EvalReport& r) {
   j["camera_center_err_rel"] = r.camera_center_err_rel;
   j["geo_mean_dist_rel"] = OptionalJson(r.geo_mean_dist_rel);
   j["geo_p95_dist_rel"] = OptionalJson(r.geo_p95_dist_rel);
+  j["geo_p95_truth_to_result_seen"] = OptionalJson(r.geo_p95_truth_to_result_seen);
+  j["geo_p95_result_to_truth"] = OptionalJson(r.geo_p95_result_to_truth);
   j["normal_err_deg_mean"] = OptionalJson(r.normal_err_deg_mean);
   j["normal_err_deg_median"] = OptionalJson(r.normal_err_deg_median);
   j["closest_point_uncertified"] = r.closest_point_uncertified;
@@ -757,6 +766,9 @@ std::string ReportToTable(const EvalReport& r) {
   absl::StrAppend(&out, "Geometry (", r.samples, " samples per mesh)\n");
   row("geo_mean_dist_rel", g(r.geo_mean_dist_rel, 4), "symmetric, / bbox diagonal");
   row("geo_p95_dist_rel", g(r.geo_p95_dist_rel, 4));
+  row("geo_p95_truth_to_result_seen", g(r.geo_p95_truth_to_result_seen, 4),
+      "truth samples the photos saw");
+  row("geo_p95_result_to_truth", g(r.geo_p95_result_to_truth, 4), "extra surface shows here");
   row("normal_err_deg_mean", g(r.normal_err_deg_mean, 4), "degrees");
   row("normal_err_deg_median", g(r.normal_err_deg_median, 4), "degrees");
   row("normal_err_deg_mean_all", g(r.normal_err_deg_mean_all, 4), "degrees, unseen parts too");

@@ -89,6 +89,10 @@ struct EvalReport {
   // percentile over the union of T->R and R->T sample distances.
   std::optional<double> geo_mean_dist_rel;
   std::optional<double> geo_p95_dist_rel;
+  // The two directions apart: T->R over the truth samples the photos saw (what was seen is
+  // there), and R->T (nothing was added: a floor or a closing surface shows here).
+  std::optional<double> geo_p95_truth_to_result_seen;
+  std::optional<double> geo_p95_result_to_truth;
   // Angle (degrees) between T's shading normal at samples on T and R's interpolated shading normal
   // at the closest point on R.
   // Over the seen samples (see EvalOptions::min_seen_views); *_all over every sample.

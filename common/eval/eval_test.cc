@@ -245,6 +245,33 @@ TEST(EvalTest, AlignmentKeepsTheObjectWhereTheCamerasLook) {
   EXPECT_LT(*r->geo_mean_dist_rel, 1e-3);
 }
 
+// A result with a surface the truth lacks (a second sphere 3 radii away, as a floor left in the
+// mesh would be) is far from the truth in the result-to-truth direction only.
+TEST(EvalTest, ExtraSurfaceShowsResultToTruthOnly) {
+  const NativeModel t = MakeTruth();
+  NativeModel r_model = t;
+  Mesh both = *t.mesh;
+  const Mesh extra = MakeTruthMesh(kRadius);
+  const int offset = static_cast<int>(both.positions.size());
+  for (const Eigen::Vector3d& p : extra.positions) {
+    both.positions.push_back(p + Eigen::Vector3d(3 * kRadius, 0, 0));
+  }
+  for (const Eigen::Vector3i& f : extra.triangles) {
+    both.triangles.push_back(f + Eigen::Vector3i::Constant(offset));
+  }
+  both.normals.insert(both.normals.end(), extra.normals.begin(), extra.normals.end());
+  for (size_t k = 0; k < both.vertex_properties.size(); ++k) {
+    auto& values = both.vertex_properties[k].values;
+    const auto& more = extra.vertex_properties[k].values;
+    values.insert(values.end(), more.begin(), more.end());
+  }
+  r_model.mesh = std::move(both);
+  const auto r = Evaluate(t, r_model, nullptr, FastOptions());
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_LT(*r->geo_p95_truth_to_result_seen, 1e-6);
+  EXPECT_GT(*r->geo_p95_result_to_truth, 0.5 * kRadius / BoxDiagonal(*t.mesh));
+}
+
 TEST(EvalTest, LargerSphereGivesTheExpectedDistance) {
   const NativeModel t = MakeTruth();
   NativeModel r_model = t;
@@ -259,6 +286,8 @@ TEST(EvalTest, LargerSphereGivesTheExpectedDistance) {
   EXPECT_NEAR(*r->geo_mean_dist_rel, expected, 0.02 * expected);
   EXPECT_LE(*r->geo_p95_dist_rel, 1.0 * expected * 1.001);
   EXPECT_GT(*r->geo_p95_dist_rel, 0.97 * expected);
+  EXPECT_NEAR(*r->geo_p95_result_to_truth, *r->geo_p95_dist_rel, 0.03 * expected);
+  EXPECT_NEAR(*r->geo_p95_truth_to_result_seen, *r->geo_p95_dist_rel, 0.03 * expected);
   // Scaled sphere: same normals at corresponding points (closest points shift slightly across
   // facets, which tilts the interpolated normal by well under a degree).
   EXPECT_LT(*r->normal_err_deg_mean, 0.5);

@@ -324,6 +324,14 @@ class Driver {
         std::count_if(method.rounds.begin(), method.rounds.end(),
                       [](const GeometryRound& r) { return r.round > 0 && r.kept; }));
     f["polished"] = method.polished ? 1 : 0;
+    if (method.heldout_black_rmse > 0) {
+      // What the model explains of the held-out photos' light inside the object: 1 - (RMSE /
+      // black RMSE)^2.
+      const double ratio = method.heldout_rmse / method.heldout_black_rmse;
+      f["heldout_rmse_rendered"] = method.heldout_rmse;
+      f["heldout_rmse_black"] = method.heldout_black_rmse;
+      f["heldout_explained"] = 1 - ratio * ratio;
+    }
     auto& rounds = stage.tables["geometry_rounds"];
     for (const GeometryRound& r : method.rounds) {
       std::map<std::string, double> row{{"round", r.round},

@@ -156,6 +156,8 @@ absl::StatusOr<MethodResult> RunGeometryRounds(int geometry_rounds, const Method
     fit = *std::move(refined);
     best = std::move(judged);
   }
+  result.heldout_rmse = best.rendered;
+  result.heldout_black_rmse = steps.blank_score ? steps.blank_score() : 0;
   result.polished = best.polished.has_value();
   result.fit = result.polished ? *std::move(best.polished) : std::move(fit);
   progress.Report(common::Stage::kSvbrdf, 1.0,

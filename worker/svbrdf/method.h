@@ -74,6 +74,10 @@ struct MethodResult {
   std::vector<RoundIteration> iterations;            // every alternation of every round
   std::vector<std::pair<int, double>> bases_trials;  // (B, held-out RMSE) of the first fit
   std::vector<std::string> warnings;                 // a failed round or polish
+  // The output's held-out photos rendered, RMSE over the scored pixels (linear values), and a
+  // black image's over the same pixels (the photos' own RMS); 0 when nothing was rendered.
+  double heldout_rmse = 0;
+  double heldout_black_rmse = 0;
 };
 
 absl::StatusOr<MethodResult> RunSvbrdfMethod(const SvbrdfOptions& options,
@@ -99,10 +103,11 @@ struct MethodSteps {
 
 // The rules. A fit is judged by its score, or its polish's when lower (the output is then the
 // polish). The first fit must score below blank_score, or the stage fails (FAILED_PRECONDITION
-// saying so): a model no closer to the held-out photos than a black image is no result. Rounds 1..geometry_rounds each refine the last kept fit, unpolished; a round is kept
-// when its judged score is lower than the best so far, and the first that is not ends the
-// rounds. A polish or a round that fails (not cancelled) leaves a warning and the fit as it
-// was; any other error, and a cancellation, is returned.
+// saying so): a model no closer to the held-out photos than a black image is no result.
+// Rounds 1..geometry_rounds each refine the last kept fit, unpolished; a round is kept when its
+// judged score is lower than the best so far, and the first that is not ends the rounds. A polish
+// or a round that fails (not cancelled) leaves a warning and the fit as it was; any other error,
+// and a cancellation, is returned.
 absl::StatusOr<MethodResult> RunGeometryRounds(int geometry_rounds, const MethodSteps& steps,
                                                const common::Progress& progress);
 

@@ -135,9 +135,13 @@ TEST(RunGeometryRoundsTest, AFitNoBetterThanBlackFailsTheStage) {
   EXPECT_NE(result.status().message().find("no closer than a black image"), std::string::npos)
       << result.status();
   EXPECT_TRUE(script.refined_from.empty());  // no round ran
-  // Below the floor the rounds go on as usual.
+  // Below the floor the rounds go on as usual, and the result carries both figures: round 1
+  // (0.122) is closer than the first fit and is the output.
   steps.blank_score = [] { return 0.5; };
-  EXPECT_TRUE(RunGeometryRounds(1, steps, {}).ok());
+  auto below = RunGeometryRounds(1, steps, {});
+  ASSERT_TRUE(below.ok()) << below.status();
+  EXPECT_EQ(below->heldout_rmse, 0.122);
+  EXPECT_EQ(below->heldout_black_rmse, 0.5);
 }
 
 TEST(RunGeometryRoundsTest, AFailedRoundKeepsThePreviousFitWithAWarning) {
