@@ -9,26 +9,11 @@
 #include "absl/strings/str_cat.h"
 #include "common/image/float_image.h"
 #include "common/raytrace/raytrace.h"
+#include "common/render/sample_stream.h"
 #include "common/status/status_macros.h"
 
 namespace svbrdf::common {
 namespace {
-
-// splitmix64: small, fast, good enough for per-pixel sample streams.
-uint64_t NextRandom(uint64_t* state) {
-  uint64_t z = (*state += 0x9e3779b97f4a7c15ULL);
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-  return z ^ (z >> 31);
-}
-double Uniform(uint64_t* state) { return (NextRandom(state) >> 11) * 0x1.0p-53; }
-
-uint64_t PixelSeed(uint64_t seed, int x, int y) {
-  uint64_t s = seed * 0x2545f4914f6cdd1dULL + static_cast<uint64_t>(y) * 0x100000001b3ULL +
-               static_cast<uint64_t>(x);
-  NextRandom(&s);
-  return s;
-}
 
 // Orthonormal frame around a unit normal (Duff et al. 2017).
 void MakeFrame(const Eigen::Vector3d& n, Eigen::Vector3d* t, Eigen::Vector3d* b) {

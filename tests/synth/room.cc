@@ -6,6 +6,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "common/render/sample_stream.h"
 #include "tests/synth/noise.h"
 
 namespace svbrdf::synth {
@@ -20,21 +21,8 @@ double Hash01(int64_t x, int64_t y, int64_t z, uint64_t salt) {
   return 0.5 + 0.5 * LatticeValue(x, y, z, salt);
 }
 
-// splitmix64 and the per-pixel seed of common/render, so that the sample pattern of a pixel is
-// the one Renderer::RenderPointLight uses for the same seed.
-uint64_t NextRandom(uint64_t* state) {
-  uint64_t z = (*state += 0x9e3779b97f4a7c15ULL);
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-  return z ^ (z >> 31);
-}
-double Uniform(uint64_t* state) { return (NextRandom(state) >> 11) * 0x1.0p-53; }
-uint64_t PixelSeed(uint64_t seed, int x, int y) {
-  uint64_t s = seed * 0x2545f4914f6cdd1dULL + static_cast<uint64_t>(y) * 0x100000001b3ULL +
-               static_cast<uint64_t>(x);
-  NextRandom(&s);
-  return s;
-}
+using common::PixelSeed;
+using common::Uniform;
 
 common::FloatImage MakeImage(int width, int height, int channels) {
   common::FloatImage image;
