@@ -551,9 +551,10 @@ absl::Status ColmapDenseCloud(const MvsRun& run, const std::string& workspace_di
     dense->points.push_back(p);
   }
   result->depth_maps = static_cast<int>(images.size());
+  const Eigen::Vector3d aim = AimPoint(images);
   std::vector<double> depths;
   for (const common::Image* image : images) {
-    depths.push_back((image->CenterInWorld() - AimPoint(images)).norm() /
+    depths.push_back((image->CenterInWorld() - aim).norm() /
                      model.cameras.at(image->camera_id).FocalLength());
   }
   dense->spacing = common::Median(depths);

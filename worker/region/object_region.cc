@@ -200,13 +200,23 @@ Plane PlaneThrough(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eig
   return plane;
 }
 
-// Least-squares plane through the points (the normal is the covariance's smallest axis).
-Plane FitPlane(const std::vector<Eigen::Vector3d>& points) {
+Eigen::Vector3d Centroid(const std::vector<Eigen::Vector3d>& points) {
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   for (const Eigen::Vector3d& p : points) mean += p;
-  mean /= static_cast<double>(points.size());
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  for (const Eigen::Vector3d& p : points) cov += (p - mean) * (p - mean).transpose();
+  return mean / static_cast<double>(points.size());
+}
+
+// Sum of the outer products of the points' offsets from `mean`.
+Eigen::Matrix3d Scatter(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& mean) {
+  Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+  for (const Eigen::Vector3d& p : points) scatter += (p - mean) * (p - mean).transpose();
+  return scatter;
+}
+
+// Least-squares plane through the points (the normal is the covariance's smallest axis).
+Plane FitPlane(const std::vector<Eigen::Vector3d>& points) {
+  const Eigen::Vector3d mean = Centroid(points);
+  const Eigen::Matrix3d cov = Scatter(points, mean);
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(cov);
   Plane plane;
   plane.normal = solver.eigenvectors().col(0);
@@ -240,9 +250,7 @@ Plane BestPlane(const std::vector<Eigen::Vector3d>& points, double tolerance) {
 // The spread of points along the plane: the 90th percentile distance from their centroid.
 double SpreadInPlane(const std::vector<Eigen::Vector3d>& points, const Plane& plane) {
   if (points.empty()) return 0;
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (const Eigen::Vector3d& p : points) mean += p;
-  mean /= static_cast<double>(points.size());
+  const Eigen::Vector3d mean = Centroid(points);
   std::vector<double> distances;
   for (const Eigen::Vector3d& p : points) {
     const Eigen::Vector3d d = p - mean;
@@ -342,11 +350,8 @@ std::vector<Eigen::Vector3d> MainClusters(const std::vector<Eigen::Vector3d>& po
 void BoundingBox(const std::vector<Eigen::Vector3d>& points,
                  const std::optional<Eigen::Vector3d>& up, const Eigen::Vector2d& padding,
                  ObjectRegion* region) {
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (const Eigen::Vector3d& p : points) mean += p;
-  mean /= static_cast<double>(points.size());
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  for (const Eigen::Vector3d& p : points) cov += (p - mean) * (p - mean).transpose();
+  const Eigen::Vector3d mean = Centroid(points);
+  const Eigen::Matrix3d cov = Scatter(points, mean);
   if (up) {
     // Principal axes of the spread across `up`, so the box stands on the support.
     const Eigen::Matrix3d across = Eigen::Matrix3d::Identity() - *up * up->transpose();
