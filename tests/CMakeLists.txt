@@ -15,3 +15,4 @@ set_tests_properties(colmap_registers_demo PROPERTIES LABELS "integration;slow" 
 add_subdirectory(mvs)  # the mvs stage on small with the true cameras
 add_subdirectory(svbrdf)  # the svbrdf stage through svbrdf-worker, scored by svbrdf-eval
 add_subdirectory(fuzz)  # libFuzzer targets (fuzz preset) and their ctest runs (label fuzz)
+add_subdirectory(real)  # real photographs from ../shared/data (skipped when absent)

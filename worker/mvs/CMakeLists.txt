@@ -12,3 +12,6 @@ target_link_libraries(mvs_tool PRIVATE svbrdf_mvs CLI11::CLI11 nlohmann_json::nl
 
 # Fast tests of the numerical core (no image files); the Poisson guard runs no colmap.
 svbrdf_test(NAME mvs_test SOURCES stereo_test.cc mvs_test.cc LIBS svbrdf_mvs)
+
+# MeshPointCloud with the real colmap poisson_mesher (a second or two).
+svbrdf_test(NAME poisson_test SOURCES poisson_test.cc LIBS svbrdf_mvs LABELS integration)

@@ -224,6 +224,15 @@ common::Mesh RemoveFacesFarFromPoints(const common::Mesh& mesh,
   return out;
 }
 
+// The faces of `mesh` whose centre is in the object's region.
+common::Mesh CutToRegion(const ObjectRegion& region, const common::Mesh& mesh) {
+  std::vector<bool> keep(mesh.triangles.size());
+  for (size_t f = 0; f < mesh.triangles.size(); ++f) {
+    keep[f] = region.Contains(FaceCentre(mesh, mesh.triangles[f]));
+  }
+  return common::KeepTriangles(mesh, keep);
+}
+
 }  // namespace
 
 bool OrientLikePoints(const std::vector<FusedPoint>& points, double radius, common::Mesh* mesh) {
@@ -376,6 +385,7 @@ absl::StatusOr<common::Mesh> MeshPointCloud(const MvsOptions& options,
   if (options.max_face_distance_voxels > 0 && point_spacing > 0) {
     mesh = RemoveFacesFarFromPoints(mesh, points, options.max_face_distance_voxels * point_spacing);
   }
+  if (cloud.region != nullptr) mesh = CutToRegion(*cloud.region, mesh);
   mesh = common::LargestComponent(mesh);
   if (mesh.NumTriangles() == 0) {
     return absl::FailedPreconditionError(
@@ -486,11 +496,12 @@ void MaskOutsideRegion(const ObjectRegion& region, StereoView* view) {
   }
 }
 
-// Drops the fused points outside the object's region (the floor, the walls).
-void KeepObjectPoints(const std::optional<ObjectRegion>& region, std::vector<FusedPoint>* points) {
+// Drops the fused points outside the object's region's box (the room around it). The support
+// inside the box stays for Poisson and is cut off its mesh.
+void KeepPointsInBox(const std::optional<ObjectRegion>& region, std::vector<FusedPoint>* points) {
   if (!region) return;
   std::erase_if(*points,
-                [&](const FusedPoint& p) { return !region->Contains(p.position.cast<double>()); });
+                [&](const FusedPoint& p) { return !region->InBox(p.position.cast<double>()); });
 }
 
 // The fused cloud and its typical point distance (model units; 0 when unknown).
@@ -745,7 +756,7 @@ absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& inpu
     SVBRDF_RETURN_IF_ERROR(PatchMatchCloud(run, &dense, &result));
   }
   const size_t fused = dense.points.size();
-  KeepObjectPoints(result.region, &dense.points);
+  KeepPointsInBox(result.region, &dense.points);
   result.points = static_cast<int>(dense.points.size());
   result.points_outside_region = static_cast<int>(fused - dense.points.size());
   SVBRDF_RETURN_IF_ERROR(cancel.Check("mvs"));
@@ -761,9 +772,11 @@ absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& inpu
   }
 
   // 5. Poisson, cleanup, remeshing.
-  SVBRDF_ASSIGN_OR_RETURN(
-      result.mesh, MeshPointCloud(options, {dense.points, dense.spacing, fused_path, workspace_dir},
-                                  progress, &cancel, &result.warnings));
+  SVBRDF_ASSIGN_OR_RETURN(result.mesh,
+                          MeshPointCloud(options,
+                                         {dense.points, dense.spacing, fused_path, workspace_dir,
+                                          result.region ? &*result.region : nullptr},
+                                         progress, &cancel, &result.warnings));
   ReportMvsDone(result, progress);
   return result;
 }

@@ -191,8 +191,11 @@ struct MvsInput {
 
 struct MvsResult {
   common::Mesh mesh;  // closed-ish triangle mesh with vertex normals, model units and frame
-  int points = 0;     // fused points kept (fused.ply's vertex count)
-  int points_outside_region = 0;       // fused points dropped outside the object's region
+  int points = 0;     // fused points meshed (fused.ply's vertex count)
+  // Fused points dropped outside the object's region's box. Those of the support inside the box
+  // are meshed (Poisson then meets the floor instead of closing the object above it in a skirt)
+  // and cut off the mesh with it.
+  int points_outside_region = 0;
   std::optional<ObjectRegion> region;  // the object's region, none when the scene was kept
   int depth_maps = 0;
   double seconds_per_depth_map = 0;  // wall clock of PatchMatch, averaged
@@ -230,6 +233,9 @@ struct PointCloudInputs {
   double point_spacing;
   const std::string& ply_path;       // written, in COLMAP's fused.ply layout
   const std::string& workspace_dir;  // WORKSPACE/meshed.ply is read back from here
+  // The object's region: the mesh is cut to it (ObjectRegion::Contains), the support under the
+  // object and whatever else the cloud held outside it. None: the whole mesh is kept.
+  const ObjectRegion* region = nullptr;
 };
 
 // Reverses every triangle of `mesh` when most faces (near a point, within `radius`) point against

@@ -206,6 +206,7 @@ class Driver {
     stage.figures["depth_maps"] = result->depth_maps;
     stage.figures["seconds_per_depth_map"] = result->seconds_per_depth_map;
     stage.figures["points_outside_region"] = result->points_outside_region;
+    region_ = result->region;
     if (result->region) {
       stage.details_json = absl::StrCat("{\"object_region\": ", RegionToJson(*result->region), "}");
     }
@@ -387,7 +388,9 @@ class Driver {
     mvs.poisson_point_weight = oriented.point_weight;
     std::vector<std::string> warnings;
     absl::StatusOr<common::Mesh> mesh =
-        MeshPointCloud(mvs, {points, oriented.spacing, (dir / "points.ply").string(), dir.string()},
+        MeshPointCloud(mvs,
+                       {points, oriented.spacing, (dir / "points.ply").string(), dir.string(),
+                        region_ ? &*region_ : nullptr},
                        progress, &cancel_, &warnings);
     AddWarnings(warnings);
     return mesh;
@@ -450,7 +453,9 @@ class Driver {
   Report report_;
   IngestResult ingest_;
   SfmResult sfm_;
-  common::Mesh mesh_;           // the initial mesh, once written to init/
+  common::Mesh mesh_;  // the initial mesh, once written to init/
+  // The object's region the mvs stage found; the geometry rounds' meshes are cut to it too.
+  std::optional<ObjectRegion> region_;
   common::NativeModel result_;  // OUT/result, once the svbrdf stage wrote it
   std::vector<std::string> result_split_test_;
 };

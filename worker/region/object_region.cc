@@ -224,27 +224,48 @@ Plane FitPlane(const std::vector<Eigen::Vector3d>& points) {
   return plane;
 }
 
+// The points of `points` within `tolerance` of `plane`.
+std::vector<Eigen::Vector3d> Inliers(const std::vector<Eigen::Vector3d>& points, const Plane& plane,
+                                     double tolerance) {
+  std::vector<Eigen::Vector3d> inliers;
+  for (const Eigen::Vector3d& p : points) {
+    if (std::abs(plane.Height(p)) <= tolerance) inliers.push_back(p);
+  }
+  return inliers;
+}
+
 // RANSAC: the plane with the most points within `tolerance` (fixed seed: same input, same plane).
-Plane BestPlane(const std::vector<Eigen::Vector3d>& points, double tolerance) {
+// Each trial plane runs through a random point and two of its neighbours within `reach` (three
+// points drawn from anywhere are all on a floor holding 10% of them once in 1000 trials, a point
+// and two of its neighbours about one time in ten), then is refitted to its inliers twice (three
+// close points tilt it).
+Plane BestPlane(const std::vector<Eigen::Vector3d>& points, double tolerance, double reach) {
   std::mt19937 rng(12345);
   std::uniform_int_distribution<size_t> pick(0, points.size() - 1);
   Plane best;
   size_t best_count = 0;
+  std::vector<size_t> near;
   for (int iteration = 0; iteration < 1000; ++iteration) {
-    const Plane plane = PlaneThrough(points[pick(rng)], points[pick(rng)], points[pick(rng)]);
+    const Eigen::Vector3d& a = points[pick(rng)];
+    near.clear();
+    for (size_t j = 0; j < points.size(); ++j) {
+      if ((points[j] - a).squaredNorm() <= reach * reach) near.push_back(j);
+    }
+    if (near.size() < 3) continue;
+    std::uniform_int_distribution<size_t> pick_near(0, near.size() - 1);
+    Plane plane = PlaneThrough(a, points[near[pick_near(rng)]], points[near[pick_near(rng)]]);
     if (plane.normal.isZero()) continue;
-    size_t count = 0;
-    for (const Eigen::Vector3d& p : points) count += std::abs(plane.Height(p)) <= tolerance;
-    if (count > best_count) best_count = count, best = plane;
+    std::vector<Eigen::Vector3d> inliers = Inliers(points, plane, tolerance);
+    for (int refit = 0; refit < 2 && inliers.size() >= 3; ++refit) {
+      const Plane refined = FitPlane(inliers);
+      // Keep the trial's side: the caller orients it.
+      plane =
+          refined.normal.dot(plane.normal) < 0 ? Plane{-refined.normal, -refined.offset} : refined;
+      inliers = Inliers(points, plane, tolerance);
+    }
+    if (inliers.size() > best_count) best_count = inliers.size(), best = plane;
   }
-  std::vector<Eigen::Vector3d> inliers;
-  for (const Eigen::Vector3d& p : points) {
-    if (std::abs(best.Height(p)) <= tolerance) inliers.push_back(p);
-  }
-  if (inliers.size() < 3) return best;
-  const Plane refined = FitPlane(inliers);
-  // Keep RANSAC's side: the caller orients it.
-  return refined.normal.dot(best.normal) < 0 ? Plane{-refined.normal, -refined.offset} : refined;
+  return best;
 }
 
 // The spread of points along the plane: the 90th percentile distance from their centroid.
@@ -277,7 +298,7 @@ std::optional<Plane> CutSupportPlane(const Scene& scene, const RegionOptions& op
                                      std::vector<Eigen::Vector3d>* candidates) {
   const double tolerance = options.plane_tolerance * scene.distance;
   if (all->size() < 3) return std::nullopt;
-  Plane plane = BestPlane(*all, tolerance);
+  Plane plane = BestPlane(*all, tolerance, 0.2 * scene.distance);
   if (plane.normal.isZero()) return std::nullopt;
   int cameras_above = 0;
   for (const common::Image* image : scene.images) {
@@ -287,10 +308,8 @@ std::optional<Plane> CutSupportPlane(const Scene& scene, const RegionOptions& op
     plane = {-plane.normal, -plane.offset};
     cameras_above = static_cast<int>(scene.images.size()) - cameras_above;
   }
-  std::vector<Eigen::Vector3d> inliers, above, below;
-  for (const Eigen::Vector3d& p : *all) {
-    if (std::abs(plane.Height(p)) <= tolerance) inliers.push_back(p);
-  }
+  const std::vector<Eigen::Vector3d> inliers = Inliers(*all, plane, tolerance);
+  std::vector<Eigen::Vector3d> above, below;
   for (const Eigen::Vector3d& p : *candidates) {
     const double h = plane.Height(p);
     if (std::abs(h) > tolerance) (h > 0 ? above : below).push_back(p);

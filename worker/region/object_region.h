@@ -9,7 +9,8 @@
 //      keeps the object in the frame as they walk around it; a wall or a thing behind it is in
 //      the frame only of the cameras facing it;
 //   3. support planes (the floor or table the object stands on, a wall behind it): up to
-//      `max_planes` planes found by RANSAC among all points seen twice (inliers within
+//      `max_planes` planes found by RANSAC (each trial through a point and two of its neighbours)
+//      among all points seen twice (inliers within
 //      `plane_tolerance` * D), each kept only when it holds at least `min_plane_share` of them,
 //      the cameras and the candidates off the plane lie on one side of it (an object's own flat
 //      face has the rest of the object behind it), and its inliers spread wider than the
@@ -82,8 +83,10 @@ struct RegionOptions {
   // Plane inlier distance, in units of the cameras' median distance to the aim point. Default
   // 0.01.
   double plane_tolerance = 0.01;
-  // A plane must hold at least this share (0-1) of the points seen twice. Default 0.1.
-  double min_plane_share = 0.1;
+  // A plane must hold at least this share (0-1) of the points seen twice. Default 0.05 (the
+  // `room` preset's floor holds 7-10% of them, rodin-a's 30%; the other tests tell an object's
+  // own flat face from a support).
+  double min_plane_share = 0.05;
   // Cluster voxel, in units of the cameras' median distance to the aim point. Default 0.1.
   double cluster_voxel = 0.1;
   // Clusters holding less than this share (0-1) of the object's candidates are dropped. Default

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -17,6 +18,8 @@ struct SceneBuilder {
   int views = 36;
   double arc_deg = 360;
   bool floor = true;
+  int floor_points = 3000;  // drawn over the 3 m square (those under the object are dropped)
+  double floor_half_size = 1.5;
   bool wall = true;
   bool cube = false;  // the object is a cube of 0.3 m (its four sides and top) instead
 
@@ -60,8 +63,8 @@ struct SceneBuilder {
         add(target + 0.2 * d, 0);  // the part touching the floor is hidden
       }
     }
-    for (int j = 0; floor && j < 3000; ++j) {
-      const Eigen::Vector3d x(1.5 * u(rng), 1.5 * u(rng), 0.001 * u(rng));
+    for (int j = 0; floor && j < floor_points; ++j) {
+      const Eigen::Vector3d x(floor_half_size * u(rng), floor_half_size * u(rng), 0.001 * u(rng));
       if (x.head<2>().norm() > 0.2) add(x, 1);
     }
     for (int j = 0; wall && j < 2000; ++j) add(Eigen::Vector3d(-3, 2 * u(rng), 1 + u(rng)), 2);
@@ -102,6 +105,28 @@ TEST(ObjectRegionTest, KeepsTheObjectAndCutsTheFloorAndTheWall) {
     EXPECT_LT((*region)->Radius(), 0.8);
     EXPECT_TRUE(warnings.empty());
   }
+}
+
+// A floor with few features (8% of the points, as the `room` preset's 7-10%, most of them
+// around the object as the photos frame it): three points drawn from anywhere are all on it once
+// in 2000 trials, so RANSAC draws a point and its neighbours.
+TEST(ObjectRegionTest, FindsAFloorHoldingFewOfThePoints) {
+  SceneBuilder builder;
+  builder.wall = false;
+  builder.floor_points = 280;
+  builder.floor_half_size = 0.7;
+  std::vector<int> kind;
+  const common::SparseModel model = builder.Build(&kind);
+  ASSERT_LT(std::count(kind.begin(), kind.end(), 1), 0.09 * kind.size());
+  std::vector<std::string> warnings;
+  absl::StatusOr<std::optional<ObjectRegion>> region =
+      FindObjectRegion(model, RegionOptions(), &warnings);
+  ASSERT_TRUE(region.ok() && region->has_value());
+  ASSERT_EQ((*region)->support.size(), 1u);
+  EXPECT_GT((*region)->support[0].normal.z(), 0.99);
+  const std::array<double, 3> share = ContainedShares(**region, model, kind);
+  EXPECT_GT(share[0], 0.95);
+  EXPECT_EQ(share[1], 0);
 }
 
 TEST(ObjectRegionTest, AnObjectAloneIsNotCut) {
