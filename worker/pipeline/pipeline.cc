@@ -22,6 +22,11 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// Below these the report warns: held-out light explained, and vertices observed (figures:
+// docs/ACCURACY.md).
+constexpr double kPoorlyExplained = 0.8;
+constexpr double kPoorlyObserved = 0.6;
+
 // Runs the stages and keeps the report current. Each Run* returns the stage's status; the caller
 // stops at the first error.
 class Driver {
@@ -325,6 +330,12 @@ class Driver {
         std::count_if(method.rounds.begin(), method.rounds.end(),
                       [](const GeometryRound& r) { return r.round > 0 && r.kept; }));
     f["polished"] = method.polished ? 1 : 0;
+    const SampleCounts& counts = fit.sample_counts;
+    f["samples_in_frame"] = static_cast<double>(counts.in_frame);
+    f["samples_kept"] = static_cast<double>(counts.kept);
+    f["samples_facing_away"] = static_cast<double>(counts.facing_away);
+    f["samples_occluded"] = static_cast<double>(counts.occluded);
+    f["samples_bad_pixel"] = static_cast<double>(counts.bad_pixel);
     if (method.heldout_black_rmse > 0) {
       // What the model explains of the held-out photos' light inside the object: 1 - (RMSE /
       // black RMSE)^2.
@@ -332,6 +343,7 @@ class Driver {
       f["heldout_rmse_rendered"] = method.heldout_rmse;
       f["heldout_rmse_black"] = method.heldout_black_rmse;
       f["heldout_explained"] = 1 - ratio * ratio;
+      WarnIfPoorlyExplained(fit, 1 - ratio * ratio);
     }
     auto& rounds = stage.tables["geometry_rounds"];
     for (const GeometryRound& r : method.rounds) {
@@ -367,6 +379,35 @@ class Driver {
           absl::StrCat(fit.weight_holes,
                        " vertices had too few observations (coverage holes): their "
                        "materials come from their neighbours"));
+    }
+  }
+
+  // A fit that explains little of the held-out photos, or saw little of the mesh, is a result
+  // only in name: the report says so loudly, with why samples were missing.
+  void WarnIfPoorlyExplained(const SvbrdfResult& fit, double explained) {
+    const SampleCounts& c = fit.sample_counts;
+    const auto share = [&](size_t n) { return c.in_frame ? 100.0 * n / c.in_frame : 0.0; };
+    const std::string samples = absl::StrFormat(
+        "of the vertices in the photos' frames, %.0f%% gave samples, %.0f%% faced away from the "
+        "camera or flash, %.0f%% were occluded, %.0f%% saturated or outside the flash's beam",
+        share(c.kept), share(c.facing_away), share(c.occluded), share(c.bad_pixel));
+    if (explained < kPoorlyExplained) {
+      report_.warnings.push_back(absl::StrFormat(
+          "the model explains only %.0f%% of the held-out photos' light inside the object "
+          "(svbrdf heldout_explained; simulated captures give 99%%): look at result/renders "
+          "(photo | render | difference). Light the model has no term for (room light on the "
+          "object, a second light), a flash that did not fire, or a mesh and cameras that miss "
+          "the object lower it; %s",
+          100 * explained, samples));
+      log_->warn("{}", report_.warnings.back());
+    }
+    if (fit.observed_vertex_fraction < kPoorlyObserved) {
+      report_.warnings.push_back(absl::StrFormat(
+          "only %.0f%% of the mesh's vertices have enough samples: the rest take their materials "
+          "from their neighbours; photograph the object from all sides, with the flash on "
+          "(%s)",
+          100 * fit.observed_vertex_fraction, samples));
+      log_->warn("{}", report_.warnings.back());
     }
   }
 

@@ -53,7 +53,7 @@ absl::StatusOr<Observations> CollectObservations(const ObservationOptions& optio
   Observations out;
   std::vector<common::Ray> rays(2 * nv);
   std::vector<uint8_t> occluded(2 * nv);
-  std::vector<uint8_t> candidate(nv);
+  std::vector<uint8_t> candidate(nv), in_frame(nv);
   for (size_t k = 0; k < views.size(); ++k) {
     SVBRDF_RETURN_IF_ERROR(cancel.Check("observations"));
     const PhotoView& view = views[k];
@@ -68,7 +68,7 @@ absl::StatusOr<Observations> CollectObservations(const ObservationOptions& optio
     const common::PointLight light = common::FlashLight(flash, view.cam_from_world);
     // Pass 1: geometry tests, and the two occlusion rays of each candidate.
     tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
-      candidate[v] = 0;
+      candidate[v] = in_frame[v] = 0;
       rays[2 * v].t_far = rays[2 * v + 1].t_far = -1.f;  // invalid unless set below
       const Eigen::Vector3d& p = mesh.positions[v];
       const Eigen::Vector3d in_cam = view.cam_from_world * p;
@@ -79,6 +79,7 @@ absl::StatusOr<Observations> CollectObservations(const ObservationOptions& optio
             px.y() <= image.height - b)) {
         return;
       }
+      in_frame[v] = 1;
       const Eigen::Vector3d to_viewer = (eye - p).normalized();
       const Eigen::Vector3d to_light = (light.position_in_world - p).normalized();
       if (normals[v].dot(to_viewer) < options.min_cos ||
@@ -100,8 +101,14 @@ absl::StatusOr<Observations> CollectObservations(const ObservationOptions& optio
     scene->OccludedBatch(rays, occluded);
     out.occlusion_seconds +=
         std::chrono::duration<double>(std::chrono::steady_clock::now() - traced).count();
-    out.occlusion_rays +=
-        2 * static_cast<size_t>(std::count(candidate.begin(), candidate.end(), 1));
+    const size_t candidates = std::count(candidate.begin(), candidate.end(), 1);
+    out.occlusion_rays += 2 * candidates;
+    out.counts.in_frame += std::count(in_frame.begin(), in_frame.end(), 1);
+    out.counts.facing_away += std::count(in_frame.begin(), in_frame.end(), 1) - candidates;
+    for (size_t v = 0; v < nv; ++v) {
+      out.counts.occluded += candidate[v] && (occluded[2 * v] || occluded[2 * v + 1]);
+    }
+    const size_t samples_before = out.samples.size();
     // Pass 2: sample the photo where the vertex is seen and lit.
     std::mutex mutex;
     tbb::parallel_for(tbb::blocked_range<size_t>(0, nv, 4096), [&](const auto& range) {
@@ -124,9 +131,12 @@ absl::StatusOr<Observations> CollectObservations(const ObservationOptions& optio
       std::lock_guard<std::mutex> lock(mutex);
       out.samples.insert(out.samples.end(), local.begin(), local.end());
     });
+    out.counts.kept += out.samples.size() - samples_before;
     progress.Report(common::Stage::kSvbrdf, static_cast<double>(k + 1) / views.size(),
                     absl::StrCat("[", k + 1, "/", views.size(), "] ", view.name));
   }
+  out.counts.bad_pixel =
+      out.counts.in_frame - out.counts.facing_away - out.counts.occluded - out.counts.kept;
   std::stable_sort(out.samples.begin(), out.samples.end(),
                    [](const Observation& a, const Observation& b) {
                      return a.vertex != b.vertex ? a.vertex < b.vertex : a.photo < b.photo;

@@ -30,8 +30,19 @@ struct Observation {
   Eigen::Vector3f to_viewer = Eigen::Vector3f::UnitZ();  // unit, world frame, vertex -> camera
 };
 
+// What became of the (vertex, photo) pairs a collection looked at, summed over the photos: the
+// report says from them why a mesh got few samples.
+struct SampleCounts {
+  size_t in_frame = 0;     // the vertex in front of the camera and inside the frame
+  size_t facing_away = 0;  // of those: facing away from the camera or the flash, or grazing
+  size_t occluded = 0;     // hidden from the camera or the flash by the mesh
+  size_t bad_pixel = 0;    // saturated, or outside the flash's beam
+  size_t kept = 0;
+};
+
 // Samples grouped by vertex: samples of vertex v are [offsets[v], offsets[v+1]).
 struct Observations {
+  SampleCounts counts;
   std::vector<Observation> samples;
   std::vector<uint32_t> offsets;  // NumVertices() + 1 entries
   // The visibility pass: occlusion rays traced (vertex -> camera and vertex -> flash) and the

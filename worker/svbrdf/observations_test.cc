@@ -105,6 +105,13 @@ TEST(CollectObservationsTest, SamplesMatchTheModelAndRespectOcclusion) {
               SegmentHitsSphere(mesh.positions[v], eyes[0], blocker_centre, 0.02);
   }
   EXPECT_GT(hidden, 20);
+  // The counts add up: a sphere seen from outside faces away from each camera on its far half,
+  // and the blocker hides some of the near half.
+  const SampleCounts& counts = obs->counts;
+  EXPECT_EQ(counts.kept, obs->samples.size());
+  EXPECT_EQ(counts.in_frame, counts.facing_away + counts.occluded + counts.bad_pixel + counts.kept);
+  EXPECT_GT(counts.facing_away, counts.in_frame / 3);
+  EXPECT_GE(counts.occluded, static_cast<size_t>(hidden));
   ASSERT_GT(errors.size(), 3000u);
   std::sort(errors.begin(), errors.end());
   const double median = errors[errors.size() / 2], p95 = errors[errors.size() * 95 / 100];

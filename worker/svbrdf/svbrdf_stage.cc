@@ -132,6 +132,7 @@ class SampleCollector {
     scale_known_ = true;
     result_->occlusion_rays += all.occlusion_rays;
     result_->occlusion_seconds += all.occlusion_seconds;
+    result_->sample_counts = all.counts;
     if (result_->radiance_scale != 1) {
       const float inverse = static_cast<float>(1 / result_->radiance_scale);
       for (Observation& s : all.samples) s.radiance *= inverse;

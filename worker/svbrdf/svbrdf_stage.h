@@ -56,6 +56,7 @@ struct SvbrdfResult {
   // training samples span under its shading normal, as medians over the vertices with samples.
   size_t occlusion_rays = 0;
   double occlusion_seconds = 0;
+  SampleCounts sample_counts;  // of the last collection (the final geometry and flash)
   double coverage_min_theta_h_deg = 0, coverage_max_theta_h_deg = 0;
   double coverage_near_peak_fraction = 0;  // vertices with a sample at theta_h < 10 degrees
 };
