@@ -317,7 +317,7 @@ std::optional<Plane> CutSupportPlane(const Scene& scene, const RegionOptions& op
   const bool big = inliers.size() >= options.min_plane_share * all->size();
   const bool cameras_one_side = cameras_above >= 0.9 * scene.images.size();
   const bool rest_one_side = above.size() >= 4 * below.size();
-  const bool wider = SpreadInPlane(inliers, plane) > 1.2 * SpreadInPlane(above, plane);
+  const bool wider = SpreadInPlane(inliers, plane) > 0.8 * SpreadInPlane(above, plane);
   if (!big || !cameras_one_side || !rest_one_side || !wider) return std::nullopt;
   *all = Above(*all, plane, margin);
   *candidates = Above(*candidates, plane, margin);

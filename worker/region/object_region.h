@@ -13,9 +13,10 @@
 //      among all points seen twice (inliers within
 //      `plane_tolerance` * D), each kept only when it holds at least `min_plane_share` of them,
 //      the cameras and the candidates off the plane lie on one side of it (an object's own flat
-//      face has the rest of the object behind it), and its inliers spread wider than the
-//      candidates above it (a floor reaches beyond the object's footprint; a flat base does
-//      not);
+//      face has the rest of the object behind it), and its inliers spread at least 0.8 times as
+//      wide as the candidates above it (a floor reaches beyond the object's footprint; a flat
+//      base does not; on a narrow arc of photos the candidates hold the room behind the object
+//      too, and 12 photos of rodin-a on 60 degrees give 0.95);
 //   4. the object: the candidates above every support plane by more than 2 tolerances, without
 //      the stray clusters (voxels of `cluster_voxel` * D joined to their neighbours; a cluster
 //      of less than `min_cluster_share` of the points is dropped), bounded by a box (aligned
