@@ -16,6 +16,7 @@
 #include "absl/strings/str_join.h"
 #include "common/hash/sha256.h"
 #include "common/logging/logging.h"
+#include "common/stats/stats.h"
 #include "common/status/status_macros.h"
 
 namespace svbrdf::worker {
@@ -267,6 +268,22 @@ absl::StatusOr<std::vector<fs::path>> ListPhotoFiles(const std::string& photos_d
   return files;
 }
 
+// The 99th percentile of each pixel's brightest channel (linear), over at most ~100k pixels.
+double BrightPercentile(const common::FloatImage& image) {
+  const size_t n = image.NumPixels();
+  if (n == 0 || image.channels < 1) return 0;
+  const size_t stride = std::max<size_t>(1, n / 100000);
+  std::vector<double> brightest;
+  brightest.reserve(n / stride + 1);
+  for (size_t p = 0; p < n; p += stride) {
+    const float* px = &image.pixels[p * image.channels];
+    float m = px[0];
+    for (int c = 1; c < std::min(3, image.channels); ++c) m = std::max(m, px[c]);
+    brightest.push_back(m);
+  }
+  return common::Quantile(&brightest, 0.99);
+}
+
 // Checks one photo cheapest test first and decodes it into *decoded. Returns why the photo is
 // rejected, or nothing when it is accepted.
 std::optional<std::string> CheckAndDecodePhoto(
@@ -321,6 +338,13 @@ std::optional<std::string> CheckAndDecodePhoto(
     return absl::StrCat(Reason(image.status(), path),
                         " (the pixels could not be decoded; the file may be truncated: upload "
                         "it again)");
+  }
+  if (const double bright = BrightPercentile(*image); bright < options.min_brightness) {
+    return absl::StrFormat(
+        "black: its brightest pixels reach %.2g%% of white (99th percentile; "
+        "ingest.min_brightness %g): was the lens covered, or did the flash not fire? Light the "
+        "object with the flash so that it is well exposed",
+        100 * bright, options.min_brightness);
   }
   *decoded = DecodedPhoto{*std::move(header), *std::move(sha), *std::move(exif), *std::move(image)};
   return std::nullopt;
@@ -513,6 +537,9 @@ absl::Status IngestOptions::Check() const {
   }
   if (!(saturation_threshold > 0 && saturation_threshold <= 1)) {
     return bad("saturation_threshold", "in (0, 1]", saturation_threshold);
+  }
+  if (!(min_brightness >= 0 && min_brightness < 1)) {
+    return bad("min_brightness", "in [0, 1)", min_brightness);
   }
   if (!(default_exposure_time_s > 0) || !std::isfinite(default_exposure_time_s)) {
     return bad("default_exposure_time_s", "> 0", default_exposure_time_s);

@@ -54,6 +54,11 @@ struct IngestOptions {
   double max_megapixels = 100.0;
   // Saturation threshold on linearised values, any channel (docs/FORMATS.md, "Radiometry").
   double saturation_threshold = 0.98;
+  // Photos whose brightest pixels (the 99th percentile of the brightest channel, linear) stay
+  // below this are rejected as black: a covered lens, a flash that did not fire in the dark
+  // (rodin-a's flash photos of a dark bronze all pass). Default 0.01 (sRGB 25 of 255); 0 turns
+  // the check off.
+  double min_brightness = 0.01;
   // Used when a photo's EXIF lacks the field (a warning names the photo): seconds, f-number,
   // ISO. With all three defaults the exposure scale is 1/60 * 1 / 4 = 0.004167.
   double default_exposure_time_s = 1.0 / 60.0;
@@ -82,6 +87,8 @@ struct IngestOptions {
       "headers claiming more pixels than this (MP) are rejected before decoding");
     f("saturation_threshold", saturation_threshold,
       "linear value (any channel) at or above which a pixel counts as saturated");
+    f("min_brightness", min_brightness,
+      "photos whose 99th-percentile linear value stays below this are rejected as black");
     f("default_exposure_time_s", default_exposure_time_s,
       "ExposureTime (s) assumed when EXIF lacks it (warning)");
     f("default_f_number", default_f_number, "FNumber assumed when EXIF lacks it (warning)");

@@ -80,10 +80,14 @@ class IngestTest : public ::testing::Test {
 
   std::string Photo(const std::string& name) const { return (root_ / "photos" / name).string(); }
   std::string Images() const { return (root_ / "images").string(); }
-  void WriteJpeg(const std::string& name, int w, int h, unsigned seed, int orientation = 1) {
+  // `gain` scales the (linear) noise: 0.005 makes a black photo.
+  void WriteJpeg(const std::string& name, int w, int h, unsigned seed, int orientation = 1,
+                 float gain = 1) {
     common::WriteOptions options;
     options.exif = PhoneExif(orientation);
-    ASSERT_TRUE(common::WriteImage(Photo(name), Noise(w, h, seed), options).ok());
+    common::FloatImage image = Noise(w, h, seed);
+    for (float& v : image.pixels) v *= gain;
+    ASSERT_TRUE(common::WriteImage(Photo(name), image, options).ok());
   }
 
   fs::path root_;
@@ -98,16 +102,19 @@ TEST_F(IngestTest, RejectsBadFilesWithReasonsAndKeepsGoodOnes) {
   fs::copy_file(Photo("good_3.jpg"), Photo("good_3_copy.jpg"));
   std::ofstream(Photo(".hidden.jpg")) << "ignored";
   WriteJpeg("with space.jpg", 320, 240, 200);
+  WriteJpeg("black.jpg", 320, 240, 300, 1, 0.005f);  // the lens covered
 
   IngestOptions options;
   absl::StatusOr<IngestResult> result =
       RunIngest(options, (root_ / "photos").string(), Images(), {}, {});
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_EQ(result->photos.size(), 8u);
-  EXPECT_EQ(result->files_seen, 14);
+  EXPECT_EQ(result->files_seen, 15);
   std::map<std::string, std::string> reasons;
   for (const RejectedPhoto& r : result->rejected) reasons[r.name] = r.reason;
-  ASSERT_EQ(reasons.size(), 6u);
+  ASSERT_EQ(reasons.size(), 7u);
+  EXPECT_NE(reasons["black.jpg"].find("black"), std::string::npos) << reasons["black.jpg"];
+  EXPECT_NE(reasons["black.jpg"].find("flash"), std::string::npos);
   EXPECT_NE(reasons["with space.jpg"].find("whitespace"), std::string::npos);
   EXPECT_NE(reasons["empty.jpg"].find("0 bytes"), std::string::npos) << reasons["empty.jpg"];
   EXPECT_NE(reasons["notes.jpg"].find("not a readable image"), std::string::npos)
