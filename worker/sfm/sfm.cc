@@ -80,11 +80,19 @@ absl::StatusOr<double> RunColmap(const SfmOptions& options, const Step& step,
   return result->seconds;
 }
 
+// How far apart neighbouring photos may be, measured on rodin-a (a dark bronze, DSLR): every
+// photo of it (5 degrees apart) registered 85 of 86, every 2nd (10 degrees) 31 of 43, every 3rd
+// (15 degrees) 16 of 29, every 4th (20 degrees) none of 22 (docs/ACCURACY.md).
+constexpr char kCaptureDensity[] =
+    "neighbouring photos about 5 degrees apart (72 to a full circle) register; at 10 degrees a "
+    "real bronze lost 28% of its photos, at 15 degrees 45%, at 20 degrees all";
+
 std::string PhotographerMessage(int registered, int total) {
   return absl::StrCat("only ", registered, " of ", total,
                       " photos could be matched: take photos with more overlap (about 70%) and "
                       "more texture (a plain, shiny or dark object gives SfM nothing to match; "
-                      "put it on a patterned surface)");
+                      "put it on a patterned surface); ",
+                      kCaptureDensity);
 }
 
 // Fills the derived figures of `result` from result->model and `photos`.
@@ -507,9 +515,15 @@ void AddModelWarnings(int total, SfmResult* result) {
                                             result->registered, " photos"));
   }
   if (!result->unregistered.empty()) {
-    result->warnings.push_back(absl::StrCat(result->unregistered.size(), " of ", total,
-                                            " photos could not be registered and are not used: ",
-                                            absl::StrJoin(result->unregistered, ", ")));
+    // More than a tenth lost: the capture is too sparse (or the object too plain) somewhere.
+    const bool many = 10 * result->unregistered.size() > static_cast<size_t>(total);
+    result->warnings.push_back(absl::StrCat(
+        result->unregistered.size(), " of ", total,
+        " photos could not be registered and are not used: ",
+        absl::StrJoin(result->unregistered, ", "),
+        many
+            ? absl::StrCat("; the parts of the object only they saw are missing: ", kCaptureDensity)
+            : ""));
   }
 }
 

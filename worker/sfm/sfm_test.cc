@@ -130,6 +130,8 @@ TEST_F(SfmTest, NoModelFailsWithThePhotographerMessage) {
             std::string::npos)
       << result.status();
   EXPECT_NE(result.status().message().find("overlap (about 70%)"), std::string::npos);
+  // How dense a capture must be, as measured on real photos.
+  EXPECT_NE(result.status().message().find("about 5 degrees apart"), std::string::npos);
   EXPECT_EQ(partial.total, 10);
   EXPECT_EQ(partial.unregistered.size(), 10u);
   EXPECT_TRUE(fs::exists(root_ / "ws" / "feature_extractor.log"));
