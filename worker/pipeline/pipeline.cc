@@ -336,15 +336,17 @@ class Driver {
     f["samples_facing_away"] = static_cast<double>(counts.facing_away);
     f["samples_occluded"] = static_cast<double>(counts.occluded);
     f["samples_bad_pixel"] = static_cast<double>(counts.bad_pixel);
+    std::optional<double> explained;
     if (method.heldout_black_rmse > 0) {
       // What the model explains of the held-out photos' light inside the object: 1 - (RMSE /
       // black RMSE)^2.
       const double ratio = method.heldout_rmse / method.heldout_black_rmse;
+      explained = 1 - ratio * ratio;
       f["heldout_rmse_rendered"] = method.heldout_rmse;
       f["heldout_rmse_black"] = method.heldout_black_rmse;
-      f["heldout_explained"] = 1 - ratio * ratio;
-      WarnIfPoorlyExplained(fit, 1 - ratio * ratio);
+      f["heldout_explained"] = *explained;
     }
+    WarnIfPoorlyFitted(fit, explained);
     auto& rounds = stage.tables["geometry_rounds"];
     for (const GeometryRound& r : method.rounds) {
       std::map<std::string, double> row{{"round", r.round},
@@ -384,21 +386,22 @@ class Driver {
 
   // A fit that explains little of the held-out photos, or saw little of the mesh, is a result
   // only in name: the report says so loudly, with why samples were missing.
-  void WarnIfPoorlyExplained(const SvbrdfResult& fit, double explained) {
+  // `explained`: none when no held-out photo was rendered.
+  void WarnIfPoorlyFitted(const SvbrdfResult& fit, std::optional<double> explained) {
     const SampleCounts& c = fit.sample_counts;
     const auto share = [&](size_t n) { return c.in_frame ? 100.0 * n / c.in_frame : 0.0; };
     const std::string samples = absl::StrFormat(
         "of the vertices in the photos' frames, %.0f%% gave samples, %.0f%% faced away from the "
         "camera or flash, %.0f%% were occluded, %.0f%% saturated or outside the flash's beam",
         share(c.kept), share(c.facing_away), share(c.occluded), share(c.bad_pixel));
-    if (explained < kPoorlyExplained) {
+    if (explained && *explained < kPoorlyExplained) {
       report_.warnings.push_back(absl::StrFormat(
           "the model explains only %.0f%% of the held-out photos' light inside the object "
           "(svbrdf heldout_explained; simulated captures give 99%%): look at result/renders "
           "(photo | render | difference). Light the model has no term for (room light on the "
           "object, a second light), a flash that did not fire, or a mesh and cameras that miss "
           "the object lower it; %s",
-          100 * explained, samples));
+          100 * *explained, samples));
       log_->warn("{}", report_.warnings.back());
     }
     if (fit.observed_vertex_fraction < kPoorlyObserved) {

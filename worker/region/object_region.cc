@@ -23,13 +23,12 @@ bool ObjectRegion::InBox(const Eigen::Vector3d& x) const {
   return (local.cwiseAbs() - half_extent).maxCoeff() <= 0;
 }
 
-bool ObjectRegion::Contains(const Eigen::Vector3d& x) const {
-  if (!InBox(x)) return false;
-  for (const Plane& plane : support) {
-    if (plane.Height(x) <= plane_margin) return false;
-  }
-  return true;
+bool ObjectRegion::OnSupport(const Eigen::Vector3d& x) const {
+  return std::any_of(support.begin(), support.end(),
+                     [&](const Plane& plane) { return plane.Height(x) <= plane_margin; });
 }
+
+bool ObjectRegion::Contains(const Eigen::Vector3d& x) const { return InBox(x) && !OnSupport(x); }
 
 bool ObjectRegion::RayMayHit(const Eigen::Vector3d& origin,
                              const Eigen::Vector3d& direction) const {
@@ -464,10 +463,7 @@ absl::StatusOr<std::optional<ObjectRegion>> FindObjectRegion(const common::Spars
                         : absl::StrCat("sparse points above ", region.support.size(), " plane(s)");
   }
   for (const common::Point3D& point : model.points3d) {
-    const bool on_support = std::any_of(
-        region.support.begin(), region.support.end(),
-        [&](const Plane& plane) { return plane.Height(point.xyz) <= region.plane_margin; });
-    if (on_support) {
+    if (region.OnSupport(point.xyz)) {
       ++region.support_points;
     } else if (region.InBox(point.xyz)) {
       ++region.object_points;

@@ -61,7 +61,9 @@ struct ObjectRegion {
   int other_points = 0;    // SfM points outside the box
 
   bool InBox(const Eigen::Vector3d& x) const;
-  bool Contains(const Eigen::Vector3d& x) const;  // in the box and above every support plane
+  // At most plane_margin above one of the support planes (or below it).
+  bool OnSupport(const Eigen::Vector3d& x) const;
+  bool Contains(const Eigen::Vector3d& x) const;  // in the box and not on the support
   // Whether the ray origin + t * direction (t > 0) crosses the box.
   bool RayMayHit(const Eigen::Vector3d& origin, const Eigen::Vector3d& direction) const;
   // The box's corners' bounding sphere radius (a size for tolerances).

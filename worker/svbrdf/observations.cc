@@ -102,9 +102,10 @@ absl::StatusOr<Observations> CollectObservations(const ObservationOptions& optio
     out.occlusion_seconds +=
         std::chrono::duration<double>(std::chrono::steady_clock::now() - traced).count();
     const size_t candidates = std::count(candidate.begin(), candidate.end(), 1);
+    const size_t framed = std::count(in_frame.begin(), in_frame.end(), 1);
     out.occlusion_rays += 2 * candidates;
-    out.counts.in_frame += std::count(in_frame.begin(), in_frame.end(), 1);
-    out.counts.facing_away += std::count(in_frame.begin(), in_frame.end(), 1) - candidates;
+    out.counts.in_frame += framed;
+    out.counts.facing_away += framed - candidates;
     for (size_t v = 0; v < nv; ++v) {
       out.counts.occluded += candidate[v] && (occluded[2 * v] || occluded[2 * v + 1]);
     }
