@@ -185,6 +185,12 @@ absl::StatusOr<Flash> ReadFlashJson(const std::string& path) {
     if (!c.ok()) return fail(c.status());
     flash.intensity = *c;
   }
+  if (j.contains("ambient")) {
+    auto c = ReadRgb(j["ambient"], "ambient");
+    if (!c.ok()) return fail(c.status());
+    if ((*c < 0).any()) return fail(absl::InvalidArgumentError("ambient must be >= 0"));
+    flash.ambient = *c;
+  }
   auto e = ReadNumber(j, "falloff_exponent", "flash", 0.0);
   if (!e.ok()) return fail(e.status());
   flash.falloff_exponent = *e;
@@ -201,6 +207,7 @@ absl::Status WriteFlashJson(const std::string& path, const Flash& flash) {
       {"intensity", RgbJson(flash.intensity)},
       {"falloff_exponent", flash.falloff_exponent},
       {"falloff_model", "cos(angle to the camera's +z axis)^falloff_exponent"},
+      {"ambient", RgbJson(flash.ambient)},
   };
   return WriteTextFile(path, j.dump(1) + "\n");
 }

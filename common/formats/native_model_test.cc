@@ -54,6 +54,7 @@ NativeModel SmallModel() {
   flash.position_in_cam = {0.01, -0.005, 0};
   flash.intensity = Rgb(10, 11, 12);
   flash.falloff_exponent = 2;
+  flash.ambient = Rgb(0.1, 0.2, 0.3);
   m.flash = flash;
   return m;
 }
@@ -82,6 +83,7 @@ TEST(NativeModelTest, RoundTripsEveryPart) {
   EXPECT_EQ(back->cameras->images.size(), 3u);
   EXPECT_NEAR((back->flash->intensity - m.flash->intensity).abs().maxCoeff(), 0, 1e-12);
   EXPECT_DOUBLE_EQ(back->flash->falloff_exponent, 2);
+  EXPECT_NEAR((back->flash->ambient - m.flash->ambient).abs().maxCoeff(), 0, 1e-12);
 }
 
 TEST(NativeModelTest, PartialDirectoryAndErrors) {

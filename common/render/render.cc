@@ -281,6 +281,16 @@ Ray Renderer::ShadowRay(const SurfacePoint& point, const Eigen::Vector3d& light_
   return ray;
 }
 
+Rgb Renderer::RoomLight(const SurfacePoint& point, const Eigen::Vector3d& eye_in_world,
+                        const Rgb& ambient) const {
+  if (point.geometric_normal.dot(eye_in_world - point.position_in_world) <= 0) return Rgb::Zero();
+  Rgb diffuse = Rgb::Zero();
+  for (size_t b = 0; b < materials_.bases.size(); ++b) {
+    diffuse += point.weights[b] * materials_.bases[b].diffuse;
+  }
+  return diffuse * ambient;
+}
+
 Rgb Renderer::ShadePointLight(const SurfacePoint& point, const Eigen::Vector3d& eye_in_world,
                               const PointLight& light, bool shadows) const {
   const Rgb radiance = UnshadowedPointLight(point, eye_in_world, light);
@@ -442,8 +452,9 @@ RenderOutput Renderer::RenderPointLight(const Camera& camera, const Rigid3d& cam
   const int band_rows = std::max(1, (1 << 16) / std::max(1, w * spp));
   std::vector<Ray> rays, shadow_rays;
   std::vector<Hit> hits;
-  std::vector<Rgb> radiance;
+  std::vector<Rgb> radiance, room;
   std::vector<uint8_t> occluded;
+  const bool room_light = (options.ambient != 0).any();
   for (int y0 = 0; y0 < h; y0 += band_rows) {
     const int y1 = std::min(h, y0 + band_rows);
     const size_t n = static_cast<size_t>(y1 - y0) * w * spp;
@@ -451,6 +462,7 @@ RenderOutput Renderer::RenderPointLight(const Camera& camera, const Rigid3d& cam
     hits.resize(n);
     shadow_rays.resize(n);
     radiance.resize(n);
+    if (room_light) room.assign(n, Rgb::Zero());
     occluded.assign(n, 0);
     tbb::parallel_for(y0, y1, [&](int y) {
       for (int x = 0; x < w; ++x) {
@@ -477,6 +489,7 @@ RenderOutput Renderer::RenderPointLight(const Camera& camera, const Rigid3d& cam
       if (options.shadows && (radiance[i] > 0).any()) {
         shadow_rays[i] = ShadowRay(p, light.position_in_world);
       }
+      if (room_light) room[i] = RoomLight(p, eye, options.ambient);
     });
     if (options.shadows) scene_->OccludedBatch(shadow_rays, occluded);
     tbb::parallel_for(y0, y1, [&](int y) {
@@ -487,6 +500,7 @@ RenderOutput Renderer::RenderPointLight(const Camera& camera, const Rigid3d& cam
         for (int k = 0; k < spp; ++k) {
           covered += hits[base + k].hit;
           if (!occluded[base + k]) sum += radiance[base + k];
+          if (room_light) sum += room[base + k];
         }
         const size_t i = static_cast<size_t>(y) * w + x;
         for (int c = 0; c < 3; ++c)

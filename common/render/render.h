@@ -36,6 +36,9 @@ struct Flash {
   Eigen::Vector3d position_in_cam = Eigen::Vector3d::Zero();  // metres, camera frame (+z forward)
   Rgb intensity = Rgb::Ones();  // kappa: RGB intensity along the optical axis
   double falloff_exponent = 0;  // cos^p beam falloff about the camera's +z axis; 0 = none
+  // The room light the photos had besides the flash: the radiance a white Lambertian shows
+  // under it (RenderOptions::ambient). Renders of the photos add it; relighting does not.
+  Rgb ambient = Rgb::Zero();
 };
 // The flash as a world-space point light for a camera pose.
 PointLight FlashLight(const Flash& flash, const Rigid3d& cam_from_world);
@@ -76,6 +79,10 @@ struct RenderOptions {
   int env_samples = 64;
   // Seed of the per-pixel random streams; the same seed gives the same image.
   uint64_t seed = 1;
+  // RenderPointLight: a uniform room light besides the point light, reflected by the blended
+  // diffuse albedo (rho_d * ambient, with no occlusion and no interreflection), the model the
+  // svbrdf fit's room light has.
+  Rgb ambient = Rgb::Zero();
 };
 
 // A rendered image plus, per pixel, the fraction of its samples that hit the object (1 channel).
@@ -128,6 +135,9 @@ class Renderer {
   // Point-light radiance without the shadow test.
   Rgb UnshadowedPointLight(const SurfacePoint& point, const Eigen::Vector3d& eye_in_world,
                            const PointLight& light) const;
+  // RenderOptions::ambient reflected toward the eye (zero when the point faces away from it).
+  Rgb RoomLight(const SurfacePoint& point, const Eigen::Vector3d& eye_in_world,
+                const Rgb& ambient) const;
   // Segment from just off `point` to the light, stopping short of it.
   Ray ShadowRay(const SurfacePoint& point, const Eigen::Vector3d& light_in_world) const;
   Eigen::Vector3d OffsetOrigin(const SurfacePoint& point, const Eigen::Vector3d& direction) const;

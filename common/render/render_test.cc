@@ -71,6 +71,34 @@ TEST(RenderTest, LambertianSphereUnderCoLocatedFlashMatchesClosedForm) {
   EXPECT_LT(worst, 0.005);
 }
 
+// The room light adds albedo x ambient wherever the object is seen, shadowed from the flash or
+// not, and nothing on the background.
+TEST(RenderTest, RoomLightAddsTheDiffuseAlbedoTimesTheAmbient) {
+  const double albedo = 0.6;
+  auto renderer = Renderer::Create(MakeIcosphere(0.2, 4), Lambertian(albedo));
+  ASSERT_TRUE(renderer.ok()) << renderer.status();
+  const Camera camera = Camera::Pinhole(1, 48, 48, 75);
+  const Rigid3d pose = PoseOnAxis(0.8);
+  PointLight behind;  // lights only the far side: the seen side is in the flash's shadow
+  behind.position_in_world = {-2, 0, 0};
+  RenderOptions options;
+  options.supersampling = 1;
+  options.jitter = false;
+  const RenderOutput dark = (*renderer)->RenderPointLight(camera, pose, behind, options);
+  options.ambient = Rgb(0.5, 0.25, 0.1);
+  const RenderOutput lit = (*renderer)->RenderPointLight(camera, pose, behind, options);
+  int covered = 0;
+  for (size_t i = 0; i < lit.coverage.pixels.size(); ++i) {
+    const bool on_object = lit.coverage.pixels[i] == 1.f;
+    covered += on_object;
+    for (int c = 0; c < 3; ++c) {
+      const double added = lit.radiance.pixels[3 * i + c] - dark.radiance.pixels[3 * i + c];
+      EXPECT_NEAR(added, on_object ? albedo * options.ambient[c] : 0.0, 1e-6) << i;
+    }
+  }
+  EXPECT_GT(covered, 300);
+}
+
 TEST(RenderTest, WhiteFurnaceRendersTheAlbedo) {
   const double albedo = 0.8;
   auto renderer = Renderer::Create(MakeIcosphere(0.2, 4), Lambertian(albedo));

@@ -104,8 +104,11 @@ absl::Status WriteHeldOutComparisons(const RenderContext& ctx, RenderSetSummary*
     const int w = camera.width, h = camera.height;
     const FloatImage small =
         (w == photo->width && h == photo->height) ? *photo : common::Resize(*photo, w, h);
+    common::RenderOptions as_photographed = ctx.ro;
+    as_photographed.ambient = flash.ambient;  // the room light the photo had
     common::RenderOutput out = ctx.in.renderer.RenderPointLight(
-        camera, image->cam_from_world, common::FlashLight(flash, image->cam_from_world), ctx.ro);
+        camera, image->cam_from_world, common::FlashLight(flash, image->cam_from_world),
+        as_photographed);
     for (float& v : out.radiance.pixels) v = static_cast<float>(v * held.exposure);
     const FloatImage panel = SideBySide(small, out.radiance, out.coverage, ctx.options.diff_scale,
                                         &held.rmse, &held.saturated_fraction);

@@ -264,6 +264,7 @@ class Driver {
     result.cameras = sfm_.model;
     result.flash = fit.flash;  // calibrated (SvbrdfOptions::calibrate_flash) unless off
     result.flash->intensity *= fit.radiance_scale;  // renders the result as the photos look
+    result.flash->ambient = fit.ambient.cast<double>().array() * result.flash->intensity;
     const fs::path result_dir = out_ / "result";
     SVBRDF_RETURN_IF_ERROR(common::Annotate(common::WriteNativeModel(result_dir.string(), result),
                                             "writing OUT/result"));
@@ -310,6 +311,15 @@ class Driver {
     f["observed_vertex_fraction"] = fit.observed_vertex_fraction;
     f["normal_holes"] = fit.normal_holes;
     f["radiance_scale"] = fit.radiance_scale;
+    f["working_scale"] = method.working_scale;  // of the photos (RunSvbrdfMethod)
+    f["working_width"] = method.working_width;
+    f["working_height"] = method.working_height;
+    // The room light (SvbrdfOptions::fit_ambient): per unit of the flash's intensity, and its
+    // share of the light the model predicts for the training photos.
+    f["ambient_r"] = fit.ambient[0];
+    f["ambient_g"] = fit.ambient[1];
+    f["ambient_b"] = fit.ambient[2];
+    f["ambient_share"] = fit.ambient_share;
     f["deblur_alpha"] = fit.deblur_alpha;
     f["flash_calibrated"] = fit.flash_calibrated ? 1 : 0;
     f["flash_x"] = fit.flash.position_in_cam.x();  // model units, camera frame

@@ -9,7 +9,7 @@ svbrdf_library(NAME svbrdf_svbrdf
                PRIVATE_DEPS svbrdf_raytrace svbrdf_stats TBB::tbb)
 svbrdf_test(NAME svbrdf_solvers_test SOURCES solvers_test.cc LIBS svbrdf_svbrdf)
 # The outer loop's rules on scripted fits (no photos): milliseconds.
-svbrdf_test(NAME svbrdf_method_test SOURCES method_test.cc LIBS svbrdf_svbrdf)
+svbrdf_test(NAME svbrdf_method_test SOURCES method_test.cc LIBS svbrdf_svbrdf svbrdf_shapes)
 svbrdf_test(NAME svbrdf_fit_test SOURCES fit_test.cc observations_test.cc normals_test.cc
             LIBS svbrdf_svbrdf svbrdf_shapes)
 # The stage end to end on the simulator's tiny truth (exact renders, true cameras): ~3 s.

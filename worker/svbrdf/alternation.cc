@@ -80,7 +80,8 @@ Observations CoreSamples(const Observations& train, const std::vector<uint8_t>& 
   return on_core;
 }
 
-// One alternation: bases, weights (holes filled from the neighbours), shading normals.
+// One alternation: bases (and the room light), weights (holes filled from the neighbours),
+// shading normals.
 absl::Status Alternate(const FitProblem& problem, const Observations& fit_bases_on, int num_bases,
                        FitState* state) {
   const SvbrdfOptions& options = *problem.options;
@@ -98,19 +99,20 @@ absl::Status Alternate(const FitProblem& problem, const Observations& fit_bases_
   }
   SVBRDF_ASSIGN_OR_RETURN(state->materials,
                           FitBases(options.basis_fit, options.Lobe(), num_bases,
-                                   {fit_bases_on, state->normals, *basis_weights}, footprint));
+                                   {fit_bases_on, state->normals, *basis_weights, state->ambient},
+                                   footprint, options.fit_ambient ? &state->ambient : nullptr));
   SVBRDF_ASSIGN_OR_RETURN(WeightFitResult w,
                           FitWeights(options.weight_fit, state->materials, *problem.train,
-                                     state->normals, state->weights));
+                                     state->normals, state->weights, state->ambient));
   FillWeightHoles(neighbours, w.hole, &w.weights);
   state->weights = std::move(w.weights);
   state->weight_holes = w.holes;
   state->weight_hole = std::move(w.hole);
   if (options.refine_normals) {
-    SVBRDF_ASSIGN_OR_RETURN(NormalFitResult n,
-                            FitNormals(options.normal_fit, state->materials,
-                                       {*problem.train, state->normals, state->weights},
-                                       *problem.mesh, *problem.geometric));
+    SVBRDF_ASSIGN_OR_RETURN(NormalFitResult n, FitNormals(options.normal_fit, state->materials,
+                                                          {*problem.train, state->normals,
+                                                           state->weights, state->ambient},
+                                                          *problem.mesh, *problem.geometric));
     state->normals = std::move(n.normals);
     state->normal_holes = n.holes;
   }
@@ -148,8 +150,10 @@ absl::Status Continue(const FitProblem& problem, const RunLimits& limits,
     state.iteration = it;
     SvbrdfIteration record;
     record.iteration = it;
-    record.train_rmse = ModelRmse(state.materials, *problem.train, state.normals, state.weights);
-    record.test_rmse = ModelRmse(state.materials, *problem.test, state.normals, state.weights);
+    record.train_rmse =
+        ModelRmse(state.materials, *problem.train, state.normals, state.weights, state.ambient);
+    record.test_rmse =
+        ModelRmse(state.materials, *problem.test, state.normals, state.weights, state.ambient);
     state.test_rmse = record.test_rmse;
     run->history.push_back(record);
     progress.Report({common::Stage::kSvbrdf,

@@ -34,6 +34,7 @@ struct FitState {
   common::Materials materials;
   Weights weights;
   std::vector<Eigen::Vector3d> normals;
+  Eigen::Vector3f ambient = Eigen::Vector3f::Zero();  // room light L_a (observations.h)
   int weight_holes = 0, normal_holes = 0;
   std::vector<uint8_t> weight_hole;  // per vertex: too few samples, weights from neighbours
   int iteration = 0;                 // alternations done (0 = the start)

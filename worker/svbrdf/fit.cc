@@ -3,6 +3,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <functional>
@@ -57,10 +58,15 @@ double LobeWidth(const common::BasisBrdf& basis, const common::LobeModel& model)
 
 // The bases' normal equations in table form: unknowns z = [rho_0..rho_{B-1}, T_0[0..N-1], ...,
 // T_{B-1}[0..N-1]]. The rows are the same for the three channels; only the right-hand sides
-// differ.
+// differ. The room light adds g w_b L_a[ch] to the albedo entries of channel ch's rows; with
+// a_b = g w_b (the light basis b reflects per unit albedo and room light), the sums p = sum a
+// row^T, r = sum a a^T and d = sum a y give the equations for any L_a (HoldAmbient) or with the
+// light each basis reflects as unknowns of its own (FreeAmbient).
 struct NormalEquations {
   Eigen::MatrixXd q;
   Eigen::Matrix<double, Eigen::Dynamic, 3> c;
+  Eigen::MatrixXd p, r;                        // B x dim, B x B
+  Eigen::Matrix<double, Eigen::Dynamic, 3> d;  // B x 3
 };
 
 // Every sample's design row (blurred over its vertex's neighbours with a footprint), summed into
@@ -76,13 +82,16 @@ NormalEquations AccumulateTableRows(const common::LobeModel& model, int num_base
   const size_t nv = observations.NumVertices();
   const bool blurred = footprint.alpha > 0 && footprint.neighbours != nullptr;
   const NormalEquations zero{Eigen::MatrixXd::Zero(dim, dim),
-                             Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(dim, 3)};
+                             Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(dim, 3),
+                             Eigen::MatrixXd::Zero(nb, dim), Eigen::MatrixXd::Zero(nb, nb),
+                             Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(nb, 3)};
   std::vector<NormalEquations> partial(kChunks, zero);
   tbb::parallel_for(size_t{0}, kChunks, [&](size_t chunk) {
     NormalEquations& acc = partial[chunk];
     // One design row, dense with a list of its non-zeros (footprint rows touch a few bins of
-    // several vertices; duplicates are summed).
+    // several vertices; duplicates are summed), and its room-light part a.
     Eigen::VectorXd row = Eigen::VectorXd::Zero(dim);
+    Eigen::VectorXd room = Eigen::VectorXd::Zero(nb);
     std::vector<int> idx;
     const auto add = [&](int i, double value) {
       if (value == 0) return;  // values are >= 0, so row[i] == 0 means "not listed yet"
@@ -104,6 +113,7 @@ NormalEquations AccumulateTableRows(const common::LobeModel& model, int num_base
         const double w = scale * samples.weights[u][b];
         if (w <= 0) continue;
         add(b, w * a->cos_i / std::numbers::pi);
+        room[b] += w * s.ambient_gain;
         if (in_table) {
           add(nb + b * n + k, w * spec * (1 - t));
           add(nb + b * n + k + 1, w * spec * t);
@@ -123,10 +133,14 @@ NormalEquations AccumulateTableRows(const common::LobeModel& model, int num_base
           for (int p : idx) {
             for (int r : idx) acc.q(p, r) += row[p] * row[r];
             for (int ch = 0; ch < 3; ++ch) acc.c(p, ch) += row[p] * s.radiance[ch];
+            for (int b = 0; b < nb; ++b) acc.p(b, p) += room[b] * row[p];
           }
+          acc.r += room * room.transpose();
+          acc.d += room * s.radiance.cast<double>().transpose();
         }
         for (int i : idx) row[i] = 0;
         idx.clear();
+        room.setZero();
       }
     }
   });
@@ -134,50 +148,109 @@ NormalEquations AccumulateTableRows(const common::LobeModel& model, int num_base
   for (const NormalEquations& a : partial) {
     total.q += a.q;
     total.c += a.c;
+    total.p += a.p;
+    total.r += a.r;
+    total.d += a.d;
   }
   return total;
 }
 
-// The system in the unknowns u = [rho, delta] that NonNegativeQp solves, z = m u.
-struct IncrementSystem {
-  int nb = 0, n = 0;  // bases, bins
-  int nrho = 0;       // albedo unknowns: 3B when grey (one per channel), else B
-  int channels = 0;   // right-hand sides: 1 when grey, else 3
-  double mean_diag = 0;
-  Eigen::MatrixXd m, qu, cu;
+// Per-channel normal equations over [albedo-like unknowns (na per basis set), T]: na = B with the
+// room light held, 2B with the light each basis reflects free.
+struct ChannelEquations {
+  int na = 0;
+  std::array<Eigen::MatrixXd, 3> q;
+  Eigen::Matrix<double, Eigen::Dynamic, 3> c;
 };
 
-// Grey: one table per basis shared by the channels, unknowns [rho_0 (B), rho_1, rho_2, T]; the
-// channels' rows are the same, so the joint normal equations are blocks of the per-channel ones.
-// Else each channel is its own problem over [rho (B), T]. Then the lobe ridge, and the change to
-// increments: T_k = sum_{j >= k} delta_j (upper-triangular ones per basis), which makes every
-// table non-negative and non-increasing.
+// Channel ch's rows with the room light at ambient[ch]: q + l (E p + p^T E^T) + l^2 E r E^T,
+// E putting the B albedo entries first.
+ChannelEquations HoldAmbient(const NormalEquations& t, int nb, const Eigen::Vector3d& ambient) {
+  ChannelEquations e;
+  e.na = nb;
+  e.c = t.c;
+  for (int ch = 0; ch < 3; ++ch) {
+    const double l = ambient[ch];
+    e.q[ch] = t.q;
+    if (l == 0) continue;
+    e.q[ch].topRows(nb) += l * t.p;
+    e.q[ch].leftCols(nb) += l * t.p.transpose();
+    e.q[ch].topLeftCorner(nb, nb) += l * l * t.r;
+    e.c.col(ch).head(nb) += l * t.d.col(ch);
+  }
+  return e;
+}
+
+// Unknowns [rho (B), alpha (B), T]: alpha_b = rho_b L_a, the room light basis b reflects, free.
+ChannelEquations FreeAmbient(const NormalEquations& t, int nb) {
+  const int dim = static_cast<int>(t.q.rows()), nt = dim - nb;
+  ChannelEquations e;
+  e.na = 2 * nb;
+  Eigen::MatrixXd q = Eigen::MatrixXd::Zero(dim + nb, dim + nb);
+  q.topLeftCorner(nb, nb) = t.q.topLeftCorner(nb, nb);
+  q.block(0, 2 * nb, nb, nt) = t.q.topRightCorner(nb, nt);
+  q.block(2 * nb, 0, nt, nb) = t.q.bottomLeftCorner(nt, nb);
+  q.bottomRightCorner(nt, nt) = t.q.bottomRightCorner(nt, nt);
+  q.block(nb, 0, nb, nb) = t.p.leftCols(nb);
+  q.block(0, nb, nb, nb) = t.p.leftCols(nb).transpose();
+  q.block(nb, nb, nb, nb) = t.r;
+  q.block(nb, 2 * nb, nb, nt) = t.p.rightCols(nt);
+  q.block(2 * nb, nb, nt, nb) = t.p.rightCols(nt).transpose();
+  e.q = {q, q, q};
+  e.c.setZero(dim + nb, 3);
+  e.c.topRows(nb) = t.c.topRows(nb);
+  e.c.middleRows(nb, nb) = t.d;
+  e.c.bottomRows(nt) = t.c.bottomRows(nt);
+  return e;
+}
+
+// The system in the unknowns u = [rho, delta] that NonNegativeQp solves, z = m u; one per
+// right-hand side.
+struct IncrementSystem {
+  int nb = 0, n = 0;  // bases, bins
+  int na = 0;         // albedo-like unknowns per channel (ChannelEquations::na)
+  int nrho = 0;       // albedo-like unknowns in all: 3 na when grey (one set per channel), else na
+  int channels = 0;   // right-hand sides: 1 when grey, else 3
+  Eigen::MatrixXd m;
+  std::vector<double> mean_diag;
+  std::vector<Eigen::MatrixXd> qu;
+  Eigen::MatrixXd cu;
+};
+
+// Grey: one table per basis shared by the channels, unknowns [a_0 (na), a_1, a_2, T]; the
+// channels' table rows are the same, so the joint normal equations are blocks of the per-channel
+// ones. Else each channel is its own problem over [a (na), T]. Then the lobe ridge, and the
+// change to increments: T_k = sum_{j >= k} delta_j (upper-triangular ones per basis), which
+// makes every table non-negative and non-increasing.
 IncrementSystem ToIncrements(const BasisFitOptions& options, int n, int nb,
-                             const NormalEquations& total) {
+                             const ChannelEquations& total) {
   IncrementSystem sys;
   sys.nb = nb;
   sys.n = n;
-  const int nrho = options.grey_specular ? 3 * nb : nb, nt = nb * n, dimu = nrho + nt;
+  const int na = total.na, nt = nb * n;
+  const int nrho = options.grey_specular ? 3 * na : na, dimu = nrho + nt;
+  sys.na = na;
   sys.nrho = nrho;
   sys.channels = options.grey_specular ? 1 : 3;
-  Eigen::MatrixXd q, c;
+  std::vector<Eigen::MatrixXd> qs;
+  Eigen::MatrixXd c;
   if (options.grey_specular) {
-    q = Eigen::MatrixXd::Zero(dimu, dimu);
+    Eigen::MatrixXd q = Eigen::MatrixXd::Zero(dimu, dimu);
     c = Eigen::MatrixXd::Zero(dimu, 1);
     for (int ch = 0; ch < 3; ++ch) {
-      q.block(ch * nb, ch * nb, nb, nb) = total.q.topLeftCorner(nb, nb);
-      q.block(ch * nb, nrho, nb, nt) = total.q.topRightCorner(nb, nt);
-      q.block(nrho, ch * nb, nt, nb) = total.q.bottomLeftCorner(nt, nb);
-      c.block(ch * nb, 0, nb, 1) = total.c.block(0, ch, nb, 1);
+      const Eigen::MatrixXd& qc = total.q[ch];
+      q.block(ch * na, ch * na, na, na) = qc.topLeftCorner(na, na);
+      q.block(ch * na, nrho, na, nt) = qc.topRightCorner(na, nt);
+      q.block(nrho, ch * na, nt, na) = qc.bottomLeftCorner(nt, na);
+      q.bottomRightCorner(nt, nt) += qc.bottomRightCorner(nt, nt);
+      c.block(ch * na, 0, na, 1) = total.c.block(0, ch, na, 1);
+      c.bottomRows(nt) += total.c.block(na, ch, nt, 1);
     }
-    q.bottomRightCorner(nt, nt) = 3 * total.q.bottomRightCorner(nt, nt);
-    c.bottomRows(nt) = total.c.bottomRows(nt).rowwise().sum();
+    qs.push_back(std::move(q));
   } else {
-    q = total.q;
+    qs.assign(total.q.begin(), total.q.end());
     c = total.c;
   }
-  sys.mean_diag = std::max(1e-300, q.diagonal().mean());
-  for (int i = nrho; i < dimu; ++i) q(i, i) += options.lobe_ridge * sys.mean_diag;
   // The lobe ends at 0 in its last bin (T is 0 beyond theta_max): delta_{N-1} is decoupled with
   // no right-hand side, so NNLS never frees it and the table reaches 0 continuously.
   sys.m = Eigen::MatrixXd::Zero(dimu, dimu);
@@ -187,52 +260,126 @@ IncrementSystem ToIncrements(const BasisFitOptions& options, int n, int nb,
       for (int j = k; j < n; ++j) sys.m(nrho + b * n + k, nrho + b * n + j) = 1;
     }
   }
-  sys.qu = sys.m.transpose() * q * sys.m;
+  for (Eigen::MatrixXd& q : qs) {
+    const double mean_diag = std::max(1e-300, q.diagonal().mean());
+    for (int i = nrho; i < dimu; ++i) q(i, i) += options.lobe_ridge * mean_diag;
+    Eigen::MatrixXd qu = sys.m.transpose() * q * sys.m;
+    qu.diagonal().array() += options.ridge * std::max(1e-300, qu.diagonal().maxCoeff());
+    sys.mean_diag.push_back(mean_diag);
+    sys.qu.push_back(std::move(qu));
+  }
   sys.cu = sys.m.transpose() * c;
-  sys.qu.diagonal().array() += options.ridge * std::max(1e-300, sys.qu.diagonal().maxCoeff());
   return sys;
 }
+
+// Bases, and with the light each basis reflects free (na = 2B), that light per basis.
+struct BasesSolution {
+  common::Materials materials;
+  std::vector<common::Rgb> reflected;  // alpha_b, empty with the room light held
+};
 
 // Solves with each basis' table flat below flat_rad[b]: pinned increments are the last one (the
 // lobe ends at 0) and those inside the flat top (delta_k = T_k - T_{k+1} with
 // theta_{k+1} <= flat).
-absl::StatusOr<common::Materials> SolveFlatTopped(const BasisFitOptions& options,
-                                                  const common::LobeModel& model,
-                                                  const IncrementSystem& sys,
-                                                  const std::vector<double>& flat_rad) {
+absl::StatusOr<BasesSolution> SolveFlatTopped(const BasisFitOptions& options,
+                                              const common::LobeModel& model,
+                                              const IncrementSystem& sys,
+                                              const std::vector<double>& flat_rad) {
   const int n = sys.n, nb = sys.nb, nrho = sys.nrho;
-  Eigen::MatrixXd qp = sys.qu;
-  Eigen::MatrixXd cp = sys.cu;
-  for (int b = 0; b < nb; ++b) {
-    std::vector<int> pinned = {n - 1};
-    for (int k = 0; k + 1 < n && model.BinTheta(k + 1) <= flat_rad[b]; ++k) pinned.push_back(k);
-    for (int k : pinned) {
-      const int i = nrho + b * n + k;
-      qp.row(i).setZero();
-      qp.col(i).setZero();
-      qp(i, i) = sys.mean_diag;
-      cp.row(i).setZero();
-    }
-  }
-  common::Materials materials;
+  const bool free_ambient = sys.na > nb;
+  BasesSolution out;
+  common::Materials& materials = out.materials;
   materials.model = model;
   materials.bases.assign(nb, common::BasisBrdf{});
   for (auto& basis : materials.bases) basis.specular.assign(n, common::Rgb::Zero());
+  if (free_ambient) out.reflected.assign(nb, common::Rgb::Zero());
   for (int col = 0; col < sys.channels; ++col) {
-    SVBRDF_ASSIGN_OR_RETURN(const QpResult r, NonNegativeQp(qp, cp.col(col)));
+    Eigen::MatrixXd qp = sys.qu[col];
+    Eigen::VectorXd cp = sys.cu.col(col);
+    for (int b = 0; b < nb; ++b) {
+      std::vector<int> pinned = {n - 1};
+      for (int k = 0; k + 1 < n && model.BinTheta(k + 1) <= flat_rad[b]; ++k) pinned.push_back(k);
+      for (int k : pinned) {
+        const int i = nrho + b * n + k;
+        qp.row(i).setZero();
+        qp.col(i).setZero();
+        qp(i, i) = sys.mean_diag[col];
+        cp[i] = 0;
+      }
+    }
+    SVBRDF_ASSIGN_OR_RETURN(const QpResult r, NonNegativeQp(qp, cp));
     const Eigen::VectorXd z = sys.m * r.x;
     for (int ch = 0; ch < 3; ++ch) {
       if (!options.grey_specular && ch != col) continue;
-      const int rho = options.grey_specular ? ch * nb : 0;
+      const int rho = options.grey_specular ? ch * sys.na : 0;
       for (int b = 0; b < nb; ++b) {
         // Albedo is physically at most 1; a larger fit means the flash scale is off, which the
         // caller handles (albedo is known up to kappa), so clamp only for the format's contract.
         materials.bases[b].diffuse[ch] = std::min(1.0, z[rho + b]);
+        if (free_ambient) out.reflected[b][ch] = z[rho + nb + b];
         for (int k = 0; k < n; ++k) materials.bases[b].specular[k][ch] = z[nrho + b * n + k];
       }
     }
   }
-  return materials;
+  return out;
+}
+
+// The bases from `equations`: flat below lobe_flat_deg, then below lobe_flat_fraction of each
+// lobe's own width.
+absl::StatusOr<BasesSolution> SolveBases(const BasisFitOptions& options,
+                                         const common::LobeModel& model, int num_bases,
+                                         const ChannelEquations& equations) {
+  const IncrementSystem system = ToIncrements(options, model.num_bins, num_bases, equations);
+  const double floor_rad = options.lobe_flat_deg * std::numbers::pi / 180;
+  std::vector<double> flat_rad(num_bases, floor_rad);
+  SVBRDF_ASSIGN_OR_RETURN(BasesSolution solution,
+                          SolveFlatTopped(options, model, system, flat_rad));
+  if (options.lobe_flat_fraction > 0) {
+    bool changed = false;
+    for (int b = 0; b < num_bases; ++b) {
+      const double width = LobeWidth(solution.materials.bases[b], model);
+      flat_rad[b] = std::max(floor_rad, options.lobe_flat_fraction * width);
+      changed = changed || flat_rad[b] > floor_rad;
+    }
+    if (changed) {
+      SVBRDF_ASSIGN_OR_RETURN(solution, SolveFlatTopped(options, model, system, flat_rad));
+    }
+  }
+  return solution;
+}
+
+// L_a from the light each basis reflects: per channel, sum_b r_bb alpha_b rho_b / sum_b r_bb
+// rho_b^2 (each basis counted by its samples' room-light mass), >= 0.
+Eigen::Vector3d AmbientFromReflected(const NormalEquations& t, const BasesSolution& free) {
+  Eigen::Vector3d ambient = Eigen::Vector3d::Zero();
+  for (int ch = 0; ch < 3; ++ch) {
+    double num = 0, den = 0;
+    for (size_t b = 0; b < free.reflected.size(); ++b) {
+      const double rho = free.materials.bases[b].diffuse[ch];
+      num += t.r(b, b) * free.reflected[b][ch] * rho;
+      den += t.r(b, b) * rho * rho;
+    }
+    ambient[ch] = den > 0 ? std::max(0.0, num / den) : 0.0;
+  }
+  return ambient;
+}
+
+// L_a that fits the samples best with the bases held (least squares per channel, >= 0), from the
+// sums alone: with a_ch = sum_b rho_b[ch] a_b and z_ch the bases' table-form unknowns,
+// L_a[ch] = rho^T (d - p z_ch) / rho^T r rho.
+Eigen::Vector3d AmbientGivenBases(const NormalEquations& t, const common::Materials& materials) {
+  const int nb = static_cast<int>(materials.bases.size()), n = materials.model.num_bins;
+  Eigen::Vector3d ambient = Eigen::Vector3d::Zero();
+  for (int ch = 0; ch < 3; ++ch) {
+    Eigen::VectorXd z(nb * (1 + n)), rho(nb);
+    for (int b = 0; b < nb; ++b) {
+      rho[b] = z[b] = materials.bases[b].diffuse[ch];
+      for (int k = 0; k < n; ++k) z[nb + b * n + k] = materials.bases[b].specular[k][ch];
+    }
+    const double den = rho.dot(t.r * rho);
+    if (den > 0) ambient[ch] = std::max(0.0, rho.dot(t.d.col(ch) - t.p * z) / den);
+  }
+  return ambient;
 }
 
 }  // namespace
@@ -257,8 +404,8 @@ absl::Status WeightFitOptions::Check() const {
 
 absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
                                            const common::LobeModel& model, int num_bases,
-                                           const VertexSamples& samples,
-                                           const Footprint& footprint) {
+                                           const VertexSamples& samples, const Footprint& footprint,
+                                           Eigen::Vector3f* fitted_ambient) {
   SVBRDF_RETURN_IF_ERROR(options.Check());
   SVBRDF_RETURN_IF_ERROR(model.Validate());
   const bool blurred = footprint.alpha > 0 && footprint.neighbours != nullptr;
@@ -270,23 +417,24 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
       CheckSizes(samples.observations, samples.normals, samples.weights, num_bases));
   const NormalEquations table =
       AccumulateTableRows(model, num_bases, samples, blurred ? footprint : Footprint{});
-  const IncrementSystem system = ToIncrements(options, model.num_bins, num_bases, table);
-  const double floor_rad = options.lobe_flat_deg * std::numbers::pi / 180;
-  std::vector<double> flat_rad(num_bases, floor_rad);
-  SVBRDF_ASSIGN_OR_RETURN(common::Materials materials,
-                          SolveFlatTopped(options, model, system, flat_rad));
-  if (options.lobe_flat_fraction > 0) {
-    // Then each table is flat below lobe_flat_fraction of its own width.
-    bool changed = false;
-    for (int b = 0; b < num_bases; ++b) {
-      const double width = LobeWidth(materials.bases[b], model);
-      flat_rad[b] = std::max(floor_rad, options.lobe_flat_fraction * width);
-      changed = changed || flat_rad[b] > floor_rad;
-    }
-    if (changed) {
-      SVBRDF_ASSIGN_OR_RETURN(materials, SolveFlatTopped(options, model, system, flat_rad));
-    }
+  if (fitted_ambient == nullptr) {
+    SVBRDF_ASSIGN_OR_RETURN(
+        BasesSolution held,
+        SolveBases(options, model, num_bases,
+                   HoldAmbient(table, num_bases, samples.ambient.cast<double>())));
+    return std::move(held.materials);
   }
+  SVBRDF_ASSIGN_OR_RETURN(const BasesSolution free,
+                          SolveBases(options, model, num_bases, FreeAmbient(table, num_bases)));
+  Eigen::Vector3d ambient = AmbientFromReflected(table, free);
+  common::Materials materials;
+  for (int pass = 0; pass < 2; ++pass) {
+    SVBRDF_ASSIGN_OR_RETURN(BasesSolution held, SolveBases(options, model, num_bases,
+                                                           HoldAmbient(table, num_bases, ambient)));
+    materials = std::move(held.materials);
+    if (pass == 0) ambient = AmbientGivenBases(table, materials);
+  }
+  *fitted_ambient = ambient.cast<float>();
   return materials;
 }
 
@@ -294,7 +442,7 @@ absl::StatusOr<WeightFitResult> FitWeights(const WeightFitOptions& options,
                                            const common::Materials& materials,
                                            const Observations& observations,
                                            const std::vector<Eigen::Vector3d>& normals,
-                                           const Weights& initial) {
+                                           const Weights& initial, const Eigen::Vector3f& ambient) {
   SVBRDF_RETURN_IF_ERROR(options.Check());
   const int nb = static_cast<int>(materials.bases.size());
   SVBRDF_RETURN_IF_ERROR(CheckSizes(observations, normals, initial, nb));
@@ -314,8 +462,9 @@ absl::StatusOr<WeightFitResult> FitWeights(const WeightFitOptions& options,
           common::MakeBrdfAngles(normals[v], s.to_light.cast<double>(), s.to_viewer.cast<double>());
       if (!a) continue;
       for (int b = 0; b < nb; ++b) {
-        row.col(b) =
-            (common::EvalBasis(materials.bases[b], materials.model, *a) * a->cos_i).matrix();
+        row.col(b) = (common::EvalBasis(materials.bases[b], materials.model, *a) * a->cos_i +
+                      AmbientTerm(materials.bases[b], ambient, s))
+                         .matrix();
       }
       q += row.transpose() * row;
       c += row.transpose() * s.radiance.cast<double>();
@@ -341,7 +490,8 @@ absl::StatusOr<WeightFitResult> FitWeights(const WeightFitOptions& options,
 }
 
 double ModelRmse(const common::Materials& materials, const Observations& observations,
-                 const std::vector<Eigen::Vector3d>& normals, const Weights& weights) {
+                 const std::vector<Eigen::Vector3d>& normals, const Weights& weights,
+                 const Eigen::Vector3f& ambient) {
   const size_t nv = observations.NumVertices();
   // Per chunk, summed in order (deterministic, as in FitBases).
   std::vector<double> sums(kChunks, 0.0);
@@ -349,7 +499,7 @@ double ModelRmse(const common::Materials& materials, const Observations& observa
   tbb::parallel_for(size_t{0}, kChunks, [&](size_t chunk) {
     for (size_t v = ChunkBegin(nv, chunk); v < ChunkBegin(nv, chunk + 1); ++v) {
       for (const Observation& s : observations.OfVertex(v)) {
-        const common::Rgb p = PredictSample(materials, weights[v], normals[v], s);
+        const common::Rgb p = PredictSample(materials, weights[v], normals[v], s, ambient);
         sums[chunk] += (p - s.radiance.cast<double>().array()).square().sum();
         counts[chunk] += 3;
       }

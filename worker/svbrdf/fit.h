@@ -53,20 +53,29 @@ struct Footprint {
   double alpha = 0;
 };
 
-// Samples and the per-vertex state they are fitted under: `normals` and `weights` have one entry
-// per vertex of `observations`.
+// Samples and the state they are fitted under: `normals` and `weights` have one entry per vertex
+// of `observations`; `ambient` is the room light L_a (observations.h).
 struct VertexSamples {
   const Observations& observations;
   const std::vector<Eigen::Vector3d>& normals;
   const Weights& weights;
+  Eigen::Vector3f ambient = Eigen::Vector3f::Zero();
 };
 
 // With `footprint` (alpha > 0) each sample's design row is blurred over its vertex's neighbours
-// as above.
+// as above. With `fitted_ambient` the room light is fitted with the bases (samples.ambient is
+// then ignored) and written there; without it, it is held at samples.ambient. Under a flash at
+// the lens a uniform room light looks like extra albedo or a flat lobe; what tells it apart is
+// the flash's distance (g = r^2 grows where the flash's light falls) and the samples beyond the
+// lobe's theta_max. The bilinear rho_b * L_a is solved first with the light each basis reflects
+// free (linear: NNLS), L_a taken from those, then the bases refitted with L_a held, L_a refitted
+// to them in closed form, and the bases once more: fitting L_a after bases that had none would
+// start in a valley where the bases have soaked it up.
 absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
                                            const common::LobeModel& model, int num_bases,
                                            const VertexSamples& samples,
-                                           const Footprint& footprint = {});
+                                           const Footprint& footprint = {},
+                                           Eigen::Vector3f* fitted_ambient = nullptr);
 
 struct WeightFitOptions {
   int min_samples = 3;  // vertices with fewer samples keep their previous weights (holes)
@@ -80,12 +89,12 @@ struct WeightFitResult {
   int holes = 0;
 };
 
-// `initial` gives the weights kept at holes (and must have one row of B per vertex).
-absl::StatusOr<WeightFitResult> FitWeights(const WeightFitOptions& options,
-                                           const common::Materials& materials,
-                                           const Observations& observations,
-                                           const std::vector<Eigen::Vector3d>& normals,
-                                           const Weights& initial);
+// `initial` gives the weights kept at holes (and must have one row of B per vertex); `ambient`
+// is the room light L_a.
+absl::StatusOr<WeightFitResult> FitWeights(
+    const WeightFitOptions& options, const common::Materials& materials,
+    const Observations& observations, const std::vector<Eigen::Vector3d>& normals,
+    const Weights& initial, const Eigen::Vector3f& ambient = Eigen::Vector3f::Zero());
 
 // One deconvolution step for the blur of the photos (pixel area, bilinear lookup, JPEG's 2x2
 // chroma): the weights fitted from point lookups are the true ones seen through that blur, which
@@ -108,6 +117,7 @@ common::Mesh MeshWithWeights(const common::Mesh& mesh, const Weights& weights);
 
 // Root-mean-square error of the model over the samples (all channels), in units of L'.
 double ModelRmse(const common::Materials& materials, const Observations& observations,
-                 const std::vector<Eigen::Vector3d>& normals, const Weights& weights);
+                 const std::vector<Eigen::Vector3d>& normals, const Weights& weights,
+                 const Eigen::Vector3f& ambient = Eigen::Vector3f::Zero());
 
 }  // namespace svbrdf::worker

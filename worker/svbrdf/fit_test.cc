@@ -38,8 +38,11 @@ struct Synthetic {
 };
 
 // Every vertex seen from `views` random directions of its hemisphere with a co-located flash
-// 1.5 cm off the lens (so theta_d is small but not 0), radiance = the truth's prediction.
-Synthetic MakeSynthetic(const common::Materials& truth, int views, unsigned seed) {
+// 1.5 cm off the lens (so theta_d is small but not 0), radiance = the truth's prediction. The
+// camera is 0.4 m away, or, with a room light `ambient`, 0.3 to 0.5 m (g = r^2 then varies as
+// it does around a real capture).
+Synthetic MakeSynthetic(const common::Materials& truth, int views, unsigned seed,
+                        const Eigen::Vector3f& ambient = Eigen::Vector3f::Zero()) {
   Synthetic s;
   s.mesh = common::MakeIcosphere(0.1, 3);
   s.normals = s.mesh.normals;
@@ -54,14 +57,16 @@ Synthetic MakeSynthetic(const common::Materials& truth, int views, unsigned seed
       const double cos_o = 0.25 + 0.75 * u(rng), phi = 2 * std::numbers::pi * u(rng);
       const double sin_o = std::sqrt(1 - cos_o * cos_o);
       const Eigen::Vector3d to_viewer = cos_o * n + sin_o * (std::cos(phi) * t + std::sin(phi) * b);
-      const Eigen::Vector3d eye = s.mesh.positions[v] + 0.4 * to_viewer;
+      const double distance = ambient.isZero() ? 0.4 : 0.3 + 0.2 * u(rng);
+      const Eigen::Vector3d eye = s.mesh.positions[v] + distance * to_viewer;
       const Eigen::Vector3d flash = eye + 0.015 * t;
       Observation o;
       o.vertex = static_cast<uint32_t>(v);
       o.photo = static_cast<uint32_t>(k);
       o.to_viewer = to_viewer.cast<float>();
       o.to_light = (flash - s.mesh.positions[v]).normalized().cast<float>();
-      o.radiance = PredictSample(truth, s.weights[v], n, o).cast<float>().matrix();
+      o.ambient_gain = static_cast<float>((flash - s.mesh.positions[v]).squaredNorm());
+      o.radiance = PredictSample(truth, s.weights[v], n, o, ambient).cast<float>().matrix();
       s.obs.samples.push_back(o);
     }
   }
@@ -280,6 +285,67 @@ TEST(FitWeightsTest, RecoversKnownWeightsAndFlagsHoles) {
     worst = std::max(worst, std::abs(static_cast<double>(fit->weights[v][0]) - s.weights[v][0]));
   }
   EXPECT_LT(worst, 1e-4);
+}
+
+// A room light as bright as a quarter to a half of the flash's light on a white Lambertian: the
+// joint fit finds it and the bases under it; held at zero the albedos take it up.
+TEST(FitBasesTest, FitsTheRoomLightWithTheBases) {
+  const common::Materials truth = TruthMaterials();
+  const Eigen::Vector3f ambient(1.2f, 1.0f, 0.8f);  // x g ~ 0.1-0.3 against 1 / pi for the flash
+  Synthetic s = MakeSynthetic(truth, 12, 4, ambient);
+  AddNoise(0.002f, 5, &s);
+  Eigen::Vector3f fitted = Eigen::Vector3f::Zero();
+  auto fit = FitBases({}, truth.model, 2, {s.obs, s.normals, s.weights}, {}, &fitted);
+  ASSERT_TRUE(fit.ok()) << fit.status();
+  std::printf("room light fitted (%.4f, %.4f, %.4f), truth (%.2f, %.2f, %.2f)\n", fitted[0],
+              fitted[1], fitted[2], ambient[0], ambient[1], ambient[2]);
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(fitted[c], ambient[c], 0.03 * ambient[c]) << c;
+  for (int b = 0; b < 2; ++b) {
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(fit->bases[b].diffuse[c], truth.bases[b].diffuse[c], 0.01) << b << " " << c;
+    }
+    EXPECT_LT(LobeError(*fit, truth, b, 1), 0.1) << "basis " << b;
+  }
+  EXPECT_LT(ModelRmse(*fit, s.obs, s.normals, s.weights, fitted), 0.0025);
+  // Held at zero, the bases take the light up (measured: the first one's lobe flat and its
+  // albedo 0.52 for 0.75) and explain the samples worse.
+  auto held = FitBases({}, truth.model, 2, {s.obs, s.normals, s.weights});
+  ASSERT_TRUE(held.ok()) << held.status();
+  EXPECT_GT(std::abs(held->bases[0].diffuse[0] - truth.bases[0].diffuse[0]), 0.05);
+  EXPECT_GT(ModelRmse(*held, s.obs, s.normals, s.weights),
+            2 * ModelRmse(*fit, s.obs, s.normals, s.weights, fitted));
+  // And the weights under the fitted light come back.
+  const Weights even(s.mesh.NumVertices(), std::vector<float>{0.5f, 0.5f});
+  auto weights = FitWeights({}, *fit, s.obs, s.normals, even, fitted);
+  ASSERT_TRUE(weights.ok()) << weights.status();
+  double worst = 0;
+  for (size_t v = 0; v < s.mesh.NumVertices(); ++v) {
+    worst =
+        std::max(worst, std::abs(static_cast<double>(weights->weights[v][0]) - s.weights[v][0]));
+  }
+  EXPECT_LT(worst, 0.03);
+}
+
+// Without room light in the samples the joint fit finds almost none, and the bases are those of
+// the fit without the term.
+TEST(FitBasesTest, FindsNoRoomLightWhereThereIsNone) {
+  const common::Materials truth = TruthMaterials();
+  Synthetic s = MakeSynthetic(truth, 12, 6);
+  AddNoise(0.002f, 7, &s);
+  Eigen::Vector3f fitted = Eigen::Vector3f::Constant(-1);
+  auto fit = FitBases({}, truth.model, 2, {s.obs, s.normals, s.weights}, {}, &fitted);
+  auto plain = FitBases({}, truth.model, 2, {s.obs, s.normals, s.weights});
+  ASSERT_TRUE(fit.ok() && plain.ok());
+  // 0.01 x g ~ 0.0016: a tenth of a percent of a white Lambertian's flash light.
+  std::printf("room light fitted where there is none: (%.5f, %.5f, %.5f)\n", fitted[0],
+              fitted[1], fitted[2]);
+  for (int c = 0; c < 3; ++c) EXPECT_LT(fitted[c], 0.01f) << c;
+  for (int c = 0; c < 3; ++c) EXPECT_GE(fitted[c], 0.f) << c;
+  for (int b = 0; b < 2; ++b) {
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(fit->bases[b].diffuse[c], plain->bases[b].diffuse[c], 5e-3) << b << " " << c;
+    }
+  }
 }
 
 TEST(FitTest, RejectsMismatchedInputs) {

@@ -29,6 +29,10 @@ absl::StatusOr<FlashCalibration> CalibrateFlash(const FitProblem& problem, const
                                                 const common::CancelToken& cancel) {
   Observations none;  // Continue's held-out set: unused here
   none.Index(problem.train->NumVertices());
+  // The room light stays as `from` has it: fitted per offset it takes up part of what a
+  // misplaced flash leaves (g = r^2 moves with the flash), and flattens the search.
+  SvbrdfOptions held_light = *problem.options;
+  held_light.fit_ambient = false;
   int evaluations = 0;
   const int total = 6 * static_cast<int>(search.steps.size()) + 1;
   const auto flash_at = [&](const Eigen::Vector2d& offset) {
@@ -40,6 +44,7 @@ absl::StatusOr<FlashCalibration> CalibrateFlash(const FitProblem& problem, const
     const Observations moved =
         WithFlash(*problem.train, *problem.mesh, search.views, search.flash, flash_at(offset));
     FitProblem at_offset = problem;
+    at_offset.options = &held_light;
     at_offset.train = &moved;
     at_offset.test = &none;
     FitRun trial;

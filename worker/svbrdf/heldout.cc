@@ -73,6 +73,7 @@ absl::StatusOr<RenderedHeldOut> HeldOutScorer::Score(const SvbrdfResult& fit,
   flash.intensity *= fit.radiance_scale;
   common::RenderOptions options;
   options.supersampling = 2;  // the pixel's area, as the photo integrates it
+  options.ambient = fit.ambient.cast<double>().array() * flash.intensity;  // as photographed
   const bool first = compared_.empty();
   std::vector<std::vector<uint8_t>> fixed;  // the first call's pixels, kept once all are scored
   double sum_sq = 0, blank_sq = 0;

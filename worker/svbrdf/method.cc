@@ -1,6 +1,7 @@
 #include "worker/svbrdf/method.h"
 
 #include <algorithm>
+#include <cmath>
 #include <optional>
 
 #include "absl/strings/str_cat.h"
@@ -170,14 +171,72 @@ absl::StatusOr<MethodResult> RunGeometryRounds(int geometry_rounds, const Method
   return result;
 }
 
+double WorkingScale(const SvbrdfOptions& options, const common::Mesh& mesh,
+                    std::span<const PhotoView> views) {
+  if (options.max_vertices <= 0) return 1;
+  const double metres_per_px = TypicalEdgeLength(mesh, views, 1.0);
+  // The edge of an equilateral mesh with max_vertices on the mesh's area (2 / (sqrt(3) e^2)
+  // vertices per unit area), as SampleVertices computes it.
+  const double budget_edge =
+      std::sqrt(2 * common::SurfaceArea(mesh) / (std::sqrt(3.0) * options.max_vertices));
+  if (!(metres_per_px > 0) || !(budget_edge > 0)) return 1;
+  return std::min(1.0, options.vertex_footprint_px * metres_per_px / budget_edge);
+}
+
+ScaledPhotos AtScale(std::span<const PhotoView> views, const PhotoLoader& load, double scale,
+                     double saturation) {
+  ScaledPhotos scaled;
+  for (const PhotoView& view : views) {
+    PhotoView v = view;
+    v.camera = common::ResizedCamera(
+        view.camera, std::max(1, static_cast<int>(std::lround(view.camera.width * scale))),
+        std::max(1, static_cast<int>(std::lround(view.camera.height * scale))));
+    scaled.views.push_back(v);
+  }
+  scaled.load = [load, sizes = scaled.views,
+                 saturation](size_t k) -> absl::StatusOr<common::FloatImage> {
+    SVBRDF_ASSIGN_OR_RETURN(const common::FloatImage full, load(k));
+    const int w = sizes[k].camera.width, h = sizes[k].camera.height;
+    common::FloatImage clipped = common::FloatImage::Filled(full.width, full.height, 1);
+    bool any = false;
+    for (size_t i = 0; i < clipped.pixels.size(); ++i) {
+      const float* rgb = &full.pixels[3 * i];
+      clipped.pixels[i] = std::max({rgb[0], rgb[1], rgb[2]}) >= saturation ? 1.f : 0.f;
+      any = any || clipped.pixels[i] > 0;
+    }
+    common::FloatImage image = common::Resize(full, w, h);
+    if (any) {
+      const common::FloatImage touched = common::Resize(clipped, w, h);
+      for (size_t i = 0; i < touched.pixels.size(); ++i) {
+        if (touched.pixels[i] > 0) std::fill_n(&image.pixels[3 * i], 3, 1.f);
+      }
+    }
+    return image;
+  };
+  return scaled;
+}
+
 absl::StatusOr<MethodResult> RunSvbrdfMethod(const SvbrdfOptions& options,
-                                             const MethodInputs& inputs,
+                                             const MethodInputs& given,
                                              const common::Progress& progress,
                                              const common::CancelToken& cancel) {
   SVBRDF_RETURN_IF_ERROR(options.Check());
-  if (options.geometry_rounds > 0 && !inputs.surface) {
+  if (options.geometry_rounds > 0 && !given.surface) {
     return absl::InvalidArgumentError("geometry rounds need a surface reconstruction (Poisson)");
   }
+  const double scale = WorkingScale(options, given.mesh, given.views);
+  std::optional<ScaledPhotos> scaled;
+  if (scale < 1) {
+    scaled = AtScale(given.views, given.load, scale, options.observations.saturation);
+    progress.Report(common::Stage::kSvbrdf, 0,
+                    absl::StrFormat("working resolution: the photos at %.0f%% (%dx%d), where "
+                                    "svbrdf.max_vertices spans svbrdf.vertex_footprint_px",
+                                    100 * scale, scaled->views[0].camera.width,
+                                    scaled->views[0].camera.height));
+  }
+  const MethodInputs inputs{given.mesh,
+                            scaled ? std::span<const PhotoView>(scaled->views) : given.views,
+                            scaled ? scaled->load : given.load, given.flash, given.surface};
   // Every model is scored on the held-out photos of the first fit's split (the split depends
   // on the photo names alone, so it is the same for every round).
   std::optional<HeldOutScorer> scorer;
@@ -221,7 +280,14 @@ absl::StatusOr<MethodResult> RunSvbrdfMethod(const SvbrdfOptions& options,
     return scored.rmse;
   };
   steps.blank_score = [&] { return blank; };
-  return RunGeometryRounds(options.geometry_rounds, steps, progress);
+  SVBRDF_ASSIGN_OR_RETURN(MethodResult result,
+                          RunGeometryRounds(options.geometry_rounds, steps, progress));
+  result.working_scale = scale;
+  if (!inputs.views.empty()) {
+    result.working_width = inputs.views[0].camera.width;
+    result.working_height = inputs.views[0].camera.height;
+  }
+  return result;
 }
 
 }  // namespace svbrdf::worker

@@ -78,8 +78,31 @@ struct MethodResult {
   // black image's over the same pixels (the photos' own RMS); 0 when nothing was rendered.
   double heldout_rmse = 0;
   double heldout_black_rmse = 0;
+  // The photos' working resolution (WorkingScale) and the size of the first one at it.
+  double working_scale = 1;
+  int working_width = 0, working_height = 0;
 };
 
+// The photos' working resolution: the factor (<= 1) by which they are shrunk for the fit so that
+// the vertex spacing max_vertices allows on `mesh` spans vertex_footprint_px pixels of a typical
+// photo (SvbrdfOptions). Photos finer than the mesh add nothing but memory and time (a vertex
+// samples one of its many pixels, and the held-out photos are held whole): a sphere filling half
+// of a 50 MP frame works at 0.06 with 200,000 vertices (docs/DESIGN.md). 1 when the budget
+// allows that spacing at the photos' own size, or with max_vertices 0.
+double WorkingScale(const SvbrdfOptions& options, const common::Mesh& mesh,
+                    std::span<const PhotoView> views);
+
+// The photos at `scale` (< 1): cameras resized (common::ResizedCamera), each photo area-averaged
+// (common::Resize) as it is loaded, and a pixel that covers any saturated one (a channel >=
+// `saturation`) set to 1, so the fit still drops it instead of taking a clipped average.
+struct ScaledPhotos {
+  std::vector<PhotoView> views;
+  PhotoLoader load;
+};
+ScaledPhotos AtScale(std::span<const PhotoView> views, const PhotoLoader& load, double scale,
+                     double saturation);
+
+// Runs the method at the photos' working resolution (WorkingScale).
 absl::StatusOr<MethodResult> RunSvbrdfMethod(const SvbrdfOptions& options,
                                              const MethodInputs& inputs,
                                              const common::Progress& progress,

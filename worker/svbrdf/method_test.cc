@@ -2,9 +2,14 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
 #include <map>
+#include <numbers>
 #include <string>
 #include <vector>
+
+#include "common/shapes/shapes.h"
 
 namespace svbrdf::worker {
 namespace {
@@ -211,6 +216,70 @@ TEST(RunGeometryRoundsTest, ProgressIsTheStagesAndOnlyMovesForward) {
   bool round_named = false;
   for (const common::ProgressEvent& e : events) round_named |= e.message == "round 2/5: Poisson";
   EXPECT_TRUE(round_named);
+}
+
+// A sphere of radius 0.1 seen from 0.4 m by a 1000-px focal length: a pixel is 0.4 mm at its
+// median depth, so 1.5-px edges would need ~0.4e6 vertices on its 0.126 m^2. With 20000 allowed
+// (edges of 2.7 mm) the photos work at about a fifth of their size, and with 1e8 at their own.
+TEST(WorkingScaleTest, ShrinksThePhotosToWhatTheVertexBudgetResolves) {
+  const common::Mesh sphere = common::MakeIcosphere(0.1, 3);
+  std::vector<PhotoView> views(4);
+  for (size_t k = 0; k < views.size(); ++k) {
+    views[k].camera = common::Camera::Pinhole(1, 4000, 3000, 1000);
+    const double a = 2 * std::numbers::pi * k / views.size();
+    views[k].cam_from_world =
+        common::LookAt({0.4 * std::cos(a), 0.4 * std::sin(a), 0}, {0, 0, 0}, {0, 0, 1});
+  }
+  SvbrdfOptions options;
+  options.max_vertices = 20000;
+  const double metres_per_px = TypicalEdgeLength(sphere, views, 1.0);
+  const double budget_edge =
+      std::sqrt(2 * common::SurfaceArea(sphere) / (std::sqrt(3.0) * options.max_vertices));
+  const double scale = WorkingScale(options, sphere, views);
+  std::printf("metres per px %.3g, budget edge %.3g: working scale %.3f\n", metres_per_px,
+              budget_edge, scale);
+  EXPECT_NEAR(scale, 1.5 * metres_per_px / budget_edge, 1e-9);
+  EXPECT_GT(scale, 0.1);
+  EXPECT_LT(scale, 0.35);
+  options.max_vertices = 100000000;
+  EXPECT_EQ(WorkingScale(options, sphere, views), 1.0);
+  options.max_vertices = 0;  // the mesh as given: no budget to follow
+  EXPECT_EQ(WorkingScale(options, sphere, views), 1.0);
+}
+
+// At half size a photo's pixels are the means of 2x2 blocks, a block holding a saturated pixel
+// is saturated, and the camera is the resized one.
+TEST(AtScaleTest, AveragesThePhotoAndKeepsItsClippedPixelsClipped) {
+  std::vector<PhotoView> views(1);
+  views[0].camera = common::Camera::Pinhole(1, 8, 6, 10);
+  const PhotoLoader load = [](size_t) -> absl::StatusOr<common::FloatImage> {
+    common::FloatImage image = common::FloatImage::Filled(8, 6, 3);
+    for (int y = 0; y < 6; ++y) {
+      for (int x = 0; x < 8; ++x) {
+        for (int c = 0; c < 3; ++c) image.pixels[3 * (y * 8 + x) + c] = 0.1f * (x % 2) + 0.05f * c;
+      }
+    }
+    image.pixels[3 * (2 * 8 + 5) + 1] = 1.0f;  // pixel (5, 2) clipped in green
+    return image;
+  };
+  const ScaledPhotos half = AtScale(views, load, 0.5, 0.98);
+  ASSERT_EQ(half.views.size(), 1u);
+  EXPECT_EQ(half.views[0].camera.width, 4);
+  EXPECT_EQ(half.views[0].camera.height, 3);
+  EXPECT_NEAR(half.views[0].camera.FocalLength(), 5, 1e-12);
+  auto image = half.load(0);
+  ASSERT_TRUE(image.ok()) << image.status();
+  ASSERT_EQ(image->width, 4);
+  ASSERT_EQ(image->height, 3);
+  for (int y = 0; y < 3; ++y) {
+    for (int x = 0; x < 4; ++x) {
+      const bool clipped = x == 2 && y == 1;  // the block of (5, 2)
+      for (int c = 0; c < 3; ++c) {
+        EXPECT_NEAR(image->pixels[3 * (y * 4 + x) + c], clipped ? 1.0 : 0.05 + 0.05 * c, 1e-6)
+            << x << " " << y << " " << c;
+      }
+    }
+  }
 }
 
 }  // namespace

@@ -21,6 +21,7 @@ struct VertexProblem {
   const common::Materials& materials;
   std::span<const Observation> samples;
   std::span<const float> weights;
+  const Eigen::Vector3f& ambient;
   const Eigen::Vector3d& geometric;
   Eigen::Vector3d neighbour_mean;
   double sqrt_geo = 0, sqrt_smooth = 0;
@@ -31,7 +32,8 @@ void Residuals(const VertexProblem& problem, const Eigen::Vector3d& n, Eigen::Ve
   const auto samples = problem.samples;
   r->resize(3 * samples.size() + 6);
   for (size_t k = 0; k < samples.size(); ++k) {
-    const common::Rgb p = PredictSample(problem.materials, problem.weights, n, samples[k]);
+    const common::Rgb p =
+        PredictSample(problem.materials, problem.weights, n, samples[k], problem.ambient);
     for (int c = 0; c < 3; ++c) (*r)[3 * k + c] = p[c] - samples[k].radiance[c];
   }
   r->segment<3>(3 * samples.size()) = problem.sqrt_geo * (n - problem.geometric);
@@ -105,6 +107,7 @@ absl::StatusOr<NormalFitResult> FitNormals(const NormalFitOptions& options,
     const VertexProblem problem{materials,
                                 samples,
                                 weights[v],
+                                samples_now.ambient,
                                 geometric[v],
                                 mean,
                                 std::sqrt(options.geometric_weight * data_scale),

@@ -22,6 +22,33 @@ void Observations::Index(size_t num_vertices) {
   for (size_t v = 0; v < num_vertices; ++v) offsets[v + 1] += offsets[v];
 }
 
+namespace {
+
+// The flash's beam falloff at p (1 without an axis); 0 behind it.
+double Falloff(const common::PointLight& light, const Eigen::Vector3d& p) {
+  if (!light.axis_in_world || !(light.falloff_exponent > 0)) return 1;
+  const Eigen::Vector3d from_light = (p - light.position_in_world).normalized();
+  return std::pow(std::max(0.0, light.axis_in_world->dot(from_light)), light.falloff_exponent);
+}
+
+// r^2 / (intensity * falloff) per channel, of L' = I * r^2 / (s_k * intensity * falloff); nullopt
+// outside the beam.
+std::optional<Eigen::Array3d> RadianceFactor(const common::PointLight& light,
+                                             const Eigen::Vector3d& p) {
+  const double falloff = Falloff(light, p);
+  if (falloff <= 1e-6) return std::nullopt;
+  return (light.position_in_world - p).squaredNorm() / (light.intensity * falloff);
+}
+
+// Observation::ambient_gain: r^2 / falloff (0 outside the beam, where no sample is kept).
+float AmbientGain(const common::PointLight& light, const Eigen::Vector3d& p) {
+  const double falloff = Falloff(light, p);
+  if (falloff <= 1e-6) return 0;
+  return static_cast<float>((light.position_in_world - p).squaredNorm() / falloff);
+}
+
+}  // namespace
+
 absl::Status ObservationOptions::Check() const {
   if (!(min_cos >= 0 && min_cos < 1)) {
     return absl::InvalidArgumentError(absl::StrCat("min_cos must be in [0, 1), got ", min_cos));
@@ -127,6 +154,7 @@ absl::StatusOr<Observations> CollectObservations(const ObservationOptions& optio
         const Eigen::Vector3d to_light_vec = light.position_in_world - p;
         s.to_light = to_light_vec.normalized().cast<float>();
         s.to_viewer = (eye - p).normalized().cast<float>();
+        s.ambient_gain = AmbientGain(light, p);
         local.push_back(s);
       }
       std::lock_guard<std::mutex> lock(mutex);
@@ -145,24 +173,6 @@ absl::StatusOr<Observations> CollectObservations(const ObservationOptions& optio
   out.Index(nv);
   return out;
 }
-
-namespace {
-
-// r^2 / (intensity * falloff) per channel, of L' = I * r^2 / (s_k * intensity * falloff); nullopt
-// outside the beam.
-std::optional<Eigen::Array3d> RadianceFactor(const common::PointLight& light,
-                                             const Eigen::Vector3d& p) {
-  const Eigen::Vector3d to_light = light.position_in_world - p;
-  double falloff = 1;
-  if (light.axis_in_world && light.falloff_exponent > 0) {
-    falloff = std::pow(std::max(0.0, light.axis_in_world->dot(-to_light.normalized())),
-                       light.falloff_exponent);
-  }
-  if (falloff <= 1e-6) return std::nullopt;
-  return to_light.squaredNorm() / (light.intensity * falloff);
-}
-
-}  // namespace
 
 std::optional<Eigen::Vector3f> NormalisedRadiance(const ObservationOptions& options,
                                                   const common::FloatImage& image,
@@ -207,16 +217,30 @@ Observations WithFlash(const Observations& observations, const common::Mesh& mes
       s.radiance = (s.radiance.cast<double>().array() * (*new_factor / *old_factor)).cast<float>();
     }
     s.to_light = (light.position_in_world - p).normalized().cast<float>();
+    s.ambient_gain = AmbientGain(light, p);
   });
   return out;
 }
 
+Rgb AmbientTerm(const common::BasisBrdf& basis, const Eigen::Vector3f& ambient,
+                const Observation& sample) {
+  return basis.diffuse * ambient.cast<double>().array() * sample.ambient_gain;
+}
+
 Rgb PredictSample(const common::Materials& materials, std::span<const float> weights,
-                  const Eigen::Vector3d& normal, const Observation& sample) {
+                  const Eigen::Vector3d& normal, const Observation& sample,
+                  const Eigen::Vector3f& ambient) {
+  Rgb room = Rgb::Zero();
+  if (!ambient.isZero()) {
+    for (size_t b = 0; b < materials.bases.size(); ++b) {
+      room += weights[b] * AmbientTerm(materials.bases[b], ambient, sample);
+    }
+  }
   const auto angles = common::MakeBrdfAngles(normal, sample.to_light.cast<double>(),
                                              sample.to_viewer.cast<double>());
-  if (!angles) return Rgb::Zero();
-  return common::EvalMixture(materials.bases, materials.model, weights, *angles) * angles->cos_i;
+  if (!angles) return room;
+  return common::EvalMixture(materials.bases, materials.model, weights, *angles) * angles->cos_i +
+         room;
 }
 
 }  // namespace svbrdf::worker

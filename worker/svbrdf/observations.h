@@ -1,7 +1,10 @@
 // Radiometrically normalised reflectance samples of every mesh vertex in every photo that sees it
 // (docs/FORMATS.md, "Radiometry"). A sample stores L' = I * r_flash^2 / (s_k * kappa * falloff),
 // the pixel value with exposure, flash intensity and inverse-square distance divided out, so that
-// the model is L' = f(i, o; n) (n . i) for whatever normal n the fit tries.
+// the model is L' = f(i, o; n) (n . i) + rho_d * L_a * g for whatever normal n the fit tries: the
+// flash's light, and a uniform room light L_a (the ambient, per channel, in units of the flash's
+// intensity) that the blended diffuse albedo rho_d reflects, scaled by the sample's
+// g = r_flash^2 / falloff because the division by the flash's light applies to it too.
 #pragma once
 
 #include <Eigen/Core>
@@ -28,6 +31,7 @@ struct Observation {
   Eigen::Vector3f radiance = Eigen::Vector3f::Zero();    // L', linear RGB
   Eigen::Vector3f to_light = Eigen::Vector3f::UnitZ();   // unit, world frame, vertex -> flash
   Eigen::Vector3f to_viewer = Eigen::Vector3f::UnitZ();  // unit, world frame, vertex -> camera
+  float ambient_gain = 0;  // g = r_flash^2 / falloff: L' of a white Lambertian under L_a = 1
 };
 
 // What became of the (vertex, photo) pairs a collection looked at, summed over the photos: the
@@ -105,16 +109,22 @@ std::optional<Eigen::Vector3f> NormalisedRadiance(const ObservationOptions& opti
                                                   const Eigen::Vector3d& p);
 
 // The samples as they would be with the flash at `to` instead of `from` (moved in the camera
-// frame): to_light and the inverse-square and falloff factors of L' recomputed. Visibility is not
-// (a move of a centimetre or two changes only shadow edges): for the flash calibration's search,
-// after which the samples are collected again.
+// frame): to_light, ambient_gain and the inverse-square and falloff factors of L' recomputed.
+// Visibility is not (a move of a centimetre or two changes only shadow edges): for the flash
+// calibration's search, after which the samples are collected again.
 Observations WithFlash(const Observations& observations, const common::Mesh& mesh,
                        std::span<const PhotoView> views, const common::Flash& from,
                        const common::Flash& to);
 
-// The model's prediction of a sample: sum_b w_b f_b(i, o; n) (n . i); zero when (n, i, o) is
-// degenerate (below the surface).
+// The room light a basis of diffuse albedo rho reflects into a sample: rho * ambient * g.
+common::Rgb AmbientTerm(const common::BasisBrdf& basis, const Eigen::Vector3f& ambient,
+                        const Observation& sample);
+
+// The model's prediction of a sample: sum_b w_b (f_b(i, o; n) (n . i) + AmbientTerm(b)); the
+// flash's part is zero when (n, i, o) is degenerate (below the surface). `ambient` is L_a (zero:
+// no room light).
 common::Rgb PredictSample(const common::Materials& materials, std::span<const float> weights,
-                          const Eigen::Vector3d& normal, const Observation& sample);
+                          const Eigen::Vector3d& normal, const Observation& sample,
+                          const Eigen::Vector3f& ambient = Eigen::Vector3f::Zero());
 
 }  // namespace svbrdf::worker

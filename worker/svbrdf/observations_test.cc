@@ -22,7 +22,8 @@ bool SegmentHitsSphere(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
 
 TEST(CollectObservationsTest, SamplesMatchTheModelAndRespectOcclusion) {
   // Object: a sphere of radius 0.1 with two bases split at z = 0, plus a small occluder sphere
-  // between it and camera 0.
+  // between it and camera 0; a room light (L_a per unit of the flash's intensity) as bright as
+  // a third of the flash's light on it.
   common::Mesh mesh = common::MakeIcosphere(0.1, 4);
   const size_t object_vertices = mesh.NumVertices();
   common::Mesh blocker = common::MakeIcosphere(0.02, 2);
@@ -64,9 +65,11 @@ TEST(CollectObservationsTest, SamplesMatchTheModelAndRespectOcclusion) {
     v.exposure_scale = 0.5 + 0.25 * k;
     views.push_back(v);
   }
+  const Eigen::Vector3f room_light(1.0f, 0.8f, 0.6f);
   common::RenderOptions options;
   options.supersampling = 1;
   options.jitter = false;
+  options.ambient = room_light.cast<double>().array() * flash.intensity;
   const PhotoLoader load = [&](size_t k) -> absl::StatusOr<common::FloatImage> {
     common::FloatImage image =
         (*renderer)
@@ -90,7 +93,7 @@ TEST(CollectObservationsTest, SamplesMatchTheModelAndRespectOcclusion) {
       behind_blocker += SegmentHitsSphere(mesh.positions[v], eye, blocker_centre, 0.02 * 0.95);
       // Away from the material border, where bilinear lookups mix the two albedos.
       if (std::abs(mesh.positions[v].z()) < 0.01) continue;
-      const Rgb predicted = PredictSample(truth, w, mesh.normals[v], s);
+      const Rgb predicted = PredictSample(truth, w, mesh.normals[v], s, room_light);
       for (int c = 0; c < 3; ++c) {
         errors.push_back(std::abs(s.radiance[c] - predicted[c]) / predicted[c]);
       }

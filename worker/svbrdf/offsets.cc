@@ -108,8 +108,9 @@ absl::Status AccumulateCandidates(const ObservationOptions& lookup, const Offset
       if (!a) return;
       Eigen::MatrixXd row(3, c.nb);
       for (int b = 0; b < c.nb; ++b) {
-        row.col(b) =
-            (common::EvalBasis(in.materials.bases[b], in.materials.model, *a) * a->cos_i).matrix();
+        row.col(b) = (common::EvalBasis(in.materials.bases[b], in.materials.model, *a) * a->cos_i +
+                      AmbientTerm(in.materials.bases[b], in.ambient, s))
+                         .matrix();
       }
       double* at = c.sums.data() + v * c.stride;
       Eigen::Map<Eigen::MatrixXd>(at, c.nb, c.nb) += row.transpose() * row;

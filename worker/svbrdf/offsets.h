@@ -66,6 +66,7 @@ struct OffsetInputs {
   const common::Flash& flash;
   double radiance_scale;
   const PhotoLoader& load;
+  Eigen::Vector3f ambient = Eigen::Vector3f::Zero();  // the fit's room light
 };
 
 // `lookup`: the observations' border and saturation tests.

@@ -34,6 +34,10 @@ struct SvbrdfOptions {
   // mostly outside the photos, and a fit of the rest would pass for a result.
   double min_observed_fraction = 0.25;
   bool refine_normals = true;
+  // Fit a uniform room light (RGB, observations.h) with the bases: the photos of a lit room carry
+  // it on top of the flash's light, and without a term for it the albedos take it up. It is not
+  // part of the exported materials; the held-out renders add it.
+  bool fit_ambient = true;
   // Flash calibration: a phone's flash sits 1-2 cm beside the lens, and SfM's free scale leaves
   // that offset unknown in model units. Once B is chosen the offset across the image plane
   // (camera x, y; z is kept) is searched by the training RMSE after one alternation, first in

@@ -163,6 +163,23 @@ class SampleCollector {
   bool scale_known_ = false;
 };
 
+// What the room light adds to the model's prediction of the samples, as a share of all of it.
+double AmbientShare(const FitState& state, const Observations& samples) {
+  if (state.ambient.isZero()) return 0;
+  double room = 0, all = 0;
+  for (size_t v = 0; v < samples.NumVertices(); ++v) {
+    for (const Observation& s : samples.OfVertex(v)) {
+      const common::Rgb with =
+          PredictSample(state.materials, state.weights[v], state.normals[v], s, state.ambient);
+      const common::Rgb without =
+          PredictSample(state.materials, state.weights[v], state.normals[v], s);
+      room += (with - without).sum();
+      all += with.sum();
+    }
+  }
+  return all > 0 ? room / all : 0;
+}
+
 // B trials (SvbrdfOptions::num_bases 0), each run until its held-out error stops falling by
 // trial_converged_gain, so that B is compared between converged fits and not between fits of
 // different speeds; the chosen trial's run goes on as the final fit.
@@ -205,6 +222,7 @@ absl::StatusOr<FitRun> StartingRun(const FitProblem& problem, const SvbrdfStart*
     FitRun fit;
     fit.num_bases = static_cast<int>(start->materials.bases.size());
     fit.current.materials = start->materials;
+    fit.current.ambient = start->ambient;
     if (start->same_mesh) {
       fit.current.weights = start->weights;
       fit.current.normals = start->normals;
@@ -362,6 +380,7 @@ SvbrdfStart StartFrom(const SvbrdfResult& fit, bool same_mesh) {
   start.materials = fit.materials;
   start.weights = fit.fitted_weights;
   start.normals = fit.normals;
+  start.ambient = fit.ambient;
   start.radiance_scale = fit.radiance_scale;
   return start;
 }
@@ -419,8 +438,8 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const FitIn
     if (start == nullptr) {
       fit.current = fit.best;
       fit.rose = false;
-      fit.best.test_rmse = fit.current.test_rmse =
-          ModelRmse(fit.best.materials, samples.test, fit.best.normals, fit.best.weights);
+      fit.best.test_rmse = fit.current.test_rmse = ModelRmse(
+          fit.best.materials, samples.test, fit.best.normals, fit.best.weights, fit.best.ambient);
     }
   }
   SVBRDF_RETURN_IF_ERROR(
@@ -433,7 +452,7 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const FitIn
     const OffsetInputs offsets{
         mesh,          geometric,        neighbours,   metres_per_px, fit.best.materials,
         samples.train, fit.best.normals, inputs.views, result.flash,  result.radiance_scale,
-        inputs.load};
+        inputs.load,   fit.best.ambient};
     SVBRDF_ASSIGN_OR_RETURN(result.offsets,
                             PhotometricOffsets(options.offsets, options.observations, offsets,
                                                part(kFitted, 1), cancel));
@@ -446,6 +465,8 @@ absl::StatusOr<SvbrdfResult> RunSvbrdf(const SvbrdfOptions& options, const FitIn
   SummariseCoverage(samples.train, fit.best.normals, &result);
   result.mesh = std::move(mesh);
   result.mesh.normals = fit.best.normals;
+  result.ambient = fit.best.ambient;
+  result.ambient_share = AmbientShare(fit.best, samples.train);
   result.materials = std::move(fit.best.materials);
   result.weights = std::move(fit.best.weights);
   result.normals = std::move(fit.best.normals);

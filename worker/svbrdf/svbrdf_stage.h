@@ -28,6 +28,11 @@ struct SvbrdfResult {
   common::Materials materials;
   Weights weights;                       // V x B
   std::vector<Eigen::Vector3d> normals;  // shading normals, unit
+  // The room light L_a the fit found (SvbrdfOptions::fit_ambient, observations.h), per unit of
+  // the flash's intensity: renders of the photos add rho_d * ambient * intensity * radiance_scale
+  // to the flash's light. Not part of the materials, which describe the object under any light.
+  Eigen::Vector3f ambient = Eigen::Vector3f::Zero();
+  double ambient_share = 0;              // of the light the model predicts for the training samples
   std::vector<SvbrdfIteration> history;  // of the final fit
   int best_iteration = 0;                // the one kept (1-based; 0 = the initial clustering)
   std::vector<std::pair<int, double>> bases_trials;  // (B, held-out RMSE) when B was chosen
@@ -102,13 +107,14 @@ struct SvbrdfStart {
   common::Materials materials;
   Weights weights;
   std::vector<Eigen::Vector3d> normals;
+  Eigen::Vector3f ambient = Eigen::Vector3f::Zero();
   double radiance_scale = 1;  // the samples' scale of that fit (SvbrdfResult::radiance_scale)
   // The new mesh is `mesh` itself (the polish of each geometry's fit): not remeshed.
   bool same_mesh = false;
 };
 
 // `fit` to go on from: its mesh (which must outlive the start), materials, own weights (not the
-// deblurred output), shading normals and radiance scale.
+// deblurred output), shading normals, room light and radiance scale.
 SvbrdfStart StartFrom(const SvbrdfResult& fit, bool same_mesh);
 
 // What RunSvbrdf fits; all of it outlives the call.

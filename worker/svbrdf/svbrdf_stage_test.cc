@@ -70,7 +70,8 @@ TEST(ClusterCentresTest, SeparatesTheMaterialsDespiteOutliers) {
   EXPECT_EQ(ClusterCentres(points, 3), centres);  // deterministic
 }
 
-// The simulator's tiny truth with exact (noise-free) renders as photos and the true cameras.
+// The simulator's tiny truth with exact (noise-free) renders as photos and the true cameras,
+// under the flash and a uniform room light `ambient` (per unit of the flash's intensity).
 struct TinyCapture {
   std::shared_ptr<const common::NativeModel> truth;  // shared: the renderer refers to its mesh
   std::vector<PhotoView> views;
@@ -78,7 +79,7 @@ struct TinyCapture {
   PhotoLoader load;
 };
 
-TinyCapture MakeTinyCapture() {
+TinyCapture MakeTinyCapture(const Eigen::Vector3f& ambient = Eigen::Vector3f::Zero()) {
   TinyCapture capture;
   auto scene = synth::PresetScene("tiny");
   EXPECT_TRUE(scene.ok());
@@ -96,10 +97,11 @@ TinyCapture MakeTinyCapture() {
     v.exposure_scale = 1.0 / 60 / 4;  // base exposure of the preset: 1/60 s, f/2, ISO 100
     capture.views.push_back(v);
   }
-  capture.load = [views = capture.views, renderer = capture.renderer,
-                  flash = *capture.truth->flash](size_t k) -> absl::StatusOr<common::FloatImage> {
+  capture.load = [views = capture.views, renderer = capture.renderer, flash = *capture.truth->flash,
+                  ambient](size_t k) -> absl::StatusOr<common::FloatImage> {
     common::RenderOptions render;
     render.supersampling = 2;
+    render.ambient = ambient.cast<double>().array() * flash.intensity;
     common::FloatImage image =
         renderer
             ->RenderPointLight(views[k].camera, views[k].cam_from_world,
@@ -156,6 +158,51 @@ TEST(RunSvbrdfTest, RecoversTheTinyScene) {
   // B = 1 cannot explain two materials: its held-out error is clearly worse.
   ASSERT_EQ(result->bases_trials.size(), 3u);
   EXPECT_GT(result->bases_trials[0].second, 1.5 * result->bases_trials[1].second);
+  // No room light in these photos: the fit finds next to none.
+  std::printf("room light share %.4f\n", result->ambient_share);
+  EXPECT_LT(result->ambient_share, 0.01);
+}
+
+// The same photos with a room light that gives about a third of the light: the fit finds it
+// (within 15%; measured 12%) and the albedos come within 0.12 (measured 0.11; 0.08 without the
+// room light); held at zero, the albedos take it up (measured 0.27 off).
+TEST(RunSvbrdfTest, FitsTheRoomLight) {
+  const Eigen::Vector3f room_light(1.5f, 1.25f, 1.0f);  // x g = r^2 ~ 0.06-0.12
+  TinyCapture capture = MakeTinyCapture(room_light);
+  const common::NativeModel& truth = *capture.truth;
+  common::Mesh mesh = *truth.mesh;
+  mesh.vertex_properties.clear();
+  mesh.normals.clear();
+  SvbrdfOptions options;
+  options.num_bases = 2;
+  options.max_iterations = 6;
+  options.calibrate_flash = false;
+  const auto albedo_error = [&](const common::Materials& fitted) {
+    const auto& t = truth.materials->bases;
+    const auto& r = fitted.bases;
+    const bool swap =
+        (r[0].diffuse - t[0].diffuse).abs().sum() > (r[0].diffuse - t[1].diffuse).abs().sum();
+    double worst = 0;
+    for (int b = 0; b < 2; ++b) {
+      worst = std::max(worst, (r[swap ? 1 - b : b].diffuse - t[b].diffuse).abs().maxCoeff());
+    }
+    return worst;
+  };
+  auto result = RunSvbrdf(options, {mesh, capture.views, capture.load, *truth.flash}, {}, {});
+  ASSERT_TRUE(result.ok()) << result.status();
+  options.fit_ambient = false;
+  auto without = RunSvbrdf(options, {mesh, capture.views, capture.load, *truth.flash}, {}, {});
+  ASSERT_TRUE(without.ok()) << without.status();
+  std::printf(
+      "room light (%.3f, %.3f, %.3f), truth (%.1f, %.1f, %.1f), share %.3f; worst albedo "
+      "error %.3f, %.3f without the term\n",
+      result->ambient[0], result->ambient[1], result->ambient[2], room_light[0], room_light[1],
+      room_light[2], result->ambient_share, albedo_error(result->materials),
+      albedo_error(without->materials));
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(result->ambient[c], room_light[c], 0.15 * room_light[c]);
+  EXPECT_GT(result->ambient_share, 0.15);
+  EXPECT_LT(albedo_error(result->materials), 0.12);
+  EXPECT_GT(albedo_error(without->materials), albedo_error(result->materials) + 0.05);
 }
 
 // The flash given at the lens, 13 mm from where it is (1.8 deg at this distance): the
