@@ -304,6 +304,10 @@ absl::Status MvsOptions::Check() const {
     return bad("poisson_point_weight", "in [0, 1000]", poisson_point_weight);
   if (!(max_face_distance_voxels >= 0))
     return bad("max_face_distance_voxels", ">= 0", max_face_distance_voxels);
+  if (free_space_min_views < 0)
+    return bad("free_space_min_views", ">= 0 (0 = off)", free_space_min_views);
+  if (!(free_space_margin > 0 && free_space_margin < 1))
+    return bad("free_space_margin", "in (0, 1)", free_space_margin);
   if (target_vertices != 0 && target_vertices < 100)
     return bad("target_vertices", "0 or >= 100", target_vertices);
   if (poisson_num_threads < 1 && poisson_num_threads != -1)
@@ -397,6 +401,18 @@ absl::StatusOr<common::Mesh> MeshPointCloud(const MvsOptions& options,
   // A signed volume cannot: an open, trimmed surface (an object on its floor) has none.
   OrientLikePoints(
       points, std::max(3 * point_spacing, options.max_face_distance_voxels * point_spacing), &mesh);
+  if (cloud.free_space != nullptr && options.free_space_min_views > 0) {  // needs the orientation
+    int removed = 0;
+    mesh = common::LargestComponent(RemoveFacesSeenThrough(
+        *cloud.free_space, {options.free_space_margin, options.free_space_min_views}, mesh,
+        &removed));
+    if (cloud.faces_seen_through != nullptr) *cloud.faces_seen_through = removed;
+    if (mesh.NumTriangles() == 0) {
+      return absl::FailedPreconditionError(
+          "the depth maps rule out every face of the Poisson mesh; set "
+          "mvs.free_space_min_views 0");
+    }
+  }
   if (options.target_vertices > 0) {
     progress.Report(kStage, 0.97,
                     absl::StrCat("remeshing ", mesh.NumVertices(), " vertices to about ",
@@ -508,7 +524,28 @@ void KeepPointsInBox(const std::optional<ObjectRegion>& region, std::vector<Fuse
 struct DenseCloud {
   std::vector<FusedPoint> points;
   double spacing = 0;
+  std::shared_ptr<const std::vector<DepthView>> depth_views;  // our stereo's (free_space.h)
 };
+
+// The depth maps as free space sees them: the pixels whose cost passes max_cost.
+std::shared_ptr<const std::vector<DepthView>> DepthViews(const MvsOptions& options,
+                                                         const std::vector<StereoView>& views,
+                                                         const std::vector<DepthMap>& maps) {
+  auto out = std::make_shared<std::vector<DepthView>>(views.size());
+  for (size_t i = 0; i < views.size(); ++i) {
+    DepthView& d = (*out)[i];
+    d.K = views[i].K;
+    d.R = views[i].R;
+    d.t = views[i].t;
+    d.width = maps[i].width;
+    d.height = maps[i].height;
+    d.depth = maps[i].depth;
+    for (size_t p = 0; p < d.depth.size(); ++p) {
+      if (!(maps[i].cost[p] <= options.max_cost)) d.depth[p] = 0;
+    }
+  }
+  return out;
+}
 
 // Images with a file, in name order; warns about registered images without one.
 absl::StatusOr<std::vector<const common::Image*>> ImagesWithFiles(
@@ -708,6 +745,7 @@ absl::Status PatchMatchCloud(const MvsRun& run, DenseCloud* dense, MvsResult* re
                           ComputeDepthMaps(run, views, neighbours, aim, radius, result));
   run.progress.Report(kStage, 0.86, absl::StrCat("fusing ", n, " depth maps"));
   *dense = FuseCloud(run.options, views, maps, neighbours);
+  dense->depth_views = DepthViews(run.options, views, maps);
   return absl::OkStatus();
 }
 
@@ -757,6 +795,11 @@ absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& inpu
   }
   const size_t fused = dense.points.size();
   KeepPointsInBox(result.region, &dense.points);
+  if (result.region) {
+    for (const FusedPoint& p : dense.points) {
+      if (result.region->OnSupport(p.position.cast<double>())) result.support_points.push_back(p);
+    }
+  }
   result.points = static_cast<int>(dense.points.size());
   result.points_outside_region = static_cast<int>(fused - dense.points.size());
   SVBRDF_RETURN_IF_ERROR(cancel.Check("mvs"));
@@ -775,8 +818,10 @@ absl::StatusOr<MvsResult> RunMvs(const MvsOptions& options, const MvsInput& inpu
   SVBRDF_ASSIGN_OR_RETURN(result.mesh,
                           MeshPointCloud(options,
                                          {dense.points, dense.spacing, fused_path, workspace_dir,
-                                          result.region ? &*result.region : nullptr},
+                                          result.region ? &*result.region : nullptr,
+                                          dense.depth_views.get(), &result.faces_seen_through},
                                          progress, &cancel, &result.warnings));
+  result.depth_views = dense.depth_views;
   ReportMvsDone(result, progress);
   return result;
 }

@@ -25,6 +25,7 @@
 #pragma once
 
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -34,6 +35,7 @@
 #include "common/formats/colmap_model.h"
 #include "common/mesh/mesh.h"
 #include "common/progress/progress.h"
+#include "worker/mvs/free_space.h"
 #include "worker/mvs/stereo.h"
 #include "worker/region/object_region.h"
 
@@ -118,6 +120,13 @@ struct MvsOptions {
   // Faces whose centroid is farther than this from every fused point are removed, in multiples of
   // the fusion voxel. 0 keeps them all. Default 10.
   double max_face_distance_voxels = 10.0;
+  // Faces the depth maps rule out (free_space.h: at least free_space_min_views views saw beyond
+  // the face by more than free_space_margin of its depth and more of them than saw on it, or
+  // saw something in front of it and none saw it) are removed, from the initial mesh and from
+  // the geometry rounds' meshes: Poisson's tent from an object's bulge down to its floor, and
+  // what it hangs unseen in the gap under the bulge. 0 views = off. Defaults 3 and 0.03.
+  int free_space_min_views = 3;
+  double free_space_margin = 0.03;
   // Vertex count of the final mesh (isotropic remeshing); 0 keeps Poisson's mesh. Default 30000.
   int target_vertices = 30000;
   // poisson_mesher threads (--PoissonMeshing.num_threads; -1 = all cores). Default 1: its OpenMP
@@ -171,6 +180,10 @@ struct MvsOptions {
       "screened Poisson's weight of the points against the normals' smoothness");
     f("max_face_distance_voxels", max_face_distance_voxels,
       "faces farther than this from every point are removed (fusion voxels; 0 keeps all)");
+    f("free_space_min_views", free_space_min_views,
+      "faces this many depth maps saw past, or none saw, are removed (0 = off)");
+    f("free_space_margin", free_space_margin,
+      "a depth map saw past a face when deeper by more than this fraction of its depth");
     f("target_vertices", target_vertices, "vertex count after remeshing (0 keeps Poisson's)");
     f("poisson_num_threads", poisson_num_threads,
       "poisson_mesher threads (-1 = all cores; its OpenMP threads spin on a busy box)");
@@ -197,6 +210,14 @@ struct MvsResult {
   // and cut off the mesh with it.
   int points_outside_region = 0;
   std::optional<ObjectRegion> region;  // the object's region, none when the scene was kept
+  // The depth maps, for carving the geometry rounds' meshes (PointCloudInputs::free_space);
+  // empty when COLMAP's stereo made the cloud.
+  std::shared_ptr<const std::vector<DepthView>> depth_views;
+  int faces_seen_through = 0;  // removed from the mesh (free_space_min_views): seen past or unseen
+  // The fused points on the support (the floor inside the region's box): the geometry rounds'
+  // Poisson gets them too, so that it meets the floor as this stage's did instead of closing the
+  // object's unseen underside in a cap above the cut.
+  std::vector<FusedPoint> support_points;
   int depth_maps = 0;
   double seconds_per_depth_map = 0;  // wall clock of PatchMatch, averaged
   std::vector<std::string> warnings;
@@ -236,6 +257,10 @@ struct PointCloudInputs {
   // The object's region: the mesh is cut to it (ObjectRegion::Contains), the support under the
   // object and whatever else the cloud held outside it. None: the whole mesh is kept.
   const ObjectRegion* region = nullptr;
+  // The depth maps: faces they saw past are removed (MvsOptions::free_space_min_views). None:
+  // no carving.
+  const std::vector<DepthView>* free_space = nullptr;
+  int* faces_seen_through = nullptr;  // receives how many, when given
 };
 
 // Reverses every triangle of `mesh` when most faces (near a point, within `radius`) point against

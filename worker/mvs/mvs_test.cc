@@ -25,6 +25,12 @@ TEST(MvsOptionsTest, DefaultsAreValidAndBadFieldsAreNamed) {
   options = MvsOptions();
   options.poisson_point_weight = -1;
   EXPECT_NE(options.Check().message().find("poisson_point_weight"), std::string::npos);
+  options = MvsOptions();
+  options.free_space_margin = 0;
+  EXPECT_NE(options.Check().message().find("free_space_margin"), std::string::npos);
+  options = MvsOptions();
+  options.free_space_min_views = -1;
+  EXPECT_NE(options.Check().message().find("free_space_min_views"), std::string::npos);
 }
 
 TEST(MvsOptionsTest, VisitFieldsReachesEveryConfigurableField) {
@@ -41,7 +47,7 @@ TEST(MvsOptionsTest, VisitFieldsReachesEveryConfigurableField) {
   });
   EXPECT_TRUE(saw_poisson_threads);
   EXPECT_EQ(options.poisson_num_threads, 2);
-  EXPECT_EQ(count, 31);  // every field of MvsOptions: a new field needs a line in VisitFields
+  EXPECT_EQ(count, 33);  // every field of MvsOptions: a new field needs a line in VisitFields
 }
 
 TEST(MeshPointCloudTest, AnEmptyCloudIsAnErrorAndNeverReachesColmap) {

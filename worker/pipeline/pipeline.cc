@@ -211,7 +211,10 @@ class Driver {
     stage.figures["depth_maps"] = result->depth_maps;
     stage.figures["seconds_per_depth_map"] = result->seconds_per_depth_map;
     stage.figures["points_outside_region"] = result->points_outside_region;
+    stage.figures["faces_seen_through"] = result->faces_seen_through;
     region_ = result->region;
+    depth_views_ = result->depth_views;
+    support_points_ = std::move(result->support_points);
     if (result->region) {
       stage.details_json = absl::StrCat("{\"object_region\": ", RegionToJson(*result->region), "}");
     }
@@ -425,7 +428,8 @@ class Driver {
   }
 
   // Screened Poisson of a geometry round: the mvs stage's MeshPointCloud, in
-  // OUT/mvs/refine_<round>, at the svbrdf stage's point weight.
+  // OUT/mvs/refine_<round>, at the svbrdf stage's point weight, with the floor's fused points
+  // added, then cut to the region and carved by the mvs stage's depth maps as its mesh was.
   absl::StatusOr<common::Mesh> PoissonRound(const OrientedPoints& oriented,
                                             const common::Progress& progress) {
     std::vector<FusedPoint> points(oriented.positions.size());
@@ -434,6 +438,7 @@ class Driver {
       points[v].normal = oriented.normals[v].cast<float>();
       points[v].rgb = {128, 128, 128};
     }
+    points.insert(points.end(), support_points_.begin(), support_points_.end());
     const fs::path dir = out_ / "mvs" / absl::StrCat("refine_", oriented.round);
     std::error_code error;
     fs::create_directories(dir, error);
@@ -444,7 +449,7 @@ class Driver {
     absl::StatusOr<common::Mesh> mesh =
         MeshPointCloud(mvs,
                        {points, oriented.spacing, (dir / "points.ply").string(), dir.string(),
-                        region_ ? &*region_ : nullptr},
+                        region_ ? &*region_ : nullptr, depth_views_.get()},
                        progress, &cancel_, &warnings);
     AddWarnings(warnings);
     return mesh;
@@ -510,7 +515,10 @@ class Driver {
   common::Mesh mesh_;  // the initial mesh, once written to init/
   // The object's region the mvs stage found; the geometry rounds' meshes are cut to it too.
   std::optional<ObjectRegion> region_;
-  common::NativeModel result_;  // OUT/result, once the svbrdf stage wrote it
+  // Its depth maps: the geometry rounds' meshes lose the faces they saw past (free_space.h).
+  std::shared_ptr<const std::vector<DepthView>> depth_views_;
+  std::vector<FusedPoint> support_points_;  // and the floor's fused points (MvsResult)
+  common::NativeModel result_;              // OUT/result, once the svbrdf stage wrote it
   std::vector<std::string> result_split_test_;
 };
 
