@@ -77,6 +77,13 @@ struct TinyCapture {
   std::vector<PhotoView> views;
   std::shared_ptr<common::Renderer> renderer;
   PhotoLoader load;
+  // The true mesh without its weights and normals: what a fit starts from (geometric normals).
+  common::Mesh BareMesh() const {
+    common::Mesh mesh = *truth->mesh;
+    mesh.vertex_properties.clear();
+    mesh.normals.clear();
+    return mesh;
+  }
 };
 
 TinyCapture MakeTinyCapture(const Eigen::Vector3f& ambient = Eigen::Vector3f::Zero()) {
@@ -124,9 +131,7 @@ TEST(RunSvbrdfTest, RecoversTheTinyScene) {
   const common::NativeModel& truth = *capture.truth;
   const auto& views = capture.views;
   const PhotoLoader& load = capture.load;
-  common::Mesh mesh = *truth.mesh;
-  mesh.vertex_properties.clear();
-  mesh.normals.clear();  // start from the geometric normals
+  const common::Mesh mesh = capture.BareMesh();
   SvbrdfOptions options;
   options.max_bases = 3;
   options.max_iterations = 6;
@@ -170,9 +175,7 @@ TEST(RunSvbrdfTest, FitsTheRoomLight) {
   const Eigen::Vector3f room_light(1.5f, 1.25f, 1.0f);  // x g = r^2 ~ 0.06-0.12
   TinyCapture capture = MakeTinyCapture(room_light);
   const common::NativeModel& truth = *capture.truth;
-  common::Mesh mesh = *truth.mesh;
-  mesh.vertex_properties.clear();
-  mesh.normals.clear();
+  const common::Mesh mesh = capture.BareMesh();
   SvbrdfOptions options;
   options.num_bases = 2;
   options.max_iterations = 6;
@@ -211,9 +214,7 @@ TEST(RunSvbrdfTest, FitsTheRoomLight) {
 // shrink further on real captures.
 TEST(RunSvbrdfTest, CalibratesTheFlashOffset) {
   TinyCapture capture = MakeTinyCapture();
-  common::Mesh mesh = *capture.truth->mesh;
-  mesh.vertex_properties.clear();
-  mesh.normals.clear();
+  common::Mesh mesh = capture.BareMesh();
   common::Flash at_lens = *capture.truth->flash;
   at_lens.position_in_cam.setZero();
   SvbrdfOptions options;
@@ -236,9 +237,7 @@ TEST(RunSvbrdfTest, CalibratesTheFlashOffset) {
 // gets samples, and the fit fails saying so instead of succeeding with a black model.
 TEST(RunSvbrdfTest, AMeshFacingAwayFromTheCamerasFailsNamingIt) {
   TinyCapture capture = MakeTinyCapture();
-  common::Mesh mesh = *capture.truth->mesh;
-  mesh.vertex_properties.clear();
-  mesh.normals.clear();
+  common::Mesh mesh = capture.BareMesh();
   for (Eigen::Vector3i& t : mesh.triangles) std::swap(t[1], t[2]);
   SvbrdfOptions options;
   options.num_bases = 2;
@@ -257,9 +256,7 @@ TEST(RunSvbrdfTest, AMeshFacingAwayFromTheCamerasFailsNamingIt) {
 // weight 10 after a fit at 0.02.
 TEST(RunSvbrdfTest, PolishStaysOnItsMeshAndFirmsTheNormals) {
   TinyCapture capture = MakeTinyCapture();
-  common::Mesh mesh = *capture.truth->mesh;
-  mesh.vertex_properties.clear();
-  mesh.normals.clear();
+  common::Mesh mesh = capture.BareMesh();
   SvbrdfOptions options;
   options.num_bases = 2;
   options.max_iterations = 4;
@@ -327,9 +324,7 @@ struct MeasuredOffsets {
 MeasuredOffsets MeasureOffsets(double scale) {
   TinyCapture capture = MakeTinyCapture();
   MeasuredOffsets m;
-  m.mesh = *capture.truth->mesh;
-  m.mesh.vertex_properties.clear();
-  m.mesh.normals.clear();
+  m.mesh = capture.BareMesh();
   m.centre = Eigen::Vector3d::Zero();
   for (const auto& p : m.mesh.positions) m.centre += p;
   m.centre /= m.mesh.NumVertices();
