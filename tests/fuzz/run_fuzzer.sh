@@ -42,9 +42,11 @@ out=$work/$target
 rm -rf "$out" && mkdir -p "$out/corpus"
 cp "$work/seeds/$target"/* "$out/corpus/"
 cd "$out"
+# LSAN_OPTIONS: leaks inside Debian's libraries that no caller can avoid (lsan.supp says which).
 # -timeout: one input may take at most 10 s (an image decode); -rss_limit_mb: a reader must not
 # allocate without bound on a short input.
-"$binary" -seed=1 -runs="$runs" -max_total_time="$seconds" -max_len=65536 -timeout=10 \
+LSAN_OPTIONS="suppressions=$src/tests/fuzz/lsan.supp:print_suppressions=0" \
+  "$binary" -seed=1 -runs="$runs" -max_total_time="$seconds" -max_len=65536 -timeout=10 \
   -rss_limit_mb=2048 \
   -print_final_stats=1 corpus > fuzz.log 2>&1 || {
   tail -60 fuzz.log
