@@ -284,11 +284,15 @@ Ray Renderer::ShadowRay(const SurfacePoint& point, const Eigen::Vector3d& light_
 Rgb Renderer::RoomLight(const SurfacePoint& point, const Eigen::Vector3d& eye_in_world,
                         const Rgb& ambient) const {
   if (point.geometric_normal.dot(eye_in_world - point.position_in_world) <= 0) return Rgb::Zero();
+  return BlendedDiffuse(point) * ambient;
+}
+
+Rgb Renderer::BlendedDiffuse(const SurfacePoint& point) const {
   Rgb diffuse = Rgb::Zero();
   for (size_t b = 0; b < materials_.bases.size(); ++b) {
     diffuse += point.weights[b] * materials_.bases[b].diffuse;
   }
-  return diffuse * ambient;
+  return diffuse;
 }
 
 Rgb Renderer::ShadePointLight(const SurfacePoint& point, const Eigen::Vector3d& eye_in_world,
@@ -313,9 +317,7 @@ Rgb Renderer::ShadeEnvironment(const SurfacePoint& point, const Eigen::Vector3d&
   // table, chosen in proportion to their (luminance) albedos at this point.
   const size_t nb = materials_.bases.size();
   std::vector<double> choice(nb + 1, 0.0);
-  Rgb diffuse = Rgb::Zero();
-  for (size_t b = 0; b < nb; ++b) diffuse += point.weights[b] * materials_.bases[b].diffuse;
-  choice[0] = std::max(Luminance(diffuse), 0.0);
+  choice[0] = std::max(Luminance(BlendedDiffuse(point)), 0.0);
   for (size_t b = 0; b < nb; ++b) {
     choice[b + 1] = samplers_[b].Empty() ? 0.0 : point.weights[b] * samplers_[b].Albedo();
   }

@@ -122,6 +122,9 @@ class Renderer {
   // Whether the segment between two points is blocked (ends excluded by a scene-scaled epsilon).
   bool Blocked(const Eigen::Vector3d& from_in_world, const Eigen::Vector3d& to_in_world) const;
 
+  // The diffuse albedo at a point: its bases' diffuse albedos blended by its weights.
+  Rgb BlendedDiffuse(const SurfacePoint& point) const;
+
   const Mesh& GetMesh() const { return mesh_; }
   const Materials& GetMaterials() const { return materials_; }
   double SceneScale() const { return scene_scale_; }

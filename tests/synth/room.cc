@@ -60,13 +60,8 @@ Rgb ShadeSample(const RoomShot& shot, const Eigen::Vector3d& eye, const Eigen::V
   // The object wins unless a room surface is nearer (the part of a sunk object below the floor).
   if (point && (point->position_in_world - eye).norm() <= room_hit.t) {
     ++*covered;
-    const common::Materials& materials = shot.object->GetMaterials();
-    Rgb diffuse = Rgb::Zero();
-    for (size_t b = 0; b < materials.bases.size(); ++b) {
-      diffuse += point->weights[b] * materials.bases[b].diffuse;
-    }
     return shot.object->ShadePointLight(*point, eye, shot.flash, shadows) +
-           diffuse * shot.ambient_radiance;
+           shot.object->BlendedDiffuse(*point) * shot.ambient_radiance;
   }
   if (room_hit.surface == RoomSurface::kNone) return Rgb::Zero();
   const Rgb albedo = shot.room->Albedo(room_hit);

@@ -16,6 +16,8 @@ std::vector<uint8_t> FacesSeenThrough(const std::vector<DepthView>& views,
                                       const FreeSpaceOptions& options, const common::Mesh& mesh) {
   std::vector<uint8_t> through(mesh.triangles.size(), 0);
   if (options.min_views <= 0 || views.empty()) return through;
+  std::vector<Eigen::Vector3d> eyes;
+  for (const DepthView& view : views) eyes.push_back(-view.R.transpose() * view.t);
   tbb::parallel_for(size_t{0}, mesh.triangles.size(), [&](size_t f) {
     const Eigen::Vector3i& t = mesh.triangles[f];
     const Eigen::Vector3d c =
@@ -24,13 +26,13 @@ std::vector<uint8_t> FacesSeenThrough(const std::vector<DepthView>& views,
                                        .cross(mesh.positions[t[2]] - mesh.positions[t[0]])
                                        .normalized();
     int past = 0, on = 0, hidden = 0;
-    for (const DepthView& view : views) {
+    for (size_t k = 0; k < views.size(); ++k) {
+      const DepthView& view = views[k];
       const Eigen::Vector3d in_cam = view.R * c + view.t;
       if (!(in_cam.z() > 0)) continue;
       // Facing the view, and not grazing: a face seen edge-on sits on a silhouette, where a
       // pixel's depth may be the background's.
-      const Eigen::Vector3d eye = -view.R.transpose() * view.t;
-      if (normal.dot((eye - c).normalized()) < kMinCos) continue;
+      if (normal.dot((eyes[k] - c).normalized()) < kMinCos) continue;
       const Eigen::Vector3d pixel = view.K * (in_cam / in_cam.z());
       const int x = static_cast<int>(std::floor(pixel.x())),
                 y = static_cast<int>(std::floor(pixel.y()));

@@ -183,6 +183,31 @@ double WorkingScale(const SvbrdfOptions& options, const common::Mesh& mesh,
   return std::min(1.0, options.vertex_footprint_px * metres_per_px / budget_edge);
 }
 
+namespace {
+
+// Marks clipped (all channels 1) each pixel of `shrunk` whose area holds a clipped pixel of
+// `full` (Resize averages the area each output pixel covers), per clipped pixel: no full-size
+// mask, which would be 200 MB at 50 MP.
+void KeepClipped(const common::FloatImage& full, double saturation, common::FloatImage* shrunk) {
+  const int w = shrunk->width, h = shrunk->height;
+  const double sx = static_cast<double>(w) / full.width, sy = static_cast<double>(h) / full.height;
+  for (int y = 0; y < full.height; ++y) {
+    for (int x = 0; x < full.width; ++x) {
+      const float* rgb = &full.pixels[full.Index(x, y, 0)];
+      if (std::max({rgb[0], rgb[1], rgb[2]}) < saturation) continue;
+      const int x_end = std::min(w, static_cast<int>(std::ceil((x + 1) * sx)));
+      const int y_end = std::min(h, static_cast<int>(std::ceil((y + 1) * sy)));
+      for (int oy = static_cast<int>(y * sy); oy < y_end; ++oy) {
+        for (int ox = static_cast<int>(x * sx); ox < x_end; ++ox) {
+          std::fill_n(&shrunk->pixels[shrunk->Index(ox, oy, 0)], 3, 1.f);
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
+
 ScaledPhotos AtScale(std::span<const PhotoView> views, const PhotoLoader& load, double scale,
                      double saturation) {
   ScaledPhotos scaled;
@@ -197,20 +222,8 @@ ScaledPhotos AtScale(std::span<const PhotoView> views, const PhotoLoader& load, 
                  saturation](size_t k) -> absl::StatusOr<common::FloatImage> {
     SVBRDF_ASSIGN_OR_RETURN(const common::FloatImage full, load(k));
     const int w = sizes[k].camera.width, h = sizes[k].camera.height;
-    common::FloatImage clipped = common::FloatImage::Filled(full.width, full.height, 1);
-    bool any = false;
-    for (size_t i = 0; i < clipped.pixels.size(); ++i) {
-      const float* rgb = &full.pixels[3 * i];
-      clipped.pixels[i] = std::max({rgb[0], rgb[1], rgb[2]}) >= saturation ? 1.f : 0.f;
-      any = any || clipped.pixels[i] > 0;
-    }
     common::FloatImage image = common::Resize(full, w, h);
-    if (any) {
-      const common::FloatImage touched = common::Resize(clipped, w, h);
-      for (size_t i = 0; i < touched.pixels.size(); ++i) {
-        if (touched.pixels[i] > 0) std::fill_n(&image.pixels[3 * i], 3, 1.f);
-      }
-    }
+    KeepClipped(full, saturation, &image);
     return image;
   };
   return scaled;

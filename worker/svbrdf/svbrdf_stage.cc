@@ -169,12 +169,13 @@ double AmbientShare(const FitState& state, const Observations& samples) {
   double room = 0, all = 0;
   for (size_t v = 0; v < samples.NumVertices(); ++v) {
     for (const Observation& s : samples.OfVertex(v)) {
-      const common::Rgb with =
-          PredictSample(state.materials, state.weights[v], state.normals[v], s, state.ambient);
-      const common::Rgb without =
-          PredictSample(state.materials, state.weights[v], state.normals[v], s);
-      room += (with - without).sum();
-      all += with.sum();
+      common::Rgb reflected = common::Rgb::Zero();
+      for (size_t b = 0; b < state.materials.bases.size(); ++b) {
+        reflected += state.weights[v][b] * AmbientTerm(state.materials.bases[b], state.ambient, s);
+      }
+      room += reflected.sum();
+      all += PredictSample(state.materials, state.weights[v], state.normals[v], s, state.ambient)
+                 .sum();
     }
   }
   return all > 0 ? room / all : 0;
