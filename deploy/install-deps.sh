@@ -12,8 +12,9 @@ packages=(
   libspdlog-dev libfmt-dev nlohmann-json3-dev libcli11-dev libabsl-dev libnanoflann-dev
   # structure from motion and meshing: the real COLMAP binary
   colmap
-  # service: gRPC, protobuf, SQLite
+  # service: gRPC, protobuf, SQLite; cpp-httplib for the HTTP/JSON API
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libsqlite3-dev sqlite3
+  libcpp-httplib-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev python3 python3-numpy
   # libFuzzer targets (tests/fuzz): clang with its sanitizer and fuzzer runtimes
@@ -28,14 +29,18 @@ packages=(
 # with the Debian package).
 command -v npm >/dev/null 2>&1 || packages+=(npm)
 
-# The Khronos glTF validator (npm gltf-validator) for tests/export; needs node and npm.
-install_gltf_validator() {
-  local dir
-  dir="$(cd "$(dirname "$0")/.." && pwd)/tests/export/validator"
-  if command -v npm >/dev/null 2>&1 && [ ! -d "$dir/node_modules/gltf-validator" ]; then
-    echo "install-deps: npm ci in $dir"
-    (cd "$dir" && npm ci --no-audit --no-fund --loglevel=error)
-  fi
+# The npm packages of the tests, from their lockfiles: the Khronos glTF validator
+# (tests/export/validator) and tus-js-client (tests/http/tus_client); need node and npm.
+install_npm_packages() {
+  local root dir
+  root="$(cd "$(dirname "$0")/.." && pwd)"
+  command -v npm >/dev/null 2>&1 || return 0
+  for dir in "$root/tests/export/validator" "$root/tests/http/tus_client"; do
+    if [ ! -d "$dir/node_modules" ] || [ "$dir/package-lock.json" -nt "$dir/node_modules" ]; then
+      echo "install-deps: npm ci in $dir"
+      (cd "$dir" && npm ci --no-audit --no-fund --loglevel=error)
+    fi
+  done
 }
 
 missing=()
@@ -45,7 +50,7 @@ done
 
 if [ ${#missing[@]} -eq 0 ]; then
   echo "install-deps: all ${#packages[@]} packages already installed"
-  install_gltf_validator
+  install_npm_packages
   exit 0
 fi
 
@@ -55,5 +60,5 @@ echo "install-deps: installing ${#missing[@]} packages: ${missing[*]}"
 export DEBIAN_FRONTEND=noninteractive
 $SUDO apt-get update -qq
 $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
-install_gltf_validator
+install_npm_packages
 echo "install-deps: done"

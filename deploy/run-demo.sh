@@ -29,7 +29,7 @@ mkdir -p "$out/server"
 "$bin/svbrdf-synth" --preset demo --out "$out"
 
 # The server on a free loopback port (the port is written to server/port), one local worker.
-"$bin/svbrdf-server" --data-dir "$out/server" --grpc-listen 127.0.0.1:0 \
+"$bin/svbrdf-server" --data-dir "$out/server" --grpc-listen 127.0.0.1:0 --http-listen 127.0.0.1:0 \
   --port-file "$out/server/port" --local-workers 1 2> "$out/server/server.log" &
 server_pid=$!
 stop_server() {

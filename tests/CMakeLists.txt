@@ -1,6 +1,7 @@
 # Cross-process tests and the capture simulator.
 add_subdirectory(synth)
 add_subdirectory(service)  # svbrdf-server + svbrdf CLI on loopback
+add_subdirectory(http)  # the HTTP API with tus-js-client under node
 add_subdirectory(pipeline)  # svbrdf-worker: simulator -> worker (real COLMAP) -> evaluator
 
 # COLMAP registers every photo of the simulator's small and demo captures.

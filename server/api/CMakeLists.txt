@@ -1,4 +1,4 @@
-# The thin gRPC layer: the only server code that links svbrdf_proto.
+# The thin gRPC layer (and convert.h, which the HTTP layer shares).
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 svbrdf_library(NAME svbrdf_server_api

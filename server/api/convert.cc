@@ -4,6 +4,7 @@
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "common/status/status_macros.h"
 
 namespace svbrdf::server {
 
@@ -200,6 +201,40 @@ v1::JobEvent ToProto(const Event& event) {
     out.set_log(j.value("message", event.payload_json));
   }
   return out;
+}
+
+absl::StatusOr<JobQuery> JobQueryFromProto(const v1::ListJobsRequest& request) {
+  JobQuery query;
+  if (request.page_size() > 1000) return absl::InvalidArgumentError("page_size must be 0..1000");
+  query.limit = request.page_size() == 0 ? 50 : static_cast<int>(request.page_size());
+  if (!request.page_token().empty()) {
+    SVBRDF_ASSIGN_OR_RETURN(query.before_id, ParseId(request.page_token(), "page_token"));
+  }
+  for (int state : request.states()) {
+    SVBRDF_ASSIGN_OR_RETURN(JobState s, FromProto(static_cast<v1::JobState>(state)));
+    query.states.push_back(s);
+  }
+  return query;
+}
+
+v1::ServerInfoResponse ServerInfoToProto(const ServiceLimits& limits, const ServiceStats& stats,
+                                         const User& caller, const std::string& version) {
+  v1::ServerInfoResponse response;
+  response.set_version(version);
+  v1::ServerLimits* out = response.mutable_limits();
+  out->set_min_photos_per_job(static_cast<uint32_t>(limits.min_photos_per_job));
+  out->set_max_photos_per_job(static_cast<uint32_t>(limits.max_photos_per_job));
+  out->set_max_photo_bytes(limits.max_photo_bytes);
+  out->set_max_user_bytes(limits.max_user_bytes);
+  out->set_max_active_jobs_per_user(static_cast<uint32_t>(limits.max_active_jobs_per_user));
+  out->set_min_chunk_bytes(limits.min_chunk_bytes);
+  out->set_max_chunk_bytes(limits.max_chunk_bytes);
+  response.set_queued_jobs(static_cast<uint32_t>(stats.queue.queued));
+  response.set_running_jobs(static_cast<uint32_t>(stats.queue.running));
+  response.set_workers(static_cast<uint32_t>(stats.workers));
+  response.set_user(caller.name);
+  response.set_admin(caller.role == Role::kAdmin);
+  return response;
 }
 
 absl::StatusOr<int64_t> ParseId(const std::string& id, const char* field) {

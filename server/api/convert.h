@@ -29,6 +29,12 @@ v1::Progress ProgressFromJson(const std::string& json);
 std::string ProgressToJson(const v1::Progress& progress);
 v1::JobEvent ToProto(const Event& event);
 
+// The store query of a ListJobs request; INVALID_ARGUMENT naming a bad field.
+absl::StatusOr<JobQuery> JobQueryFromProto(const v1::ListJobsRequest& request);
+// ServerInfo's reply for `caller`.
+v1::ServerInfoResponse ServerInfoToProto(const ServiceLimits& limits, const ServiceStats& stats,
+                                         const User& caller, const std::string& version);
+
 // "42" -> 42; INVALID_ARGUMENT otherwise (naming the field).
 absl::StatusOr<int64_t> ParseId(const std::string& id, const char* field);
 

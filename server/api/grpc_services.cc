@@ -371,18 +371,7 @@ class ReconstructionService final
                         v1::ListJobsResponse* response) override {
     return Handle([&]() -> absl::Status {
       SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
-      JobQuery query;
-      query.limit = request->page_size() == 0 ? 50 : static_cast<int>(request->page_size());
-      if (request->page_size() > 1000) {
-        return absl::InvalidArgumentError("page_size must be 0..1000");
-      }
-      if (!request->page_token().empty()) {
-        SVBRDF_ASSIGN_OR_RETURN(query.before_id, ParseId(request->page_token(), "page_token"));
-      }
-      for (int state : request->states()) {
-        SVBRDF_ASSIGN_OR_RETURN(JobState s, FromProto(static_cast<v1::JobState>(state)));
-        query.states.push_back(s);
-      }
+      SVBRDF_ASSIGN_OR_RETURN(JobQuery query, JobQueryFromProto(*request));
       SVBRDF_ASSIGN_OR_RETURN(JobPage page, core_.ListJobs(caller, query, request->all_users()));
       for (const Job& job : page.jobs) {
         *response->add_jobs() = ToProto(job, core_.UserName(job.owner_id));
@@ -467,21 +456,7 @@ class ReconstructionService final
       SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
       SVBRDF_RETURN_IF_ERROR(core_.CheckClient(caller));
       SVBRDF_ASSIGN_OR_RETURN(ServiceStats stats, core_.Stats());
-      const ServiceLimits& limits = core_.limits();
-      response->set_version(SVBRDF_VERSION);
-      v1::ServerLimits* out = response->mutable_limits();
-      out->set_min_photos_per_job(static_cast<uint32_t>(limits.min_photos_per_job));
-      out->set_max_photos_per_job(static_cast<uint32_t>(limits.max_photos_per_job));
-      out->set_max_photo_bytes(limits.max_photo_bytes);
-      out->set_max_user_bytes(limits.max_user_bytes);
-      out->set_max_active_jobs_per_user(static_cast<uint32_t>(limits.max_active_jobs_per_user));
-      out->set_min_chunk_bytes(limits.min_chunk_bytes);
-      out->set_max_chunk_bytes(limits.max_chunk_bytes);
-      response->set_queued_jobs(static_cast<uint32_t>(stats.queue.queued));
-      response->set_running_jobs(static_cast<uint32_t>(stats.queue.running));
-      response->set_workers(static_cast<uint32_t>(stats.workers));
-      response->set_user(caller.name);
-      response->set_admin(caller.role == Role::kAdmin);
+      *response = ServerInfoToProto(core_.limits(), stats, caller, SVBRDF_VERSION);
       return absl::OkStatus();
     });
   }

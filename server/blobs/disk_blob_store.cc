@@ -11,6 +11,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/hash/sha256.h"
+#include "common/status/limit.h"
 #include "common/status/status_macros.h"
 
 namespace svbrdf::server {
@@ -20,7 +21,8 @@ namespace fs = std::filesystem;
 
 absl::Status ErrnoStatus(int err, absl::string_view what) {
   if (err == ENOSPC || err == EDQUOT) {
-    return absl::ResourceExhaustedError(
+    return common::LimitExceeded(
+        common::kLimitDisk,
         absl::StrCat(what, ": the server's disk is full; free space (or ask an admin) and resume"));
   }
   if (err == ENOENT) return absl::NotFoundError(absl::StrCat(what, ": ", std::strerror(err)));

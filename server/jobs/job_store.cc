@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "common/status/limit.h"
 
 namespace svbrdf::server {
 
@@ -95,7 +96,8 @@ absl::Status CheckUploading(const Job& job) {
 
 absl::Status CheckActiveJobs(const Job& job, int active_jobs, const UserLimits& limits) {
   if (active_jobs >= limits.max_active_jobs) {
-    return absl::ResourceExhaustedError(
+    return common::LimitExceeded(
+        common::kLimitActiveJobs,
         absl::StrCat("job ", job.id, ": limit max_active_jobs_per_user (", limits.max_active_jobs,
                      ") reached: wait for a queued or running job to finish, or cancel one"));
   }
@@ -105,15 +107,17 @@ absl::Status CheckActiveJobs(const Job& job, int active_jobs, const UserLimits& 
 absl::Status CheckPhotoQuota(const Job& job, bool new_name, int photo_count, int64_t user_bytes,
                              int64_t replaced_bytes, int64_t size_bytes, const UserLimits& limits) {
   if (new_name && photo_count >= limits.max_photos_per_job) {
-    return absl::ResourceExhaustedError(
+    return common::LimitExceeded(
+        common::kLimitPhotosPerJob,
         absl::StrCat("job ", job.id, " has ", photo_count,
                      " photos, the limit max_photos_per_job; commit it or start another job"));
   }
   if (user_bytes - replaced_bytes + size_bytes > limits.max_user_bytes) {
-    return absl::ResourceExhaustedError(absl::StrCat(
-        "limit max_user_bytes (", limits.max_user_bytes, ") reached: the owner of job ", job.id,
-        " stores ", user_bytes, " bytes of photos and this one has ", size_bytes,
-        "; delete old jobs to make room"));
+    return common::LimitExceeded(common::kLimitUserBytes,
+                                 absl::StrCat("limit max_user_bytes (", limits.max_user_bytes,
+                                              ") reached: the owner of job ", job.id, " stores ",
+                                              user_bytes, " bytes of photos and this one has ",
+                                              size_bytes, "; delete old jobs to make room"));
   }
   return absl::OkStatus();
 }

@@ -13,6 +13,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "common/status/limit.h"
 #include "common/status/status_macros.h"
 
 namespace svbrdf::server {
@@ -107,7 +108,8 @@ absl::Status SqliteError(sqlite3* db, int rc, absl::string_view what) {
   const std::string message = absl::StrCat(what, ": ", sqlite3_errmsg(db));
   switch (rc & 0xff) {
     case SQLITE_FULL:
-      return absl::ResourceExhaustedError(
+      return common::LimitExceeded(
+          common::kLimitDisk,
           absl::StrCat("job database: the disk is full (", message, "); free space and retry"));
     case SQLITE_BUSY:
     case SQLITE_LOCKED:

@@ -1,5 +1,6 @@
 // svbrdf-server: the reconstruction service (docs/DESIGN.md, "The service").
-//   svbrdf-server --data-dir D [--grpc-listen 127.0.0.1:50051] [--local-workers N] [limits...]
+//   svbrdf-server --data-dir D [--grpc-listen 127.0.0.1:50051] [--http-listen 127.0.0.1:8080]
+//                 [--local-workers N] [limits...]
 // On first start it creates the users "admin" and "local-worker" and writes their tokens to
 // D/admin.token and D/worker.token (mode 0600). SIGINT/SIGTERM shut it down gracefully.
 #include <fcntl.h>
@@ -19,6 +20,7 @@
 #include "common/status/status_macros.h"
 #include "server/api/grpc_server.h"
 #include "server/blobs/disk_blob_store.h"
+#include "server/http/http_server.h"
 #include "server/jobs/sqlite_job_store.h"
 #include "server/service/service_core.h"
 #include "server/workers/local_worker_pool.h"
@@ -68,72 +70,131 @@ absl::Status Bootstrap(JobStore& jobs, ServiceCore& core, const std::string& dat
   return absl::OkStatus();
 }
 
-int Run(int argc, char** argv) {
-  CLI::App app{"svbrdf-server: reconstruction service (gRPC svbrdf.v1)"};
+// Writes `port` to `path` (when given) atomically, for scripts that start the server on port 0.
+void WritePortFile(const std::string& path, int port) {
+  if (path.empty()) return;
+  const std::string tmp = path + ".tmp";
+  std::ofstream(tmp) << port << "\n";
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+}
+
+// The command line, with the defaults --help shows.
+struct ServerFlags {
   std::string data_dir;
   std::string listen = "127.0.0.1:50051";
   int local_workers = 1;
   std::string port_file;
   std::string worker_bin;
   GrpcServerOptions grpc_options;
+  HttpServerOptions http_options;
+  std::string http_port_file;
   std::string log_level = "info";
   double drain_s = 10;
   ServiceLimits limits;
   double max_photo_mb = static_cast<double>(limits.max_photo_bytes) / (1 << 20);
   double max_user_gb = static_cast<double>(limits.max_user_bytes) / (1ll << 30);
   double lease_s = static_cast<double>(limits.lease_ms) / 1000;
-  app.add_option("--data-dir", data_dir, "directory for jobs.db, blobs/ and the tokens")
-      ->required();
-  app.add_option("--grpc-listen", listen, "host:port to serve gRPC on (port 0 = any free port)")
-      ->capture_default_str();
-  app.add_option("--local-workers", local_workers, "svbrdf-worker processes to run on this host")
-      ->capture_default_str();
-  app.add_option("--tls-cert", grpc_options.tls_cert_file, "PEM certificate chain: serve TLS");
-  app.add_option("--tls-key", grpc_options.tls_key_file, "PEM private key of --tls-cert");
   double upload_idle_s = static_cast<double>(grpc_options.upload_idle_timeout_ms) / 1000;
-  app.add_option("--upload-idle-seconds", upload_idle_s,
+};
+
+void AddFlags(CLI::App& app, ServerFlags& f) {
+  app.add_option("--data-dir", f.data_dir, "directory for jobs.db, blobs/ and the tokens")
+      ->required();
+  app.add_option("--grpc-listen", f.listen, "host:port to serve gRPC on (port 0 = any free port)")
+      ->capture_default_str();
+  app.add_option("--http-listen", f.http_options.address,
+                 "host:port to serve HTTP/JSON, tus uploads and SSE on (port 0 = any free port; "
+                 "'off' = none)")
+      ->capture_default_str();
+  app.add_option("--http-cors-origin", f.http_options.cors_origins,
+                 "an origin (scheme://host[:port]) whose pages may call the HTTP API; repeatable");
+  app.add_option("--http-port-file", f.http_port_file, "write the chosen HTTP port here");
+  app.add_option("--local-workers", f.local_workers, "svbrdf-worker processes to run on this host")
+      ->capture_default_str();
+  app.add_option("--tls-cert", f.grpc_options.tls_cert_file, "PEM certificate chain: serve TLS");
+  app.add_option("--tls-key", f.grpc_options.tls_key_file, "PEM private key of --tls-cert");
+  app.add_option("--upload-idle-seconds", f.upload_idle_s,
                  "an upload stream silent this long is stopped (its bytes kept for a resume)")
       ->capture_default_str();
-  app.add_option("--max-threads", grpc_options.max_threads,
+  app.add_option("--max-threads", f.grpc_options.max_threads,
                  "threads serving calls; beyond them calls get RESOURCE_EXHAUSTED")
       ->capture_default_str();
-  app.add_option("--worker-bin", worker_bin,
+  app.add_option("--worker-bin", f.worker_bin,
                  "svbrdf-worker for --local-workers (default: next to svbrdf-server)");
-  app.add_option("--port-file", port_file, "write the chosen port here once listening");
-  app.add_option("--log-level", log_level, "trace, debug, info, warn, error")
+  app.add_option("--port-file", f.port_file, "write the chosen port here once listening");
+  app.add_option("--log-level", f.log_level, "trace, debug, info, warn, error")
       ->capture_default_str();
-  app.add_option("--drain-seconds", drain_s, "graceful shutdown: time for RPCs in flight")
+  app.add_option("--drain-seconds", f.drain_s, "graceful shutdown: time for RPCs in flight")
       ->capture_default_str();
-  app.add_option("--max-photos-per-job", limits.max_photos_per_job)->capture_default_str();
-  app.add_option("--min-photos-per-job", limits.min_photos_per_job)->capture_default_str();
-  app.add_option("--max-photo-mb", max_photo_mb, "largest photo, MiB")->capture_default_str();
-  app.add_option("--max-user-gb", max_user_gb, "photo bytes per user, GiB")->capture_default_str();
-  app.add_option("--max-active-jobs-per-user", limits.max_active_jobs_per_user)
+  app.add_option("--max-photos-per-job", f.limits.max_photos_per_job)->capture_default_str();
+  app.add_option("--min-photos-per-job", f.limits.min_photos_per_job)->capture_default_str();
+  app.add_option("--max-photo-mb", f.max_photo_mb, "largest photo, MiB")->capture_default_str();
+  app.add_option("--max-user-gb", f.max_user_gb, "photo bytes per user, GiB")
       ->capture_default_str();
-  app.add_option("--lease-seconds", lease_s, "a worker's lease without heartbeat")
+  app.add_option("--max-active-jobs-per-user", f.limits.max_active_jobs_per_user)
       ->capture_default_str();
-  app.add_option("--retry-cap", limits.retry_cap, "leases per job before it FAILS")
+  app.add_option("--lease-seconds", f.lease_s, "a worker's lease without heartbeat")
       ->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
-  common::SetLogLevel(log_level);
+  app.add_option("--retry-cap", f.limits.retry_cap, "leases per job before it FAILS")
+      ->capture_default_str();
+}
+
+// Local workers: `svbrdf-worker serve --server 127.0.0.1:PORT --token-file D/worker.token
+// --worker-id local-I`, supervised (restarted with backoff), stopped before the server. Null
+// when none are asked for or the binary is missing (jobs then wait for remote workers).
+std::unique_ptr<LocalWorkerPool> StartLocalWorkers(ServerFlags& f, int grpc_port) {
+  if (f.local_workers <= 0) return nullptr;
+  std::error_code ec;
+  if (f.worker_bin.empty()) {
+    f.worker_bin =
+        (fs::read_symlink("/proc/self/exe", ec).parent_path() / "svbrdf-worker").string();
+  }
   auto log = common::GetLogger("server");
-  limits.max_photo_bytes = static_cast<int64_t>(max_photo_mb * (1 << 20));
-  limits.max_user_bytes = static_cast<int64_t>(max_user_gb * (1ll << 30));
-  limits.lease_ms = static_cast<int64_t>(lease_s * 1000);
-  grpc_options.upload_idle_timeout_ms = static_cast<int64_t>(upload_idle_s * 1000);
-  if (absl::Status valid = limits.Validate(); !valid.ok()) {
+  if (!fs::exists(f.worker_bin)) {
+    log->warn(
+        "--local-workers {}: {} not found; jobs wait for workers that connect with {}/"
+        "worker.token",
+        f.local_workers, f.worker_bin, f.data_dir);
+    return nullptr;
+  }
+  LocalWorkerPoolOptions pool_options;
+  pool_options.count = f.local_workers;
+  pool_options.argv = {f.worker_bin,   "serve",
+                       "--server",     absl::StrCat("127.0.0.1:", grpc_port),
+                       "--token-file", f.data_dir + "/worker.token",
+                       "--worker-id",  "local-{index}"};
+  auto pool = std::make_unique<LocalWorkerPool>(pool_options);
+  pool->Start();
+  log->info("started {} local workers ({})", f.local_workers, f.worker_bin);
+  return pool;
+}
+
+int Run(int argc, char** argv) {
+  CLI::App app{
+      "svbrdf-server: reconstruction service (gRPC svbrdf.v1, and HTTP/JSON for browsers)"};
+  ServerFlags f;
+  AddFlags(app, f);
+  CLI11_PARSE(app, argc, argv);
+  common::SetLogLevel(f.log_level);
+  auto log = common::GetLogger("server");
+  f.limits.max_photo_bytes = static_cast<int64_t>(f.max_photo_mb * (1 << 20));
+  f.limits.max_user_bytes = static_cast<int64_t>(f.max_user_gb * (1ll << 30));
+  f.limits.lease_ms = static_cast<int64_t>(f.lease_s * 1000);
+  f.grpc_options.upload_idle_timeout_ms = static_cast<int64_t>(f.upload_idle_s * 1000);
+  if (absl::Status valid = f.limits.Validate(); !valid.ok()) {
     std::cerr << "svbrdf-server: " << valid.message() << "\n";
     return 2;
   }
 
   std::error_code ec;
-  fs::create_directories(data_dir, ec);
+  fs::create_directories(f.data_dir, ec);
   if (ec) {
-    std::cerr << "svbrdf-server: cannot create --data-dir " << data_dir << ": " << ec.message()
+    std::cerr << "svbrdf-server: cannot create --data-dir " << f.data_dir << ": " << ec.message()
               << "\n";
     return 1;
   }
-  data_dir = fs::absolute(data_dir).string();
+  f.data_dir = fs::absolute(f.data_dir).string();
 
   if (::pipe2(g_signal_pipe, O_CLOEXEC) != 0) {
     std::cerr << "svbrdf-server: pipe: " << strerror(errno) << "\n";
@@ -145,67 +206,51 @@ int Run(int argc, char** argv) {
   ::sigaction(SIGINT, &action, nullptr);
   ::sigaction(SIGTERM, &action, nullptr);
 
-  auto jobs = SqliteJobStore::Open(data_dir + "/jobs.db");
+  auto jobs = SqliteJobStore::Open(f.data_dir + "/jobs.db");
   if (!jobs.ok()) {
     std::cerr << "svbrdf-server: " << jobs.status().message() << "\n";
     return 1;
   }
-  auto blobs = DiskBlobStore::Open(data_dir + "/blobs");
+  auto blobs = DiskBlobStore::Open(f.data_dir + "/blobs");
   if (!blobs.ok()) {
     std::cerr << "svbrdf-server: " << blobs.status().message() << "\n";
     return 1;
   }
-  ServiceCore core(jobs->get(), blobs->get(), limits);
-  if (absl::Status boot = Bootstrap(**jobs, core, data_dir); !boot.ok()) {
+  ServiceCore core(jobs->get(), blobs->get(), f.limits);
+  if (absl::Status boot = Bootstrap(**jobs, core, f.data_dir); !boot.ok()) {
     std::cerr << "svbrdf-server: " << boot.message() << "\n";
     return 1;
   }
   core.Start();
-  grpc_options.address = listen;
-  auto server = GrpcServer::Start(&core, grpc_options);
+  f.grpc_options.address = f.listen;
+  auto server = GrpcServer::Start(&core, f.grpc_options);
   if (!server.ok()) {
     std::cerr << "svbrdf-server: " << server.status().message() << "\n";
     return 1;
   }
-  if (!port_file.empty()) {
-    const std::string tmp = port_file + ".tmp";
-    std::ofstream(tmp) << (*server)->port() << "\n";
-    fs::rename(tmp, port_file, ec);
-  }
-  // Local workers: `svbrdf-worker serve --server 127.0.0.1:PORT --token-file D/worker.token
-  // --worker-id local-I`, supervised (restarted with backoff), stopped before the server.
-  std::unique_ptr<LocalWorkerPool> pool;
-  if (local_workers > 0) {
-    if (worker_bin.empty()) {
-      worker_bin =
-          (fs::read_symlink("/proc/self/exe", ec).parent_path() / "svbrdf-worker").string();
+  std::unique_ptr<HttpServer> http;
+  if (f.http_options.address != "off") {
+    auto started = HttpServer::Start(&core, f.http_options);
+    if (!started.ok()) {
+      std::cerr << "svbrdf-server: --http-listen: " << started.status().message() << "\n";
+      return 1;
     }
-    if (!fs::exists(worker_bin)) {
-      log->warn(
-          "--local-workers {}: {} not found; jobs wait for workers that connect with {}/"
-          "worker.token",
-          local_workers, worker_bin, data_dir);
-    } else {
-      LocalWorkerPoolOptions pool_options;
-      pool_options.count = local_workers;
-      pool_options.argv = {worker_bin,     "serve",
-                           "--server",     absl::StrCat("127.0.0.1:", (*server)->port()),
-                           "--token-file", data_dir + "/worker.token",
-                           "--worker-id",  "local-{index}"};
-      pool = std::make_unique<LocalWorkerPool>(pool_options);
-      pool->Start();
-      log->info("started {} local workers ({})", local_workers, worker_bin);
-    }
+    http = *std::move(started);
   }
-  log->info("svbrdf-server {} serving on port {} with data in {}", SVBRDF_VERSION,
-            (*server)->port(), data_dir);
+  WritePortFile(f.port_file, (*server)->port());
+  if (http) WritePortFile(f.http_port_file, http->port());
+  std::unique_ptr<LocalWorkerPool> pool = StartLocalWorkers(f, (*server)->port());
+  log->info("svbrdf-server {} serving gRPC on port {}{} with data in {}", SVBRDF_VERSION,
+            (*server)->port(), http ? absl::StrCat(" and HTTP on port ", http->port()) : "",
+            f.data_dir);
 
   char signal_byte = 0;
   while (::read(g_signal_pipe[0], &signal_byte, 1) < 0 && errno == EINTR) {
   }
   log->info("received {}; shutting down", strsignal(signal_byte));
-  if (pool) pool->Stop();  // workers drain while the server still answers them
-  (*server)->Shutdown(std::chrono::milliseconds(static_cast<int64_t>(drain_s * 1000)));
+  if (pool) pool->Stop();      // workers drain while the server still answers them
+  if (http) http->Shutdown();  // event streams end; browsers reconnect with Last-Event-ID
+  (*server)->Shutdown(std::chrono::milliseconds(static_cast<int64_t>(f.drain_s * 1000)));
   log->info("stopped");
   return 0;
 }

@@ -15,6 +15,7 @@
 #include "common/hash/sha256.h"
 #include "common/logging/logging.h"
 #include "common/names/names.h"
+#include "common/status/limit.h"
 #include "common/status/status_macros.h"
 #include "worker/agent/lease_options.h"
 
@@ -281,12 +282,12 @@ absl::StatusOr<User> ServiceCore::Authenticate(const std::string& authorization)
   constexpr std::string_view kBearer = "Bearer ";
   if (authorization.empty()) {
     return absl::UnauthenticatedError(
-        "no credentials: send the metadata 'authorization: Bearer <token>' (svbrdf --token, or "
-        "SVBRDF_TOKEN)");
+        "no credentials: send 'authorization: Bearer <token>' (gRPC metadata or HTTP header; "
+        "svbrdf --token, or SVBRDF_TOKEN)");
   }
   if (authorization.size() <= kBearer.size() ||
       !absl::StartsWithIgnoreCase(authorization, "bearer ")) {
-    return absl::UnauthenticatedError("the authorization metadata must be 'Bearer <token>'");
+    return absl::UnauthenticatedError("the authorization metadata or header must be 'Bearer <token>'");
   }
   return jobs_->Authenticate(common::Sha256Hex(authorization.substr(kBearer.size())));
 }
@@ -519,9 +520,10 @@ absl::StatusOr<PhotoUpload> ServiceCore::BeginPhotoUpload(const User& caller, in
         absl::StrCat("photo ", name, ": size ", size_bytes, " bytes; an empty file is no photo"));
   }
   if (size_bytes > limits_.max_photo_bytes) {
-    return absl::ResourceExhaustedError(absl::StrCat("photo ", name, ": ", size_bytes,
-                                                     " bytes exceeds the limit max_photo_bytes (",
-                                                     limits_.max_photo_bytes, ")"));
+    return common::LimitExceeded(
+        common::kLimitPhotoBytes,
+        absl::StrCat("photo ", name, ": ", size_bytes, " bytes exceeds the limit max_photo_bytes (",
+                     limits_.max_photo_bytes, ")"));
   }
   if (write_offset < 0 || write_offset > size_bytes) {
     return absl::InvalidArgumentError(

@@ -8,8 +8,9 @@ target_compile_definitions(service_integration_test PRIVATE
                            SVBRDF_CLI_BIN="$<TARGET_FILE:svbrdf>")
 add_dependencies(service_integration_test svbrdf-server svbrdf)
 
-# upload_benchmark: UploadPhoto throughput vs a raw gRPC stream of the same bytes (not a test;
-# run build/bin/upload_benchmark).
+# upload_benchmark: UploadPhoto throughput vs a raw gRPC stream of the same bytes, the HTTP tus
+# upload vs UploadPhoto, and the heartbeat -> SSE event delay (not a test; run
+# build/bin/upload_benchmark).
 set(_bench_gen ${CMAKE_CURRENT_BINARY_DIR}/gen)
 file(MAKE_DIRECTORY ${_bench_gen}/svbrdf/bench)
 find_program(SVBRDF_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
@@ -27,8 +28,9 @@ add_custom_command(
 add_executable(upload_benchmark upload_benchmark.cc ${_bench_out})
 set_source_files_properties(${_bench_out} PROPERTIES COMPILE_OPTIONS "-w")
 target_include_directories(upload_benchmark SYSTEM PRIVATE ${_bench_gen})
-target_link_libraries(upload_benchmark PRIVATE svbrdf_server_api svbrdf_server_jobs
-                                               svbrdf_server_blobs svbrdf_proto svbrdf_hash)
+target_link_libraries(upload_benchmark PRIVATE svbrdf_server_api svbrdf_server_http svbrdf_server_jobs
+                                               svbrdf_server_blobs svbrdf_proto svbrdf_hash
+                                               PkgConfig::HTTPLIB)
 
 # load_benchmark: watchers, uploaders and unary probes against one real svbrdf-server
 # (load_test.sh starts it). As a test (service_load_test) it asserts no failed call and every

@@ -6,7 +6,7 @@ set -euo pipefail
 server_bin=$1 load_bin=$2 work=$3
 shift 3
 rm -rf "$work" && mkdir -p "$work/data"
-"$server_bin" --data-dir "$work/data" --grpc-listen 127.0.0.1:0 --port-file "$work/data/port" \
+"$server_bin" --data-dir "$work/data" --grpc-listen 127.0.0.1:0 --http-listen 127.0.0.1:0 --port-file "$work/data/port" \
   --local-workers 0 --log-level warn 2> "$work/server.log" &
 server_pid=$!
 trap 'kill -TERM $server_pid 2> /dev/null || true; wait $server_pid 2> /dev/null || true' EXIT

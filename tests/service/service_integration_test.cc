@@ -60,6 +60,8 @@ class ServerProcess {
                                      data_dir_,
                                      "--grpc-listen",
                                      "127.0.0.1:0",
+                                     "--http-listen",
+                                     "127.0.0.1:0",
                                      "--port-file",
                                      port_file,
                                      "--log-level",

@@ -60,6 +60,7 @@ class Server:
             os.remove(port_file)
         self.process = subprocess.Popen(
             [self.server_bin, "--data-dir", self.data_dir, "--grpc-listen", "127.0.0.1:0",
+             "--http-listen", "127.0.0.1:0",
              "--port-file", port_file, "--local-workers", "0", "--log-level", "warn"] + self.flags,
             stderr=log)
         for _ in range(400):

@@ -1,18 +1,27 @@
 // Upload throughput of svbrdf.v1.Reconstruction/UploadPhoto (real stores: SQLite + disk blob
 // store with sha256 verification, fsync and rename) against a raw gRPC client stream of the same
-// bytes into a sink that discards them, both on loopback. Prints MiB/s and the ratio (goal:
-// >= 0.8, docs/BENCHMARKS.md).
+// bytes into a sink that discards them, and of the HTTP layer's tus upload (one POST, one PATCH of
+// the whole photo) against UploadPhoto, all on loopback; then the delay from a worker's heartbeat
+// to its progress event at an SSE client. Prints MiB/s, the ratios (goal: >= 0.8 each,
+// docs/BENCHMARKS.md) and the delays.
 // Usage: upload_benchmark [MiB per upload, default 64] [repetitions, 3]
 #include <grpcpp/grpcpp.h>
+#include <httplib.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <thread>
+#include <vector>
 
+#include "absl/strings/escaping.h"
+#include "absl/strings/str_cat.h"
 #include "common/hash/sha256.h"
 #include "server/api/grpc_server.h"
 #include "server/blobs/disk_blob_store.h"
+#include "server/http/http_server.h"
 #include "server/jobs/sqlite_job_store.h"
 #include "svbrdf/bench/bench_sink.grpc.pb.h"
 #include "svbrdf/v1/reconstruction.grpc.pb.h"
@@ -37,6 +46,67 @@ class SinkService final : public svbrdf::bench::Sink::Service {
 
 double Seconds(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// One photo through tus: creation, then a single PATCH of all of it. False on any failure.
+bool TusUpload(httplib::Client& client, const std::string& token, const std::string& job_id,
+               const std::string& data, const std::string& sha) {
+  httplib::Headers headers = {{"Authorization", "Bearer " + token}, {"Tus-Resumable", "1.0.0"}};
+  httplib::Headers create = headers;
+  create.emplace("Upload-Length", std::to_string(data.size()));
+  create.emplace("Upload-Metadata", absl::StrCat("filename ", absl::Base64Escape("photo.jpg"),
+                                                 ",sha256 ", absl::Base64Escape(sha)));
+  auto created = client.Post(absl::StrCat("/v1/jobs/", job_id, "/uploads"), create, "", "");
+  if (!created || created->status != 201) return false;
+  headers.emplace("Upload-Offset", "0");
+  auto patched = client.Patch(created->get_header_value("Location"), headers, data,
+                              "application/offset+octet-stream");
+  return patched && patched->status == 204 &&
+         patched->get_header_value("Upload-Offset") == std::to_string(data.size());
+}
+
+// Milliseconds from each of `count` worker heartbeats (with progress) to its event arriving at an
+// SSE client of the job, sorted.
+std::vector<double> EventDelays(svbrdf::server::ServiceCore& core, int http_port,
+                                const std::string& token, const svbrdf::server::User& owner,
+                                const svbrdf::server::User& worker, int64_t job_id, int attempt,
+                                int count) {
+  using Clock = std::chrono::steady_clock;
+  std::vector<Clock::time_point> sent(count + 1), seen(count + 1);
+  int received = 0;
+  std::thread reader([&] {
+    httplib::Client client("127.0.0.1", http_port);
+    client.set_read_timeout(std::chrono::seconds(30));
+    const int64_t after = core.GetJob(owner, job_id).value().last_event_seq;
+    std::string buffer;
+    client.Get(absl::StrCat("/v1/jobs/", job_id, "/events"),
+               {{"Authorization", "Bearer " + token},
+                {"Accept", "text/event-stream"},
+                {"Last-Event-ID", std::to_string(after)}},
+               [&](const char* bytes, size_t size) {
+                 buffer.append(bytes, size);
+                 for (size_t end; (end = buffer.find("\n\n")) != std::string::npos;) {
+                   if (buffer.rfind("id: ", 0) == 0 && received < count)
+                     seen[++received] = Clock::now();
+                   buffer.erase(0, end + 2);
+                 }
+                 return received < count;
+               });
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the stream is open
+  for (int i = 1; i <= count; ++i) {
+    sent[i] = Clock::now();
+    (void)core.Heartbeat(worker, job_id, attempt,
+                         absl::StrCat(R"({"stage":"sfm","fraction":)", 1.0 * i / count, "}"), {});
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  reader.join();
+  std::vector<double> delays;
+  for (int i = 1; i <= received; ++i) {
+    delays.push_back(std::chrono::duration<double, std::milli>(seen[i] - sent[i]).count());
+  }
+  std::sort(delays.begin(), delays.end());
+  return delays;
 }
 
 }  // namespace
@@ -123,6 +193,35 @@ int main(int argc, char** argv) {
     }
     service_best = std::min(service_best, Seconds(start));
   }
+
+  // The same bytes through the HTTP layer's tus upload.
+  svbrdf::server::HttpServerOptions http_options;
+  http_options.address = "127.0.0.1:0";
+  auto http = svbrdf::server::HttpServer::Start(&core, http_options).value();
+  httplib::Client client("127.0.0.1", http->port());
+  client.set_read_timeout(std::chrono::seconds(120));
+  client.set_write_timeout(std::chrono::seconds(120));
+  double http_best = 1e9;
+  for (int r = 0; r < reps; ++r) {
+    data[0] = static_cast<char>(100 + r);
+    const std::string sha = svbrdf::common::Sha256Hex(data);
+    const svbrdf::server::Job job = core.CreateJob(user, "http", {}, 0).value();
+    const auto start = std::chrono::steady_clock::now();
+    if (!TusUpload(client, token, std::to_string(job.id), data, sha)) {
+      std::fprintf(stderr, "tus upload failed\n");
+      return 1;
+    }
+    http_best = std::min(http_best, Seconds(start));
+  }
+
+  // Event delay: a leased job's heartbeats seen by an SSE client.
+  const auto worker = jobs->CreateUser("bench-worker", svbrdf::server::Role::kWorker).value();
+  const svbrdf::server::Job last = core.ListJobs(user, {}, false).value().jobs.front();
+  if (!core.CommitJob(user, last.id).ok()) return 1;
+  const svbrdf::server::Job leased = core.AcquireLease(worker, "bench", 1000).value().value();
+  const std::vector<double> delays =
+      EventDelays(core, http->port(), token, user, worker, leased.id, leased.attempt, 200);
+  http->Shutdown();
   server->Shutdown(std::chrono::milliseconds(100));
   sink_server->Shutdown();
   fs::remove_all(dir);
@@ -131,6 +230,15 @@ int main(int argc, char** argv) {
   std::printf("upload of %zu MiB in 1 MiB chunks on loopback (best of %d)\n", mib, reps);
   std::printf("  raw gRPC stream into a sink:      %8.1f MiB/s\n", mb / raw_best);
   std::printf("  UploadPhoto (sha256+disk+SQLite): %8.1f MiB/s\n", mb / service_best);
-  std::printf("  ratio: %.2f (goal >= 0.8)\n", raw_best / service_best);
+  std::printf("  tus POST + PATCH over HTTP:        %8.1f MiB/s\n", mb / http_best);
+  std::printf("  ratio UploadPhoto / raw stream: %.2f (goal >= 0.8)\n", raw_best / service_best);
+  std::printf("  ratio HTTP tus / UploadPhoto:   %.2f (goal >= 0.8)\n", service_best / http_best);
+  if (delays.empty()) {
+    std::fprintf(stderr, "no event reached the SSE client\n");
+    return 1;
+  }
+  std::printf(
+      "heartbeat -> SSE client, %zu progress events: median %.2f ms, p99 %.2f ms, max %.2f ms\n",
+      delays.size(), delays[delays.size() / 2], delays[delays.size() * 99 / 100], delays.back());
   return 0;
 }

@@ -64,7 +64,7 @@ wait_for() {
 start_server() {
   rm -f "$work/data/port"
   # TMPDIR: the local worker's scratch dir goes under $work, so its COLMAP processes are ours.
-  TMPDIR="$work/tmp" "$server_bin" --data-dir "$work/data" --grpc-listen 127.0.0.1:0 \
+  TMPDIR="$work/tmp" "$server_bin" --data-dir "$work/data" --grpc-listen 127.0.0.1:0 --http-listen 127.0.0.1:0 \
     --port-file "$work/data/port" --local-workers 1 "$@" 2>> "$work/server.log" &
   server_pid=$!
   wait_for 20 "the server's port file" '[ -s "$work/data/port" ]'
