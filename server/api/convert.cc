@@ -1,5 +1,6 @@
 #include "server/api/convert.h"
 
+#include <algorithm>
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/numbers.h"
@@ -115,6 +116,18 @@ v1::Photo ToProto(const Photo& photo) {
   out.set_sha256(photo.sha256);
   out.set_committed_bytes(photo.committed_bytes);
   out.set_complete(photo.complete());
+  if (!photo.verdict_json.empty())
+    *out.mutable_verdict() = ToProto(PhotoVerdict::FromJson(photo.verdict_json));
+  return out;
+}
+
+v1::PhotoVerdict ToProto(const PhotoVerdict& verdict) {
+  v1::PhotoVerdict out;
+  out.set_accepted(verdict.accepted);
+  out.set_reason(verdict.reason);
+  for (const std::string& warning : verdict.warnings) out.add_warnings(warning);
+  out.set_width(static_cast<uint32_t>(std::max(0, verdict.width)));
+  out.set_height(static_cast<uint32_t>(std::max(0, verdict.height)));
   return out;
 }
 
@@ -191,6 +204,13 @@ v1::JobEvent ToProto(const Event& event) {
     change->set_to(to ? ToProto(*to) : v1::JOB_STATE_UNSPECIFIED);
     change->set_attempt(j.value("attempt", 0u));
     change->set_reason(j.value("reason", std::string()));
+  } else if (event.kind == kEventPhoto) {
+    v1::Photo* photo = out.mutable_photo();
+    photo->set_name(j.value("name", std::string()));
+    if (j.contains("verdict") && j["verdict"].is_object()) {
+      *photo->mutable_verdict() = ToProto(PhotoVerdict::FromJson(j["verdict"].dump()));
+      photo->set_complete(true);
+    }
   } else if (event.kind == kEventArtifact) {
     v1::Artifact* artifact = out.mutable_artifact();
     artifact->set_name(j.value("name", std::string()));

@@ -22,6 +22,7 @@ v1::PipelineOptions OptionsToProto(const JobOptions& options);
 // `owner` is the owner's user name.
 v1::Job ToProto(const Job& job, const std::string& owner);
 v1::Photo ToProto(const Photo& photo);
+v1::PhotoVerdict ToProto(const PhotoVerdict& verdict);
 v1::Artifact ToProto(const Artifact& artifact);
 v1::User ToProto(const User& user);
 // Progress as stored in events ("progress" payload JSON) and back.

@@ -408,6 +408,15 @@ class ReconstructionService final
     });
   }
 
+  grpc::Status DeletePhoto(grpc::ServerContext* context, const v1::DeletePhotoRequest* request,
+                           v1::DeletePhotoResponse*) override {
+    return Handle([&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
+      SVBRDF_ASSIGN_OR_RETURN(int64_t job_id, ParseId(request->job_id(), "job_id"));
+      return core_.DeletePhoto(caller, job_id, request->name());
+    });
+  }
+
   grpc::Status ListArtifacts(grpc::ServerContext* context, const v1::ListArtifactsRequest* request,
                              v1::ListArtifactsResponse* response) override {
     return Handle([&]() -> absl::Status {

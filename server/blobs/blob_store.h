@@ -17,6 +17,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -86,6 +87,12 @@ class BlobStore {
   // the temporary files of interrupted Puts). Any order.
   virtual absl::StatusOr<std::vector<std::string>> ListBlobs() = 0;
   virtual absl::StatusOr<std::vector<UploadInfo>> ListUploads() = 0;
+  // A file holding the blob's bytes that readers may open (not write), when the store keeps
+  // blobs as files; nullopt otherwise (then Read them).
+  virtual std::optional<std::string> LocalFile(const std::string& sha256) {
+    (void)sha256;
+    return std::nullopt;
+  }
 };
 
 // Shared argument checks (blob_store.cc).

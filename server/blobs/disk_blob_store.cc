@@ -169,6 +169,14 @@ absl::StatusOr<std::unique_ptr<DiskBlobStore>> DiskBlobStore::Open(const std::st
   return std::unique_ptr<DiskBlobStore>(new DiskBlobStore(root));
 }
 
+std::optional<std::string> DiskBlobStore::LocalFile(const std::string& sha256) {
+  if (!CheckSha256(sha256).ok()) return std::nullopt;
+  std::error_code error;
+  const std::string path = BlobPath(sha256);
+  if (!fs::is_regular_file(path, error)) return std::nullopt;
+  return path;
+}
+
 std::string DiskBlobStore::BlobPath(const std::string& sha256) const {
   return absl::StrCat(root_, "/sha256/", sha256.substr(0, 2), "/", sha256);
 }

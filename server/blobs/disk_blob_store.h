@@ -31,6 +31,7 @@ class DiskBlobStore : public BlobStore {
   absl::Status RemoveUpload(const std::string& upload_id) override;
   absl::StatusOr<std::vector<std::string>> ListBlobs() override;
   absl::StatusOr<std::vector<UploadInfo>> ListUploads() override;
+  std::optional<std::string> LocalFile(const std::string& sha256) override;
 
   // Where the blob with this hash lives (whether or not it exists).
   std::string BlobPath(const std::string& sha256) const;

@@ -95,6 +95,16 @@ void AddJobCalls(httplib::Server& server, ServiceCore& core) {
                               ReplyJson(response, v1::DeleteJobResponse());
                               return absl::OkStatus();
                             }));
+  // A retake: the photo goes, its name is free again.
+  server.Delete(
+      absl::StrCat(kJob, "/photos/(.+)"),
+      OnJob(core,
+            [&core](const httplib::Request& request, httplib::Response& response,
+                    const User& caller, int64_t job_id) -> absl::Status {
+              SVBRDF_RETURN_IF_ERROR(core.DeletePhoto(caller, job_id, request.matches[2].str()));
+              ReplyJson(response, v1::DeletePhotoResponse());
+              return absl::OkStatus();
+            }));
   server.Post(absl::StrCat(kJob, ":commit"), JobMethod(core, &ServiceCore::CommitJob));
   server.Post(absl::StrCat(kJob, ":cancel"), JobMethod(core, &ServiceCore::CancelJob));
   server.Post(absl::StrCat(kJob, ":retry"), JobMethod(core, &ServiceCore::RetryJob));

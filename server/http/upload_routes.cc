@@ -1,11 +1,12 @@
 // Photo uploads over tus 1.0 (https://tus.io/protocols/resumable-upload): core protocol,
-// creation and checksum (sha256), so that tus-js-client and Uppy work as they are.
+// creation, checksum (sha256) and termination, so that tus-js-client and Uppy work as they are.
 //
 //   OPTIONS /v1/jobs/{id}/uploads         what the server supports
 //   POST    /v1/jobs/{id}/uploads         Upload-Length, Upload-Metadata "filename <b64>,sha256
 //                                         <b64 of the hex digest>" -> 201, Location
 //   HEAD    /v1/jobs/{id}/uploads/{hex}   Upload-Offset: the committed bytes
 //   PATCH   /v1/jobs/{id}/uploads/{hex}   bytes at Upload-Offset -> 204, the new Upload-Offset
+//   DELETE  /v1/jobs/{id}/uploads/{hex}   the upload and its photo go (a retake)
 //
 // {hex} is the photo's name in hex. The whole photo's sha256 is declared at creation, as the
 // gRPC upload declares it (the server verifies it after the last byte, ServiceCore); a PATCH's
@@ -249,7 +250,7 @@ void AddUploadRoutes(httplib::Server& server, const RouteContext& context) {
     response.status = 204;
     response.set_header("Tus-Resumable", kTusVersion);
     response.set_header("Tus-Version", kTusVersion);
-    response.set_header("Tus-Extension", "creation,checksum");
+    response.set_header("Tus-Extension", "creation,checksum,termination");
     response.set_header("Tus-Checksum-Algorithm", "sha256");
     response.set_header("Tus-Max-Size", absl::StrCat(core.limits().max_photo_bytes));
   });
@@ -259,6 +260,18 @@ void AddUploadRoutes(httplib::Server& server, const RouteContext& context) {
   // cpp-httplib answers HEAD from the GET route, without the body.
   server.Get(kUpload, [&core](const httplib::Request& request, httplib::Response& response) {
     Head(core, request, response);
+  });
+  // tus termination: the upload and its photo go (DeletePhoto).
+  server.Delete(kUpload, [&core](const httplib::Request& request, httplib::Response& response) {
+    if (!TusVersionOk(request, response)) return;
+    Handle(response, [&]() -> absl::Status {
+      SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core, request));
+      SVBRDF_ASSIGN_OR_RETURN(int64_t job_id, ParseId(request.matches[1].str(), "job id"));
+      SVBRDF_ASSIGN_OR_RETURN(std::string name, NameFromPath(request.matches[2].str()));
+      SVBRDF_RETURN_IF_ERROR(core.DeletePhoto(caller, job_id, name));
+      response.status = 204;
+      return absl::OkStatus();
+    });
   });
   server.Patch(kUpload, [&context](const httplib::Request& request, httplib::Response& response,
                                    const httplib::ContentReader& reader) {

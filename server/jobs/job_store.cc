@@ -196,6 +196,17 @@ std::string ArtifactPayload(const Artifact& artifact) {
   return j.dump();
 }
 
+std::string PhotoPayload(const Photo& photo, bool deleted) {
+  nlohmann::json j;
+  j["name"] = photo.name;
+  if (deleted) {
+    j["deleted"] = true;
+  } else {
+    j["verdict"] = nlohmann::json::parse(photo.verdict_json, nullptr, false);
+  }
+  return j.dump();
+}
+
 std::string LeaseExpiredReason(const Job& job) {
   std::string reason = absl::StrCat("lease expired on attempt ", job.attempt, ": worker '",
                                     job.worker_id, "' stopped sending heartbeats");

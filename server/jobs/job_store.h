@@ -98,6 +98,9 @@ struct Photo {
   // size_bytes once the bytes are in the blob store; 0 before (the blob store knows the
   // committed offset of an upload in progress).
   int64_t committed_bytes = 0;
+  // The check on arrival (ServiceCore's photo check) as JSON: {"accepted": true, "reason": "",
+  // "warnings": [], "width": 0, "height": 0}; "" until checked. New contents clear it.
+  std::string verdict_json;
   bool complete() const { return committed_bytes == size_bytes; }
 };
 
@@ -106,11 +109,14 @@ struct Photo {
 //   "progress": {"stage": "sfm", "fraction": 0.5, "message": "...", "metrics": {"k": 1.0}}
 //   "artifact": {"name": "model.glb", "media_type": "...", "size_bytes": 1, "sha256": "..."}
 //   "log":      {"message": "..."}
+//   "photo":    {"name": "IMG_1.jpg", "verdict": {...}} once checked, {"name": ..., "deleted":
+//   true}
 // The store writes the "state" events itself, in the transaction of the change.
 inline constexpr std::string_view kEventState = "state";
 inline constexpr std::string_view kEventProgress = "progress";
 inline constexpr std::string_view kEventArtifact = "artifact";
 inline constexpr std::string_view kEventLog = "log";
+inline constexpr std::string_view kEventPhoto = "photo";
 
 struct Event {
   int64_t job_id = 0;
@@ -221,6 +227,14 @@ class JobStore {
                                              const UserLimits& limits) = 0;
   // Marks the photo complete (its bytes are in the blob store).
   virtual absl::StatusOr<Photo> CompletePhoto(int64_t job_id, const std::string& name) = 0;
+  // Records the check on arrival of the photo with these contents, and its "photo" event, in one
+  // transaction. NOT_FOUND when the photo is gone or holds other contents by now (a retake).
+  virtual absl::StatusOr<Photo> SetPhotoVerdict(int64_t job_id, const std::string& name,
+                                                const std::string& sha256,
+                                                const std::string& verdict_json) = 0;
+  // Removes a photo of an UPLOADING job (complete or not) and writes its "photo" event; returns
+  // it as it was. NOT_FOUND when there is none by that name.
+  virtual absl::StatusOr<Photo> DeletePhoto(int64_t job_id, const std::string& name) = 0;
   virtual absl::StatusOr<Photo> GetPhoto(int64_t job_id, const std::string& name) = 0;
   virtual absl::StatusOr<std::vector<Photo>> ListPhotos(int64_t job_id) = 0;  // by name
 
@@ -286,6 +300,8 @@ absl::Status CheckFence(const Job& job, int attempt, bool allow_cancelled);
 std::string StatePayload(std::optional<JobState> from, JobState to, int attempt,
                          const std::string& reason);
 std::string ArtifactPayload(const Artifact& artifact);
+// The "photo" event of a verdict (photo.verdict_json) or of a deletion.
+std::string PhotoPayload(const Photo& photo, bool deleted);
 std::string LeaseExpiredReason(const Job& job);
 }  // namespace job_rules
 

@@ -173,6 +173,41 @@ TYPED_TEST(JobStoreTest, CreateCommitAndPhotoRules) {
   EXPECT_EQ(store.DeleteJob(job.id).status().code(), absl::StatusCode::kFailedPrecondition);
 }
 
+TYPED_TEST(JobStoreTest, VerdictsAndDeletedPhotosAreEvents) {
+  auto& store = *this->store_;
+  Job job = this->UploadedJob(this->alice_);
+  const Photo photo = store.GetPhoto(job.id, "IMG_0001.jpg").value();
+  EXPECT_EQ(photo.verdict_json, "");
+  const std::string verdict = R"({"accepted":false,"reason":"black"})";
+  // Only for the contents that were checked: a retake by now has other bytes.
+  EXPECT_EQ(
+      store.SetPhotoVerdict(job.id, "IMG_0001.jpg", std::string(64, 'f'), verdict).status().code(),
+      absl::StatusCode::kNotFound);
+  EXPECT_EQ(
+      store.SetPhotoVerdict(job.id, "IMG_0001.jpg", photo.sha256, verdict).value().verdict_json,
+      verdict);
+  EXPECT_EQ(store.GetPhoto(job.id, "IMG_0001.jpg").value().verdict_json, verdict);
+  std::vector<Event> events = store.ListEvents(job.id, 0, 100).value();
+  ASSERT_FALSE(events.empty());
+  EXPECT_EQ(events.back().kind, kEventPhoto);
+  EXPECT_NE(events.back().payload_json.find("black"), std::string::npos);
+
+  // Deleted: gone, its bytes no longer the owner's, the name free for a retake.
+  EXPECT_EQ(store.DeletePhoto(job.id, "IMG_0001.jpg").value().sha256, photo.sha256);
+  EXPECT_EQ(store.GetPhoto(job.id, "IMG_0001.jpg").status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(store.DeletePhoto(job.id, "IMG_0001.jpg").status().code(), absl::StatusCode::kNotFound);
+  events = store.ListEvents(job.id, 0, 100).value();
+  EXPECT_EQ(events.back().kind, kEventPhoto);
+  EXPECT_NE(events.back().payload_json.find("deleted"), std::string::npos);
+  EXPECT_EQ(store.GetUserUsage(this->alice_.id).value().photo_bytes, 0);
+  EXPECT_TRUE(store.DeclarePhoto(job.id, "IMG_0001.jpg", 7, std::string(64, 'e'), kLimits).ok());
+  // Only while the job is UPLOADING.
+  ASSERT_TRUE(store.CompletePhoto(job.id, "IMG_0001.jpg").ok());
+  ASSERT_TRUE(store.CommitJob(job.id, kLimits).ok());
+  EXPECT_EQ(store.DeletePhoto(job.id, "IMG_0001.jpg").status().code(),
+            absl::StatusCode::kFailedPrecondition);
+}
+
 TYPED_TEST(JobStoreTest, TerminalStatesRefuseTransitions) {
   auto& store = *this->store_;
   const Job queued = this->QueuedJob(this->alice_);
@@ -555,7 +590,7 @@ TEST(SqliteJobStoreTest, ReopenLosesNothing) {
   int64_t job_id = 0;
   {
     auto store = SqliteJobStore::Open(path, clock.AsFunction()).value();
-    EXPECT_EQ(store->schema_version(), 2);
+    EXPECT_EQ(store->schema_version(), 3);
     const User alice = store->CreateUser("alice", Role::kAdmin).value();
     ASSERT_TRUE(store->AddToken(alice.id, std::string(64, '1'), "t").ok());
     const Job job = store->CreateJob(NewJob{alice.id, "cup", "{}", 0, 3}).value();
@@ -570,7 +605,7 @@ TEST(SqliteJobStoreTest, ReopenLosesNothing) {
             .ok());
   }
   auto store = SqliteJobStore::Open(path, clock.AsFunction()).value();
-  EXPECT_EQ(store->schema_version(), 2);
+  EXPECT_EQ(store->schema_version(), 3);
   EXPECT_EQ(store->Authenticate(std::string(64, '1')).value().role, Role::kAdmin);
   const Job job = store->GetJob(job_id).value();
   EXPECT_EQ(job.state, JobState::kRunning);
@@ -600,15 +635,48 @@ TEST(SqliteJobStoreTest, UpgradeFromSchema1ContinuesAfterTheExistingIds) {
     ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
     ASSERT_EQ(sqlite3_exec(db,
                            "DELETE FROM counters WHERE name = 'job_id'; "
-                           "DELETE FROM schema_migrations WHERE version = 2;",
+                           "ALTER TABLE photos DROP COLUMN verdict_json; "
+                           "DELETE FROM schema_migrations WHERE version >= 2;",
                            nullptr, nullptr, nullptr),
               SQLITE_OK);
     sqlite3_close(db);
   }
   auto store = SqliteJobStore::Open(path).value();
-  EXPECT_EQ(store->schema_version(), 2);
+  EXPECT_EQ(store->schema_version(), 3);
   const User alice = store->FindUser("alice").value();
   EXPECT_EQ(store->CreateJob(NewJob{alice.id, "d", "{}", 0, 3}).value().id, 4);
+}
+
+TEST(SqliteJobStoreTest, UpgradeFromSchema2KeepsThePhotosAndAddsVerdicts) {
+  const std::string path = TempDbPath();
+  int64_t job_id = 0;
+  const std::string sha(64, '4');
+  {
+    auto store = SqliteJobStore::Open(path).value();
+    const User alice = store->CreateUser("alice", Role::kUser).value();
+    job_id = store->CreateJob(NewJob{alice.id, "a", "{}", 0, 3}).value().id;
+    ASSERT_TRUE(store->DeclarePhoto(job_id, "a.jpg", 5, sha, kLimits).ok());
+    ASSERT_TRUE(store->CompletePhoto(job_id, "a.jpg").ok());
+  }
+  {
+    // Back to what a schema-2 server left: photos without verdicts.
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(db,
+                           "ALTER TABLE photos DROP COLUMN verdict_json; "
+                           "DELETE FROM schema_migrations WHERE version >= 3;",
+                           nullptr, nullptr, nullptr),
+              SQLITE_OK);
+    sqlite3_close(db);
+  }
+  auto store = SqliteJobStore::Open(path).value();
+  EXPECT_EQ(store->schema_version(), 3);
+  const Photo photo = store->GetPhoto(job_id, "a.jpg").value();
+  EXPECT_TRUE(photo.complete());
+  EXPECT_EQ(photo.verdict_json, "");
+  EXPECT_EQ(
+      store->SetPhotoVerdict(job_id, "a.jpg", sha, R"({"accepted":true})").value().verdict_json,
+      R"({"accepted":true})");
 }
 
 TEST(SqliteJobStoreTest, OpenFailsClearlyOnAnUnwritablePath) {

@@ -300,23 +300,52 @@ absl::StatusOr<Photo> MemoryJobStore::CompletePhoto(int64_t job_id, const std::s
   std::lock_guard lock(mutex_);
   SVBRDF_ASSIGN_OR_RETURN(JobRow * row, FindJobLocked(job_id));
   SVBRDF_RETURN_IF_ERROR(job_rules::CheckUploading(row->job));
-  auto it = row->photos.find(name);
-  if (it == row->photos.end()) {
-    return absl::NotFoundError(absl::StrCat("photo ", name, " of job ", job_id, " not found"));
-  }
-  it->second.committed_bytes = it->second.size_bytes;
+  SVBRDF_ASSIGN_OR_RETURN(Photo * photo, FindPhotoLocked(*row, name));
+  photo->committed_bytes = photo->size_bytes;
   row->job.updated_ms = clock_();
+  return *photo;
+}
+
+absl::StatusOr<Photo> MemoryJobStore::SetPhotoVerdict(int64_t job_id, const std::string& name,
+                                                      const std::string& sha256,
+                                                      const std::string& verdict_json) {
+  std::lock_guard lock(mutex_);
+  SVBRDF_ASSIGN_OR_RETURN(JobRow * row, FindJobLocked(job_id));
+  auto it = row->photos.find(name);
+  if (it == row->photos.end() || it->second.sha256 != sha256) {
+    return absl::NotFoundError(
+        absl::StrCat("photo ", name, " of job ", job_id, " not found with these contents"));
+  }
+  it->second.verdict_json = verdict_json;
+  AppendEventLocked(*row, kEventPhoto, job_rules::PhotoPayload(it->second, false));
   return it->second;
+}
+
+absl::StatusOr<Photo> MemoryJobStore::DeletePhoto(int64_t job_id, const std::string& name) {
+  std::lock_guard lock(mutex_);
+  SVBRDF_ASSIGN_OR_RETURN(JobRow * row, FindJobLocked(job_id));
+  SVBRDF_RETURN_IF_ERROR(job_rules::CheckUploading(row->job));
+  SVBRDF_ASSIGN_OR_RETURN(Photo * found, FindPhotoLocked(*row, name));
+  const Photo photo = *found;
+  row->photos.erase(name);
+  row->job.updated_ms = clock_();
+  AppendEventLocked(*row, kEventPhoto, job_rules::PhotoPayload(photo, true));
+  return photo;
 }
 
 absl::StatusOr<Photo> MemoryJobStore::GetPhoto(int64_t job_id, const std::string& name) {
   std::lock_guard lock(mutex_);
   SVBRDF_ASSIGN_OR_RETURN(JobRow * row, FindJobLocked(job_id));
-  auto it = row->photos.find(name);
-  if (it == row->photos.end()) {
-    return absl::NotFoundError(absl::StrCat("photo ", name, " of job ", job_id, " not found"));
+  SVBRDF_ASSIGN_OR_RETURN(Photo * photo, FindPhotoLocked(*row, name));
+  return *photo;
+}
+
+absl::StatusOr<Photo*> MemoryJobStore::FindPhotoLocked(JobRow& row, const std::string& name) {
+  auto it = row.photos.find(name);
+  if (it == row.photos.end()) {
+    return absl::NotFoundError(absl::StrCat("photo ", name, " of job ", row.job.id, " not found"));
   }
-  return it->second;
+  return &it->second;
 }
 
 absl::StatusOr<std::vector<Photo>> MemoryJobStore::ListPhotos(int64_t job_id) {

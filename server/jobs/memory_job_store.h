@@ -37,6 +37,10 @@ class MemoryJobStore : public JobStore {
   absl::StatusOr<Photo> DeclarePhoto(int64_t job_id, const std::string& name, int64_t size_bytes,
                                      const std::string& sha256, const UserLimits& limits) override;
   absl::StatusOr<Photo> CompletePhoto(int64_t job_id, const std::string& name) override;
+  absl::StatusOr<Photo> SetPhotoVerdict(int64_t job_id, const std::string& name,
+                                        const std::string& sha256,
+                                        const std::string& verdict_json) override;
+  absl::StatusOr<Photo> DeletePhoto(int64_t job_id, const std::string& name) override;
   absl::StatusOr<Photo> GetPhoto(int64_t job_id, const std::string& name) override;
   absl::StatusOr<std::vector<Photo>> ListPhotos(int64_t job_id) override;
 
@@ -72,6 +76,7 @@ class MemoryJobStore : public JobStore {
   };
 
   absl::StatusOr<JobRow*> FindJobLocked(int64_t job_id);
+  absl::StatusOr<Photo*> FindPhotoLocked(JobRow& row, const std::string& name);
   Job WithAggregates(const JobRow& row) const;
   void AppendEventLocked(JobRow& row, std::string_view kind, const std::string& payload_json);
   void SetStateLocked(JobRow& row, JobState to, const std::string& reason);

@@ -102,6 +102,10 @@ INSERT INTO counters VALUES ('lease_seq', 0);
     R"sql(
 INSERT INTO counters (name, value) SELECT 'job_id', COALESCE(MAX(id), 0) FROM jobs;
 )sql",
+    // The check on arrival of each photo (schema 3).
+    R"sql(
+ALTER TABLE photos ADD COLUMN verdict_json TEXT NOT NULL DEFAULT '';
+)sql",
 };
 
 absl::Status SqliteError(sqlite3* db, int rc, absl::string_view what) {
@@ -219,14 +223,17 @@ User ReadUser(const Stmt& s) {
   return User{s.Int(0), s.Text(1), RoleFromName(s.Text(2)).value_or(Role::kUser), s.Int(3)};
 }
 
-Photo ReadPhoto(const Stmt& s) { return Photo{s.Int(0), s.Text(1), s.Int(2), s.Text(3), s.Int(4)}; }
+Photo ReadPhoto(const Stmt& s) {
+  return Photo{s.Int(0), s.Text(1), s.Int(2), s.Text(3), s.Int(4), s.Text(5)};
+}
 
 Artifact ReadArtifact(const Stmt& s) {
   return Artifact{s.Int(0), static_cast<int>(s.Int(1)), s.Text(2), s.Text(3), s.Int(4), s.Text(5)};
 }
 
 constexpr const char* kUserColumns = "id, name, role, created_ms";
-constexpr const char* kPhotoColumns = "job_id, name, size_bytes, sha256, committed_bytes";
+constexpr const char* kPhotoColumns =
+    "job_id, name, size_bytes, sha256, committed_bytes, verdict_json";
 constexpr const char* kArtifactColumns = "job_id, attempt, name, media_type, size_bytes, sha256";
 
 }  // namespace
@@ -740,9 +747,43 @@ absl::StatusOr<Photo> SqliteJobStore::CompletePhoto(int64_t job_id, const std::s
   });
 }
 
-absl::StatusOr<Photo> SqliteJobStore::GetPhoto(int64_t job_id, const std::string& name) {
+absl::StatusOr<Photo> SqliteJobStore::SetPhotoVerdict(int64_t job_id, const std::string& name,
+                                                      const std::string& sha256,
+                                                      const std::string& verdict_json) {
   std::lock_guard lock(mutex_);
-  SVBRDF_RETURN_IF_ERROR(LoadJobLocked(job_id).status());
+  return WriteTxn([&]() -> absl::StatusOr<Photo> {
+    SVBRDF_RETURN_IF_ERROR(
+        Stmt(db_, "UPDATE photos SET verdict_json = ? WHERE job_id = ? AND name = ? AND sha256 = ?")
+            .Bind(verdict_json, job_id, name, sha256)
+            .Run());
+    if (sqlite3_changes(db_) == 0) {
+      return absl::NotFoundError(
+          absl::StrCat("photo ", name, " of job ", job_id, " not found with these contents"));
+    }
+    SVBRDF_ASSIGN_OR_RETURN(Photo photo, PhotoLocked(job_id, name));
+    SVBRDF_RETURN_IF_ERROR(
+        AppendEventLocked(job_id, kEventPhoto, job_rules::PhotoPayload(photo, false)).status());
+    return photo;
+  });
+}
+
+absl::StatusOr<Photo> SqliteJobStore::DeletePhoto(int64_t job_id, const std::string& name) {
+  std::lock_guard lock(mutex_);
+  return WriteTxn([&]() -> absl::StatusOr<Photo> {
+    SVBRDF_ASSIGN_OR_RETURN(Job job, LoadJobLocked(job_id));
+    SVBRDF_RETURN_IF_ERROR(job_rules::CheckUploading(job));
+    SVBRDF_ASSIGN_OR_RETURN(Photo photo, PhotoLocked(job_id, name));
+    SVBRDF_RETURN_IF_ERROR(
+        Stmt(db_, "DELETE FROM photos WHERE job_id = ? AND name = ?").Bind(job_id, name).Run());
+    SVBRDF_RETURN_IF_ERROR(
+        Stmt(db_, "UPDATE jobs SET updated_ms = ? WHERE id = ?").Bind(clock_(), job_id).Run());
+    SVBRDF_RETURN_IF_ERROR(
+        AppendEventLocked(job_id, kEventPhoto, job_rules::PhotoPayload(photo, true)).status());
+    return photo;
+  });
+}
+
+absl::StatusOr<Photo> SqliteJobStore::PhotoLocked(int64_t job_id, const std::string& name) {
   Stmt s(
       db_,
       absl::StrCat("SELECT ", kPhotoColumns, " FROM photos WHERE job_id = ? AND name = ?").c_str());
@@ -751,6 +792,12 @@ absl::StatusOr<Photo> SqliteJobStore::GetPhoto(int64_t job_id, const std::string
     return absl::NotFoundError(absl::StrCat("photo ", name, " of job ", job_id, " not found"));
   }
   return ReadPhoto(s);
+}
+
+absl::StatusOr<Photo> SqliteJobStore::GetPhoto(int64_t job_id, const std::string& name) {
+  std::lock_guard lock(mutex_);
+  SVBRDF_RETURN_IF_ERROR(LoadJobLocked(job_id).status());
+  return PhotoLocked(job_id, name);
 }
 
 absl::StatusOr<std::vector<Photo>> SqliteJobStore::ListPhotos(int64_t job_id) {

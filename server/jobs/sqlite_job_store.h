@@ -52,6 +52,10 @@ class SqliteJobStore : public JobStore {
   absl::StatusOr<Photo> DeclarePhoto(int64_t job_id, const std::string& name, int64_t size_bytes,
                                      const std::string& sha256, const UserLimits& limits) override;
   absl::StatusOr<Photo> CompletePhoto(int64_t job_id, const std::string& name) override;
+  absl::StatusOr<Photo> SetPhotoVerdict(int64_t job_id, const std::string& name,
+                                        const std::string& sha256,
+                                        const std::string& verdict_json) override;
+  absl::StatusOr<Photo> DeletePhoto(int64_t job_id, const std::string& name) override;
   absl::StatusOr<Photo> GetPhoto(int64_t job_id, const std::string& name) override;
   absl::StatusOr<std::vector<Photo>> ListPhotos(int64_t job_id) override;
 
@@ -83,6 +87,7 @@ class SqliteJobStore : public JobStore {
   auto WriteTxn(Fn&& body) -> decltype(body());
   absl::StatusOr<Job> LoadJobLocked(int64_t job_id);
   absl::Status SetStateLocked(const Job& job, JobState to, const std::string& reason);
+  absl::StatusOr<Photo> PhotoLocked(int64_t job_id, const std::string& name);
   absl::StatusOr<int64_t> AppendEventLocked(int64_t job_id, std::string_view kind,
                                             const std::string& payload_json);
   absl::StatusOr<UserUsage> UsageLocked(int64_t user_id);

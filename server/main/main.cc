@@ -22,6 +22,7 @@
 #include "server/blobs/disk_blob_store.h"
 #include "server/http/http_server.h"
 #include "server/jobs/sqlite_job_store.h"
+#include "server/photo_check/photo_check.h"
 #include "server/service/service_core.h"
 #include "server/workers/local_worker_pool.h"
 
@@ -89,6 +90,7 @@ struct ServerFlags {
   GrpcServerOptions grpc_options;
   HttpServerOptions http_options;
   std::string http_port_file;
+  bool no_photo_check = false;
   std::string log_level = "info";
   double drain_s = 10;
   ServiceLimits limits;
@@ -110,6 +112,9 @@ void AddFlags(CLI::App& app, ServerFlags& f) {
   app.add_option("--http-cors-origin", f.http_options.cors_origins,
                  "an origin (scheme://host[:port]) whose pages may call the HTTP API; repeatable");
   app.add_option("--http-port-file", f.http_port_file, "write the chosen HTTP port here");
+  app.add_flag("--no-photo-check", f.no_photo_check,
+               "do not check photos on arrival (decode, size, EXIF, exposure; the verdict goes to "
+               "the uploader at once); the pipeline checks them when the job runs anyway");
   app.add_option("--local-workers", f.local_workers, "svbrdf-worker processes to run on this host")
       ->capture_default_str();
   app.add_option("--tls-cert", f.grpc_options.tls_cert_file, "PEM certificate chain: serve TLS");
@@ -217,6 +222,7 @@ int Run(int argc, char** argv) {
     return 1;
   }
   ServiceCore core(jobs->get(), blobs->get(), f.limits);
+  if (!f.no_photo_check) core.SetPhotoChecker(MakeIngestPhotoChecker());
   if (absl::Status boot = Bootstrap(**jobs, core, f.data_dir); !boot.ok()) {
     std::cerr << "svbrdf-server: " << boot.message() << "\n";
     return 1;

@@ -6,6 +6,8 @@
 #include <cerrno>
 #include <chrono>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/match.h"
@@ -21,6 +23,8 @@
 
 namespace svbrdf::server {
 namespace {
+
+namespace fs = std::filesystem;
 
 // `bytes` bytes from the kernel's CSPRNG as hex. An error, never a weak token, when it fails.
 absl::StatusOr<std::string> RandomHex(size_t bytes) {
@@ -65,7 +69,57 @@ std::string ArtifactUploadId(const Artifact& a) {
   return absl::StrCat("a", a.job_id, "-", a.attempt, "-", common::Sha256Hex(a.name).substr(0, 16));
 }
 
+// A folder of its own under TMPDIR holding the photo under its name (the name's extension picks
+// the reader): a link to the blob's file, or, from a store without files, a copy. "" on failure.
+std::string StagePhotoForCheck(BlobStore& blobs, const Photo& photo) {
+  std::error_code error;
+  absl::StatusOr<std::string> suffix = RandomHex(8);
+  if (!suffix.ok()) return "";
+  const fs::path dir = fs::temp_directory_path(error) / absl::StrCat("svbrdf-check-", *suffix);
+  if (error || !fs::create_directories(dir, error)) return "";
+  const fs::path file = dir / photo.name;
+  if (std::optional<std::string> local = blobs.LocalFile(photo.sha256)) {
+    fs::create_symlink(*local, file, error);
+    if (!error) return file.string();
+  }
+  std::ofstream out(file, std::ios::binary);
+  for (int64_t offset = 0; out && offset < photo.size_bytes;) {
+    absl::StatusOr<std::string> data = blobs.Read(photo.sha256, offset, 4 << 20);
+    if (!data.ok() || data->empty()) break;
+    out.write(data->data(), static_cast<std::streamsize>(data->size()));
+    offset += static_cast<int64_t>(data->size());
+  }
+  if (out && out.flush()) return file.string();
+  fs::remove_all(dir, error);
+  return "";
+}
+
 }  // namespace
+
+std::string PhotoVerdict::ToJson() const {
+  return nlohmann::json{{"accepted", accepted},
+                        {"reason", reason},
+                        {"warnings", warnings},
+                        {"width", width},
+                        {"height", height}}
+      .dump();
+}
+
+PhotoVerdict PhotoVerdict::FromJson(const std::string& json) {
+  PhotoVerdict verdict;
+  const nlohmann::json j = nlohmann::json::parse(json, nullptr, false);
+  if (!j.is_object()) return verdict;
+  verdict.accepted = j.value("accepted", true);
+  verdict.reason = j.value("reason", std::string());
+  if (j.contains("warnings") && j["warnings"].is_array()) {
+    for (const auto& w : j["warnings"]) {
+      if (w.is_string()) verdict.warnings.push_back(w.get<std::string>());
+    }
+  }
+  verdict.width = j.value("width", 0);
+  verdict.height = j.value("height", 0);
+  return verdict;
+}
 
 absl::Status ServiceLimits::Validate() const {
   if (min_photos_per_job < 1) return absl::InvalidArgumentError("min_photos_per_job must be >= 1");
@@ -287,7 +341,8 @@ absl::StatusOr<User> ServiceCore::Authenticate(const std::string& authorization)
   }
   if (authorization.size() <= kBearer.size() ||
       !absl::StartsWithIgnoreCase(authorization, "bearer ")) {
-    return absl::UnauthenticatedError("the authorization metadata or header must be 'Bearer <token>'");
+    return absl::UnauthenticatedError(
+        "the authorization metadata or header must be 'Bearer <token>'");
   }
   return jobs_->Authenticate(common::Sha256Hex(authorization.substr(kBearer.size())));
 }
@@ -540,6 +595,7 @@ absl::StatusOr<PhotoUpload> ServiceCore::BeginPhotoUpload(const User& caller, in
     (void)blobs_->RemoveUpload(UploadIdFor(job_id, name, sha256));
     upload.deduplicated = true;
     NotifyJob(job_id);
+    SVBRDF_ASSIGN_OR_RETURN(upload.photo, CheckOnArrival(upload.photo));
     return upload;
   }
   SVBRDF_ASSIGN_OR_RETURN(upload.writer, blobs_->OpenUpload(UploadIdFor(job_id, name, sha256),
@@ -566,16 +622,47 @@ absl::Status ServiceCore::CheckChunk(const PhotoUpload& upload, size_t chunk_byt
 
 absl::StatusOr<Photo> ServiceCore::FinishPhotoUpload(PhotoUpload& upload) {
   if (upload.deduplicated) return upload.photo;
-  std::lock_guard blob_lock(blob_mutex_);
-  absl::StatusOr<BlobInfo> stored = upload.writer->Finish();
-  upload.writer.reset();
-  if (!stored.ok()) {
-    return common::Annotate(stored.status(), absl::StrCat("photo ", upload.photo.name));
+  {
+    std::lock_guard blob_lock(blob_mutex_);
+    absl::StatusOr<BlobInfo> stored = upload.writer->Finish();
+    upload.writer.reset();
+    if (!stored.ok()) {
+      return common::Annotate(stored.status(), absl::StrCat("photo ", upload.photo.name));
+    }
+    SVBRDF_ASSIGN_OR_RETURN(upload.photo,
+                            jobs_->CompletePhoto(upload.photo.job_id, upload.photo.name));
   }
-  SVBRDF_ASSIGN_OR_RETURN(upload.photo,
-                          jobs_->CompletePhoto(upload.photo.job_id, upload.photo.name));
   NotifyJob(upload.photo.job_id);
+  SVBRDF_ASSIGN_OR_RETURN(upload.photo, CheckOnArrival(upload.photo));
   return upload.photo;
+}
+
+absl::StatusOr<Photo> ServiceCore::CheckOnArrival(const Photo& photo) {
+  if (!checker_ || !photo.complete() || !photo.verdict_json.empty()) return photo;
+  const std::string file = StagePhotoForCheck(*blobs_, photo);
+  if (file.empty()) {
+    common::GetLogger("server")->warn("job {}: photo {} not checked on arrival (no scratch space)",
+                                      photo.job_id, photo.name);
+    return photo;  // the pipeline checks it anyway
+  }
+  const PhotoVerdict verdict = checker_(file);
+  std::error_code error;
+  fs::remove_all(fs::path(file).parent_path(), error);
+  absl::StatusOr<Photo> checked =
+      jobs_->SetPhotoVerdict(photo.job_id, photo.name, photo.sha256, verdict.ToJson());
+  if (!checked.ok()) return photo;  // deleted or replaced while it was checked
+  NotifyJob(photo.job_id);
+  return *checked;
+}
+
+absl::Status ServiceCore::DeletePhoto(const User& caller, int64_t job_id, const std::string& name) {
+  SVBRDF_RETURN_IF_ERROR(OwnedJob(caller, job_id).status());
+  SVBRDF_ASSIGN_OR_RETURN(Photo photo, jobs_->DeletePhoto(job_id, name));
+  (void)blobs_->RemoveUpload(UploadIdFor(job_id, name, photo.sha256));
+  RemoveIfUnreferenced(photo.sha256);
+  common::GetLogger("server")->info("job {}: photo {} deleted by {}", job_id, name, caller.name);
+  NotifyJob(job_id);
+  return absl::OkStatus();
 }
 
 absl::StatusOr<Photo> ServiceCore::QueryUpload(const User& caller, int64_t job_id,

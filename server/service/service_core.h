@@ -62,6 +62,20 @@ struct PhotoUpload {
   std::unique_ptr<BlobWriter> writer;  // null when deduplicated
 };
 
+// What the check of a photo on arrival found (the pipeline's ingest checks in svbrdf-server).
+struct PhotoVerdict {
+  bool accepted = true;
+  std::string reason;  // why not, for the photographer
+  std::vector<std::string> warnings;
+  int width = 0, height = 0;                              // upright, when it decoded
+  std::string ToJson() const;                             // as Photo::verdict_json holds it
+  static PhotoVerdict FromJson(const std::string& json);  // lenient: "" is accepted, no details
+};
+
+// Checks one photo: `path` is a file with its bytes, named as the photo is (its extension picks
+// the reader). Runs on the uploading call's thread once the photo is complete.
+using PhotoChecker = std::function<PhotoVerdict(const std::string& path)>;
+
 struct ArtifactUpload {
   Artifact artifact;
   std::unique_ptr<BlobWriter> writer;  // always open: an artifact's bytes are always sent
@@ -92,6 +106,9 @@ class ServiceCore {
   void Start(int64_t period_ms = 1000);
   void Stop();
   bool stopping() const;
+
+  // Photos are checked on arrival by `checker` (none: not checked). Set before serving.
+  void SetPhotoChecker(PhotoChecker checker) { checker_ = std::move(checker); }
 
   // ---- Users and tokens ----
   // `authorization` is the metadata value "Bearer <token>".
@@ -136,6 +153,9 @@ class ServiceCore {
   absl::Status CheckChunk(const PhotoUpload& upload, size_t chunk_bytes) const;
   // After the last byte: verifies and stores the bytes, marks the photo complete.
   absl::StatusOr<Photo> FinishPhotoUpload(PhotoUpload& upload);
+  // Removes a photo of an UPLOADING job, complete or partly uploaded (a retake); its bytes stop
+  // counting against the owner's quota and are removed when nothing else refers to them.
+  absl::Status DeletePhoto(const User& caller, int64_t job_id, const std::string& name);
   // The photo with committed_bytes from the blob store for an unfinished upload.
   absl::StatusOr<Photo> QueryUpload(const User& caller, int64_t job_id, const std::string& name);
 
@@ -175,6 +195,9 @@ class ServiceCore {
 
  private:
   absl::StatusOr<Job> OwnedJob(const User& caller, int64_t job_id);
+  // Runs checker_ on a complete photo and records the verdict (and its event); the photo as
+  // stored. Without a checker, the photo as it is.
+  absl::StatusOr<Photo> CheckOnArrival(const Photo& photo);
   absl::Status CheckWorker(const User& caller) const;
   // Removes the blob when no photo or artifact refers to it any more; true when removed.
   bool RemoveIfUnreferenced(const std::string& sha256);
@@ -190,6 +213,7 @@ class ServiceCore {
   BlobStore* blobs_;
   ServiceLimits limits_;
   JobStore::Clock clock_;
+  PhotoChecker checker_;
 
   // Held while a blob becomes visible and is registered, and while one is checked and removed.
   std::mutex blob_mutex_;

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <filesystem>
+#include <fstream>
 #include <thread>
 
 #include "common/hash/sha256.h"
@@ -47,6 +49,47 @@ class ServiceCoreTest : public testing::Test {
   std::unique_ptr<ServiceCore> core_;
   User admin_, alice_, bob_, worker_;
 };
+
+TEST_F(ServiceCoreTest, PhotosAreCheckedOnArrivalAndARetakeReplacesOne) {
+  std::vector<std::string> checked;  // what the checker saw: the photo's bytes under its name
+  core_->SetPhotoChecker([&](const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    checked.push_back(std::filesystem::path(path).filename().string() + "=" + bytes);
+    PhotoVerdict verdict;
+    verdict.accepted = bytes != "dark";
+    verdict.reason = verdict.accepted ? "" : "black: did the flash fire?";
+    verdict.width = 4;
+    return verdict;
+  });
+  const Job job = core_->CreateJob(alice_, "cup", {}, 0).value();
+  const Photo good = Upload(alice_, job.id, "a.jpg", "sharp").value();
+  EXPECT_EQ(PhotoVerdict::FromJson(good.verdict_json).width, 4);
+  EXPECT_TRUE(PhotoVerdict::FromJson(good.verdict_json).accepted);
+  const Photo dark = Upload(alice_, job.id, "b.jpg", "dark").value();
+  EXPECT_FALSE(PhotoVerdict::FromJson(dark.verdict_json).accepted);
+  EXPECT_EQ(checked, (std::vector<std::string>{"a.jpg=sharp", "b.jpg=dark"}));
+  // The verdict is an event, and stays with the photo.
+  const std::vector<Event> events = core_->ListEvents(alice_, job.id, 0, 100).value();
+  EXPECT_EQ(events.back().kind, kEventPhoto);
+  EXPECT_NE(events.back().payload_json.find("did the flash fire"), std::string::npos);
+  EXPECT_EQ(core_->ListPhotos(alice_, job.id).value()[1].verdict_json, dark.verdict_json);
+
+  // Another user cannot delete it; the owner can, and the retake under the same name is checked.
+  EXPECT_EQ(core_->DeletePhoto(bob_, job.id, "b.jpg").code(), absl::StatusCode::kNotFound);
+  ASSERT_TRUE(core_->DeletePhoto(alice_, job.id, "b.jpg").ok());
+  EXPECT_FALSE(blobs_.Stat(common::Sha256Hex("dark")).ok());  // nothing else used its bytes
+  const Photo retake = Upload(alice_, job.id, "b.jpg", "lit").value();
+  EXPECT_TRUE(PhotoVerdict::FromJson(retake.verdict_json).accepted);
+  EXPECT_EQ(core_->ListPhotos(alice_, job.id).value().size(), 2u);
+  // A half-uploaded photo can go too (its partial upload with it).
+  auto partial = core_->BeginPhotoUpload(alice_, job.id, "c.jpg", 10, std::string(64, 'c'), 0);
+  ASSERT_TRUE(partial.ok());
+  partial->writer.reset();
+  ASSERT_TRUE(core_->DeletePhoto(alice_, job.id, "c.jpg").ok());
+  EXPECT_EQ(core_->QueryUpload(alice_, job.id, "c.jpg").status().code(),
+            absl::StatusCode::kNotFound);
+}
 
 TEST_F(ServiceCoreTest, BearerTokens) {
   const std::string token = core_->IssueToken(alice_.id, "t").value();

@@ -675,4 +675,35 @@ absl::StatusOr<IngestResult> RunIngest(const IngestOptions& options, const std::
   return result;
 }
 
+PhotoCheck CheckPhoto(const IngestOptions& options, const std::string& path) {
+  PhotoCheck check;
+  DecodedPhoto decoded;
+  if (std::optional<std::string> reason = CheckAndDecodePhoto(options, path, {}, &decoded)) {
+    check.rejected = *reason;
+    return check;
+  }
+  PhotoNotes notes;
+  const IngestedPhoto photo = DescribePhoto(options, path, "", decoded, &notes);
+  check.width = photo.width;
+  check.height = photo.height;
+  if (!notes.missing_time.empty()) {
+    check.warnings.push_back(
+        absl::StrFormat("no EXIF ExposureTime: assumed %g s", options.default_exposure_time_s));
+  }
+  if (!notes.missing_fnumber.empty()) {
+    check.warnings.push_back(
+        absl::StrFormat("no EXIF FNumber: assumed f/%g", options.default_f_number));
+  }
+  if (!notes.missing_iso.empty()) {
+    check.warnings.push_back(absl::StrFormat("no EXIF ISO: assumed ISO %g", options.default_iso));
+  }
+  if (!notes.saturated.empty()) {
+    check.warnings.push_back(absl::StrFormat(
+        "%.0f%% of the pixels are saturated (not used for the material fit): lower the exposure "
+        "or move back from the object",
+        100 * photo.saturated_fraction));
+  }
+  return check;
+}
+
 }  // namespace svbrdf::worker

@@ -185,6 +185,17 @@ struct IngestResult {
   const IngestedPhoto* Find(const std::string& name) const;  // nullptr if not accepted
 };
 
+// One photo's checks on its own, as RunIngest makes them (steps 1-3; not the duplicate check,
+// which needs the whole set), for the server's check on arrival: `rejected` holds the reason a
+// photographer can act on, `warnings` what would be remarked of an accepted one (missing EXIF
+// exposure fields, saturation). `path` must be named as the photo is.
+struct PhotoCheck {
+  std::optional<std::string> rejected;
+  std::vector<std::string> warnings;
+  int width = 0, height = 0;  // upright, when it decoded
+};
+PhotoCheck CheckPhoto(const IngestOptions& options, const std::string& path);
+
 // Ingests every regular, non-hidden file of `photos_dir` and writes COLMAP's copies into
 // `images_dir` (created; files of earlier runs with the same names are replaced). Errors:
 // NotFound when `photos_dir` does not exist, InvalidArgument for bad options, FailedPrecondition

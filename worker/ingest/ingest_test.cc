@@ -142,6 +142,31 @@ TEST_F(IngestTest, RejectsBadFilesWithReasonsAndKeepsGoodOnes) {
   EXPECT_TRUE(result->warnings.empty());
 }
 
+TEST_F(IngestTest, CheckPhotoGivesOnePhotosVerdictAsIngestWould) {
+  const IngestOptions options;
+  WriteJpeg("good.jpg", 320, 240, 1, 6);  // stored sideways: the verdict's size is upright
+  const PhotoCheck good = CheckPhoto(options, Photo("good.jpg"));
+  EXPECT_FALSE(good.rejected.has_value()) << *good.rejected;
+  EXPECT_EQ(good.width, 240);
+  EXPECT_EQ(good.height, 320);
+  EXPECT_TRUE(good.warnings.empty());
+  WriteJpeg("black.jpg", 320, 240, 2, 1, 0.005f);
+  const PhotoCheck black = CheckPhoto(options, Photo("black.jpg"));
+  ASSERT_TRUE(black.rejected.has_value());
+  EXPECT_NE(black.rejected->find("black"), std::string::npos);
+  std::ofstream(Photo("text.jpg")) << "not a photo";
+  const PhotoCheck text = CheckPhoto(options, Photo("text.jpg"));
+  ASSERT_TRUE(text.rejected.has_value());
+  EXPECT_NE(text.rejected->find("not a readable image"), std::string::npos) << *text.rejected;
+  // Accepted with a remark: no exposure fields in EXIF.
+  common::WriteOptions bare;
+  ASSERT_TRUE(common::WriteImage(Photo("bare.png"), Noise(320, 240, 3), bare).ok());
+  const PhotoCheck no_exif = CheckPhoto(options, Photo("bare.png"));
+  EXPECT_FALSE(no_exif.rejected.has_value());
+  ASSERT_EQ(no_exif.warnings.size(), 3u);
+  EXPECT_NE(no_exif.warnings[0].find("ExposureTime"), std::string::npos);
+}
+
 TEST_F(IngestTest, TooFewPhotosFailWithTheRejections) {
   for (int i = 0; i < 3; ++i) WriteJpeg("good_" + std::to_string(i) + ".jpg", 320, 240, i);
   std::ofstream(Photo("empty.jpg")).close();

@@ -4,49 +4,12 @@
 // summary line; exits non-zero with the reason on any failure.
 // usage: node tus_upload.js BASE_URL TOKEN PHOTOS_DIR
 'use strict';
-const crypto = require('crypto');
 const fs = require('fs');
 const path = require('path');
-const tus = require('tus-js-client');
+const { fail, sha256Hex, client } = require('./client');
 
 const [base, token, photosDir] = process.argv.slice(2);
-const auth = { Authorization: `Bearer ${token}` };
-
-function fail(message) {
-  console.error(`FAIL: ${message}`);
-  process.exit(1);
-}
-
-async function api(method, route, body) {
-  const reply = await fetch(base + route, {
-    method,
-    headers: { ...auth, 'Content-Type': 'application/json' },
-    body: body === undefined ? undefined : JSON.stringify(body),
-  });
-  const text = await reply.text();
-  if (!reply.ok) fail(`${method} ${route}: ${reply.status} ${text}`);
-  return text ? JSON.parse(text) : {};
-}
-
-// One tus upload; resolves with the upload URL when done, or once `cutAt` (a fraction) of the
-// bytes are in, when the upload is aborted there (tus-js-client's abort: the server keeps them).
-function upload(jobId, name, bytes, sha256, extra = {}, cutAt = 0) {
-  return new Promise((resolve, reject) => {
-    const u = new tus.Upload(bytes, {
-      endpoint: `${base}/v1/jobs/${jobId}/uploads`,
-      headers: auth,
-      metadata: { filename: name, sha256 },
-      retryDelays: [],
-      onError: reject,
-      onSuccess: () => resolve(u.url),
-      onChunkComplete: (chunk, sent, total) => {
-        if (cutAt > 0 && sent >= cutAt * total) u.abort(false).then(() => resolve(u.url));
-      },
-      ...extra,
-    });
-    u.start();
-  });
-}
+const { auth, api, upload } = client(base, token);
 
 async function main() {
   const names = fs.readdirSync(photosDir).filter((n) => /\.(jpe?g|png|tiff?|exr)$/i.test(n)).sort();
@@ -58,18 +21,17 @@ async function main() {
   let firstProgressAfterResume = -1;
   for (const [i, name] of names.entries()) {
     const bytes = fs.readFileSync(path.join(photosDir, name));
-    const sha256 = crypto.createHash('sha256').update(bytes).digest('hex');
     bytesTotal += bytes.length;
     if (i > 0) {
-      await upload(job.jobId, name, bytes, sha256);
+      await upload(job.jobId, name, bytes);
       continue;
     }
     // Cut at 40% (between 4 KiB chunks), then resume from the server's offset with the URL.
-    const url = await upload(job.jobId, name, bytes, sha256, { chunkSize: 4096 }, 0.4);
+    const url = await upload(job.jobId, name, bytes, { chunkSize: 4096 }, 0.4);
     const head = await fetch(url, { method: 'HEAD', headers: { ...auth, 'Tus-Resumable': '1.0.0' } });
     resumedAt = Number(head.headers.get('upload-offset'));
     if (!(resumedAt > 0 && resumedAt < bytes.length)) fail(`cut upload left offset ${resumedAt} of ${bytes.length}`);
-    await upload(job.jobId, name, bytes, sha256, {
+    await upload(job.jobId, name, bytes, {
       uploadUrl: url,
       onProgress(sent) {
         if (firstProgressAfterResume < 0) firstProgressAfterResume = sent;
@@ -83,7 +45,7 @@ async function main() {
   if (photos.length !== names.length) fail(`the job holds ${photos.length} photos, not ${names.length}`);
   for (const photo of photos) {
     const bytes = fs.readFileSync(path.join(photosDir, photo.name));
-    const sha256 = crypto.createHash('sha256').update(bytes).digest('hex');
+    const sha256 = sha256Hex(bytes);
     if (photo.sha256 !== sha256) fail(`${photo.name}: sha256 ${photo.sha256}, the file's is ${sha256}`);
     if (photo.committedBytes !== photo.sizeBytes || Number(photo.sizeBytes) !== bytes.length) {
       fail(`${photo.name}: ${photo.committedBytes} of ${photo.sizeBytes} bytes (file ${bytes.length})`);
