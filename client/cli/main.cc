@@ -1,6 +1,7 @@
 // svbrdf: command-line client of svbrdf-server.
 //   svbrdf [--server H:P] [--token T | SVBRDF_TOKEN | --token-file F] [--json] COMMAND ...
-//   submit PHOTOS... [--name N] [--preset P] [--overrides JSON | --overrides-file F] [--wait]
+//   submit PHOTOS... [--name N] [--preset P] [--overrides JSON | --overrides-file F] [--flash F]
+//          [--wait]
 //          [--download DIR]   jobs   status ID   watch ID
 //   logs ID   cancel ID   retry ID   rm ID   download ID DIR   info
 //   user add NAME [--role user|admin|worker]   user ls   token create USER [--label L]
@@ -153,6 +154,12 @@ int Run(int argc, char** argv) {
                      "{\"pipeline\": {\"stop_after\": \"mvs\"}}");
   submit->add_option("--overrides-file", overrides_file, "--overrides from a JSON file")
       ->check(CLI::ExistingFile);
+  std::string flash_file;
+  submit
+      ->add_option("--flash", flash_file,
+                   "flash.json: the flash's calibration (position_in_cam_m, intensity, "
+                   "falloff_exponent), for albedo in absolute units")
+      ->check(CLI::ExistingFile);
   submit->add_flag("--wait", wait, "watch the job until it ends");
   submit->add_option("--download", download_dir, "with --wait: download the result here");
 
@@ -234,6 +241,11 @@ int Run(int argc, char** argv) {
       overrides.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
     }
     options.set_overrides_json(overrides);
+    if (!flash_file.empty()) {
+      std::ifstream in(flash_file);
+      options.set_flash_json(
+          std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()));
+    }
     auto job = client.CreateJob(name, options);
     if (!job.ok()) return ExitFor(job.status());
     const std::string id = job->job_id();

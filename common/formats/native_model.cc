@@ -170,8 +170,10 @@ absl::Status WriteMaterialsJson(const std::string& path, const Materials& materi
   return WriteTextFile(path, j.dump(1) + "\n");
 }
 
-absl::StatusOr<Flash> ReadFlashJson(const std::string& path) {
-  SVBRDF_ASSIGN_OR_RETURN(const json j, ReadJsonFile(path));
+namespace {
+
+// flash.json's object; `path` names it in errors (the file, or where the text came from).
+absl::StatusOr<Flash> FlashFromJson(const json& j, const std::string& path) {
   Flash flash;
   const auto fail = [&](const absl::Status& s) { return Annotate(s, path); };
   if (!j.is_object()) return fail(absl::InvalidArgumentError("top level must be an object"));
@@ -198,6 +200,21 @@ absl::StatusOr<Flash> ReadFlashJson(const std::string& path) {
     return fail(absl::InvalidArgumentError("falloff_exponent must be >= 0"));
   }
   return flash;
+}
+
+}  // namespace
+
+absl::StatusOr<Flash> ReadFlashJson(const std::string& path) {
+  SVBRDF_ASSIGN_OR_RETURN(const json j, ReadJsonFile(path));
+  return FlashFromJson(j, path);
+}
+
+absl::StatusOr<Flash> ParseFlashJson(const std::string& text, const std::string& where) {
+  const json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded()) {
+    return absl::InvalidArgumentError(absl::StrCat(where, ": not valid JSON; check the syntax"));
+  }
+  return FlashFromJson(j, where);
 }
 
 absl::Status WriteFlashJson(const std::string& path, const Flash& flash) {

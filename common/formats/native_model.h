@@ -43,6 +43,8 @@ absl::Status WriteMaterialsJson(const std::string& path, const Materials& materi
                                 const std::vector<std::string>& basis_names = {});
 
 absl::StatusOr<Flash> ReadFlashJson(const std::string& path);
+// flash.json's contents given as text (a job's option); `where` names it in errors.
+absl::StatusOr<Flash> ParseFlashJson(const std::string& text, const std::string& where);
 absl::Status WriteFlashJson(const std::string& path, const Flash& flash);
 
 // The blending weights of `mesh` as B vectors (w0..w{B-1}); B = 1 with all ones when absent.

@@ -72,6 +72,7 @@ JobOptions FromProto(const v1::PipelineOptions& options) {
   out.max_iterations = static_cast<int>(std::min<uint32_t>(options.max_iterations(), 100000));
   out.test_fraction = options.test_fraction();
   out.overrides_json = options.overrides_json();
+  out.flash_json = options.flash_json();
   return out;
 }
 
@@ -82,6 +83,7 @@ v1::PipelineOptions OptionsToProto(const JobOptions& options) {
   out.set_max_iterations(static_cast<uint32_t>(options.max_iterations));
   out.set_test_fraction(options.test_fraction);
   out.set_overrides_json(options.overrides_json);
+  out.set_flash_json(options.flash_json);
   return out;
 }
 

@@ -286,7 +286,7 @@ class ReconstructionService final
       SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core_, context));
       SVBRDF_ASSIGN_OR_RETURN(
           Job job, core_.CreateJob(caller, request->name(), FromProto(request->options()),
-                                   request->priority()));
+                                   request->priority(), request->request_id()));
       *response = ToProto(job, caller.name);
       return absl::OkStatus();
     });

@@ -191,11 +191,29 @@ TEST_F(HttpApiTest, JobsRoundTripInProtobufJson) {
   EXPECT_NE(json::parse(reply->body)["error"]["message"].get<std::string>().find("JSON"),
             std::string::npos);
   EXPECT_EQ(client_->Get("/v1/jobs?pageSize=many", Auth(alice_))->status, 400);
+  // A flash calibration is checked at create, naming the field.
+  reply = client_->Post("/v1/jobs", Auth(alice_),
+                        R"({"options": {"flashJson": "{\"falloff_exponent\": -2}"}})",
+                        "application/json");
+  EXPECT_EQ(reply->status, 400);
+  EXPECT_NE(reply->body.find("flash_json"), std::string::npos) << reply->body;
+  reply = client_->Post("/v1/jobs", Auth(alice_),
+                        R"({"options": {"flashJson": "{\"intensity\": [2, 2, 2]}"}})",
+                        "application/json");
+  ASSERT_EQ(reply->status, 201) << reply->body;
+  EXPECT_NE(json::parse(reply->body)["options"]["flashJson"].get<std::string>().find("intensity"),
+            std::string::npos);
   EXPECT_EQ(client_->Get("/v1/jobs/abc", Auth(alice_))->status, 400);
   EXPECT_EQ(client_->Get("/v2/nothing", Auth(alice_))->status, 404);
   // Committing a job without photos is the wrong state: 400 with the reason.
   reply = client_->Post(absl::StrCat("/v1/jobs/", id, ":commit"), Auth(alice_), "", "");
   EXPECT_EQ(reply->status, 400) << reply->body;
+  // A create retried with its requestId returns the first job.
+  const std::string body = R"({"name": "cup", "requestId": "7d1e9c2a-retry"})";
+  auto first = client_->Post("/v1/jobs", Auth(alice_), body, "application/json");
+  auto again = client_->Post("/v1/jobs", Auth(alice_), body, "application/json");
+  ASSERT_EQ(first->status, 201);
+  EXPECT_EQ(json::parse(first->body)["jobId"], json::parse(again->body)["jobId"]);
   EXPECT_EQ(client_->Delete(absl::StrCat("/v1/jobs/", id), Auth(alice_))->status, 200);
   EXPECT_EQ(client_->Get(absl::StrCat("/v1/jobs/", id), Auth(alice_))->status, 404);
 }

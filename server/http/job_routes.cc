@@ -49,9 +49,9 @@ void AddJobCalls(httplib::Server& server, ServiceCore& core) {
       SVBRDF_ASSIGN_OR_RETURN(User caller, Caller(core, request));
       v1::CreateJobRequest create;
       SVBRDF_RETURN_IF_ERROR(ParseJsonBody(request, &create));
-      SVBRDF_ASSIGN_OR_RETURN(
-          Job job,
-          core.CreateJob(caller, create.name(), FromProto(create.options()), create.priority()));
+      SVBRDF_ASSIGN_OR_RETURN(Job job,
+                              core.CreateJob(caller, create.name(), FromProto(create.options()),
+                                             create.priority(), create.request_id()));
       response.set_header("Location", absl::StrCat("/v1/jobs/", job.id));
       ReplyJson(response, ToProto(job, caller.name), 201);
       return absl::OkStatus();

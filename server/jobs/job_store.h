@@ -60,6 +60,9 @@ struct NewJob {
   std::string options_json = "{}";  // opaque to the store
   int priority = 0;                 // higher first, among one user's queued jobs
   int retry_cap = 3;                // leases a job may get per (re)queueing by its owner, >= 1
+  // The client's id for this create (a retry of it); "" = none. A second CreateJob of the same
+  // owner with the same request_id returns the first job instead of a new one.
+  std::string request_id;
 };
 
 struct Job {
@@ -270,6 +273,11 @@ class JobStore {
   // Every RUNNING job whose lease expired before now: re-queued while attempt < max_attempts,
   // else FAILED with the reason. Returns the changed jobs.
   virtual absl::StatusOr<std::vector<Job>> ExpireLeases() = 0;
+  // Every UPLOADING job untouched (no photo declared or completed, no commit) since before
+  // `idle_before_ms`: CANCELLED with `reason`, in the transaction that finds it (a job committed
+  // meanwhile is left alone). Returns the changed jobs.
+  virtual absl::StatusOr<std::vector<Job>> ExpireOpenJobs(int64_t idle_before_ms,
+                                                          const std::string& reason) = 0;
 
   // ---- Artifacts ----
   // Records an artifact of the RUNNING (job_id, attempt) (fenced); replaces one of the same name.

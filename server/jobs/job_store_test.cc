@@ -208,6 +208,40 @@ TYPED_TEST(JobStoreTest, VerdictsAndDeletedPhotosAreEvents) {
             absl::StatusCode::kFailedPrecondition);
 }
 
+TYPED_TEST(JobStoreTest, ARequestIdMakesTheCreateIdempotentPerOwner) {
+  auto& store = *this->store_;
+  NewJob spec{this->alice_.id, "cup", "{}", 0, 3, "5f0c-retry"};
+  const Job first = store.CreateJob(spec).value();
+  EXPECT_EQ(store.CreateJob(spec).value().id, first.id);  // the retry after a lost reply
+  spec.owner_id = this->bob_.id;                          // another owner's id space
+  EXPECT_NE(store.CreateJob(spec).value().id, first.id);
+  spec.owner_id = this->alice_.id;
+  spec.request_id = "";
+  const Job plain = store.CreateJob(spec).value();
+  EXPECT_NE(store.CreateJob(spec).value().id, plain.id);
+  // Gone with its job: the same id then makes a new one.
+  ASSERT_TRUE(store.DeleteJob(first.id).ok());
+  spec.request_id = "5f0c-retry";
+  EXPECT_NE(store.CreateJob(spec).value().id, first.id);
+}
+
+TYPED_TEST(JobStoreTest, OpenJobsLeftAloneExpire) {
+  auto& store = *this->store_;
+  const Job idle = store.CreateJob(NewJob{this->alice_.id, "idle", "{}", 0, 3}).value();
+  const Job queued = this->QueuedJob(this->alice_);
+  this->clock_.Advance(10'000);
+  const Job busy = this->UploadedJob(this->bob_);  // touched just now
+  const std::vector<Job> expired =
+      store.ExpireOpenJobs(this->clock_.AsFunction()() - 5'000, "expired: test").value();
+  ASSERT_EQ(expired.size(), 1u);
+  EXPECT_EQ(expired[0].id, idle.id);
+  EXPECT_EQ(store.GetJob(idle.id).value().state, JobState::kCancelled);
+  EXPECT_EQ(store.GetJob(queued.id).value().state, JobState::kQueued);
+  EXPECT_EQ(store.GetJob(busy.id).value().state, JobState::kUploading);
+  const std::vector<Event> events = store.ListEvents(idle.id, 0, 100).value();
+  EXPECT_NE(events.back().payload_json.find("expired: test"), std::string::npos);
+}
+
 TYPED_TEST(JobStoreTest, TerminalStatesRefuseTransitions) {
   auto& store = *this->store_;
   const Job queued = this->QueuedJob(this->alice_);
@@ -590,7 +624,7 @@ TEST(SqliteJobStoreTest, ReopenLosesNothing) {
   int64_t job_id = 0;
   {
     auto store = SqliteJobStore::Open(path, clock.AsFunction()).value();
-    EXPECT_EQ(store->schema_version(), 3);
+    EXPECT_EQ(store->schema_version(), 4);
     const User alice = store->CreateUser("alice", Role::kAdmin).value();
     ASSERT_TRUE(store->AddToken(alice.id, std::string(64, '1'), "t").ok());
     const Job job = store->CreateJob(NewJob{alice.id, "cup", "{}", 0, 3}).value();
@@ -605,7 +639,7 @@ TEST(SqliteJobStoreTest, ReopenLosesNothing) {
             .ok());
   }
   auto store = SqliteJobStore::Open(path, clock.AsFunction()).value();
-  EXPECT_EQ(store->schema_version(), 3);
+  EXPECT_EQ(store->schema_version(), 4);
   EXPECT_EQ(store->Authenticate(std::string(64, '1')).value().role, Role::kAdmin);
   const Job job = store->GetJob(job_id).value();
   EXPECT_EQ(job.state, JobState::kRunning);
@@ -636,13 +670,14 @@ TEST(SqliteJobStoreTest, UpgradeFromSchema1ContinuesAfterTheExistingIds) {
     ASSERT_EQ(sqlite3_exec(db,
                            "DELETE FROM counters WHERE name = 'job_id'; "
                            "ALTER TABLE photos DROP COLUMN verdict_json; "
+                           "DROP INDEX jobs_by_request; ALTER TABLE jobs DROP COLUMN request_id; "
                            "DELETE FROM schema_migrations WHERE version >= 2;",
                            nullptr, nullptr, nullptr),
               SQLITE_OK);
     sqlite3_close(db);
   }
   auto store = SqliteJobStore::Open(path).value();
-  EXPECT_EQ(store->schema_version(), 3);
+  EXPECT_EQ(store->schema_version(), 4);
   const User alice = store->FindUser("alice").value();
   EXPECT_EQ(store->CreateJob(NewJob{alice.id, "d", "{}", 0, 3}).value().id, 4);
 }
@@ -664,13 +699,14 @@ TEST(SqliteJobStoreTest, UpgradeFromSchema2KeepsThePhotosAndAddsVerdicts) {
     ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
     ASSERT_EQ(sqlite3_exec(db,
                            "ALTER TABLE photos DROP COLUMN verdict_json; "
+                           "DROP INDEX jobs_by_request; ALTER TABLE jobs DROP COLUMN request_id; "
                            "DELETE FROM schema_migrations WHERE version >= 3;",
                            nullptr, nullptr, nullptr),
               SQLITE_OK);
     sqlite3_close(db);
   }
   auto store = SqliteJobStore::Open(path).value();
-  EXPECT_EQ(store->schema_version(), 3);
+  EXPECT_EQ(store->schema_version(), 4);
   const Photo photo = store->GetPhoto(job_id, "a.jpg").value();
   EXPECT_TRUE(photo.complete());
   EXPECT_EQ(photo.verdict_json, "");

@@ -116,6 +116,13 @@ absl::StatusOr<Job> MemoryJobStore::CreateJob(const NewJob& new_job) {
     return absl::NotFoundError(absl::StrCat("no user with id ", new_job.owner_id));
   }
   if (new_job.retry_cap < 1) return absl::InvalidArgumentError("retry_cap must be >= 1");
+  const std::pair<int64_t, std::string> request{new_job.owner_id, new_job.request_id};
+  if (!new_job.request_id.empty()) {
+    auto known = requests_.find(request);
+    if (known != requests_.end()) {
+      if (auto it = jobs_.find(known->second); it != jobs_.end()) return WithAggregates(it->second);
+    }
+  }
   JobRow row;
   Job& job = row.job;
   job.id = next_job_id_++;
@@ -129,6 +136,7 @@ absl::StatusOr<Job> MemoryJobStore::CreateJob(const NewJob& new_job) {
   job.created_ms = job.updated_ms = clock_();
   AppendEventLocked(row, kEventState,
                     job_rules::StatePayload(std::nullopt, JobState::kUploading, 0, "created"));
+  if (!new_job.request_id.empty()) requests_[request] = job.id;
   auto [it, inserted] = jobs_.emplace(job.id, std::move(row));
   return WithAggregates(it->second);
 }
@@ -456,6 +464,18 @@ absl::StatusOr<std::vector<Job>> MemoryJobStore::ExpireLeases() {
     const std::string reason = job_rules::LeaseExpiredReason(row.job);
     const bool requeue = row.job.attempt < row.job.max_attempts;
     SetStateLocked(row, requeue ? JobState::kQueued : JobState::kFailed, reason);
+    changed.push_back(WithAggregates(row));
+  }
+  return changed;
+}
+
+absl::StatusOr<std::vector<Job>> MemoryJobStore::ExpireOpenJobs(int64_t idle_before_ms,
+                                                                const std::string& reason) {
+  std::lock_guard lock(mutex_);
+  std::vector<Job> changed;
+  for (auto& [id, row] : jobs_) {
+    if (row.job.state != JobState::kUploading || row.job.updated_ms >= idle_before_ms) continue;
+    SetStateLocked(row, JobState::kCancelled, reason);
     changed.push_back(WithAggregates(row));
   }
   return changed;

@@ -58,6 +58,8 @@ class MemoryJobStore : public JobStore {
   absl::StatusOr<Job> FailJob(int64_t job_id, int attempt, const std::string& reason,
                               bool retryable) override;
   absl::StatusOr<std::vector<Job>> ExpireLeases() override;
+  absl::StatusOr<std::vector<Job>> ExpireOpenJobs(int64_t idle_before_ms,
+                                                  const std::string& reason) override;
 
   absl::StatusOr<Artifact> AddArtifact(const Artifact& artifact) override;
   absl::StatusOr<std::vector<Artifact>> ListArtifacts(int64_t job_id) override;
@@ -92,6 +94,7 @@ class MemoryJobStore : public JobStore {
   std::map<int64_t, int64_t> user_last_lease_;  // user id -> lease_counter_ at its last lease
   std::map<int64_t, TokenRow> tokens_;
   std::map<int64_t, JobRow> jobs_;
+  std::map<std::pair<int64_t, std::string>, int64_t> requests_;  // (owner, request_id) -> job
 };
 
 }  // namespace svbrdf::server

@@ -106,6 +106,11 @@ INSERT INTO counters (name, value) SELECT 'job_id', COALESCE(MAX(id), 0) FROM jo
     R"sql(
 ALTER TABLE photos ADD COLUMN verdict_json TEXT NOT NULL DEFAULT '';
 )sql",
+    // Idempotent creates: the client's request id, unique per owner (schema 4).
+    R"sql(
+ALTER TABLE jobs ADD COLUMN request_id TEXT NOT NULL DEFAULT '';
+CREATE UNIQUE INDEX jobs_by_request ON jobs(owner_id, request_id) WHERE request_id != '';
+)sql",
 };
 
 absl::Status SqliteError(sqlite3* db, int rc, absl::string_view what) {
@@ -489,6 +494,11 @@ absl::StatusOr<Job> SqliteJobStore::CreateJob(const NewJob& new_job) {
       SVBRDF_ASSIGN_OR_RETURN(bool exists, s.Bind(new_job.owner_id).Step());
       if (!exists) return absl::NotFoundError(absl::StrCat("no user with id ", new_job.owner_id));
     }
+    if (!new_job.request_id.empty()) {
+      Stmt s(db_, "SELECT id FROM jobs WHERE owner_id = ? AND request_id = ?");
+      SVBRDF_ASSIGN_OR_RETURN(bool exists, s.Bind(new_job.owner_id, new_job.request_id).Step());
+      if (exists) return LoadJobLocked(s.Int(0));  // a retry of that create
+    }
     const int64_t now = clock_();
     SVBRDF_RETURN_IF_ERROR(
         Stmt(db_, "UPDATE counters SET value = value + 1 WHERE name = 'job_id'").Run());
@@ -502,10 +512,10 @@ absl::StatusOr<Job> SqliteJobStore::CreateJob(const NewJob& new_job) {
     SVBRDF_RETURN_IF_ERROR(
         Stmt(db_,
              "INSERT INTO jobs (id, owner_id, name, state, options_json, priority, retry_cap, "
-             "max_attempts, created_ms, updated_ms) VALUES (?, ?, ?, 'UPLOADING', ?, ?, ?, ?, ?, "
-             "?)")
+             "max_attempts, created_ms, updated_ms, request_id) VALUES (?, ?, ?, 'UPLOADING', ?, "
+             "?, ?, ?, ?, ?, ?)")
             .Bind(id, new_job.owner_id, new_job.name, new_job.options_json, new_job.priority,
-                  new_job.retry_cap, new_job.retry_cap, now, now)
+                  new_job.retry_cap, new_job.retry_cap, now, now, new_job.request_id)
             .Run());
     SVBRDF_RETURN_IF_ERROR(
         AppendEventLocked(id, kEventState,
@@ -942,16 +952,9 @@ absl::StatusOr<Job> SqliteJobStore::FailJob(int64_t job_id, int attempt, const s
 absl::StatusOr<std::vector<Job>> SqliteJobStore::ExpireLeases() {
   std::lock_guard lock(mutex_);
   return WriteTxn([&]() -> absl::StatusOr<std::vector<Job>> {
-    std::vector<int64_t> ids;
-    {
-      Stmt s(db_, "SELECT id FROM jobs WHERE state = 'RUNNING' AND lease_expiry_ms < ?");
-      s.Bind(clock_());
-      while (true) {
-        SVBRDF_ASSIGN_OR_RETURN(bool row, s.Step());
-        if (!row) break;
-        ids.push_back(s.Int(0));
-      }
-    }
+    SVBRDF_ASSIGN_OR_RETURN(
+        std::vector<int64_t> ids,
+        IdsLocked("SELECT id FROM jobs WHERE state = 'RUNNING' AND lease_expiry_ms < ?", clock_()));
     std::vector<Job> changed;
     for (int64_t id : ids) {
       SVBRDF_ASSIGN_OR_RETURN(Job job, LoadJobLocked(id));
@@ -963,6 +966,37 @@ absl::StatusOr<std::vector<Job>> SqliteJobStore::ExpireLeases() {
     }
     return changed;
   });
+}
+
+absl::StatusOr<std::vector<Job>> SqliteJobStore::ExpireOpenJobs(int64_t idle_before_ms,
+                                                                const std::string& reason) {
+  std::lock_guard lock(mutex_);
+  return WriteTxn([&]() -> absl::StatusOr<std::vector<Job>> {
+    SVBRDF_ASSIGN_OR_RETURN(
+        std::vector<int64_t> ids,
+        IdsLocked("SELECT id FROM jobs WHERE state = 'UPLOADING' AND updated_ms < ?",
+                  idle_before_ms));
+    std::vector<Job> changed;
+    for (int64_t id : ids) {
+      SVBRDF_ASSIGN_OR_RETURN(Job job, LoadJobLocked(id));
+      SVBRDF_RETURN_IF_ERROR(SetStateLocked(job, JobState::kCancelled, reason));
+      SVBRDF_ASSIGN_OR_RETURN(Job after, LoadJobLocked(id));
+      changed.push_back(std::move(after));
+    }
+    return changed;
+  });
+}
+
+absl::StatusOr<std::vector<int64_t>> SqliteJobStore::IdsLocked(const char* sql, int64_t value) {
+  Stmt s(db_, sql);
+  s.Bind(value);
+  std::vector<int64_t> ids;
+  while (true) {
+    SVBRDF_ASSIGN_OR_RETURN(bool row, s.Step());
+    if (!row) break;
+    ids.push_back(s.Int(0));
+  }
+  return ids;
 }
 
 // ---- Artifacts ----

@@ -73,6 +73,8 @@ class SqliteJobStore : public JobStore {
   absl::StatusOr<Job> FailJob(int64_t job_id, int attempt, const std::string& reason,
                               bool retryable) override;
   absl::StatusOr<std::vector<Job>> ExpireLeases() override;
+  absl::StatusOr<std::vector<Job>> ExpireOpenJobs(int64_t idle_before_ms,
+                                                  const std::string& reason) override;
 
   absl::StatusOr<Artifact> AddArtifact(const Artifact& artifact) override;
   absl::StatusOr<std::vector<Artifact>> ListArtifacts(int64_t job_id) override;
@@ -88,6 +90,8 @@ class SqliteJobStore : public JobStore {
   absl::StatusOr<Job> LoadJobLocked(int64_t job_id);
   absl::Status SetStateLocked(const Job& job, JobState to, const std::string& reason);
   absl::StatusOr<Photo> PhotoLocked(int64_t job_id, const std::string& name);
+  // The first column of every row of `sql`, whose one parameter is `value`.
+  absl::StatusOr<std::vector<int64_t>> IdsLocked(const char* sql, int64_t value);
   absl::StatusOr<int64_t> AppendEventLocked(int64_t job_id, std::string_view kind,
                                             const std::string& payload_json);
   absl::StatusOr<UserUsage> UsageLocked(int64_t user_id);

@@ -98,6 +98,7 @@ struct ServerFlags {
   double max_user_gb = static_cast<double>(limits.max_user_bytes) / (1ll << 30);
   double lease_s = static_cast<double>(limits.lease_ms) / 1000;
   double upload_idle_s = static_cast<double>(grpc_options.upload_idle_timeout_ms) / 1000;
+  double open_job_expiry_h = static_cast<double>(limits.open_job_expiry_ms) / 3'600'000;
 };
 
 void AddFlags(CLI::App& app, ServerFlags& f) {
@@ -140,6 +141,9 @@ void AddFlags(CLI::App& app, ServerFlags& f) {
   app.add_option("--max-active-jobs-per-user", f.limits.max_active_jobs_per_user)
       ->capture_default_str();
   app.add_option("--lease-seconds", f.lease_s, "a worker's lease without heartbeat")
+      ->capture_default_str();
+  app.add_option("--open-job-expiry-hours", f.open_job_expiry_h,
+                 "an UPLOADING job untouched this long is CANCELLED (0 = never)")
       ->capture_default_str();
   app.add_option("--retry-cap", f.limits.retry_cap, "leases per job before it FAILS")
       ->capture_default_str();
@@ -186,6 +190,7 @@ int Run(int argc, char** argv) {
   f.limits.max_photo_bytes = static_cast<int64_t>(f.max_photo_mb * (1 << 20));
   f.limits.max_user_bytes = static_cast<int64_t>(f.max_user_gb * (1ll << 30));
   f.limits.lease_ms = static_cast<int64_t>(f.lease_s * 1000);
+  f.limits.open_job_expiry_ms = static_cast<int64_t>(f.open_job_expiry_h * 3'600'000);
   f.grpc_options.upload_idle_timeout_ms = static_cast<int64_t>(f.upload_idle_s * 1000);
   if (absl::Status valid = f.limits.Validate(); !valid.ok()) {
     std::cerr << "svbrdf-server: " << valid.message() << "\n";

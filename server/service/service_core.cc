@@ -140,6 +140,9 @@ absl::Status ServiceLimits::Validate() const {
   if (retry_cap < 1) return absl::InvalidArgumentError("retry_cap must be >= 1");
   if (stale_upload_ms < 1000) return absl::InvalidArgumentError("stale_upload_ms must be >= 1000");
   if (gc_period_ms < 1000) return absl::InvalidArgumentError("gc_period_ms must be >= 1000");
+  if (open_job_expiry_ms != 0 && open_job_expiry_ms < 1000) {
+    return absl::InvalidArgumentError("open_job_expiry_ms must be 0 (never) or >= 1000");
+  }
   return absl::OkStatus();
 }
 
@@ -147,8 +150,8 @@ absl::Status JobOptions::Validate() const {
   if (max_iterations < 0 || max_iterations > 100) {
     return absl::InvalidArgumentError("options.max_iterations must be 0..100");
   }
-  if (overrides_json.size() > (64 << 10)) {
-    return absl::InvalidArgumentError("options.overrides_json is larger than 64 KiB");
+  if (overrides_json.size() > (64 << 10) || flash_json.size() > (64 << 10)) {
+    return absl::InvalidArgumentError("options.overrides_json or flash_json is larger than 64 KiB");
   }
   // The rest as the worker takes it (preset, basis_count, test_fraction, every override key and
   // value), on the pipeline's defaults: what its lease would refuse is refused now.
@@ -158,6 +161,7 @@ absl::Status JobOptions::Validate() const {
   spec.max_iterations = max_iterations;
   spec.test_fraction = test_fraction;
   spec.overrides_json = overrides_json;
+  spec.flash_json = flash_json;
   const absl::StatusOr<worker::JobConfig> config = worker::ApplyJobSpec(spec, {});
   if (!config.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("options: ", config.status().message()));
@@ -173,6 +177,7 @@ std::string JobOptions::ToJson() const {
   j["test_fraction"] = test_fraction;
   j["overrides"] = overrides_json.empty() ? nlohmann::json::object()
                                           : nlohmann::json::parse(overrides_json, nullptr, false);
+  if (!flash_json.empty()) j["flash"] = flash_json;
   return j.dump();
 }
 
@@ -187,6 +192,7 @@ JobOptions JobOptions::FromJson(const std::string& json) {
   if (j.contains("overrides") && j["overrides"].is_object() && !j["overrides"].empty()) {
     options.overrides_json = j["overrides"].dump();
   }
+  if (j.contains("flash") && j["flash"].is_string()) options.flash_json = j["flash"];
   return options;
 }
 
@@ -297,9 +303,28 @@ void ServiceCore::Unsubscribe(uint64_t subscription) {
   subscription_jobs_.erase(it);
 }
 
+void ServiceCore::ExpireOpenJobs() {
+  const int64_t hours = limits_.open_job_expiry_ms / 3'600'000;
+  const std::string idle =
+      hours > 0 ? absl::StrCat(hours, " h") : absl::StrCat(limits_.open_job_expiry_ms / 1000, " s");
+  absl::StatusOr<std::vector<Job>> expired = jobs_->ExpireOpenJobs(
+      clock_() - limits_.open_job_expiry_ms,
+      absl::StrCat("expired: no photo and no commit for ", idle,
+                   " (svbrdf-server --open-job-expiry-hours); upload the capture to a new job"));
+  if (!expired.ok()) {
+    common::GetLogger("server")->error("expiring open jobs: {}", expired.status().ToString());
+    return;
+  }
+  for (const Job& job : *expired) {
+    common::GetLogger("server")->info("job {}: open for {} without a change, CANCELLED", job.id,
+                                      idle);
+    NotifyJob(job.id);
+  }
+}
+
 void ServiceCore::MaintenanceLoop(int64_t period_ms) {
   auto log = common::GetLogger("server");
-  int64_t next_gc_ms = 0;
+  int64_t next_gc_ms = 0, next_expiry_ms = 0;
   std::unique_lock lock(mutex_);
   while (!stopping_) {
     lock.unlock();
@@ -312,6 +337,10 @@ void ServiceCore::MaintenanceLoop(int64_t period_ms) {
         log->info("collected {} unreferenced blobs and {} dead partial uploads",
                   garbage->blobs_removed, garbage->uploads_removed);
       }
+    }
+    if (limits_.open_job_expiry_ms > 0 && clock_() >= next_expiry_ms) {
+      next_expiry_ms = clock_() + std::min<int64_t>(60'000, limits_.open_job_expiry_ms / 4);
+      ExpireOpenJobs();
     }
     absl::StatusOr<std::vector<Job>> expired = jobs_->ExpireLeases();
     if (!expired.ok()) {
@@ -418,19 +447,26 @@ absl::StatusOr<Job> ServiceCore::OwnedJob(const User& caller, int64_t job_id) {
 }
 
 absl::StatusOr<Job> ServiceCore::CreateJob(const User& caller, const std::string& name,
-                                           const JobOptions& options, int priority) {
+                                           const JobOptions& options, int priority,
+                                           const std::string& request_id) {
   SVBRDF_RETURN_IF_ERROR(CheckClient(caller));
   if (name.size() > 200) return absl::InvalidArgumentError("job name is over 200 characters");
   if (priority < -100 || priority > 100) {
     return absl::InvalidArgumentError("priority must be in [-100, 100]");
   }
   SVBRDF_RETURN_IF_ERROR(options.Validate());
+  if (request_id.size() > 64 || !std::all_of(request_id.begin(), request_id.end(),
+                                             [](char c) { return c > 32 && c < 127; })) {
+    return absl::InvalidArgumentError(
+        "request_id must be at most 64 printable ASCII characters without spaces (a UUID)");
+  }
   NewJob spec;
   spec.owner_id = caller.id;
   spec.name = name;
   spec.options_json = options.ToJson();
   spec.priority = priority;
   spec.retry_cap = limits_.retry_cap;
+  spec.request_id = request_id;
   SVBRDF_ASSIGN_OR_RETURN(Job job, jobs_->CreateJob(spec));
   common::GetLogger("server")->info("job {}: created by {} ('{}')", job.id, caller.name,
                                     common::LogSafe(name));

@@ -37,6 +37,9 @@ struct ServiceLimits {
   // A partial photo upload untouched this long is removed (the photo must be sent again).
   int64_t stale_upload_ms = 24ll * 3600 * 1000;  // 1 day
   int64_t gc_period_ms = 3600 * 1000;            // how often blobs and uploads are collected
+  // An UPLOADING job that nothing touched (no photo, no commit) this long is CANCELLED, with a
+  // state event that says why (a capture abandoned half way); 0 = never.
+  int64_t open_job_expiry_ms = 7ll * 24 * 3600 * 1000;  // 7 days
   // Checks the values; names the bad field.
   absl::Status Validate() const;
 };
@@ -48,6 +51,7 @@ struct JobOptions {
   int max_iterations = 0;      // 0 = preset, else 1..100
   double test_fraction = 0;    // 0 = preset, else (0, 0.5) as the pipeline takes it
   std::string overrides_json;  // "" or a JSON object (<= 64 KiB)
+  std::string flash_json;      // "" or flash.json's contents (<= 64 KiB)
   absl::Status Validate() const;
   std::string ToJson() const;
   static JobOptions FromJson(const std::string& json);  // lenient: unknown/bad fields ignored
@@ -127,8 +131,11 @@ class ServiceCore {
   absl::Status CheckClient(const User& caller) const;
 
   // ---- Jobs (caller must own the job, or be admin) ----
+  // `request_id` ("" = none; at most 64 printable ASCII characters): a retry of a create with the
+  // same id returns the job it made.
   absl::StatusOr<Job> CreateJob(const User& caller, const std::string& name,
-                                const JobOptions& options, int priority);
+                                const JobOptions& options, int priority,
+                                const std::string& request_id = "");
   absl::StatusOr<Job> GetJob(const User& caller, int64_t job_id);
   absl::StatusOr<std::vector<Photo>> ListPhotos(const User& caller, int64_t job_id);
   absl::StatusOr<JobPage> ListJobs(const User& caller, JobQuery query, bool all_users);
@@ -207,6 +214,8 @@ class ServiceCore {
   // After a write to job `job_id`: wakes its event subscribers and every lease waiter.
   void NotifyJob(int64_t job_id);
   void MaintenanceLoop(int64_t period_ms);
+  // CANCELs the UPLOADING jobs untouched for limits_.open_job_expiry_ms.
+  void ExpireOpenJobs();
   void NotifierLoop();
 
   JobStore* jobs_;

@@ -91,6 +91,27 @@ TEST_F(ServiceCoreTest, PhotosAreCheckedOnArrivalAndARetakeReplacesOne) {
             absl::StatusCode::kNotFound);
 }
 
+TEST_F(ServiceCoreTest, AnOpenJobLeftAloneExpiresWithAReason) {
+  limits_.open_job_expiry_ms = 1000;
+  core_ = std::make_unique<ServiceCore>(&jobs_, &blobs_, limits_);
+  const Job job = core_->CreateJob(alice_, "abandoned", {}, 0, "req-1").value();
+  EXPECT_EQ(core_->CreateJob(alice_, "abandoned", {}, 0, "req-1").value().id, job.id);
+  EXPECT_EQ(core_->CreateJob(alice_, "x", {}, 0, "has space").status().code(),
+            absl::StatusCode::kInvalidArgument);
+  core_->Start(50);
+  JobState state = JobState::kUploading;
+  for (int i = 0; i < 100 && state == JobState::kUploading; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    state = core_->GetJob(alice_, job.id).value().state;
+  }
+  core_->Stop();
+  EXPECT_EQ(state, JobState::kCancelled);
+  const std::vector<Event> events = core_->ListEvents(alice_, job.id, 0, 100).value();
+  EXPECT_NE(events.back().payload_json.find("expired: no photo and no commit for 1 s"),
+            std::string::npos)
+      << events.back().payload_json;
+}
+
 TEST_F(ServiceCoreTest, BearerTokens) {
   const std::string token = core_->IssueToken(alice_.id, "t").value();
   EXPECT_EQ(core_->Authenticate("Bearer " + token).value().name, "alice");

@@ -5,7 +5,7 @@ find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 svbrdf_library(NAME svbrdf_lease_options SOURCES lease_options.cc
                DEPS svbrdf_pipeline
-               PRIVATE_DEPS svbrdf_names nlohmann_json::nlohmann_json absl::strings)
+               PRIVATE_DEPS svbrdf_names svbrdf_formats nlohmann_json::nlohmann_json absl::strings)
 svbrdf_library(NAME svbrdf_agent SOURCES agent.cc
                DEPS svbrdf_lease_options svbrdf_pipeline svbrdf_progress
                PRIVATE_DEPS svbrdf_proto gRPC::grpc++ svbrdf_hash svbrdf_logging svbrdf_names

@@ -464,9 +464,12 @@ struct Agent::Impl {
     }
 
     const v1::PipelineOptions& proto = job.lease().options();
-    JobSpec spec{proto.preset(), static_cast<int>(proto.basis_count()),
-                 static_cast<int>(proto.max_iterations()), proto.test_fraction(),
-                 proto.overrides_json()};
+    JobSpec spec{proto.preset(),
+                 static_cast<int>(proto.basis_count()),
+                 static_cast<int>(proto.max_iterations()),
+                 proto.test_fraction(),
+                 proto.overrides_json(),
+                 proto.flash_json()};
     absl::StatusOr<JobConfig> config = ApplyJobSpec(spec, options.base_options);
     if (!config.ok()) {
       return Fail(job, absl::StrCat("pipeline options: ", config.status().message()),
@@ -496,6 +499,10 @@ struct Agent::Impl {
     inputs.photos_dir = photos_dir.string();
     inputs.out_dir = out_dir.string();
     inputs.stop_after = config->stop_after;
+    if (!config->flash_json.empty()) {  // the job's flash calibration, as `run --flash` takes it
+      inputs.flash_path = (dir / "flash.json").string();
+      std::ofstream(inputs.flash_path) << config->flash_json;
+    }
     common::Progress progress([&job](const common::ProgressEvent& e) { job.SetProgress(e); });
     PipelineLogSink().SetTarget([&](std::string line) {
       job.AddLog(WithoutWorkerPaths(std::move(line), {dir.string(), options.scratch_dir}));

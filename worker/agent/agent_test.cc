@@ -59,7 +59,7 @@ class FakeWorkerService final : public v1::WorkerService::Service {
   // One job with `photos` (name -> bytes).
   void QueueJob(const std::string& job_id, uint32_t attempt,
                 const std::map<std::string, std::string>& photos,
-                const std::string& overrides_json = "") {
+                const std::string& overrides_json = "", const std::string& flash_json = "") {
     std::lock_guard lock(mutex_);
     v1::Lease lease;
     lease.set_job_id(job_id);
@@ -67,6 +67,7 @@ class FakeWorkerService final : public v1::WorkerService::Service {
     lease.set_heartbeat_interval_ms(10'000);  // the agent's 200 ms cap applies in these tests
     lease.set_job_name("cup");
     lease.mutable_options()->set_overrides_json(overrides_json);
+    lease.mutable_options()->set_flash_json(flash_json);
     for (const auto& [name, data] : photos) {
       v1::Photo* photo = lease.add_photos();
       photo->set_name(name);
@@ -365,6 +366,24 @@ TEST_F(AgentTest, RunsAJobAndUploadsTheResult) {
   EXPECT_TRUE(has_line("uploaded 2 artifacts"));
   // The scratch folder is gone.
   EXPECT_FALSE(fs::exists(dir_ / "scratch" / "7-2"));
+}
+
+TEST_F(AgentTest, TheJobsFlashCalibrationReachesThePipelineAsFlashJson) {
+  const std::string flash = R"({"position_in_cam_m": [0.01, 0, 0], "intensity": [2, 2, 2]})";
+  service_->QueueJob("9", 1, photos_, "", flash);
+  std::string seen;
+  Agent agent(Options([&](const PipelineOptions&, const PipelineInputs& inputs,
+                          const common::Progress& progress, const common::CancelToken&) {
+    if (!inputs.flash_path.empty()) {
+      std::ifstream in(inputs.flash_path);
+      seen.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    }
+    std::string photo_errors;
+    return WriteResult(inputs, progress, photos_, &photo_errors);
+  }));
+  ASSERT_TRUE(RunAgent(agent).ok());
+  EXPECT_EQ(seen, flash);
+  EXPECT_EQ(agent.stats().completed, 1);
 }
 
 TEST_F(AgentTest, BadInputFailsWithoutRetryAndStillUploadsTheReport) {

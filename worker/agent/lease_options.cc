@@ -11,6 +11,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_replace.h"
+#include "common/formats/native_model.h"
 #include "common/names/names.h"
 #include "common/status/status_macros.h"
 
@@ -100,6 +101,11 @@ absl::StatusOr<JobConfig> ApplyJobSpec(const JobSpec& spec, const PipelineOption
   SVBRDF_RETURN_IF_ERROR(ApplyPreset(spec.preset, &config.options));
   if (!spec.preset.empty() && spec.preset != "default") {
     config.notes.push_back(absl::StrCat("preset ", spec.preset));
+  }
+  if (!spec.flash_json.empty()) {
+    SVBRDF_RETURN_IF_ERROR(common::ParseFlashJson(spec.flash_json, "flash_json").status());
+    config.flash_json = spec.flash_json;
+    config.notes.push_back("flash calibration given with the job: albedo in absolute units");
   }
   if (!spec.overrides_json.empty()) {
     json overrides;

@@ -22,12 +22,15 @@ struct JobSpec {
   int max_iterations = 0;      // 0 = the preset's value
   double test_fraction = 0;    // 0 = the preset's value
   std::string overrides_json;  // "" or a JSON object, see ApplyJobSpec
+  std::string flash_json;      // "" or flash.json's contents: the capture's flash calibration
 };
 
 // The pipeline's configuration for one job.
 struct JobConfig {
   PipelineOptions options;
   Stage stop_after = PipelineInputs{}.stop_after;  // the pipeline's default: every stage
+  // flash.json's contents to run with (as `svbrdf-worker run --flash`), "" for none: checked.
+  std::string flash_json;
   // Lines for the job's log: the preset used, an early stop, settings that this build cannot
   // apply (e.g. basis_count without an svbrdf.num_bases option).
   std::vector<std::string> notes;

@@ -44,6 +44,21 @@ TEST(ApplyJobSpecTest, MvsOverridesReachTheMvsStage) {
   EXPECT_EQ(config->options.mvs.max_image_size_px, 200);
 }
 
+TEST(ApplyJobSpecTest, AFlashCalibrationIsCheckedAndKept) {
+  JobSpec spec;
+  spec.flash_json = R"({"intensity": [3, 3, 3], "falloff_exponent": 2})";
+  const absl::StatusOr<JobConfig> config = ApplyJobSpec(spec, {});
+  ASSERT_TRUE(config.ok()) << config.status();
+  EXPECT_EQ(config->flash_json, spec.flash_json);
+  spec.flash_json = R"({"falloff_exponent": -1})";
+  const absl::Status bad = ApplyJobSpec(spec, {}).status();
+  EXPECT_EQ(bad.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(bad.message().find("flash_json"), std::string::npos) << bad;
+  EXPECT_NE(bad.message().find("falloff_exponent must be >= 0"), std::string::npos) << bad;
+  spec.flash_json = "{";
+  EXPECT_NE(ApplyJobSpec(spec, {}).status().message().find("not valid JSON"), std::string::npos);
+}
+
 TEST(ApplyJobSpecTest, BadInputNamesTheProblem) {
   const std::vector<std::pair<std::string, std::string>> cases = {
       {R"({"sfm": )", "not valid JSON"},
