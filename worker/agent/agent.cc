@@ -241,6 +241,15 @@ class Job {
   std::deque<std::string> lines_;
 };
 
+// The job's flash calibration as a file in its scratch folder `dir`, as `run --flash` takes it;
+// "" when the job has none.
+std::string WriteJobFlash(const JobConfig& config, const fs::path& dir) {
+  if (config.flash_json.empty()) return "";
+  const std::string path = (dir / "flash.json").string();
+  std::ofstream(path) << config.flash_json;
+  return path;
+}
+
 }  // namespace
 
 absl::Status AgentOptions::Check() const {
@@ -499,10 +508,7 @@ struct Agent::Impl {
     inputs.photos_dir = photos_dir.string();
     inputs.out_dir = out_dir.string();
     inputs.stop_after = config->stop_after;
-    if (!config->flash_json.empty()) {  // the job's flash calibration, as `run --flash` takes it
-      inputs.flash_path = (dir / "flash.json").string();
-      std::ofstream(inputs.flash_path) << config->flash_json;
-    }
+    inputs.flash_path = WriteJobFlash(*config, dir);
     common::Progress progress([&job](const common::ProgressEvent& e) { job.SetProgress(e); });
     PipelineLogSink().SetTarget([&](std::string line) {
       job.AddLog(WithoutWorkerPaths(std::move(line), {dir.string(), options.scratch_dir}));
