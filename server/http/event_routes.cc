@@ -132,6 +132,14 @@ void ListOrStream(const RouteContext& context, const httplib::Request& request,
       response.status = 204;
       return absl::OkStatus();
     }
+    // Each stream holds a connection thread: past half of them, new streams wait (503), so that
+    // idle watchers cannot starve uploads and calls.
+    if (context.counters.active_streams >= context.options.threads / 2) {
+      response.set_header("Retry-After", "5");
+      return absl::UnavailableError(
+          absl::StrCat("too many open event streams (", context.options.threads / 2,
+                       "); retry in a few seconds, or poll GET /v1/jobs/ID/events?afterSeq=N"));
+    }
     auto stream = std::shared_ptr<EventStream>(new EventStream{context, caller, job_id, after});
     response.set_header("Cache-Control", "no-cache");
     response.set_header("X-Accel-Buffering", "no");  // nginx: do not hold the stream back

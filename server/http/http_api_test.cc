@@ -8,6 +8,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <thread>
@@ -33,7 +34,7 @@ class HttpApiTest : public testing::Test {
     if (core_) core_->Stop();
   }
 
-  void Start(ServiceLimits limits, std::vector<std::string> cors) {
+  void Start(ServiceLimits limits, std::vector<std::string> cors, int threads = 64) {
     if (server_) server_->Shutdown();
     core_ = std::make_unique<ServiceCore>(&jobs_, &blobs_, limits);
     core_->Start(100);
@@ -49,6 +50,7 @@ class HttpApiTest : public testing::Test {
     options.address = "127.0.0.1:0";
     options.cors_origins = std::move(cors);
     options.event_keepalive_ms = 200;
+    options.threads = threads;
     server_ = HttpServer::Start(core_.get(), options).value();
     client_ = std::make_unique<httplib::Client>("127.0.0.1", server_->port());
     client_->set_read_timeout(std::chrono::seconds(20));
@@ -381,6 +383,37 @@ TEST_F(HttpApiTest, EventStreamResumesWithLastEventIdLosingAndRepeatingNothing) 
   EXPECT_EQ(
       client_->Get(absl::StrCat("/v1/jobs/", id, "/artifacts/none.png"), Auth(alice_))->status,
       404);
+}
+
+TEST_F(HttpApiTest, EventStreamsTakeAtMostHalfTheThreads) {
+  Start(ServiceLimits{}, {}, 4);
+  const std::string id = CreateJob(alice_);
+  httplib::Headers headers = Auth(alice_);
+  headers.emplace("Accept", "text/event-stream");
+  std::atomic<bool> stop{false};
+  std::vector<std::thread> watchers;
+  for (int i = 0; i < 2; ++i) {
+    watchers.emplace_back([&] {
+      httplib::Client client("127.0.0.1", server_->port());
+      client.Get(absl::StrCat("/v1/jobs/", id, "/events"), headers,
+                 [&](const char*, size_t) { return !stop.load(); });
+    });
+  }
+  std::string metrics;
+  for (int i = 0; i < 100 && metrics.find("svbrdf_http_active_streams 2") == std::string::npos;
+       ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    metrics = client_->Get("/metrics")->body;
+  }
+  EXPECT_NE(metrics.find("svbrdf_http_active_streams 2"), std::string::npos) << metrics;
+  // A third stream waits its turn; plain calls still get through.
+  auto third = client_->Get(absl::StrCat("/v1/jobs/", id, "/events"), headers);
+  ASSERT_TRUE(third);
+  EXPECT_EQ(third->status, 503);
+  EXPECT_EQ(third->get_header_value("Retry-After"), "5");
+  EXPECT_EQ(client_->Get(absl::StrCat("/v1/jobs/", id), Auth(alice_))->status, 200);
+  stop = true;  // the watchers hang up at their next keepalive (200 ms)
+  for (std::thread& t : watchers) t.join();
 }
 
 TEST_F(HttpApiTest, CorsOnlyForTheNamedOrigins) {

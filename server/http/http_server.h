@@ -22,7 +22,8 @@ struct HttpServerOptions {
   // "https://app.example.com"; empty: no CORS headers, so browsers allow same-origin pages only.
   std::vector<std::string> cors_origins;
   // Connections served at once: each holds a thread while a request runs, and an event stream
-  // holds one for as long as it is open. >= 4.
+  // holds one for as long as it is open; at most half of them serve event streams (beyond
+  // that a new stream gets 503 with Retry-After). >= 4.
   int threads = 64;
   // A request body (a tus PATCH) that sends nothing for this long is dropped; what arrived is
   // kept for the resume. Milliseconds, >= 100.
