@@ -25,6 +25,8 @@ constexpr int kBatch = 200;
 
 // One open stream: its position and the wake from the core's notifier.
 struct EventStream {
+  EventStream(const RouteContext& context, User caller, int64_t job_id, int64_t after)
+      : context(context), caller(std::move(caller)), job_id(job_id), after(after) {}
   const RouteContext& context;
   User caller;
   int64_t job_id = 0;
@@ -140,7 +142,7 @@ void ListOrStream(const RouteContext& context, const httplib::Request& request,
           absl::StrCat("too many open event streams (", context.options.threads / 2,
                        "); retry in a few seconds, or poll GET /v1/jobs/ID/events?afterSeq=N"));
     }
-    auto stream = std::shared_ptr<EventStream>(new EventStream{context, caller, job_id, after});
+    auto stream = std::make_shared<EventStream>(context, caller, job_id, after);
     response.set_header("Cache-Control", "no-cache");
     response.set_header("X-Accel-Buffering", "no");  // nginx: do not hold the stream back
     ++context.counters.active_streams;

@@ -121,7 +121,8 @@ TYPED_TEST(JobStoreTest, UsersAndTokens) {
 
 TYPED_TEST(JobStoreTest, CreateCommitAndPhotoRules) {
   auto& store = *this->store_;
-  Job job = store.CreateJob(NewJob{this->alice_.id, "cup", R"({"preset":"fast"})", 5, 3}).value();
+  Job job =
+      store.CreateJob(NewJob{this->alice_.id, "cup", R"({"preset":"fast"})", 5, 3, ""}).value();
   EXPECT_EQ(job.state, JobState::kUploading);
   EXPECT_EQ(job.name, "cup");
   EXPECT_EQ(job.options_json, R"({"preset":"fast"})");
@@ -227,7 +228,7 @@ TYPED_TEST(JobStoreTest, ARequestIdMakesTheCreateIdempotentPerOwner) {
 
 TYPED_TEST(JobStoreTest, OpenJobsLeftAloneExpire) {
   auto& store = *this->store_;
-  const Job idle = store.CreateJob(NewJob{this->alice_.id, "idle", "{}", 0, 3}).value();
+  const Job idle = store.CreateJob(NewJob{this->alice_.id, "idle", "{}", 0, 3, ""}).value();
   const Job queued = this->QueuedJob(this->alice_);
   this->clock_.Advance(10'000);
   const Job busy = this->UploadedJob(this->bob_);  // touched just now
@@ -490,7 +491,7 @@ TYPED_TEST(JobStoreTest, DeleteReportsBlobsNoLongerReferenced) {
 
 TYPED_TEST(JobStoreTest, AppendEventsWritesABatchInOrder) {
   auto& store = *this->store_;
-  const Job job = store.CreateJob(NewJob{this->alice_.id, "a", "{}", 0, 3}).value();
+  const Job job = store.CreateJob(NewJob{this->alice_.id, "a", "{}", 0, 3, ""}).value();
   EXPECT_EQ(store.AppendEvents(job.id, {}).value(), job.last_event_seq);
   const int64_t last =
       store
@@ -509,10 +510,10 @@ TYPED_TEST(JobStoreTest, AppendEventsWritesABatchInOrder) {
 
 TYPED_TEST(JobStoreTest, JobIdsAreNeverHandedOutTwice) {
   auto& store = *this->store_;
-  const Job first = store.CreateJob(NewJob{this->alice_.id, "a", "{}", 0, 3}).value();
-  const Job newest = store.CreateJob(NewJob{this->alice_.id, "b", "{}", 0, 3}).value();
+  const Job first = store.CreateJob(NewJob{this->alice_.id, "a", "{}", 0, 3, ""}).value();
+  const Job newest = store.CreateJob(NewJob{this->alice_.id, "b", "{}", 0, 3, ""}).value();
   ASSERT_TRUE(store.DeleteJob(newest.id).ok());
-  const Job next = store.CreateJob(NewJob{this->bob_.id, "c", "{}", 0, 3}).value();
+  const Job next = store.CreateJob(NewJob{this->bob_.id, "c", "{}", 0, 3, ""}).value();
   EXPECT_GT(next.id, newest.id);
   EXPECT_GT(newest.id, first.id);
   EXPECT_EQ(store.GetJob(newest.id).status().code(), absl::StatusCode::kNotFound);
@@ -524,7 +525,7 @@ TYPED_TEST(JobStoreTest, DeduplicatesOnlyTheOwnersOwnCompleteBytes) {
   const Job alice_job = this->UploadedJob(this->alice_, 0, 3, sha);  // IMG_0001.jpg, 100 bytes
 
   // Bob declares Alice's hash and size: nothing is complete, the bytes must come.
-  const Job bob_job = store.CreateJob(NewJob{this->bob_.id, "b", "{}", 0, 3}).value();
+  const Job bob_job = store.CreateJob(NewJob{this->bob_.id, "b", "{}", 0, 3, ""}).value();
   const Photo bobs = store.DeclarePhoto(bob_job.id, "x.jpg", 100, sha, kLimits).value();
   EXPECT_FALSE(bobs.complete());
   EXPECT_EQ(bobs.committed_bytes, 0);
@@ -532,7 +533,7 @@ TYPED_TEST(JobStoreTest, DeduplicatesOnlyTheOwnersOwnCompleteBytes) {
   EXPECT_FALSE(store.DeclarePhoto(bob_job.id, "x.jpg", 100, sha, kLimits).value().complete());
 
   // Alice's second job takes her own stored bytes at once, but only with the same size.
-  const Job alice2 = store.CreateJob(NewJob{this->alice_.id, "a2", "{}", 0, 3}).value();
+  const Job alice2 = store.CreateJob(NewJob{this->alice_.id, "a2", "{}", 0, 3, ""}).value();
   EXPECT_TRUE(store.DeclarePhoto(alice2.id, "copy.jpg", 100, sha, kLimits).value().complete());
   EXPECT_FALSE(store.DeclarePhoto(alice2.id, "other.jpg", 99, sha, kLimits).value().complete());
   // An incomplete photo of Alice's does not count as her bytes.
@@ -545,7 +546,7 @@ TYPED_TEST(JobStoreTest, DeduplicatesOnlyTheOwnersOwnCompleteBytes) {
 TYPED_TEST(JobStoreTest, QuotasAreCheckedInTheWrite) {
   auto& store = *this->store_;
   const UserLimits tight{2, 250, 1};
-  const Job job = store.CreateJob(NewJob{this->alice_.id, "a", "{}", 0, 3}).value();
+  const Job job = store.CreateJob(NewJob{this->alice_.id, "a", "{}", 0, 3, ""}).value();
   ASSERT_TRUE(store.DeclarePhoto(job.id, "1.jpg", 100, std::string(64, '1'), tight).ok());
   ASSERT_TRUE(store.DeclarePhoto(job.id, "2.jpg", 100, std::string(64, '2'), tight).ok());
   const absl::Status third =
@@ -579,7 +580,7 @@ TYPED_TEST(JobStoreTest, BlobReferencedSeesPendingPhotosAndArtifacts) {
   auto& store = *this->store_;
   const std::string pending(64, 'e'), result(64, 'f');
   EXPECT_FALSE(store.BlobReferenced(pending).value());
-  const Job job = store.CreateJob(NewJob{this->alice_.id, "a", "{}", 0, 3}).value();
+  const Job job = store.CreateJob(NewJob{this->alice_.id, "a", "{}", 0, 3, ""}).value();
   ASSERT_TRUE(store.DeclarePhoto(job.id, "p.jpg", 10, pending, kLimits).ok());
   EXPECT_TRUE(store.BlobReferenced(pending).value());
   this->QueuedJob(this->bob_);
@@ -609,13 +610,13 @@ TEST(SqliteJobStoreTest, IdsStayUniqueAcrossRestartsAfterDeletingTheNewest) {
   {
     auto store = SqliteJobStore::Open(path, clock.AsFunction()).value();
     const User alice = store->CreateUser("alice", Role::kUser).value();
-    ASSERT_TRUE(store->CreateJob(NewJob{alice.id, "a", "{}", 0, 3}).ok());
-    deleted = store->CreateJob(NewJob{alice.id, "b", "{}", 0, 3}).value().id;
+    ASSERT_TRUE(store->CreateJob(NewJob{alice.id, "a", "{}", 0, 3, ""}).ok());
+    deleted = store->CreateJob(NewJob{alice.id, "b", "{}", 0, 3, ""}).value().id;
     ASSERT_TRUE(store->DeleteJob(deleted).ok());
   }
   auto store = SqliteJobStore::Open(path, clock.AsFunction()).value();
   const User bob = store->CreateUser("bob", Role::kUser).value();
-  EXPECT_GT(store->CreateJob(NewJob{bob.id, "c", "{}", 0, 3}).value().id, deleted);
+  EXPECT_GT(store->CreateJob(NewJob{bob.id, "c", "{}", 0, 3, ""}).value().id, deleted);
 }
 
 TEST(SqliteJobStoreTest, ReopenLosesNothing) {
@@ -627,7 +628,7 @@ TEST(SqliteJobStoreTest, ReopenLosesNothing) {
     EXPECT_EQ(store->schema_version(), 4);
     const User alice = store->CreateUser("alice", Role::kAdmin).value();
     ASSERT_TRUE(store->AddToken(alice.id, std::string(64, '1'), "t").ok());
-    const Job job = store->CreateJob(NewJob{alice.id, "cup", "{}", 0, 3}).value();
+    const Job job = store->CreateJob(NewJob{alice.id, "cup", "{}", 0, 3, ""}).value();
     job_id = job.id;
     ASSERT_TRUE(store->DeclarePhoto(job.id, "a.jpg", 5, std::string(64, '2'), kLimits).ok());
     ASSERT_TRUE(store->CompletePhoto(job.id, "a.jpg").ok());
@@ -661,7 +662,7 @@ TEST(SqliteJobStoreTest, UpgradeFromSchema1ContinuesAfterTheExistingIds) {
     auto store = SqliteJobStore::Open(path).value();
     const User alice = store->CreateUser("alice", Role::kUser).value();
     for (int i = 0; i < 3; ++i)
-      ASSERT_TRUE(store->CreateJob(NewJob{alice.id, "a", "{}", 0, 3}).ok());
+      ASSERT_TRUE(store->CreateJob(NewJob{alice.id, "a", "{}", 0, 3, ""}).ok());
   }
   {
     // Back to what a schema-1 server left: no job_id counter.
@@ -679,7 +680,7 @@ TEST(SqliteJobStoreTest, UpgradeFromSchema1ContinuesAfterTheExistingIds) {
   auto store = SqliteJobStore::Open(path).value();
   EXPECT_EQ(store->schema_version(), 4);
   const User alice = store->FindUser("alice").value();
-  EXPECT_EQ(store->CreateJob(NewJob{alice.id, "d", "{}", 0, 3}).value().id, 4);
+  EXPECT_EQ(store->CreateJob(NewJob{alice.id, "d", "{}", 0, 3, ""}).value().id, 4);
 }
 
 TEST(SqliteJobStoreTest, UpgradeFromSchema2KeepsThePhotosAndAddsVerdicts) {
@@ -689,7 +690,7 @@ TEST(SqliteJobStoreTest, UpgradeFromSchema2KeepsThePhotosAndAddsVerdicts) {
   {
     auto store = SqliteJobStore::Open(path).value();
     const User alice = store->CreateUser("alice", Role::kUser).value();
-    job_id = store->CreateJob(NewJob{alice.id, "a", "{}", 0, 3}).value().id;
+    job_id = store->CreateJob(NewJob{alice.id, "a", "{}", 0, 3, ""}).value().id;
     ASSERT_TRUE(store->DeclarePhoto(job_id, "a.jpg", 5, sha, kLimits).ok());
     ASSERT_TRUE(store->CompletePhoto(job_id, "a.jpg").ok());
   }

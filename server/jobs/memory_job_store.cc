@@ -287,7 +287,7 @@ absl::StatusOr<Photo> MemoryJobStore::DeclarePhoto(int64_t job_id, const std::st
       row->job, it == row->photos.end(), static_cast<int>(row->photos.size()),
       UsageLocked(row->job.owner_id).photo_bytes, replaced_bytes, size_bytes, limits));
   const bool stored = OwnerHasBytesLocked(row->job.owner_id, sha256, size_bytes);
-  Photo photo{job_id, name, size_bytes, sha256, stored ? size_bytes : 0};
+  Photo photo{job_id, name, size_bytes, sha256, stored ? size_bytes : 0, ""};
   row->photos[name] = photo;
   row->job.updated_ms = clock_();
   return photo;

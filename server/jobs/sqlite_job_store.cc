@@ -721,7 +721,7 @@ absl::StatusOr<Photo> SqliteJobStore::DeclarePhoto(int64_t job_id, const std::st
             .Run());
     SVBRDF_RETURN_IF_ERROR(
         Stmt(db_, "UPDATE jobs SET updated_ms = ? WHERE id = ?").Bind(now, job_id).Run());
-    return Photo{job_id, name, size_bytes, sha256, committed};
+    return Photo{job_id, name, size_bytes, sha256, committed, ""};
   });
 }
 
