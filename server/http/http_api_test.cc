@@ -193,6 +193,7 @@ TEST_F(HttpApiTest, JobsRoundTripInProtobufJson) {
   EXPECT_NE(json::parse(reply->body)["error"]["message"].get<std::string>().find("JSON"),
             std::string::npos);
   EXPECT_EQ(client_->Get("/v1/jobs?pageSize=many", Auth(alice_))->status, 400);
+  EXPECT_EQ(client_->Get("/v1/jobs?pageSize=5&_=1766400000", Auth(alice_))->status, 200);
   // A flash calibration is checked at create, naming the field.
   reply = client_->Post("/v1/jobs", Auth(alice_),
                         R"({"options": {"flashJson": "{\"falloff_exponent\": -2}"}})",

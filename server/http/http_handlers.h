@@ -45,7 +45,7 @@ void ReplyJson(httplib::Response& response, const google::protobuf::Message& mes
 absl::Status ParseJsonBody(const httplib::Request& request, google::protobuf::Message* message);
 // The query parameters as a message, by its JSON names (`?pageSize=10&states=JOB_STATE_RUNNING`):
 // each value is given as a JSON string, "true"/"false" as booleans; `repeated` names the fields
-// that take a list.
+// that take a list. Unknown parameters are ignored.
 absl::Status ParseQuery(const httplib::Request& request, const std::vector<std::string>& repeated,
                         google::protobuf::Message* message);
 

@@ -65,7 +65,10 @@ absl::Status ParseQuery(const httplib::Request& request, const std::vector<std::
       object[key] = item;
     }
   }
-  const auto parsed = google::protobuf::util::JsonStringToMessage(object.dump(), message);
+  // Unknown parameters are ignored (a browser's cache-buster, `?_=123`); known ones must parse.
+  google::protobuf::util::JsonParseOptions options;
+  options.ignore_unknown_fields = true;
+  const auto parsed = google::protobuf::util::JsonStringToMessage(object.dump(), message, options);
   if (!parsed.ok()) {
     return absl::InvalidArgumentError(
         absl::StrCat("bad query parameters (", parsed.message().as_string(), ")"));
