@@ -442,6 +442,9 @@ TEST_F(HttpApiTest, HealthAndMetrics) {
   auto metrics = client_->Get("/metrics");
   ASSERT_EQ(metrics->status, 200);
   EXPECT_NE(metrics->body.find("svbrdf_jobs{state=\"queued\"} 0"), std::string::npos);
+  EXPECT_NE(metrics->body.find("svbrdf_jobs{state=\"uploading\"} 1"), std::string::npos)
+      << metrics->body;
+  EXPECT_NE(metrics->body.find("svbrdf_jobs{state=\"cancelled\"} 0"), std::string::npos);
   EXPECT_NE(metrics->body.find("# TYPE svbrdf_http_requests_total counter"), std::string::npos);
 }
 

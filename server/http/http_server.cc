@@ -235,9 +235,14 @@ class HttpServer::Impl {
       absl::StrAppend(&out, "# HELP ", name, " ", help, "\n# TYPE ", name, " ", type, "\n",
                       samples);
     };
-    metric("svbrdf_jobs", "gauge", "Jobs by state (the queue and the running ones).",
-           absl::StrCat("svbrdf_jobs{state=\"queued\"} ", stats.queue.queued,
-                        "\nsvbrdf_jobs{state=\"running\"} ", stats.queue.running, "\n"));
+    std::string by_state;
+    for (JobState state : {JobState::kUploading, JobState::kQueued, JobState::kRunning,
+                           JobState::kSucceeded, JobState::kFailed, JobState::kCancelled}) {
+      const auto it = stats.queue.by_state.find(state);
+      absl::StrAppend(&by_state, "svbrdf_jobs{state=\"", absl::AsciiStrToLower(JobStateName(state)),
+                      "\"} ", it == stats.queue.by_state.end() ? 0 : it->second, "\n");
+    }
+    metric("svbrdf_jobs", "gauge", "Jobs by state.", by_state);
     metric("svbrdf_queue_length", "gauge", "Jobs waiting for a worker.",
            absl::StrCat("svbrdf_queue_length ", stats.queue.queued, "\n"));
     metric("svbrdf_workers", "gauge", "Workers seen in the last minute.",

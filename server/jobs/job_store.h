@@ -17,6 +17,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -158,6 +159,7 @@ struct JobPage {
 struct QueueStats {
   int queued = 0;
   int running = 0;
+  std::map<JobState, int> by_state;  // every job by its state (states without jobs left out)
 };
 
 // Per-user limits that the store checks inside the transaction of the write they guard, so that

@@ -474,6 +474,7 @@ TYPED_TEST(JobStoreTest, ListJobsPagesAndFilters) {
   EXPECT_EQ(store.ListJobs(everyone).status().code(), absl::StatusCode::kInvalidArgument);
 
   EXPECT_EQ(store.GetQueueStats().value().queued, 6);
+  EXPECT_EQ(store.GetQueueStats().value().by_state.at(JobState::kQueued), 6);
   const UserUsage usage = store.GetUserUsage(this->alice_.id).value();
   EXPECT_EQ(usage.active_jobs, 5);
   EXPECT_EQ(usage.photo_bytes, 600);

@@ -241,6 +241,7 @@ absl::StatusOr<QueueStats> MemoryJobStore::GetQueueStats() {
   for (const auto& [id, row] : jobs_) {
     stats.queued += row.job.state == JobState::kQueued;
     stats.running += row.job.state == JobState::kRunning;
+    ++stats.by_state[row.job.state];
   }
   return stats;
 }

@@ -655,7 +655,16 @@ absl::StatusOr<QueueStats> SqliteJobStore::GetQueueStats() {
          "WHERE state IN ('QUEUED', 'RUNNING')");
   SVBRDF_ASSIGN_OR_RETURN(bool row, s.Step());
   (void)row;
-  return QueueStats{static_cast<int>(s.Int(0)), static_cast<int>(s.Int(1))};
+  QueueStats stats{static_cast<int>(s.Int(0)), static_cast<int>(s.Int(1)), {}};
+  Stmt by_state(db_, "SELECT state, COUNT(*) FROM jobs GROUP BY state");
+  while (true) {
+    SVBRDF_ASSIGN_OR_RETURN(bool more, by_state.Step());
+    if (!more) break;
+    if (auto state = JobStateFromName(by_state.Text(0))) {
+      stats.by_state[*state] = static_cast<int>(by_state.Int(1));
+    }
+  }
+  return stats;
 }
 
 absl::StatusOr<UserUsage> SqliteJobStore::GetUserUsage(int64_t user_id) {
