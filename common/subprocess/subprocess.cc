@@ -9,17 +9,30 @@
 
 #include <cerrno>
 #include <chrono>
+#include <cstdlib>
 #include <cstring>
 #include <deque>
 #include <fstream>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
 #include "common/status/status_macros.h"
 
 namespace svbrdf::common {
 
 std::string SubprocessResult::TailText() const { return absl::StrJoin(tail, "\n"); }
+
+bool CanExecute(const std::string& program) {
+  if (program.empty()) return false;
+  if (program.find('/') != std::string::npos) return ::access(program.c_str(), X_OK) == 0;
+  const char* path = std::getenv("PATH");
+  for (absl::string_view dir : absl::StrSplit(path ? path : "/usr/bin:/bin", ':')) {
+    const std::string candidate = absl::StrCat(dir.empty() ? "." : dir, "/", program);
+    if (::access(candidate.c_str(), X_OK) == 0) return true;
+  }
+  return false;
+}
 
 absl::StatusOr<SubprocessResult> RunSubprocess(const SubprocessOptions& options) {
   if (options.argv.empty()) return absl::InvalidArgumentError("RunSubprocess: empty argv");

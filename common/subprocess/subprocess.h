@@ -47,6 +47,10 @@ struct SubprocessResult {
 // a file per run in $TMPDIR that nobody removes.
 inline const std::vector<std::string> kGlogToStderrEnv = {"GLOG_logtostderr=1"};
 
+// Whether `program` can be run: a path with a '/' that is executable, or a name found executable
+// in a directory of PATH (as execvp would look it up).
+bool CanExecute(const std::string& program);
+
 // Fails only when the program cannot be started (not found, fork failure); a non-zero exit,
 // a timeout or a cancel are reported in the result.
 absl::StatusOr<SubprocessResult> RunSubprocess(const SubprocessOptions& options);

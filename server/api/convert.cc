@@ -6,6 +6,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "common/status/status_macros.h"
+#include "server/coverage/coverage_summary.h"
 
 namespace svbrdf::server {
 
@@ -188,6 +189,31 @@ std::string ProgressToJson(const v1::Progress& progress) {
   return j.dump();
 }
 
+v1::CaptureCoverage ToProto(const CaptureCoverage& coverage) {
+  v1::CaptureCoverage out;
+  out.set_photos(coverage.photos);
+  out.set_registered(coverage.registered);
+  for (const std::string& name : coverage.unregistered) out.add_unregistered(name);
+  for (const AzimuthGap& gap : coverage.gaps) {
+    v1::AzimuthGap* g = out.add_gaps();
+    g->set_from_deg(gap.from_deg);
+    g->set_to_deg(gap.to_deg);
+    g->set_after(gap.after);
+    g->set_before(gap.before);
+    g->set_side(gap.side);
+  }
+  out.set_elevation_min_deg(coverage.elevation_min_deg);
+  out.set_elevation_max_deg(coverage.elevation_max_deg);
+  out.set_theta_h_observations(coverage.theta_h_observations);
+  out.set_theta_h_p5_deg(coverage.theta_h_p5_deg);
+  out.set_theta_h_median_deg(coverage.theta_h_median_deg);
+  out.set_theta_h_p95_deg(coverage.theta_h_p95_deg);
+  out.set_highlight_fraction(coverage.highlight_fraction);
+  for (const std::string& advice : coverage.advice) out.add_advice(advice);
+  out.set_note(coverage.note);
+  return out;
+}
+
 v1::JobEvent ToProto(const Event& event) {
   v1::JobEvent out;
   out.set_job_id(absl::StrCat(event.job_id));
@@ -213,6 +239,8 @@ v1::JobEvent ToProto(const Event& event) {
       *photo->mutable_verdict() = ToProto(PhotoVerdict::FromJson(j["verdict"].dump()));
       photo->set_complete(true);
     }
+  } else if (event.kind == kEventCoverage) {
+    *out.mutable_coverage() = ToProto(CaptureCoverage::FromJson(event.payload_json));
   } else if (event.kind == kEventArtifact) {
     v1::Artifact* artifact = out.mutable_artifact();
     artifact->set_name(j.value("name", std::string()));

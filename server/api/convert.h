@@ -11,6 +11,8 @@
 
 namespace svbrdf::server {
 
+struct CaptureCoverage;  // server/coverage/coverage_summary.h
+
 v1::JobState ToProto(JobState state);
 // INVALID_ARGUMENT for JOB_STATE_UNSPECIFIED or an unknown value.
 absl::StatusOr<JobState> FromProto(v1::JobState state);
@@ -23,6 +25,7 @@ v1::PipelineOptions OptionsToProto(const JobOptions& options);
 v1::Job ToProto(const Job& job, const std::string& owner);
 v1::Photo ToProto(const Photo& photo);
 v1::PhotoVerdict ToProto(const PhotoVerdict& verdict);
+v1::CaptureCoverage ToProto(const CaptureCoverage& coverage);
 v1::Artifact ToProto(const Artifact& artifact);
 v1::User ToProto(const User& user);
 // Progress as stored in events ("progress" payload JSON) and back.

@@ -145,9 +145,9 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::JobEvent>,
       return std::nullopt;
     }
     if (until_terminal_) {
-      absl::StatusOr<Job> job = core_.GetJob(caller_, job_id_);
-      if (!job.ok()) return ToGrpcStatus(job.status());
-      if (IsTerminal(job->state) && job->last_event_seq <= after_) return grpc::Status::OK;
+      absl::StatusOr<bool> finished = core_.EventsFinished(caller_, job_id_, after_);
+      if (!finished.ok()) return ToGrpcStatus(finished.status());
+      if (*finished) return grpc::Status::OK;
     }
     if (core_.stopping()) {
       return grpc::Status(

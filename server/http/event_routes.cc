@@ -36,13 +36,6 @@ struct EventStream {
   bool wake = false;
 };
 
-// True when the job is terminal and nothing after `after` is left to send.
-absl::StatusOr<bool> Finished(ServiceCore& core, const User& caller, int64_t job_id,
-                              int64_t after) {
-  SVBRDF_ASSIGN_OR_RETURN(Job job, core.GetJob(caller, job_id));
-  return IsTerminal(job.state) && job.last_event_seq <= after;
-}
-
 std::string Frame(const v1::JobEvent& event) {
   std::string json;
   (void)google::protobuf::util::MessageToJsonString(event, &json);
@@ -64,7 +57,8 @@ bool Pump(const std::shared_ptr<EventStream>& stream, httplib::DataSink& sink) {
     }
     return true;
   }
-  absl::StatusOr<bool> finished = Finished(core, stream->caller, stream->job_id, stream->after);
+  absl::StatusOr<bool> finished =
+      core.EventsFinished(stream->caller, stream->job_id, stream->after);
   if (!finished.ok()) return false;
   if (*finished || stream->context.stopping || core.stopping()) {
     sink.done();
@@ -129,7 +123,7 @@ void ListOrStream(const RouteContext& context, const httplib::Request& request,
       response.set_content(body + "]}", "application/json");
       return absl::OkStatus();
     }
-    SVBRDF_ASSIGN_OR_RETURN(bool finished, Finished(core, caller, job_id, after));
+    SVBRDF_ASSIGN_OR_RETURN(bool finished, core.EventsFinished(caller, job_id, after));
     if (finished) {
       response.status = 204;
       return absl::OkStatus();

@@ -446,6 +446,8 @@ TEST_F(HttpApiTest, HealthAndMetrics) {
       << metrics->body;
   EXPECT_NE(metrics->body.find("svbrdf_jobs{state=\"cancelled\"} 0"), std::string::npos);
   EXPECT_NE(metrics->body.find("# TYPE svbrdf_http_requests_total counter"), std::string::npos);
+  // Per-stage samples appear once a stage has finished (ServiceCore's test adds them up).
+  EXPECT_NE(metrics->body.find("# TYPE svbrdf_stage_seconds_total counter"), std::string::npos);
 }
 
 }  // namespace

@@ -243,6 +243,17 @@ class HttpServer::Impl {
                       "\"} ", it == stats.queue.by_state.end() ? 0 : it->second, "\n");
     }
     metric("svbrdf_jobs", "gauge", "Jobs by state.", by_state);
+    std::string stage_seconds, stage_runs;
+    for (const auto& [stage, time] : stats.stages) {
+      absl::StrAppend(&stage_seconds, "svbrdf_stage_seconds_total{stage=\"", stage, "\"} ",
+                      time.seconds, "\n");
+      absl::StrAppend(&stage_runs, "svbrdf_stage_runs_total{stage=\"", stage, "\"} ", time.runs,
+                      "\n");
+    }
+    metric("svbrdf_stage_seconds_total", "counter",
+           "Wall-clock seconds workers spent in each pipeline stage (finished stages).",
+           stage_seconds);
+    metric("svbrdf_stage_runs_total", "counter", "Pipeline stages finished, by stage.", stage_runs);
     metric("svbrdf_queue_length", "gauge", "Jobs waiting for a worker.",
            absl::StrCat("svbrdf_queue_length ", stats.queue.queued, "\n"));
     metric("svbrdf_workers", "gauge", "Workers seen in the last minute.",

@@ -115,12 +115,14 @@ struct Photo {
 //   "log":      {"message": "..."}
 //   "photo":    {"name": "IMG_1.jpg", "verdict": {...}} once checked, {"name": ..., "deleted":
 //   true}
+//   "coverage": the capture so far (server/coverage/coverage_summary.h, CaptureCoverage::ToJson)
 // The store writes the "state" events itself, in the transaction of the change.
 inline constexpr std::string_view kEventState = "state";
 inline constexpr std::string_view kEventProgress = "progress";
 inline constexpr std::string_view kEventArtifact = "artifact";
 inline constexpr std::string_view kEventLog = "log";
 inline constexpr std::string_view kEventPhoto = "photo";
+inline constexpr std::string_view kEventCoverage = "coverage";
 
 struct Event {
   int64_t job_id = 0;

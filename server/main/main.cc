@@ -18,8 +18,10 @@
 #include "absl/strings/str_cat.h"
 #include "common/logging/logging.h"
 #include "common/status/status_macros.h"
+#include "common/subprocess/subprocess.h"
 #include "server/api/grpc_server.h"
 #include "server/blobs/disk_blob_store.h"
+#include "server/coverage/coverage_monitor.h"
 #include "server/http/http_server.h"
 #include "server/jobs/sqlite_job_store.h"
 #include "server/photo_check/photo_check.h"
@@ -91,6 +93,9 @@ struct ServerFlags {
   HttpServerOptions http_options;
   std::string http_port_file;
   bool no_photo_check = false;
+  bool no_coverage = false;
+  std::string coverage_dir;
+  std::string colmap_binary = "colmap";
   std::string log_level = "info";
   double drain_s = 10;
   ServiceLimits limits;
@@ -116,6 +121,13 @@ void AddFlags(CLI::App& app, ServerFlags& f) {
   app.add_flag("--no-photo-check", f.no_photo_check,
                "do not check photos on arrival (decode, size, EXIF, exposure; the verdict goes to "
                "the uploader at once); the pipeline checks them when the job runs anyway");
+  app.add_flag("--no-coverage", f.no_coverage,
+               "do not summarise what an open job's photos cover while they arrive (a quick SfM "
+               "run with COLMAP on small copies, one at a time, one thread; 'coverage' events)");
+  app.add_option("--coverage-dir", f.coverage_dir,
+                 "scratch space of the coverage runs (default: DATA_DIR/coverage)");
+  app.add_option("--colmap", f.colmap_binary, "COLMAP executable of the coverage runs")
+      ->capture_default_str();
   app.add_option("--local-workers", f.local_workers, "svbrdf-worker processes to run on this host")
       ->capture_default_str();
   app.add_option("--tls-cert", f.grpc_options.tls_cert_file, "PEM certificate chain: serve TLS");
@@ -147,6 +159,27 @@ void AddFlags(CLI::App& app, ServerFlags& f) {
       ->capture_default_str();
   app.add_option("--retry-cap", f.limits.retry_cap, "leases per job before it FAILS")
       ->capture_default_str();
+}
+
+// The coverage monitor, wired to the core's photo changes; null with --no-coverage, without the
+// check on arrival (it feeds on verdicts) or when COLMAP is not on PATH (a warning says so).
+std::unique_ptr<CoverageMonitor> StartCoverage(const ServerFlags& f, JobStore& jobs,
+                                               BlobStore& blobs, ServiceCore& core) {
+  if (f.no_coverage || f.no_photo_check) return nullptr;
+  if (!common::CanExecute(f.colmap_binary)) {
+    common::GetLogger("server")->warn(
+        "{} not found on PATH: no coverage feedback while shooting (install COLMAP, or "
+        "--no-coverage)",
+        f.colmap_binary);
+    return nullptr;
+  }
+  CoverageMonitorOptions options;
+  options.workspace_root = f.coverage_dir.empty() ? f.data_dir + "/coverage" : f.coverage_dir;
+  options.colmap_binary = f.colmap_binary;
+  auto monitor = std::make_unique<CoverageMonitor>(&jobs, &blobs, &core, options);
+  core.SetJobChangedListener([m = monitor.get()](int64_t job_id) { m->JobChanged(job_id); });
+  monitor->Start();
+  return monitor;
 }
 
 // Local workers: `svbrdf-worker serve --server 127.0.0.1:PORT --token-file D/worker.token
@@ -233,6 +266,7 @@ int Run(int argc, char** argv) {
     return 1;
   }
   core.Start();
+  std::unique_ptr<CoverageMonitor> coverage = StartCoverage(f, **jobs, **blobs, core);
   f.grpc_options.address = f.listen;
   auto server = GrpcServer::Start(&core, f.grpc_options);
   if (!server.ok()) {
@@ -259,7 +293,8 @@ int Run(int argc, char** argv) {
   while (::read(g_signal_pipe[0], &signal_byte, 1) < 0 && errno == EINTR) {
   }
   log->info("received {}; shutting down", strsignal(signal_byte));
-  if (pool) pool->Stop();      // workers drain while the server still answers them
+  if (pool) pool->Stop();  // workers drain while the server still answers them
+  if (coverage) coverage->Stop();
   if (http) http->Shutdown();  // event streams end; browsers reconnect with Last-Event-ID
   (*server)->Shutdown(std::chrono::milliseconds(static_cast<int64_t>(f.drain_s * 1000)));
   log->info("stopped");

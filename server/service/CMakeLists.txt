@@ -5,4 +5,4 @@ svbrdf_library(NAME svbrdf_server_service
                             nlohmann_json::nlohmann_json
                             absl::strings)
 svbrdf_test(NAME service_core_test SOURCES service_core_test.cc
-            LIBS svbrdf_server_service svbrdf_hash)
+            LIBS svbrdf_server_service svbrdf_hash absl::str_format)

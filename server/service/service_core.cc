@@ -69,9 +69,9 @@ std::string ArtifactUploadId(const Artifact& a) {
   return absl::StrCat("a", a.job_id, "-", a.attempt, "-", common::Sha256Hex(a.name).substr(0, 16));
 }
 
-// A folder of its own under TMPDIR holding the photo under its name (the name's extension picks
-// the reader): a link to the blob's file, or, from a store without files, a copy. "" on failure.
-std::string StagePhotoForCheck(BlobStore& blobs, const Photo& photo) {
+}  // namespace
+
+std::string StagePhotoFile(BlobStore& blobs, const Photo& photo) {
   std::error_code error;
   absl::StatusOr<std::string> suffix = RandomHex(8);
   if (!suffix.ok()) return "";
@@ -93,8 +93,6 @@ std::string StagePhotoForCheck(BlobStore& blobs, const Photo& photo) {
   fs::remove_all(dir, error);
   return "";
 }
-
-}  // namespace
 
 std::string PhotoVerdict::ToJson() const {
   return nlohmann::json{{"accepted", accepted},
@@ -319,6 +317,7 @@ void ServiceCore::ExpireOpenJobs() {
     common::GetLogger("server")->info("job {}: open for {} without a change, CANCELLED", job.id,
                                       idle);
     NotifyJob(job.id);
+    if (job_changed_) job_changed_(job.id);
   }
 }
 
@@ -504,6 +503,7 @@ absl::StatusOr<Job> ServiceCore::CommitJob(const User& caller, int64_t job_id) {
   SVBRDF_ASSIGN_OR_RETURN(job, jobs_->CommitJob(job_id, UserLimitsOf(limits_)));
   common::GetLogger("server")->info("job {}: committed with {} photos", job_id, job.photo_count);
   NotifyJob(job_id);
+  if (job_changed_) job_changed_(job_id);
   return job;
 }
 
@@ -513,6 +513,7 @@ absl::StatusOr<Job> ServiceCore::CancelJob(const User& caller, int64_t job_id) {
                           jobs_->CancelJob(job_id, absl::StrCat("cancelled by ", caller.name)));
   common::GetLogger("server")->info("job {}: cancelled by {}", job_id, caller.name);
   NotifyJob(job_id);
+  if (job_changed_) job_changed_(job_id);
   return job;
 }
 
@@ -535,6 +536,7 @@ absl::Status ServiceCore::DeleteJob(const User& caller, int64_t job_id) {
   common::GetLogger("server")->info("job {}: deleted by {} ({} blobs freed)", job_id, caller.name,
                                     freed);
   NotifyJob(job_id);  // its watchers end
+  if (job_changed_) job_changed_(job_id);
   return absl::OkStatus();
 }
 
@@ -589,7 +591,22 @@ absl::StatusOr<ServiceStats> ServiceCore::Stats() {
   const int64_t now = clock_();
   std::lock_guard lock(mutex_);
   for (const auto& [id, seen_ms] : workers_seen_ms_) stats.workers += now - seen_ms < 60'000;
+  stats.stages = stage_times_;
   return stats;
+}
+
+void ServiceCore::TrackStage(int64_t job_id, const std::string& stage) {
+  const int64_t now = clock_();
+  std::lock_guard lock(mutex_);
+  auto it = running_stages_.find(job_id);
+  if (it != running_stages_.end() && it->second.stage == stage) return;
+  if (it != running_stages_.end()) {
+    StageTime& time = stage_times_[it->second.stage];
+    time.seconds += static_cast<double>(now - it->second.since_ms) / 1000;
+    ++time.runs;
+    running_stages_.erase(it);
+  }
+  if (!stage.empty()) running_stages_[job_id] = {stage, now};
 }
 
 std::string ServiceCore::UserName(int64_t user_id) {
@@ -675,7 +692,7 @@ absl::StatusOr<Photo> ServiceCore::FinishPhotoUpload(PhotoUpload& upload) {
 
 absl::StatusOr<Photo> ServiceCore::CheckOnArrival(const Photo& photo) {
   if (!checker_ || !photo.complete() || !photo.verdict_json.empty()) return photo;
-  const std::string file = StagePhotoForCheck(*blobs_, photo);
+  const std::string file = StagePhotoFile(*blobs_, photo);
   if (file.empty()) {
     common::GetLogger("server")->warn("job {}: photo {} not checked on arrival (no scratch space)",
                                       photo.job_id, photo.name);
@@ -688,6 +705,7 @@ absl::StatusOr<Photo> ServiceCore::CheckOnArrival(const Photo& photo) {
       jobs_->SetPhotoVerdict(photo.job_id, photo.name, photo.sha256, verdict.ToJson());
   if (!checked.ok()) return photo;  // deleted or replaced while it was checked
   NotifyJob(photo.job_id);
+  if (job_changed_) job_changed_(photo.job_id);
   return *checked;
 }
 
@@ -698,6 +716,7 @@ absl::Status ServiceCore::DeletePhoto(const User& caller, int64_t job_id, const 
   RemoveIfUnreferenced(photo.sha256);
   common::GetLogger("server")->info("job {}: photo {} deleted by {}", job_id, name, caller.name);
   NotifyJob(job_id);
+  if (job_changed_) job_changed_(job_id);
   return absl::OkStatus();
 }
 
@@ -718,6 +737,19 @@ absl::StatusOr<std::vector<Event>> ServiceCore::ListEvents(const User& caller, i
                                                            int64_t after_seq, int limit) {
   SVBRDF_RETURN_IF_ERROR(OwnedJob(caller, job_id).status());
   return jobs_->ListEvents(job_id, after_seq, limit);
+}
+
+absl::StatusOr<bool> ServiceCore::EventsFinished(const User& caller, int64_t job_id,
+                                                 int64_t after_seq) {
+  SVBRDF_ASSIGN_OR_RETURN(Job job, OwnedJob(caller, job_id));
+  return IsTerminal(job.state) && job.last_event_seq <= after_seq;
+}
+
+absl::Status ServiceCore::AddJobEvent(int64_t job_id, std::string_view kind,
+                                      const std::string& payload_json) {
+  SVBRDF_RETURN_IF_ERROR(jobs_->AppendEvent(job_id, kind, payload_json).status());
+  NotifyJob(job_id);
+  return absl::OkStatus();
 }
 
 // ---- Artifacts ----
@@ -788,7 +820,16 @@ absl::StatusOr<Job> ServiceCore::Heartbeat(const User& caller, int64_t job_id, i
     std::lock_guard lock(mutex_);
     workers_seen_ms_[job.worker_id] = clock_();
   }
-  if (job.state != JobState::kRunning) return job;
+  if (job.state != JobState::kRunning) {
+    TrackStage(job_id, "");
+    return job;
+  }
+  if (!progress_json.empty() && progress_json != job.progress_json) {
+    const nlohmann::json progress = nlohmann::json::parse(progress_json, nullptr, false);
+    if (progress.is_object() && progress.contains("stage") && progress["stage"].is_string()) {
+      TrackStage(job_id, progress["stage"].get<std::string>());
+    }
+  }
   // One transaction for all of a heartbeat's events (each is an fsync'd commit otherwise).
   std::vector<NewEvent> events;
   for (const std::string& line : log_lines) {
@@ -838,6 +879,7 @@ absl::StatusOr<Artifact> ServiceCore::FinishArtifactUpload(ArtifactUpload& uploa
 absl::Status ServiceCore::CompleteJob(const User& caller, int64_t job_id, int attempt) {
   SVBRDF_RETURN_IF_ERROR(CheckWorker(caller));
   SVBRDF_RETURN_IF_ERROR(jobs_->CompleteJob(job_id, attempt).status());
+  TrackStage(job_id, "");
   common::GetLogger("server")->info("job {}: succeeded on attempt {}", job_id, attempt);
   NotifyJob(job_id);
   return absl::OkStatus();
@@ -847,6 +889,7 @@ absl::Status ServiceCore::FailJob(const User& caller, int64_t job_id, int attemp
                                   const std::string& reason, bool retryable) {
   SVBRDF_RETURN_IF_ERROR(CheckWorker(caller));
   SVBRDF_ASSIGN_OR_RETURN(Job job, jobs_->FailJob(job_id, attempt, reason, retryable));
+  TrackStage(job_id, "");
   common::GetLogger("server")->warn("job {}: attempt {} failed ({}) -> {}", job_id, attempt,
                                     common::LogSafe(reason), JobStateName(job.state));
   NotifyJob(job_id);

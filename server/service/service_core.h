@@ -80,6 +80,11 @@ struct PhotoVerdict {
 // the reader). Runs on the uploading call's thread once the photo is complete.
 using PhotoChecker = std::function<PhotoVerdict(const std::string& path)>;
 
+// A folder of its own under TMPDIR holding the photo's bytes under its name (the name's
+// extension picks an image reader): a link to the blob's file, or, from a store without files, a
+// copy. Returns the file's path ("" on failure); the caller removes its parent folder.
+std::string StagePhotoFile(BlobStore& blobs, const Photo& photo);
+
 struct ArtifactUpload {
   Artifact artifact;
   std::unique_ptr<BlobWriter> writer;  // always open: an artifact's bytes are always sent
@@ -91,9 +96,17 @@ struct GarbageStats {
   int uploads_removed = 0;  // partial uploads of deleted, committed or stale jobs
 };
 
+// Time workers spent in one pipeline stage, over the stages finished since the server started
+// (a stage ends when the next one's progress arrives or the attempt ends).
+struct StageTime {
+  double seconds = 0;
+  int64_t runs = 0;
+};
+
 struct ServiceStats {
   QueueStats queue;
-  int workers = 0;  // distinct worker ids seen in the last minute
+  int workers = 0;                          // distinct worker ids seen in the last minute
+  std::map<std::string, StageTime> stages;  // by stage name ("sfm", "svbrdf", ...)
 };
 
 class ServiceCore {
@@ -113,6 +126,13 @@ class ServiceCore {
 
   // Photos are checked on arrival by `checker` (none: not checked). Set before serving.
   void SetPhotoChecker(PhotoChecker checker) { checker_ = std::move(checker); }
+  // Called with the job's id after a photo's verdict is recorded or a photo is deleted, and after
+  // a job is committed, cancelled, deleted or expires, on that call's thread (so it must be
+  // quick: the coverage monitor marks the job, and stops its run when the job closed). Set
+  // before serving.
+  void SetJobChangedListener(std::function<void(int64_t job_id)> listener) {
+    job_changed_ = std::move(listener);
+  }
 
   // ---- Users and tokens ----
   // `authorization` is the metadata value "Bearer <token>".
@@ -169,6 +189,9 @@ class ServiceCore {
   // ---- Events ----
   absl::StatusOr<std::vector<Event>> ListEvents(const User& caller, int64_t job_id,
                                                 int64_t after_seq, int limit);
+  // True when the job is terminal and has no event after `after_seq`: a stream of its events
+  // that has sent up to after_seq is complete (WatchJob until_terminal, SSE).
+  absl::StatusOr<bool> EventsFinished(const User& caller, int64_t job_id, int64_t after_seq);
   // Calls `wake` once, on the core's notifier thread, when job `job_id` may have an event after
   // `after_seq` (at once when it has one already, or when the job is gone), or when the core
   // stops. Only that job's writes wake it. `wake` must be quick (it may start reading events)
@@ -177,6 +200,9 @@ class ServiceCore {
   uint64_t SubscribeEvents(int64_t job_id, int64_t after_seq, std::function<void()> wake);
   // Drops a subscription whose wake has not run (a no-op afterwards).
   void Unsubscribe(uint64_t subscription);
+  // Records an event the server itself produces (the capture coverage) and wakes the job's
+  // subscribers.
+  absl::Status AddJobEvent(int64_t job_id, std::string_view kind, const std::string& payload_json);
 
   // ---- Artifacts ----
   absl::StatusOr<std::vector<Artifact>> ListArtifacts(const User& caller, int64_t job_id);
@@ -217,12 +243,16 @@ class ServiceCore {
   // CANCELs the UPLOADING jobs untouched for limits_.open_job_expiry_ms.
   void ExpireOpenJobs();
   void NotifierLoop();
+  // Ends the running stage of job `job_id` (its time goes to stage_times_) and starts `stage`
+  // ("" = none: the attempt ended).
+  void TrackStage(int64_t job_id, const std::string& stage);
 
   JobStore* jobs_;
   BlobStore* blobs_;
   ServiceLimits limits_;
   JobStore::Clock clock_;
   PhotoChecker checker_;
+  std::function<void(int64_t)> job_changed_;
 
   // Held while a blob becomes visible and is registered, and while one is checked and removed.
   std::mutex blob_mutex_;
@@ -239,6 +269,12 @@ class ServiceCore {
   bool notifier_exit_ = false;
   std::thread notifier_;
   std::map<std::string, int64_t> workers_seen_ms_;
+  struct RunningStage {
+    std::string stage;
+    int64_t since_ms = 0;
+  };
+  std::map<int64_t, RunningStage> running_stages_;  // by job
+  std::map<std::string, StageTime> stage_times_;
   std::thread maintenance_;
 };
 

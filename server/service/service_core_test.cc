@@ -8,6 +8,7 @@
 #include <fstream>
 #include <thread>
 
+#include "absl/strings/str_format.h"
 #include "common/hash/sha256.h"
 #include "server/blobs/memory_blob_store.h"
 #include "server/jobs/memory_job_store.h"
@@ -401,6 +402,38 @@ TEST_F(ServiceCoreTest, WorkerLifecycleWithEventsAndArtifacts) {
   // Delete frees the blobs nobody else references.
   ASSERT_TRUE(core_->DeleteJob(alice_, job.id).ok());
   EXPECT_EQ(blobs_.Stat(got.sha256).status().code(), absl::StatusCode::kNotFound);
+}
+
+TEST_F(ServiceCoreTest, StageSecondsAddUpFromTheWorkersProgress) {
+  // A clock the test moves; the store keeps its own (leases are not at stake here).
+  std::atomic<int64_t> now_ms{1'000'000};
+  core_ = std::make_unique<ServiceCore>(&jobs_, &blobs_, limits_, [&] { return now_ms.load(); });
+  const Job job = core_->CreateJob(alice_, "cup", {}, 0).value();
+  ASSERT_TRUE(Upload(alice_, job.id, "a.jpg", "photo-bytes").ok());
+  ASSERT_TRUE(core_->CommitJob(alice_, job.id).ok());
+  ASSERT_TRUE(core_->AcquireLease(worker_, "w", 0).value().has_value());
+  auto beat = [&](const char* stage, double fraction) {
+    ASSERT_TRUE(core_
+                    ->Heartbeat(worker_, job.id, 1,
+                                absl::StrFormat(R"({"stage":"%s","fraction":%g})", stage, fraction),
+                                {})
+                    .ok());
+  };
+  beat("ingest", 0);
+  now_ms += 2000;
+  beat("sfm", 0);
+  now_ms += 5000;
+  beat("sfm", 0.5);  // the same stage goes on
+  now_ms += 5000;
+  beat("mvs", 0);
+  now_ms += 1500;
+  ASSERT_TRUE(core_->CompleteJob(worker_, job.id, 1).ok());
+  const std::map<std::string, StageTime> stages = core_->Stats().value().stages;
+  ASSERT_EQ(stages.size(), 3u);
+  EXPECT_DOUBLE_EQ(stages.at("ingest").seconds, 2);
+  EXPECT_DOUBLE_EQ(stages.at("sfm").seconds, 10);
+  EXPECT_DOUBLE_EQ(stages.at("mvs").seconds, 1.5);
+  EXPECT_EQ(stages.at("sfm").runs, 1);
 }
 
 TEST_F(ServiceCoreTest, OptionsValidation) {

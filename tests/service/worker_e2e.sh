@@ -40,11 +40,12 @@ stop_server() {
 }
 trap stop_server EXIT
 
-# COLMAP processes working under $work (the worker's scratch dir is in $work/tmp).
+# The worker's COLMAP processes: those working under its scratch dir, $work/tmp (the server's
+# coverage runs work in $work/data/coverage).
 colmap_pids() {
   local pid
   for pid in $(pgrep -x colmap || true); do
-    tr '\0' ' ' < "/proc/$pid/cmdline" 2> /dev/null | grep -q -- "$work" && echo "$pid"
+    tr '\0' ' ' < "/proc/$pid/cmdline" 2> /dev/null | grep -q -- "$work/tmp/" && echo "$pid"
   done
   return 0
 }

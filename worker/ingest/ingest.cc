@@ -18,6 +18,7 @@
 #include "common/logging/logging.h"
 #include "common/stats/stats.h"
 #include "common/status/status_macros.h"
+#include "worker/ingest/blur.h"
 
 namespace svbrdf::worker {
 namespace {
@@ -230,11 +231,12 @@ struct DecodedPhoto {
   std::string sha256;
   common::ExifData exif;
   common::FloatImage image;
+  double blur = 0;  // BlurScore
 };
 
 // Names of the accepted photos that the warnings after the loop are about.
 struct PhotoNotes {
-  std::vector<std::string> missing_time, missing_fnumber, missing_iso, saturated;
+  std::vector<std::string> missing_time, missing_fnumber, missing_iso, saturated, soft;
   std::vector<std::string> weak_focal;  // no focal length from EXIF
 };
 
@@ -346,7 +348,15 @@ std::optional<std::string> CheckAndDecodePhoto(
         "object with the flash so that it is well exposed",
         100 * bright, options.min_brightness);
   }
-  *decoded = DecodedPhoto{*std::move(header), *std::move(sha), *std::move(exif), *std::move(image)};
+  const double blur = BlurScore(*image);
+  if (blur > options.max_blur) {
+    return absl::StrFormat(
+        "blurred: blur score %.2f (0 sharp, 1 flat; ingest.max_blur %g): hold the camera still, "
+        "let it focus on the object and take the shot again",
+        blur, options.max_blur);
+  }
+  *decoded =
+      DecodedPhoto{*std::move(header), *std::move(sha), *std::move(exif), *std::move(image), blur};
   return std::nullopt;
 }
 
@@ -378,6 +388,8 @@ IngestedPhoto DescribePhoto(const IngestOptions& options, const fs::path& file,
   photo.saturated_fraction =
       static_cast<double>(saturated_pixels) / std::max<size_t>(1, image.NumPixels());
   if (photo.saturated_fraction > 0.05) notes->saturated.push_back(name);
+  photo.blur = decoded.blur;
+  if (photo.blur > options.warn_blur) notes->soft.push_back(name);
 
   // Exposure scale s = t * ISO/100 / N^2 with defaults for missing fields.
   const double t = exif.exposure_time_s.value_or(options.default_exposure_time_s);
@@ -486,6 +498,12 @@ void AddPhotoWarnings(const IngestOptions& options, const PhotoNotes& notes, Ing
         "material fit; lower the exposure or move back from the object",
         notes.saturated.size(), NameList(notes.saturated)));
   }
+  if (!notes.soft.empty()) {
+    result->warnings.push_back(absl::StrFormat(
+        "%d photos look soft (blur score above ingest.warn_blur %g: %s): they are used, but "
+        "their detail may be lost; retake them holding the camera still",
+        notes.soft.size(), options.warn_blur, NameList(notes.soft)));
+  }
   if (!notes.weak_focal.empty()) {
     const IngestedPhoto* first = result->Find(notes.weak_focal.front());
     result->warnings.push_back(absl::StrFormat(
@@ -541,6 +559,8 @@ absl::Status IngestOptions::Check() const {
   if (!(min_brightness >= 0 && min_brightness < 1)) {
     return bad("min_brightness", "in [0, 1)", min_brightness);
   }
+  if (!(max_blur > 0 && max_blur <= 1)) return bad("max_blur", "in (0, 1]", max_blur);
+  if (!(warn_blur > 0 && warn_blur <= 1)) return bad("warn_blur", "in (0, 1]", warn_blur);
   if (!(default_exposure_time_s > 0) || !std::isfinite(default_exposure_time_s)) {
     return bad("default_exposure_time_s", "> 0", default_exposure_time_s);
   }
@@ -702,6 +722,12 @@ PhotoCheck CheckPhoto(const IngestOptions& options, const std::string& path) {
         "%.0f%% of the pixels are saturated (not used for the material fit): lower the exposure "
         "or move back from the object",
         100 * photo.saturated_fraction));
+  }
+  if (!notes.soft.empty()) {
+    check.warnings.push_back(absl::StrFormat(
+        "looks soft (blur score %.2f, 0 sharp, 1 flat): hold the camera still and retake it if "
+        "the object's detail matters",
+        photo.blur));
   }
   return check;
 }

@@ -59,6 +59,12 @@ struct IngestOptions {
   // (rodin-a's flash photos of a dark bronze all pass). Default 0.01 (sRGB 25 of 255); 0 turns
   // the check off.
   double min_brightness = 0.01;
+  // Photos whose blur score (worker/ingest/blur.h: 0 sharp, 1 flat) is above max_blur are
+  // rejected as blurred, above warn_blur remarked as soft. Sharp photos measured 0.20-0.43 (a
+  // textureless sphere is the softest); a Gaussian blur of 2 px at the measure's scale gives
+  // 0.61-0.93. 1 turns either off.
+  double max_blur = 0.65;
+  double warn_blur = 0.5;
   // Used when a photo's EXIF lacks the field (a warning names the photo): seconds, f-number,
   // ISO. With all three defaults the exposure scale is 1/60 * 1 / 4 = 0.004167.
   double default_exposure_time_s = 1.0 / 60.0;
@@ -89,6 +95,8 @@ struct IngestOptions {
       "linear value (any channel) at or above which a pixel counts as saturated");
     f("min_brightness", min_brightness,
       "photos whose 99th-percentile linear value stays below this are rejected as black");
+    f("max_blur", max_blur, "photos whose blur score (0 sharp, 1 flat) is above this are rejected");
+    f("warn_blur", warn_blur, "photos whose blur score is above this get a warning (soft)");
     f("default_exposure_time_s", default_exposure_time_s,
       "ExposureTime (s) assumed when EXIF lacks it (warning)");
     f("default_f_number", default_f_number, "FNumber assumed when EXIF lacks it (warning)");
@@ -150,6 +158,7 @@ struct IngestedPhoto {
   std::optional<double> focal_px;
   FocalEstimate focal;
   double saturated_fraction = 0;  // pixels with any channel >= saturation_threshold
+  double blur = 0;                // BlurScore (worker/ingest/blur.h)
   int group = 0;                  // index into IngestResult::groups
   std::string sha256;             // hex digest of the file's bytes
 };
@@ -188,7 +197,7 @@ struct IngestResult {
 // One photo's checks on its own, as RunIngest makes them (steps 1-3; not the duplicate check,
 // which needs the whole set), for the server's check on arrival: `rejected` holds the reason a
 // photographer can act on, `warnings` what would be remarked of an accepted one (missing EXIF
-// exposure fields, saturation). `path` must be named as the photo is.
+// exposure fields, saturation, softness). `path` must be named as the photo is.
 struct PhotoCheck {
   std::optional<std::string> rejected;
   std::vector<std::string> warnings;

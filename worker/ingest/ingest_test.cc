@@ -15,6 +15,7 @@
 #include "absl/strings/str_format.h"
 #include "common/image/image_io.h"
 #include "common/logging/logging.h"
+#include "worker/ingest/blur.h"
 
 namespace svbrdf::worker {
 namespace {
@@ -51,6 +52,46 @@ common::FloatImage Noise(int width, int height, unsigned seed) {
   std::uniform_real_distribution<float> u(0.05f, 0.9f);
   common::FloatImage image = common::FloatImage::Filled(width, height, 3);
   for (float& v : image.pixels) v = u(rng);
+  return image;
+}
+
+// `image` blurred by a box of 2 * radius + 1 pixels along x, then along y (border repeated).
+common::FloatImage BoxBlur(const common::FloatImage& image, int radius) {
+  common::FloatImage out = image;
+  for (int pass = 0; pass < 2; ++pass) {
+    const common::FloatImage in = out;
+    for (int y = 0; y < in.height; ++y) {
+      for (int x = 0; x < in.width; ++x) {
+        for (int c = 0; c < in.channels; ++c) {
+          float sum = 0;
+          for (int d = -radius; d <= radius; ++d) {
+            sum += pass == 0 ? in.at(std::clamp(x + d, 0, in.width - 1), y, c)
+                             : in.at(x, std::clamp(y + d, 0, in.height - 1), c);
+          }
+          out.at(x, y, c) = sum / (2 * radius + 1);
+        }
+      }
+    }
+  }
+  return out;
+}
+
+// A grey disc of radius r (pixels) on black, with a darker stripe across it: a flash photo's
+// object with one feature and no texture. Edges are antialiased (4 x 4 samples per pixel), as a
+// lens draws them.
+common::FloatImage Disc(int width, int height, double r, float level) {
+  common::FloatImage image = common::FloatImage::Filled(width, height, 3);
+  for (int y = 0; y < height; ++y) {
+    for (int x = 0; x < width; ++x) {
+      float sum = 0;
+      for (int s = 0; s < 16; ++s) {
+        const double dx = x + (s % 4 + 0.5) / 4 - width / 2.0;
+        const double dy = y + (s / 4 + 0.5) / 4 - height / 2.0;
+        if (dx * dx + dy * dy <= r * r) sum += std::abs(dy) < r / 8 ? level / 4 : level;
+      }
+      for (int c = 0; c < 3; ++c) image.at(x, y, c) = sum / 16;
+    }
+  }
   return image;
 }
 
@@ -165,6 +206,54 @@ TEST_F(IngestTest, CheckPhotoGivesOnePhotosVerdictAsIngestWould) {
   EXPECT_FALSE(no_exif.rejected.has_value());
   ASSERT_EQ(no_exif.warnings.size(), 3u);
   EXPECT_NE(no_exif.warnings[0].find("ExposureTime"), std::string::npos);
+}
+
+TEST(BlurScoreTest, SharpEdgesScoreLowBlurredHighFlatOne) {
+  const common::FloatImage disc = Disc(400, 300, 100, 0.5f);
+  const double sharp = BlurScore(disc);
+  EXPECT_LT(sharp, 0.3);
+  const double soft = BlurScore(BoxBlur(disc, 1));
+  const double blurred = BlurScore(BoxBlur(disc, 3));
+  EXPECT_GT(soft, sharp + 0.1);
+  EXPECT_GT(blurred, 0.65);
+  EXPECT_GT(blurred, soft);
+  EXPECT_EQ(BlurScore(common::FloatImage::Filled(64, 64, 3, 0.3f)), 1.0);
+  EXPECT_EQ(BlurScore(common::FloatImage{}), 1.0);
+  // A ratio: a dim copy (8x less light) scores within 0.05 of the bright one.
+  EXPECT_NEAR(BlurScore(Disc(400, 300, 100, 0.5f / 8)), sharp, 0.05);
+}
+
+TEST(BlurScoreTest, MeasuredAtTheSameScaleWhateverTheResolution) {
+  // The same scene at 4x the pixels (a 4 MP and a 1 MP shot of it): shrunk to the measure's
+  // scale, both score alike; a 2x2 box shrink blurs a little, hence the tolerance.
+  const common::FloatImage small = Disc(1000, 750, 250, 0.5f);
+  const common::FloatImage large = Disc(2000, 1500, 500, 0.5f);
+  EXPECT_NEAR(BlurScore(large), BlurScore(small), 0.1);
+}
+
+TEST_F(IngestTest, BlurredPhotosAreRejectedAndSoftOnesRemarked) {
+  IngestOptions options;
+  common::WriteOptions write;
+  write.exif = PhoneExif();
+  const common::FloatImage disc = Disc(320, 240, 90, 0.5f);
+  ASSERT_TRUE(common::WriteImage(Photo("sharp.jpg"), disc, write).ok());
+  ASSERT_TRUE(common::WriteImage(Photo("shaken.jpg"), BoxBlur(disc, 4), write).ok());
+  const PhotoCheck sharp = CheckPhoto(options, Photo("sharp.jpg"));
+  EXPECT_FALSE(sharp.rejected.has_value()) << *sharp.rejected;
+  EXPECT_TRUE(sharp.warnings.empty());
+  const PhotoCheck shaken = CheckPhoto(options, Photo("shaken.jpg"));
+  ASSERT_TRUE(shaken.rejected.has_value());
+  EXPECT_NE(shaken.rejected->find("blurred"), std::string::npos) << *shaken.rejected;
+  EXPECT_NE(shaken.rejected->find("hold the camera still"), std::string::npos);
+  // Lowering the bar to remark instead: accepted with a warning naming the score.
+  options.max_blur = 1;
+  options.warn_blur = 0.4;
+  const PhotoCheck remarked = CheckPhoto(options, Photo("shaken.jpg"));
+  EXPECT_FALSE(remarked.rejected.has_value());
+  ASSERT_EQ(remarked.warnings.size(), 1u);
+  EXPECT_NE(remarked.warnings[0].find("soft"), std::string::npos) << remarked.warnings[0];
+  options.max_blur = 0;
+  EXPECT_FALSE(options.Check().ok());
 }
 
 TEST_F(IngestTest, TooFewPhotosFailWithTheRejections) {

@@ -168,6 +168,7 @@ std::string Report::ToJson() const {
                           {"width", p.width},
                           {"height", p.height},
                           {"saturated_fraction", p.saturated_fraction},
+                          {"blur", p.blur},
                           {"sha256", p.sha256}});
   }
   j["photos"] = photo_list;

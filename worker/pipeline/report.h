@@ -16,7 +16,7 @@
 //               "iterations": [{"iteration", "train_rmse", "test_rmse"}],
 //               "bases_trials": [{"bases", "test_rmse"}]},
 //    "export": {"status", "seconds", "peak_rss_mb", "details": {worker/export's summary}},
-//    "photos": [{"name", "exposure_scale", "exposure_from_exif", "camera", "saturated_fraction"}],
+//    "photos": [{"name", "exposure_scale", "exposure_from_exif", "camera", "saturated_fraction", "blur"}],
 //    "rejected": [{"name", "reason"}], "warnings": [...]}
 // Stage status: "ok", "failed", "given" (replaced by --cameras / --mesh).
 // peak_rss_mb is the larger of this process's peak during the stage (VmHWM, reset at the stage's
