@@ -10,6 +10,7 @@
 
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "common/camera/up_axis.h"
 #include "common/stats/stats.h"
 
 namespace svbrdf::server {
@@ -45,58 +46,6 @@ Eigen::Vector3d LookedAtPoint(const std::vector<const common::Image*>& images,
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   for (const common::Point3D& p : model.points3d) mean += p.xyz;
   return model.points3d.empty() ? mean : Eigen::Vector3d(mean / model.points3d.size());
-}
-
-// The world's up. Hand-held shots have little roll, so one image axis of each photo is
-// horizontal: its x axis when it is stored upright, its y axis when a portrait shot is stored
-// sideways (rodin-a's are, with no Orientation tag). Up is the direction most nearly
-// perpendicular to one axis of every photo: found among kUpCandidates directions of a
-// hemisphere, then refined as the direction most nearly perpendicular to the axes it picked. (The
-// photos' mean "up" leans towards the object by their downward tilts, which differ around a
-// walk.) The sign comes from the upright photos' own "up", or, when every photo is sideways,
-// from the cameras being above the object on average. Shots along a narrow arc have near
-// parallel axes, which fix no up: there the photos' mean "up" is taken.
-constexpr int kUpCandidates = 2000;
-
-Eigen::Vector3d UpAxis(const std::vector<const common::Image*>& images,
-                       const Eigen::Vector3d& centre) {
-  std::vector<Eigen::Vector3d> xs, ys;
-  Eigen::Vector3d mean_centre = Eigen::Vector3d::Zero(), mean_up = Eigen::Vector3d::Zero();
-  for (const common::Image* image : images) {
-    const Eigen::Quaterniond world_from_cam = image->cam_from_world.rotation.conjugate();
-    xs.push_back(world_from_cam * Eigen::Vector3d::UnitX());
-    ys.push_back(world_from_cam * Eigen::Vector3d::UnitY());
-    mean_up -= ys.back();  // image rows run down
-    mean_centre += image->CenterInWorld();
-  }
-  mean_centre /= images.size();
-  Eigen::Vector3d best;
-  double best_cost = std::numeric_limits<double>::infinity();
-  for (int k = 0; k < kUpCandidates; ++k) {  // a Fibonacci spiral over the upper hemisphere
-    const double z = (k + 0.5) / kUpCandidates;
-    const double phi = k * std::numbers::pi * (3 - std::sqrt(5.0));
-    const double r = std::sqrt(1 - z * z);
-    const Eigen::Vector3d candidate(r * std::cos(phi), r * std::sin(phi), z);
-    double cost = 0;
-    for (size_t i = 0; i < xs.size(); ++i) {
-      cost += std::min(std::pow(xs[i].dot(candidate), 2), std::pow(ys[i].dot(candidate), 2));
-    }
-    if (cost < best_cost) best_cost = cost, best = candidate;
-  }
-  Eigen::Matrix3d axes = Eigen::Matrix3d::Zero();
-  Eigen::Vector3d upright_up = Eigen::Vector3d::Zero();
-  for (size_t i = 0; i < xs.size(); ++i) {
-    const bool upright = std::abs(xs[i].dot(best)) < std::abs(ys[i].dot(best));
-    const Eigen::Vector3d& horizontal = upright ? xs[i] : ys[i];
-    axes += horizontal * horizontal.transpose();
-    if (upright) upright_up -= ys[i];
-  }
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(axes);
-  if (solver.eigenvalues()(1) < 0.1 * solver.eigenvalues()(2)) return mean_up.normalized();
-  const Eigen::Vector3d up = solver.eigenvectors().col(0);
-  const double sign =
-      upright_up.squaredNorm() > 0 ? up.dot(upright_up) : up.dot(mean_centre - centre);
-  return sign < 0 ? Eigen::Vector3d(-up) : up;
 }
 
 std::string SideOf(double middle_deg) {
@@ -231,7 +180,7 @@ CaptureCoverage SummarizeCoverage(const common::SparseModel& model,
     return coverage;
   }
   const Eigen::Vector3d centre = LookedAtPoint(images, model);
-  const Eigen::Vector3d up = UpAxis(images, centre);
+  const Eigen::Vector3d up = common::PhotosUp(images, centre);
   auto horizontal = [&](const Eigen::Vector3d& v) { return Eigen::Vector3d(v - v.dot(up) * up); };
   const Eigen::Vector3d first = horizontal(images[0]->CenterInWorld() - centre).normalized();
   const Eigen::Vector3d right = (-first).cross(up);

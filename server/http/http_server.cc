@@ -146,6 +146,10 @@ class HttpServer::Impl {
         [](const httplib::Request&, httplib::Response& response, std::exception_ptr) {
           http::ReplyError(response, absl::InternalError("unexpected exception in a handler"));
         });
+    if (!options_.web_dir.empty() && !server_.set_mount_point("/", options_.web_dir)) {
+      return absl::NotFoundError(absl::StrCat(
+          "--web-dir ", options_.web_dir, " is not a folder (build the web app: cmake --build)"));
+    }
     AddServiceRoutes();
     http::AddJobRoutes(server_, context_);
     http::AddUploadRoutes(server_, context_);

@@ -31,6 +31,9 @@ struct HttpServerOptions {
   // An event stream with nothing to say sends a comment this often, so that proxies keep it and
   // a vanished client is noticed. Milliseconds, >= 100.
   int64_t event_keepalive_ms = 15'000;
+  // The web app's built files (web/build.mjs output), served at / (index.html), no token needed;
+  // "" = none. API routes are never shadowed: no file of the app lies under /v1.
+  std::string web_dir;
   absl::Status Validate() const;
 };
 

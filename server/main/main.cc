@@ -93,6 +93,7 @@ struct ServerFlags {
   HttpServerOptions http_options;
   std::string http_port_file;
   bool no_photo_check = false;
+  std::string web_dir;
   bool no_coverage = false;
   std::string coverage_dir;
   std::string colmap_binary = "colmap";
@@ -118,6 +119,9 @@ void AddFlags(CLI::App& app, ServerFlags& f) {
   app.add_option("--http-cors-origin", f.http_options.cors_origins,
                  "an origin (scheme://host[:port]) whose pages may call the HTTP API; repeatable");
   app.add_option("--http-port-file", f.http_port_file, "write the chosen HTTP port here");
+  app.add_option("--web-dir", f.web_dir,
+                 "the web app to serve at / (default: ../web beside svbrdf-server, where the build "
+                 "puts it; 'off' = none)");
   app.add_flag("--no-photo-check", f.no_photo_check,
                "do not check photos on arrival (decode, size, EXIF, exposure; the verdict goes to "
                "the uploader at once); the pipeline checks them when the job runs anyway");
@@ -274,6 +278,14 @@ int Run(int argc, char** argv) {
     return 1;
   }
   std::unique_ptr<HttpServer> http;
+  if (f.web_dir != "off") {
+    std::error_code ec;
+    const fs::path beside = fs::read_symlink("/proc/self/exe", ec).parent_path() / ".." / "web";
+    f.http_options.web_dir = !f.web_dir.empty() ? f.web_dir
+                             : fs::exists(beside / "index.html", ec)
+                                 ? beside.lexically_normal().string()
+                                 : "";
+  }
   if (f.http_options.address != "off") {
     auto started = HttpServer::Start(&core, f.http_options);
     if (!started.ok()) {

@@ -348,7 +348,9 @@ TEST_F(AgentTest, RunsAJobAndUploadsTheResult) {
     EXPECT_EQ(h.attempt(), 2u);
     if (!h.has_progress()) continue;
     const bool sfm = h.progress().stage() == "sfm" && h.progress().fraction() == 0.5;
-    if (sfm) EXPECT_EQ(h.progress().stage_id(), v1::STAGE_SFM);
+    if (sfm) {
+      EXPECT_EQ(h.progress().stage_id(), v1::STAGE_SFM);
+    }
     saw_sfm = saw_sfm || sfm;
     EXPECT_GE(h.progress().job_fraction(), job_fraction);
     job_fraction = h.progress().job_fraction();

@@ -6,6 +6,7 @@
 #include <fstream>
 
 #include "absl/strings/str_cat.h"
+#include "common/camera/up_axis.h"
 #include "common/image/image_io.h"
 #include "common/status/status_macros.h"
 #include "nlohmann/json.hpp"
@@ -15,6 +16,18 @@ namespace svbrdf::worker {
 namespace {
 
 namespace fs = std::filesystem;
+
+// The model's up direction as `axis` says (ExportOptions::up_axis).
+Eigen::Vector3d ModelUp(UpAxis axis, const common::NativeModel& model) {
+  if (axis == UpAxis::kY) return Eigen::Vector3d::UnitY();
+  if (axis == UpAxis::kPhotos && model.cameras && model.cameras->images.size() >= 3) {
+    std::vector<const common::Image*> images;
+    for (const auto& [id, image] : model.cameras->images) images.push_back(&image);
+    const common::Aabb box = common::BoundingBox(*model.mesh);
+    return common::PhotosUp(images, 0.5 * (box.min + box.max));
+  }
+  return Eigen::Vector3d::UnitZ();
+}
 
 double SecondsSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -154,7 +167,7 @@ absl::StatusOr<ExportSummary> ExportModel(const ExportOptions& options,
                               ReadFileBytes((tex_dir / names.metallic_roughness).string()));
       SVBRDF_ASSIGN_OR_RETURN(pngs.normal, ReadFileBytes((tex_dir / names.normal).string()));
       GlbOptions glb;
-      glb.up_axis = options.up_axis;
+      glb.up = ModelUp(options.up_axis, model);
       SVBRDF_RETURN_IF_ERROR(WriteGlb((root / "model.glb").string(), export_mesh, pngs, glb));
       summary.files.push_back("model.glb");
     }

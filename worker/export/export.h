@@ -34,9 +34,10 @@ struct ExportOptions {
   AtlasOptions atlas;        // atlas size (1024 px) and gutters (2 px)
   BakeOptions bake;          // dilation rounds (2; ExportModel uses at least atlas.gutter_px)
   RenderSetOptions renders;  // render size, samples, orbit frames, sky
-  // The native model's up axis, mapped onto glTF's +Y by the node transform (the simulator's
-  // world is +z up; the sky renders assume +z up too).
-  UpAxis up_axis = UpAxis::kZ;
+  // The native model's up, mapped onto glTF's +Y by the node transform: from its cameras (kPhotos;
+  // +z when it has fewer than 3), or an axis of its frame. The sky and orbit renders still take
+  // +z as up.
+  UpAxis up_axis = UpAxis::kPhotos;
   bool write_glb = true;      // OUT/model.glb
   bool write_obj = true;      // OUT/obj/
   bool write_renders = true;  // OUT/renders/

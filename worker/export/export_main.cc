@@ -17,7 +17,7 @@
 int main(int argc, char** argv) {
   using svbrdf::worker::ExportOptions;
   ExportOptions options;
-  std::string model_dir, out_dir, photos_dir, split_path, up = "z";
+  std::string model_dir, out_dir, photos_dir, split_path, up = "photos";
   bool no_glb = false, no_obj = false, no_renders = false;
 
   CLI::App app{
@@ -45,8 +45,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--diff-scale", options.renders.diff_scale, "difference panel gain")
       ->capture_default_str();
-  app.add_option("--up", up, "the model's up axis, mapped to glTF +Y: z or y")
-      ->check(CLI::IsMember({"z", "y"}))
+  app.add_option("--up", up, "the model's up, mapped to glTF +Y: photos (the cameras' up), z or y")
+      ->check(CLI::IsMember({"photos", "z", "y"}))
       ->capture_default_str();
   app.add_flag("--no-glb", no_glb, "skip model.glb");
   app.add_flag("--no-obj", no_obj, "skip obj/");
@@ -59,7 +59,9 @@ int main(int argc, char** argv) {
   options.write_glb = !no_glb;
   options.write_obj = !no_obj;
   options.write_renders = !no_renders;
-  options.up_axis = up == "y" ? svbrdf::worker::UpAxis::kY : svbrdf::worker::UpAxis::kZ;
+  options.up_axis = up == "y"   ? svbrdf::worker::UpAxis::kY
+                    : up == "z" ? svbrdf::worker::UpAxis::kZ
+                                : svbrdf::worker::UpAxis::kPhotos;
   auto log = svbrdf::common::GetLogger("export");
 
   const auto model = svbrdf::common::ReadNativeModel(model_dir);

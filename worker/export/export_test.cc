@@ -448,6 +448,57 @@ TEST(Writers, GlbHasValidContainerAndAccessors) {
   EXPECT_EQ(20 + header[3] + 8 + bin_header[0], bytes->size());
 }
 
+// The glb's node rotation, applied to `v` (identity when the node has none).
+Vector3d GlbNodeRotates(const std::string& glb_path, const Vector3d& v) {
+  auto bytes = ReadFileBytes(glb_path);
+  if (!bytes.ok()) return Vector3d::Zero();
+  uint32_t json_length = 0;
+  std::memcpy(&json_length, bytes->data() + 12, 4);
+  const auto doc = nlohmann::json::parse(bytes->substr(20, json_length));
+  const auto& node = doc["nodes"][0];
+  if (!node.contains("rotation")) return v;
+  const auto& q = node["rotation"];  // glTF: x, y, z, w
+  return Eigen::Quaterniond(q[3].get<double>(), q[0].get<double>(), q[1].get<double>(),
+                            q[2].get<double>()) *
+         v;
+}
+
+// The glb stands upright in a glTF viewer (+Y up) whatever frame the model is in: its up comes
+// from the photos, as with an SfM model, whose frame fixes none. The `tiny` truth is +z up; the
+// same model turned so that its up is (0.3, -0.9, 0.3) (about COLMAP's -y) must come out the same.
+TEST(Export, TheGlbIsUprightFromThePhotosUp) {
+  auto scene = synth::PresetScene("tiny");
+  ASSERT_TRUE(scene.ok());
+  const fs::path dir = TestDir("upright");
+  ASSERT_TRUE(synth::Synthesize(*scene, (dir / "capture").string()).ok());
+  auto truth = common::ReadNativeModel((dir / "capture" / "truth").string());
+  ASSERT_TRUE(truth.ok()) << truth.status();
+  ExportOptions options;
+  options.atlas.size_px = 128;
+  options.write_obj = false;
+  options.write_renders = false;
+  common::CancelToken cancel;
+  const Vector3d tilted_up = Vector3d(0.3, -0.9, 0.3).normalized();
+  const Eigen::Quaterniond turn = Eigen::Quaterniond::FromTwoVectors(Vector3d::UnitZ(), tilted_up);
+  for (const bool turned : {false, true}) {
+    common::NativeModel model = *truth;
+    if (turned) {
+      for (Vector3d& p : model.mesh->positions) p = turn * p;
+      for (Vector3d& n : model.mesh->normals) n = turn * n;
+      for (auto& [id, image] : model.cameras->images) {
+        image.cam_from_world = image.cam_from_world * common::Rigid3d{turn.conjugate(), {}};
+      }
+    }
+    const fs::path out = dir / (turned ? "turned" : "as_is");
+    ASSERT_TRUE(ExportModel(options, model, {}, out.string(), {}, cancel).ok());
+    const Vector3d up = turned ? tilted_up : Vector3d::UnitZ();
+    const Vector3d shown = GlbNodeRotates((out / "model.glb").string(), up);
+    // Within the ~4 degrees that the shots' roll (8 degrees at most) allows.
+    EXPECT_GT(shown.dot(Vector3d::UnitY()), std::cos(4 * std::numbers::pi / 180))
+        << "turned " << turned << ": up shows as " << shown.transpose();
+  }
+}
+
 TEST(Export, TinyCaptureHeldOutRendersMatchThePhotos) {
   auto scene = synth::PresetScene("tiny");
   ASSERT_TRUE(scene.ok());

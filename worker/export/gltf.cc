@@ -1,5 +1,6 @@
 #include "worker/export/gltf.h"
 
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -126,9 +127,11 @@ MeshAccessors AddMeshBuffers(const ExportMesh& mesh, GlbBinary* binary) {
 json GltfDocument(const GlbOptions& options, const GlbBinary& binary, const MeshAccessors& a,
                   const json& images, const json& textures) {
   json node = {{"mesh", 0}, {"name", "object"}};
-  if (options.up_axis == UpAxis::kZ) {
-    // -90 degrees about +x: (x, y, z) -> (x, z, -y), so native +z becomes glTF +y.
-    node["rotation"] = {-0.70710678118654752, 0.0, 0.0, 0.70710678118654752};
+  // The shortest rotation taking the model's up onto +Y (for +z: -90 degrees about +x).
+  const Eigen::Quaterniond upright =
+      Eigen::Quaterniond::FromTwoVectors(options.up.normalized(), Eigen::Vector3d::UnitY());
+  if (upright.vec().norm() > 1e-12) {
+    node["rotation"] = {upright.x(), upright.y(), upright.z(), upright.w()};
   }
   return {
       {"asset", {{"version", "2.0"}, {"generator", options.generator}}},

@@ -10,6 +10,7 @@
 // shows the object upright while the coordinates in the file remain those of mesh.ply.
 #pragma once
 
+#include <Eigen/Core>
 #include <string>
 
 #include "absl/status/status.h"
@@ -17,10 +18,13 @@
 
 namespace svbrdf::worker {
 
-enum class UpAxis { kZ, kY };
+// Where the native model's up direction comes from: its cameras (common/camera/up_axis.h: an SfM
+// model's frame fixes no up, the photos do), or an axis of its frame (the simulator's is +z).
+enum class UpAxis { kPhotos, kZ, kY };
 
 struct GlbOptions {
-  UpAxis up_axis = UpAxis::kZ;  // the native model's up direction (the simulator's is +z)
+  // The native model's up direction (unit), which the node's rotation turns onto glTF's +Y.
+  Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
   std::string material_name = "svbrdf";
   std::string generator = "svbrdf-export";
 };
