@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs every Debian 12 package that the build, the tests and the runtime need.
 # Idempotent and non-interactive; downloads nothing but Debian packages and the npm packages
-# pinned in tests/export/validator/package-lock.json (the Khronos glTF validator).
+# pinned in the package-lock.json files of web/, tests/export/validator and tests/http/tus_client.
 set -euo pipefail
 
 packages=(
@@ -21,21 +21,23 @@ packages=(
   clang libclang-rt-14-dev
   # a client in another language (the API interop test): Debian's gRPC for /usr/bin/python3
   python3-grpcio python3-protobuf
-  # the glTF validator of the export test runs on node
-  nodejs
+  # the glTF validator of the export test and the web app's build run on node; the browser tests
+  # drive Debian's Chromium (headless, WebGL on SwiftShader) with playwright-core
+  nodejs chromium
 )
 
 # Debian's npm, unless an npm is already there (a NodeSource nodejs ships its own and conflicts
 # with the Debian package).
 command -v npm >/dev/null 2>&1 || packages+=(npm)
 
-# The npm packages of the tests, from their lockfiles: the Khronos glTF validator
-# (tests/export/validator) and tus-js-client (tests/http/tus_client); need node and npm.
+# The npm packages, from their lockfiles: the web app's (web: three.js, tus-js-client, esbuild,
+# TypeScript, playwright-core, model-viewer), the Khronos glTF validator (tests/export/validator)
+# and tus-js-client for the HTTP tests (tests/http/tus_client); need node and npm.
 install_npm_packages() {
   local root dir
   root="$(cd "$(dirname "$0")/.." && pwd)"
   command -v npm >/dev/null 2>&1 || return 0
-  for dir in "$root/tests/export/validator" "$root/tests/http/tus_client"; do
+  for dir in "$root/web" "$root/tests/export/validator" "$root/tests/http/tus_client"; do
     if [ ! -d "$dir/node_modules" ] || [ "$dir/package-lock.json" -nt "$dir/node_modules" ]; then
       echo "install-deps: npm ci in $dir"
       (cd "$dir" && npm ci --no-audit --no-fund --loglevel=error)

@@ -119,9 +119,10 @@ void AddFlags(CLI::App& app, ServerFlags& f) {
   app.add_option("--http-cors-origin", f.http_options.cors_origins,
                  "an origin (scheme://host[:port]) whose pages may call the HTTP API; repeatable");
   app.add_option("--http-port-file", f.http_port_file, "write the chosen HTTP port here");
-  app.add_option("--web-dir", f.web_dir,
-                 "the web app to serve at / (default: ../web beside svbrdf-server, where the build "
-                 "puts it; 'off' = none)");
+  app.add_option(
+      "--web-dir", f.web_dir,
+      "the web app to serve at / (default: ../web-app beside svbrdf-server, where the build "
+      "puts it; 'off' = none)");
   app.add_flag("--no-photo-check", f.no_photo_check,
                "do not check photos on arrival (decode, size, EXIF, exposure; the verdict goes to "
                "the uploader at once); the pipeline checks them when the job runs anyway");
@@ -280,7 +281,7 @@ int Run(int argc, char** argv) {
   std::unique_ptr<HttpServer> http;
   if (f.web_dir != "off") {
     std::error_code ec;
-    const fs::path beside = fs::read_symlink("/proc/self/exe", ec).parent_path() / ".." / "web";
+    const fs::path beside = fs::read_symlink("/proc/self/exe", ec).parent_path() / ".." / "web-app";
     f.http_options.web_dir = !f.web_dir.empty() ? f.web_dir
                              : fs::exists(beside / "index.html", ec)
                                  ? beside.lexically_normal().string()
