@@ -18,6 +18,10 @@ if(SVBRDF_NODE AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/node_modules/esbuild)
            COMMAND ${SVBRDF_NODE} node_modules/typescript/bin/tsc --noEmit -p .
            WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
   set_tests_properties(web_typecheck PROPERTIES LABELS "unit;web" TIMEOUT 300)
+  # The viewer's up from the photos against walk-arounds with a known up (sideways portraits too).
+  add_test(NAME web_photos_up COMMAND ${SVBRDF_NODE} tests/photos_up_test.mjs
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(web_photos_up PROPERTIES LABELS "unit;web" TIMEOUT 120)
   # The app in headless Chromium against a real server and worker: sign in, upload `small`,
   # SUCCEEDED, the viewer and the glb in <model-viewer> (tests/app_test.mjs).
   add_test(NAME web_app

@@ -505,7 +505,7 @@ async function checkUpright(t) {
   const top = await centroid(height.slice(-k).map((h) => h[1]));
   const tilt = (Math.atan2(top[0] - bottom[0], bottom[1] - top[1]) * 180) / Math.PI;
   check(Math.abs(tilt) < 20, `the photos' up points ${tilt.toFixed(1)} degrees from screen up (limit 20)`);
-  t.report.push(`the photos' mean up is ${tilt.toFixed(1)} degrees from screen up`);
+  t.report.push(`the photos' mean up is ${tilt.toFixed(1)} degrees from screen up (the viewer stands on photos_up.ts's up)`);
 }
 
 // 6. Albedo view: at pixels of vertices where one basis has >= 99% of the weight, the colour

@@ -3,6 +3,7 @@
 // common/brdf/brdf.cc validate them, so that the viewer refuses what the pipeline would refuse.
 // Every Error names the file and the field or line that is wrong.
 
+import { photosUp } from './photos_up';
 import { flipWinding, parsePly, windingAgreement, type MeshData } from './ply';
 
 export type { MeshData } from './ply';
@@ -38,6 +39,7 @@ export interface CameraPose {
   name: string;
   centerInWorld: Vec3; // -R^T t, model units
   upInWorld: Vec3; // R^T (0, -1, 0): the photo's "up"
+  rightInWorld: Vec3; // R^T (1, 0, 0): the photo's "right"
   forwardInWorld: Vec3; // R^T (0, 0, 1): the optical axis
 }
 
@@ -55,8 +57,8 @@ export interface NativeModel {
   flash: Flash | null;
   center: Vec3; // bounding sphere of the vertices, model frame and units
   radius: number;
-  // Unit "up" of the object in the model frame: the mean of the photos' up vectors, or +z
-  // (the simulator's up axis) when there are no cameras.
+  // Unit "up" of the object in the model frame from the photos (photos_up.ts, the export's rule),
+  // or +z (the simulator's up axis) when there are no cameras.
   upInModel: Vec3;
 }
 
@@ -83,7 +85,7 @@ export function loadNativeModel(files: NativeModelFiles): NativeModel {
   const cameras = files.images ? parseImagesTxt(files.images, 'sparse/images.txt') : [];
   const flash = files.flash ? parseFlash(files.flash, 'flash.json') : null;
   const { center, radius } = boundingSphere(mesh.positions);
-  return { mesh, materials, cameras, flash, center, radius, upInModel: meanUp(cameras) };
+  return { mesh, materials, cameras, flash, center, radius, upInModel: photosUp(cameras, center) };
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -268,7 +270,7 @@ export function parseImagesTxt(text: string, file = 'sparse/images.txt'): Camera
       throw new Error(`${file} line ${index + 1}: the quaternion is zero`);
     }
     const r = quaternionToMatrix(qw, qx, qy, qz);
-    // R^T v picks rows of R: centre = -R^T t, up = -row 1, forward = row 2.
+    // R^T v picks rows of R: centre = -R^T t, right = row 0, up = -row 1, forward = row 2.
     const center: Vec3 = [
       -(r[0] * tx + r[3] * ty + r[6] * tz),
       -(r[1] * tx + r[4] * ty + r[7] * tz),
@@ -279,6 +281,7 @@ export function parseImagesTxt(text: string, file = 'sparse/images.txt'): Camera
       name: words.slice(9).join(' '),
       centerInWorld: center,
       upInWorld: [-r[3], -r[4], -r[5]],
+      rightInWorld: [r[0], r[1], r[2]],
       forwardInWorld: [r[6], r[7], r[8]],
     });
     expectPose = false;
@@ -332,13 +335,4 @@ export function boundingSphere(positions: Float32Array): { center: Vec3; radius:
     r2 = Math.max(r2, dx * dx + dy * dy + dz * dz);
   }
   return { center, radius: Math.sqrt(r2) || 1 };
-}
-
-// Mean of the photos' up vectors, normalised; +z when there is none or they cancel out.
-export function meanUp(cameras: CameraPose[]): Vec3 {
-  const sum = [0, 0, 0];
-  for (const cam of cameras) for (let c = 0; c < 3; ++c) sum[c] += cam.upInWorld[c];
-  const norm = Math.hypot(sum[0], sum[1], sum[2]);
-  if (cameras.length === 0 || norm < 0.1 * cameras.length) return [0, 0, 1];
-  return [sum[0] / norm, sum[1] / norm, sum[2] / norm];
 }

@@ -1,12 +1,13 @@
 // The relightable viewer of a native model: the mesh with BrdfMaterial, a point light the
 // person drags around the object, the flash at the camera, or a procedural environment.
 //
-// World frame: the model's frame turned upright (+y = the photos' mean up, the first photo's
-// side toward +z) and centred on the bounding sphere; units stay the model's, so that the
+// World frame: the model's frame turned upright (+y = the photos' up, photos_up.ts; the first
+// photo's side toward +z) and centred on the bounding sphere; units stay the model's, so that the
 // flash's offset and r^2 keep their meaning. Renders happen on demand, never in a busy loop.
 //
 // The files of src/viewer/:
 //   native_model.ts, ply.ts   readers of mesh.ply, materials.json, images.txt, flash.json
+//   photos_up.ts              the object's up from the photos (the glb export's rule)
 //   brdf.ts                   port of common/brdf/brdf.cc (the reference the shader is tested on)
 //   brdf_glsl.ts              the same BRDF in GLSL; brdf_probe.ts evaluates it for tests
 //   brdf_material.ts          the ShaderMaterial: views, point light, environment lighting
