@@ -17,6 +17,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "common/eval/geometry.h"
+#include "common/image/float_image.h"
 #include "common/raytrace/raytrace.h"
 #include "common/render/render.h"
 #include "common/render/sky.h"
@@ -29,6 +30,9 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 constexpr double kDegPerRad = 180.0 / std::numbers::pi;
+// Angles of the energy-weighted lobe comparison: 0.03 degrees apart over 60, so that a measured
+// peak a degree wide is resolved.
+constexpr int kLobeEnergyGrid = 2001;
 
 // One registered photo with its intrinsics.
 struct View {
@@ -112,13 +116,18 @@ Rgb AlbedoAt(const Mesh& mesh, const std::vector<std::vector<float>>& weights,
   return a;
 }
 
-// Accumulates squared errors over pixels whose truth coverage is 1, pooled over views.
+// Accumulates squared errors over pixels whose truth coverage is 1, pooled over views: of the
+// linear radiance, and of display-referred images (radiance / white, clipped at 1, sRGB-encoded).
 class PsnrAccumulator {
  public:
-  // `scale_result` multiplies the result's radiance per channel before comparing.
+  // `scale_result` multiplies the result's radiance per channel before comparing; `white` is the
+  // radiance shown as display white in this view (0: no display-referred figure).
   void Add(const RenderOutput& truth, const RenderOutput& result,
-           const Rgb& scale_result = Rgb::Ones()) {
+           const Rgb& scale_result = Rgb::Ones(), double white = 0) {
     const size_t n = truth.coverage.pixels.size();
+    const auto display = [white](double v) {
+      return LinearToSrgb(static_cast<float>(std::clamp(v / white, 0.0, 1.0)));
+    };
     for (size_t i = 0; i < n; ++i) {
       if (truth.coverage.pixels[i] < 1.0f) continue;
       for (int c = 0; c < 3; ++c) {
@@ -126,6 +135,11 @@ class PsnrAccumulator {
         const double r = result.radiance.pixels[i * 3 + c] * scale_result[c];
         sum_sq_ += (t - r) * (t - r);
         truth_values_.push_back(t);
+        if (white > 0) {
+          const double e = display(t) - display(r);
+          sum_sq_display_ += e * e;
+          ++display_values_;
+        }
       }
     }
   }
@@ -139,10 +153,19 @@ class PsnrAccumulator {
     if (mse <= 0) return cap_db;
     return std::min(cap_db, 10.0 * std::log10(peak * peak / mse));
   }
+  // 10 log10(1 / MSE) of the display-referred values (peak 1).
+  std::optional<double> DisplayPsnr(double cap_db) const {
+    if (display_values_ == 0) return std::nullopt;
+    const double mse = sum_sq_display_ / display_values_;
+    if (mse <= 0) return cap_db;
+    return std::min(cap_db, -10.0 * std::log10(mse));
+  }
 
  private:
   double sum_sq_ = 0;
   std::vector<double> truth_values_;
+  double sum_sq_display_ = 0;
+  size_t display_values_ = 0;
 };
 
 // Minimum-cost one-to-one assignment of the smaller side into the larger: returns, for each row
@@ -198,7 +221,238 @@ Flash AlignFlash(const Flash& flash, double scale) {
   return out;
 }
 
+// The bases matched one to one (by albedo and lobe difference) and their tables compared, R's
+// scaled per channel by `scale` (its albedo's): lobe_err_rel on a uniform theta_h grid, and
+// lobe_err_energy, the share of the light the truth's lobe reflects that R's puts elsewhere.
+void CompareLobes(const Materials& mt, const Materials& mr, const Rgb& scale,
+                  const EvalOptions& options, EvalReport* report) {
+  const double theta_max = options.lobe_theta_max_deg / kDegPerRad;
+  const auto table = [&](const BasisBrdf& basis, const LobeModel& model, const Rgb& s, int grid) {
+    std::vector<Rgb> out(grid);
+    for (int j = 0; j < grid; ++j) {
+      out[j] = s * LookupSpecular(basis, model, theta_max * j / (grid - 1));
+    }
+    return out;
+  };
+  const size_t bt = mt.bases.size(), br = mr.bases.size();
+  const int grid = options.lobe_grid;
+  std::vector<std::vector<Rgb>> tables_t(bt), tables_r(br), fine_t(bt), fine_r(br);
+  for (size_t b = 0; b < bt; ++b) {
+    tables_t[b] = table(mt.bases[b], mt.model, Rgb::Ones(), grid);
+    fine_t[b] = table(mt.bases[b], mt.model, Rgb::Ones(), kLobeEnergyGrid);
+  }
+  for (size_t b = 0; b < br; ++b) {
+    tables_r[b] = table(mr.bases[b], mr.model, scale, grid);
+    fine_r[b] = table(mr.bases[b], mr.model, scale, kLobeEnergyGrid);
+  }
+  // ||T_R - T_T|| / ||T_T||; a truth lobe that is all zero counts 0 if R's is too, else 1.
+  const auto lobe_err = [&](size_t t, size_t r) {
+    double diff = 0, norm = 0, norm_r = 0;
+    for (int j = 0; j < grid; ++j) {
+      diff += (tables_r[r][j] - tables_t[t][j]).square().sum();
+      norm += tables_t[t][j].square().sum();
+      norm_r += tables_r[r][j].square().sum();
+    }
+    if (norm > 0) return std::sqrt(diff / norm);
+    return norm_r > 0 ? 1.0 : 0.0;
+  };
+  // Under a light along the normal the lobe reflects T(theta_h) cos sin dtheta_h from each
+  // theta_h: integral |T_R - T_T| cos sin / integral T_T cos sin, summed over the channels. A
+  // sharp peak a degree too narrow costs little here, a misplaced or missing lobe all of it.
+  const auto lobe_energy_err = [&](size_t t, size_t r) {
+    double diff = 0, norm = 0, norm_r = 0;
+    for (int j = 0; j < kLobeEnergyGrid; ++j) {
+      const double theta = theta_max * j / (kLobeEnergyGrid - 1);
+      const double w = std::cos(theta) * std::sin(theta);
+      diff += w * (fine_r[r][j] - fine_t[t][j]).abs().sum();
+      norm += w * fine_t[t][j].sum();
+      norm_r += w * fine_r[r][j].sum();
+    }
+    if (norm > 0) return diff / norm;
+    return norm_r > 0 ? 1.0 : 0.0;
+  };
+  const auto albedo_err = [&](size_t t, size_t r) {
+    const Rgb& dt = mt.bases[t].diffuse;
+    return (scale * mr.bases[r].diffuse - dt).matrix().norm() / std::max(dt.matrix().norm(), 1e-6);
+  };
+  if (bt > 0 && br > 0) {
+    // Cost: relative albedo difference + relative lobe difference, rows = the smaller side.
+    const bool truth_rows = bt <= br;
+    const size_t rows = truth_rows ? bt : br, cols = truth_rows ? br : bt;
+    std::vector<std::vector<double>> cost(rows, std::vector<double>(cols));
+    for (size_t i = 0; i < rows; ++i) {
+      for (size_t j = 0; j < cols; ++j) {
+        const size_t t = truth_rows ? i : j, r = truth_rows ? j : i;
+        cost[i][j] = albedo_err(t, r) + lobe_err(t, r);
+      }
+    }
+    bool greedy = false;
+    const std::vector<int> assign = MinCostAssignment(cost, &greedy);
+    if (greedy) {
+      report->warnings.push_back(
+          "more than 8 bases: matched greedily by increasing cost, not optimally");
+    }
+    report->basis_match.assign(bt, -1);
+    double sum = 0, sum_energy = 0;
+    for (size_t i = 0; i < rows; ++i) {
+      const size_t t = truth_rows ? i : assign[i], r = truth_rows ? assign[i] : i;
+      report->basis_match[t] = static_cast<int>(r);
+      report->lobe_err_per_basis.push_back(lobe_err(t, r));
+      report->lobe_err_energy_per_basis.push_back(lobe_energy_err(t, r));
+      sum += lobe_err(t, r);
+      sum_energy += lobe_energy_err(t, r);
+    }
+    report->lobe_err_rel = sum / rows;
+    report->lobe_err_energy = sum_energy / rows;
+  }
+  if (bt != br) {
+    report->warnings.push_back(absl::StrCat("truth has ", bt, " bases and the result ", br,
+                                            "; the lobe errors average the ", std::min(bt, br),
+                                            " matched pairs"));
+  }
+}
+
 json OptionalJson(const std::optional<double>& v) { return v ? json(*v) : json(nullptr); }
+
+// What the relighting figures are computed from: both models, their meshes in the truth's frame,
+// the truth's cameras and the alignment's scale, the scene's centre and R's split.
+struct RelightInputs {
+  const NativeModel& truth;
+  const NativeModel& result;
+  const Mesh& truth_mesh;
+  const Mesh& result_mesh;  // aligned
+  const std::vector<View>& truth_views;
+  const std::map<std::string, const View*>& truth_by_name;
+  double scale;  // of truth_from_result
+  Eigen::Vector3d box_center;
+  const Split* split;
+};
+
+// Renders T and the aligned R from T's held-out cameras: flash, a light off the camera and a
+// sky; the PSNRs in linear radiance and display-referred.
+absl::Status Relight(const RelightInputs& in, const EvalOptions& options, EvalReport* report) {
+  std::optional<Flash> flash_t = in.truth.flash, flash_r;
+  if (in.result.flash) flash_r = AlignFlash(*in.result.flash, in.scale);
+  if (!flash_t) {
+    flash_t = in.result.flash ? *in.result.flash : Flash{};
+    report->warnings.push_back(
+        in.result.flash
+            ? "truth has no flash.json; rendered it with the result's flash"
+            : "neither model has flash.json; rendered both with a unit flash at the lens");
+  }
+  if (!flash_r) {
+    flash_r = flash_t;
+    report->warnings.push_back("result has no flash.json; rendered it with the truth's flash");
+  }
+  auto renderer_t = Renderer::Create(in.truth_mesh, *in.truth.materials);
+  if (!renderer_t.ok()) return Annotate(renderer_t.status(), "truth model");
+  auto renderer_r = Renderer::Create(in.result_mesh, *in.result.materials);
+  if (!renderer_r.ok()) return Annotate(renderer_r.status(), "result model");
+
+  // Views: R's held-out photos among T's cameras, else all of T's, evenly capped.
+  std::vector<const View*> candidates;
+  report->heldout_source = "all truth cameras";
+  if (in.split && !in.split->test.empty()) {
+    std::vector<std::string> missing;
+    for (const std::string& name : in.split->test) {
+      const auto it = in.truth_by_name.find(name);
+      if (it == in.truth_by_name.end()) {
+        missing.push_back(name);
+      } else {
+        candidates.push_back(it->second);
+      }
+    }
+    std::sort(candidates.begin(), candidates.end(),
+              [](const View* a, const View* b) { return a->name < b->name; });
+    candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+    if (!missing.empty()) {
+      report->warnings.push_back(absl::StrCat("split.json test photos not in the truth cameras: ",
+                                              absl::StrJoin(missing, ", ")));
+    }
+    if (candidates.empty()) {
+      report->warnings.push_back("no split.json test photo is a truth camera; used all of them");
+    } else {
+      report->heldout_source = "split.json test";
+    }
+  } else if (in.split) {
+    report->warnings.push_back("split.json lists no test photos; rendered all truth cameras");
+  }
+  if (candidates.empty()) {
+    for (const View& v : in.truth_views) candidates.push_back(&v);
+  }
+  std::vector<const View*> views;
+  for (int i : EvenlySpread(static_cast<int>(candidates.size()), options.max_views)) {
+    views.push_back(candidates[i]);
+  }
+  RenderOptions render_options;
+  render_options.supersampling = options.supersampling;
+  render_options.env_samples = options.env_samples;
+  render_options.seed = options.seed;
+
+  PsnrAccumulator flash_psnr, novel_psnr;
+  for (const View* v : views) {
+    report->heldout_views.push_back(v->name);
+    const Rigid3d& pose = v->cam_from_world;
+    // Display white: the view exposed as the simulator and a camera's auto exposure do, a white
+    // Lambertian facing the camera at distance d under the flash (radiance kappa / (pi d^2))
+    // at display_grey.
+    const Rigid3d world_from_cam = pose.Inverse();
+    const double d = (world_from_cam.translation - in.box_center).norm();
+    const double white =
+        Luminance(flash_t->intensity) / (std::numbers::pi * d * d * options.display_grey);
+    flash_psnr.Add(
+        (*renderer_t)
+            ->RenderPointLight(v->camera, pose, FlashLight(*flash_t, pose), render_options),
+        (*renderer_r)
+            ->RenderPointLight(v->camera, pose, FlashLight(*flash_r, pose), render_options),
+        Rgb::Ones(), white);
+    // Novel light: camera centre + (0.3 d, -0.3 d, 0) in the camera frame (right and up).
+    PointLight light_t, light_r;
+    light_t.position_in_world = world_from_cam * Eigen::Vector3d(0.3 * d, -0.3 * d, 0);
+    light_r.position_in_world = light_t.position_in_world;
+    light_t.intensity = flash_t->intensity;
+    light_r.intensity = flash_r->intensity;
+    novel_psnr.Add((*renderer_t)->RenderPointLight(v->camera, pose, light_t, render_options),
+                   (*renderer_r)->RenderPointLight(v->camera, pose, light_r, render_options),
+                   Rgb::Ones(), white);
+  }
+  report->heldout_psnr_db = flash_psnr.Psnr(options.psnr_cap_db);
+  report->novel_light_psnr_db = novel_psnr.Psnr(options.psnr_cap_db);
+  report->heldout_psnr_display_db = flash_psnr.DisplayPsnr(options.psnr_cap_db);
+  report->novel_light_psnr_display_db = novel_psnr.DisplayPsnr(options.psnr_cap_db);
+  report->novel_light =
+      "isotropic point light at the camera centre + (0.3 d, -0.3 d, 0) in the camera frame "
+      "(right and up), d = distance from the camera to the truth bbox centre; intensity = each "
+      "model's flash intensity (the result's after alignment)";
+  if (!report->heldout_psnr_db) {
+    report->warnings.push_back(
+        "no rendered pixel is fully covered by the truth object in the "
+        "chosen views; flash PSNRs are null");
+  }
+
+  if (options.env_views > 0) {
+    SVBRDF_ASSIGN_OR_RETURN(const EnvironmentMap sky, EnvironmentMap::Create(MakeProceduralSky(
+                                                          options.env_width, options.env_height)));
+    report->environment = kProceduralSkyDescription;
+    // R's albedo is relative to its flash: it was fitted so that I_R f_R = I_T f_T, so its
+    // renders under a light that is not its flash carry a factor I_T / I_R too many.
+    Rgb env_scale = Rgb::Ones();
+    for (int c = 0; c < 3; ++c) {
+      if (flash_t->intensity[c] > 0) env_scale[c] = flash_r->intensity[c] / flash_t->intensity[c];
+    }
+    PsnrAccumulator env_psnr;
+    for (int i : EvenlySpread(static_cast<int>(views.size()), options.env_views)) {
+      const View* v = views[i];
+      report->env_views.push_back(v->name);
+      const Camera camera = DownscaledCamera(v->camera, options.env_downscale);
+      env_psnr.Add((*renderer_t)->RenderEnvironment(camera, v->cam_from_world, sky, render_options),
+                   (*renderer_r)->RenderEnvironment(camera, v->cam_from_world, sky, render_options),
+                   env_scale);
+    }
+    report->env_psnr_db = env_psnr.Psnr(options.psnr_cap_db);
+  }
+  return absl::OkStatus();
+}
 
 }  // namespace
 
@@ -231,6 +485,8 @@ absl::Status EvalOptions::Check() const {
                closest_point_max_candidates);
   }
   if (!(psnr_cap_db > 0)) return bad("psnr_cap_db", "> 0", psnr_cap_db);
+  if (!(display_grey > 0 && display_grey <= 1))
+    return bad("display_grey", "in (0, 1]", display_grey);
   if (min_matched_images < 3) return bad("min_matched_images", ">= 3", min_matched_images);
   return absl::OkStatus();
 }
@@ -474,183 +730,15 @@ absl::StatusOr<EvalReport> Evaluate(const NativeModel& truth, const NativeModel&
       report.albedo_rmse_scaled_all = std::sqrt(sum_sq_scaled_all / (3.0 * nt));
       report.albedo_scale = scale;
 
-      // Lobes: both tables on a common theta_h grid, R's scaled like its albedo.
-      const int grid = options.lobe_grid;
-      const double theta_max = options.lobe_theta_max_deg / kDegPerRad;
-      const auto table = [&](const BasisBrdf& basis, const LobeModel& model, const Rgb& s) {
-        std::vector<Rgb> out(grid);
-        for (int j = 0; j < grid; ++j) {
-          out[j] = s * LookupSpecular(basis, model, theta_max * j / (grid - 1));
-        }
-        return out;
-      };
-      const size_t bt = mt.bases.size(), br = mr.bases.size();
-      std::vector<std::vector<Rgb>> tables_t(bt), tables_r(br);
-      for (size_t b = 0; b < bt; ++b) tables_t[b] = table(mt.bases[b], mt.model, Rgb::Ones());
-      for (size_t b = 0; b < br; ++b) tables_r[b] = table(mr.bases[b], mr.model, scale);
-      // ||T_R - T_T|| / ||T_T||; a truth lobe that is all zero counts 0 if R's is too, else 1.
-      const auto lobe_err = [&](size_t t, size_t r) {
-        double diff = 0, norm = 0, norm_r = 0;
-        for (int j = 0; j < grid; ++j) {
-          diff += (tables_r[r][j] - tables_t[t][j]).square().sum();
-          norm += tables_t[t][j].square().sum();
-          norm_r += tables_r[r][j].square().sum();
-        }
-        if (norm > 0) return std::sqrt(diff / norm);
-        return norm_r > 0 ? 1.0 : 0.0;
-      };
-      const auto albedo_err = [&](size_t t, size_t r) {
-        const Rgb& dt = mt.bases[t].diffuse;
-        return (scale * mr.bases[r].diffuse - dt).matrix().norm() /
-               std::max(dt.matrix().norm(), 1e-6);
-      };
-      if (bt > 0 && br > 0) {
-        // Cost: relative albedo difference + relative lobe difference, rows = the smaller side.
-        const bool truth_rows = bt <= br;
-        const size_t rows = truth_rows ? bt : br, cols = truth_rows ? br : bt;
-        std::vector<std::vector<double>> cost(rows, std::vector<double>(cols));
-        for (size_t i = 0; i < rows; ++i) {
-          for (size_t j = 0; j < cols; ++j) {
-            const size_t t = truth_rows ? i : j, r = truth_rows ? j : i;
-            cost[i][j] = albedo_err(t, r) + lobe_err(t, r);
-          }
-        }
-        bool greedy = false;
-        const std::vector<int> assign = MinCostAssignment(cost, &greedy);
-        if (greedy) {
-          report.warnings.push_back(
-              "more than 8 bases: matched greedily by increasing cost, not optimally");
-        }
-        report.basis_match.assign(bt, -1);
-        double sum = 0;
-        for (size_t i = 0; i < rows; ++i) {
-          const size_t t = truth_rows ? i : assign[i], r = truth_rows ? assign[i] : i;
-          report.basis_match[t] = static_cast<int>(r);
-          report.lobe_err_per_basis.push_back(lobe_err(t, r));
-          sum += lobe_err(t, r);
-        }
-        report.lobe_err_rel = sum / rows;
-      }
-      if (bt != br) {
-        report.warnings.push_back(absl::StrCat("truth has ", bt, " bases and the result ", br,
-                                               "; lobe_err_rel averages the ", std::min(bt, br),
-                                               " matched pairs"));
-      }
+      CompareLobes(mt, mr, scale, options, &report);
     }
   }
 
   // ---- Relighting.
   if (!have_materials) return report;
-  std::optional<Flash> flash_t = truth.flash, flash_r;
-  if (result.flash) flash_r = AlignFlash(*result.flash, truth_from_result.scale);
-  if (!flash_t) {
-    flash_t = result.flash ? *result.flash : Flash{};
-    report.warnings.push_back(
-        result.flash ? "truth has no flash.json; rendered it with the result's flash"
-                     : "neither model has flash.json; rendered both with a unit flash at the lens");
-  }
-  if (!flash_r) {
-    flash_r = flash_t;
-    report.warnings.push_back("result has no flash.json; rendered it with the truth's flash");
-  }
-  auto renderer_t = Renderer::Create(*truth_mesh, *truth.materials);
-  if (!renderer_t.ok()) return Annotate(renderer_t.status(), "truth model");
-  auto renderer_r = Renderer::Create(*result_mesh, *result.materials);
-  if (!renderer_r.ok()) return Annotate(renderer_r.status(), "result model");
-
-  // Views: R's held-out photos among T's cameras, else all of T's, evenly capped.
-  std::vector<const View*> candidates;
-  report.heldout_source = "all truth cameras";
-  if (split && !split->test.empty()) {
-    std::vector<std::string> missing;
-    for (const std::string& name : split->test) {
-      const auto it = truth_by_name.find(name);
-      if (it == truth_by_name.end()) {
-        missing.push_back(name);
-      } else {
-        candidates.push_back(it->second);
-      }
-    }
-    std::sort(candidates.begin(), candidates.end(),
-              [](const View* a, const View* b) { return a->name < b->name; });
-    candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
-    if (!missing.empty()) {
-      report.warnings.push_back(absl::StrCat("split.json test photos not in the truth cameras: ",
-                                             absl::StrJoin(missing, ", ")));
-    }
-    if (candidates.empty()) {
-      report.warnings.push_back("no split.json test photo is a truth camera; used all of them");
-    } else {
-      report.heldout_source = "split.json test";
-    }
-  } else if (split) {
-    report.warnings.push_back("split.json lists no test photos; rendered all truth cameras");
-  }
-  if (candidates.empty()) {
-    for (const View& v : truth_views) candidates.push_back(&v);
-  }
-  std::vector<const View*> views;
-  for (int i : EvenlySpread(static_cast<int>(candidates.size()), options.max_views)) {
-    views.push_back(candidates[i]);
-  }
-  RenderOptions render_options;
-  render_options.supersampling = options.supersampling;
-  render_options.env_samples = options.env_samples;
-  render_options.seed = options.seed;
-
-  PsnrAccumulator flash_psnr, novel_psnr;
-  for (const View* v : views) {
-    report.heldout_views.push_back(v->name);
-    const Rigid3d& pose = v->cam_from_world;
-    flash_psnr.Add(
-        (*renderer_t)
-            ->RenderPointLight(v->camera, pose, FlashLight(*flash_t, pose), render_options),
-        (*renderer_r)
-            ->RenderPointLight(v->camera, pose, FlashLight(*flash_r, pose), render_options));
-    // Novel light: camera centre + (0.3 d, -0.3 d, 0) in the camera frame (right and up).
-    const Rigid3d world_from_cam = pose.Inverse();
-    const double d = (world_from_cam.translation - box_center).norm();
-    PointLight light_t, light_r;
-    light_t.position_in_world = world_from_cam * Eigen::Vector3d(0.3 * d, -0.3 * d, 0);
-    light_r.position_in_world = light_t.position_in_world;
-    light_t.intensity = flash_t->intensity;
-    light_r.intensity = flash_r->intensity;
-    novel_psnr.Add((*renderer_t)->RenderPointLight(v->camera, pose, light_t, render_options),
-                   (*renderer_r)->RenderPointLight(v->camera, pose, light_r, render_options));
-  }
-  report.heldout_psnr_db = flash_psnr.Psnr(options.psnr_cap_db);
-  report.novel_light_psnr_db = novel_psnr.Psnr(options.psnr_cap_db);
-  report.novel_light =
-      "isotropic point light at the camera centre + (0.3 d, -0.3 d, 0) in the camera frame "
-      "(right and up), d = distance from the camera to the truth bbox centre; intensity = each "
-      "model's flash intensity (the result's after alignment)";
-  if (!report.heldout_psnr_db) {
-    report.warnings.push_back(
-        "no rendered pixel is fully covered by the truth object in the "
-        "chosen views; flash PSNRs are null");
-  }
-
-  if (options.env_views > 0) {
-    SVBRDF_ASSIGN_OR_RETURN(const EnvironmentMap sky, EnvironmentMap::Create(MakeProceduralSky(
-                                                          options.env_width, options.env_height)));
-    report.environment = kProceduralSkyDescription;
-    // R's albedo is relative to its flash: it was fitted so that I_R f_R = I_T f_T, so its
-    // renders under a light that is not its flash carry a factor I_T / I_R too many.
-    Rgb env_scale = Rgb::Ones();
-    for (int c = 0; c < 3; ++c) {
-      if (flash_t->intensity[c] > 0) env_scale[c] = flash_r->intensity[c] / flash_t->intensity[c];
-    }
-    PsnrAccumulator env_psnr;
-    for (int i : EvenlySpread(static_cast<int>(views.size()), options.env_views)) {
-      const View* v = views[i];
-      report.env_views.push_back(v->name);
-      const Camera camera = DownscaledCamera(v->camera, options.env_downscale);
-      env_psnr.Add((*renderer_t)->RenderEnvironment(camera, v->cam_from_world, sky, render_options),
-                   (*renderer_r)->RenderEnvironment(camera, v->cam_from_world, sky, render_options),
-                   env_scale);
-    }
-    report.env_psnr_db = env_psnr.Psnr(options.psnr_cap_db);
-  }
+  SVBRDF_RETURN_IF_ERROR(Relight({truth, result, *truth_mesh, *result_mesh, truth_views,
+                                  truth_by_name, truth_from_result.scale, box_center, split},
+                                 options, &report));
   return report;
 }
 
@@ -737,11 +825,15 @@ std::string ReportToJson(const EvalReport& r) {
   j["bases_result"] = r.bases_result ? json(*r.bases_result) : json(nullptr);
   j["lobe_err_rel"] = OptionalJson(r.lobe_err_rel);
   j["lobe_err_per_basis"] = r.lobe_err_per_basis;
+  j["lobe_err_energy"] = OptionalJson(r.lobe_err_energy);
+  j["lobe_err_energy_per_basis"] = r.lobe_err_energy_per_basis;
   j["basis_match"] = r.basis_match;
   j["heldout_psnr_db"] = OptionalJson(r.heldout_psnr_db);
   j["heldout_views"] = r.heldout_views;
   j["heldout_source"] = r.heldout_source;
   j["novel_light_psnr_db"] = OptionalJson(r.novel_light_psnr_db);
+  j["heldout_psnr_display_db"] = OptionalJson(r.heldout_psnr_display_db);
+  j["novel_light_psnr_display_db"] = OptionalJson(r.novel_light_psnr_display_db);
   j["novel_light"] = r.novel_light;
   j["env_psnr_db"] = OptionalJson(r.env_psnr_db);
   j["env_views"] = r.env_views;
@@ -783,6 +875,7 @@ std::string ReportToTable(const EvalReport& r) {
   row("bases truth / result",
       absl::StrCat(r.bases_truth, " / ", r.bases_result ? absl::StrCat(*r.bases_result) : "n/a"));
   row("lobe_err_rel", g(r.lobe_err_rel, 4), "theta_h in the compared range");
+  row("lobe_err_energy", g(r.lobe_err_energy, 4), "share of the lobe's reflected light misplaced");
   absl::StrAppend(&out, "Relighting (PSNR, dB)\n");
   const auto views = [](size_t n, const std::string& what) {
     return n ? absl::StrCat(n, n == 1 ? " view, " : " views, ", what) : std::string();
@@ -791,6 +884,9 @@ std::string ReportToTable(const EvalReport& r) {
   row("novel_light_psnr_db", g(r.novel_light_psnr_db, 4),
       views(r.heldout_views.size(), "light off the camera"));
   row("env_psnr_db", g(r.env_psnr_db, 4), views(r.env_views.size(), "procedural sky"));
+  row("heldout_psnr_display_db", g(r.heldout_psnr_display_db, 4),
+      "display-referred: clipped at white, sRGB");
+  row("novel_light_psnr_display_db", g(r.novel_light_psnr_display_db, 4), "display-referred");
   for (const std::string& w : r.warnings) absl::StrAppend(&out, "warning: ", w, "\n");
   return out;
 }

@@ -14,7 +14,8 @@
 //               where T's cameras saw the surface (seen_fraction; *_all figures everywhere);
 //               bases matched one to one and their specular tables compared over theta_h.
 //   relighting  PSNR of renders of T and of aligned R from T's cameras: co-located flash on
-//               held-out photos, a point light off the camera, and a procedural sky.
+//               held-out photos, a point light off the camera, and a procedural sky; the first
+//               two also display-referred (clipped at white, sRGB).
 #pragma once
 
 #include <cstdint>
@@ -57,6 +58,10 @@ struct EvalOptions {
   int closest_point_max_candidates = 256;
   // PSNR reported when the MSE is 0 (identical renders), and the cap on any PSNR, dB.
   double psnr_cap_db = 100.0;
+  // Display-referred PSNRs expose each view as the simulator (capture.target_white) and a
+  // camera's auto exposure do: a white Lambertian facing the camera at its distance from the
+  // scene's centre, under the truth's flash, shows this linear value; above 1 is clipped.
+  double display_grey = 0.5;
   // Materials and shading normals are scored only where the truth's photos saw the surface: a
   // sample point counts when at least `min_seen_views` truth cameras see it in their frame, in
   // front, unoccluded (Embree), at a cosine above `min_seen_cos` (what no photo saw cannot be
@@ -116,6 +121,12 @@ struct EvalReport {
   // Mean over matched basis pairs of ||s T_R - T_T|| / ||T_T|| over theta_h in the compared range.
   std::optional<double> lobe_err_rel;
   std::vector<double> lobe_err_per_basis;  // lobe error of each matched pair
+  // Mean over matched pairs of the share of the light T's lobe reflects under a light along the
+  // normal that R's puts elsewhere: integral |s T_R - T_T| cos sin dtheta_h / integral T_T cos sin
+  // over the compared range (summed over channels). What decides how a sharp lobe looks: a peak
+  // a little too narrow or too high costs little, a missing or misplaced highlight much.
+  std::optional<double> lobe_err_energy;
+  std::vector<double> lobe_err_energy_per_basis;
   // basis_match[b] = R's basis matched to T's basis b, or -1 (when R has fewer bases).
   std::vector<int> basis_match;
 
@@ -137,6 +148,11 @@ struct EvalReport {
   // so R's render is multiplied per channel by I_R / I_T (aligned intensities) before comparing.
   std::optional<double> env_psnr_db;
   std::vector<std::string> env_views;
+  // The flash and novel-light PSNRs on what a person sees: both renders divided by the view's
+  // display white (EvalOptions::display_grey), clipped at 1, sRGB-encoded; peak 1. One misplaced
+  // sharp highlight that the linear figure is decided by counts here only as far as it shows.
+  std::optional<double> heldout_psnr_display_db;
+  std::optional<double> novel_light_psnr_display_db;
   std::string environment;  // what the sky was
 
   // Things a reader should know (missing parts, fallbacks).

@@ -149,15 +149,34 @@ TEST(EvalTest, TruthAgainstItselfIsPerfect) {
   EXPECT_GE(*r->heldout_psnr_db, 60.0);
   EXPECT_GE(*r->novel_light_psnr_db, 60.0);
   EXPECT_GE(*r->env_psnr_db, 60.0);
+  ASSERT_TRUE(r->heldout_psnr_display_db && r->novel_light_psnr_display_db && r->lobe_err_energy);
+  EXPECT_GE(*r->heldout_psnr_display_db, 60.0);
+  EXPECT_GE(*r->novel_light_psnr_display_db, 60.0);
+  EXPECT_LT(*r->lobe_err_energy, 1e-9);
   EXPECT_FALSE(r->novel_light.empty());
 
   // The JSON has the documented keys.
   const nlohmann::json j = nlohmann::json::parse(ReportToJson(*r));
-  for (const char* key :
-       {"camera_center_err_rel", "geo_mean_dist_rel", "geo_p95_dist_rel", "normal_err_deg_mean",
-        "normal_err_deg_median", "albedo_rmse", "albedo_rmse_scaled", "bases_truth", "bases_result",
-        "lobe_err_rel", "heldout_psnr_db", "novel_light_psnr_db", "env_psnr_db", "novel_light",
-        "aligned_scale", "matched_images", "samples"}) {
+  for (const char* key : {"camera_center_err_rel",
+                          "geo_mean_dist_rel",
+                          "geo_p95_dist_rel",
+                          "normal_err_deg_mean",
+                          "normal_err_deg_median",
+                          "albedo_rmse",
+                          "albedo_rmse_scaled",
+                          "bases_truth",
+                          "bases_result",
+                          "lobe_err_rel",
+                          "lobe_err_energy",
+                          "heldout_psnr_db",
+                          "novel_light_psnr_db",
+                          "env_psnr_db",
+                          "heldout_psnr_display_db",
+                          "novel_light_psnr_display_db",
+                          "novel_light",
+                          "aligned_scale",
+                          "matched_images",
+                          "samples"}) {
     EXPECT_TRUE(j.contains(key)) << key;
   }
   EXPECT_FALSE(ReportToTable(*r).empty());
@@ -179,6 +198,42 @@ TEST(EvalTest, AlbedoScaledBy1Point1IsCaughtRawAndRemovedByTheRgbScale) {
   for (int c = 0; c < 3; ++c) EXPECT_NEAR((*r->albedo_scale)[c], 1 / 1.1, 1e-6);
   // The same RGB scale is applied to R's (unchanged) lobes: they come out 1/1.1 of the truth's.
   EXPECT_NEAR(*r->lobe_err_rel, 1 - 1 / 1.1, 1e-6);
+}
+
+// A sharp measured-like peak (GGX alpha 0.03 on a broad lobe) that the result misses or gets a
+// little narrow: the uniform-grid error is decided by the peak's height, the energy-weighted one
+// by the light it reflects, and the display-referred PSNR by what shows once it clips.
+TEST(EvalTest, EnergyWeightedLobeErrorCountsTheLightNotThePeak) {
+  NativeModel t = MakeTruth();
+  const LobeModel& model = t.materials->model;
+  const auto two_lobes = [&](double sharp_alpha, double sharp_scale) {
+    const auto sharp =
+        TabulateLobe(AnalyticLobe::kGgx, sharp_alpha, Rgb::Constant(sharp_scale), model);
+    const auto broad = TabulateLobe(AnalyticLobe::kGgx, 0.3, Rgb::Constant(0.05), model);
+    std::vector<Rgb> table(sharp.size());
+    for (size_t k = 0; k < table.size(); ++k) table[k] = sharp[k] + broad[k];
+    return table;
+  };
+  t.materials->bases[0].specular = two_lobes(0.03, 0.1);
+  const std::string truth_dir = Write("sharp_truth", t);
+  NativeModel narrower = t, missing = t;
+  narrower.materials->bases[0].specular = two_lobes(0.025, 0.1);
+  missing.materials->bases[0].specular = two_lobes(0.03, 0.0);
+  const auto r_narrow =
+      EvaluateDirectories(truth_dir, Write("sharp_narrow", narrower), FastOptions());
+  const auto r_missing =
+      EvaluateDirectories(truth_dir, Write("sharp_missing", missing), FastOptions());
+  ASSERT_TRUE(r_narrow.ok() && r_missing.ok());
+  ASSERT_TRUE(r_narrow->lobe_err_energy && r_missing->lobe_err_energy && r_narrow->lobe_err_rel);
+  // Peak 0.1 / (pi 0.03^2) = 35 against 0.1 / (pi 0.025^2) = 51: the peak is 44% higher ...
+  EXPECT_GT(r_narrow->lobe_err_per_basis[0], 0.3);
+  // ... but the narrower lobe reflects the same light, a little nearer the normal.
+  EXPECT_LT(r_narrow->lobe_err_energy_per_basis[0], 0.25);
+  // Without the peak its light, two thirds of the lobe's (0.1 of 0.15), is missing.
+  EXPECT_GT(r_missing->lobe_err_energy_per_basis[0], 0.5);
+  EXPECT_LT(r_missing->lobe_err_energy_per_basis[1], 1e-9);
+  ASSERT_TRUE(r_missing->heldout_psnr_display_db && r_missing->heldout_psnr_db);
+  EXPECT_LT(*r_missing->heldout_psnr_display_db, 60.0);
 }
 
 TEST(EvalTest, SimilarityTransformOfTheResultIsUndone) {
@@ -383,6 +438,12 @@ TEST(EvalTest, FewerThanThreeMatchingImagesIsAnError) {
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_NE(r.status().message().find("only 2 image"), std::string::npos) << r.status();
+}
+
+TEST(EvalOptionsTest, DisplayGreyMustBeAFraction) {
+  EvalOptions options;
+  options.display_grey = 0;
+  EXPECT_NE(options.Check().message().find("display_grey"), std::string::npos);
 }
 
 TEST(EvalOptionsTest, CheckNamesTheBadField) {

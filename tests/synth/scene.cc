@@ -169,6 +169,7 @@ absl::Status ParseCapture(const json& j, CaptureSpec* c) {
   SVBRDF_RETURN_IF_ERROR(Get(j, "shot_noise", p, &c->shot_noise));
   SVBRDF_RETURN_IF_ERROR(Get(j, "read_noise", p, &c->read_noise));
   SVBRDF_RETURN_IF_ERROR(Get(j, "jpeg_quality", p, &c->jpeg_quality));
+  SVBRDF_RETURN_IF_ERROR(Get(j, "format", p, &c->format));
   SVBRDF_RETURN_IF_ERROR(Get(j, "supersampling", p, &c->supersampling));
   SVBRDF_RETURN_IF_ERROR(Get(j, "make", p, &c->make));
   SVBRDF_RETURN_IF_ERROR(Get(j, "model", p, &c->model));
@@ -426,6 +427,10 @@ absl::Status ValidateScene(const SceneSpec& s) {
   SVBRDF_RETURN_IF_ERROR(InRange(c.shot_noise, 0, 1, "capture.shot_noise"));
   SVBRDF_RETURN_IF_ERROR(InRange(c.read_noise, 0, 1, "capture.read_noise"));
   SVBRDF_RETURN_IF_ERROR(InRange(c.jpeg_quality, 1, 100, "capture.jpeg_quality"));
+  if (c.format != "jpeg" && c.format != "exr") {
+    return FieldError("capture.format",
+                      absl::StrCat("must be \"jpeg\" or \"exr\", got \"", c.format, "\""));
+  }
   SVBRDF_RETURN_IF_ERROR(InRange(c.supersampling, 1, 8, "capture.supersampling"));
   // A disabled room is not checked: its fields do nothing.
   if (s.room.enabled) SVBRDF_RETURN_IF_ERROR(ValidateRoom(s.room, c));
@@ -486,7 +491,23 @@ absl::StatusOr<SceneSpec> ReadSceneFile(const std::string& path) {
   return ParseScene(text.str(), path, std::filesystem::path(path).parent_path().string());
 }
 
-std::vector<std::string> PresetNames() { return {"tiny", "small", "demo", "bench", "room"}; }
+std::vector<std::string> PresetNames() {
+  return {"tiny", "small", "demo", "bench", "room", "shiny"};
+}
+
+// A measured-like lobe: a sharp GGX peak on a broad GGX haze (two-lobe fits describe measured
+// metals and glossy paints far better than one), tabulated on `model`'s bins.
+BasisSpec TwoLobeBasis(const std::string& name, Rgb diffuse, double sharp_alpha, Rgb sharp_scale,
+                       double haze_alpha, Rgb haze_scale, const common::LobeModel& model) {
+  BasisSpec b;
+  b.name = name;
+  b.diffuse = diffuse;
+  const auto sharp =
+      common::TabulateLobe(common::AnalyticLobe::kGgx, sharp_alpha, sharp_scale, model);
+  const auto haze = common::TabulateLobe(common::AnalyticLobe::kGgx, haze_alpha, haze_scale, model);
+  for (size_t k = 0; k < sharp.size(); ++k) b.table.push_back(sharp[k] + haze[k]);
+  return b;
+}
 
 absl::StatusOr<SceneSpec> PresetScene(const std::string& name) {
   SceneSpec s;
@@ -543,6 +564,24 @@ absl::StatusOr<SceneSpec> PresetScene(const std::string& name) {
     s.capture.make = "SynthCam";
     s.capture.model = "Full Frame";
     s.room.enabled = true;
+  } else if (name == "shiny") {
+    // Lobes unlike the other presets' broad analytic ones: a brass-like metal with almost no
+    // diffuse and a peak of T(0) ~ 120 that saturates every 8-bit photo it shows in, a black
+    // lacquer sharper still (T(0) ~ 70, half its mass within 1 degree), a fabric and a dark rubber,
+    // on a concave shape that shadows itself. demo's camera otherwise.
+    const common::LobeModel& m = s.materials.model;
+    s.shape.type = "concave";
+    s.shape.subdivisions = 7;
+    s.materials.bases = {TwoLobeBasis("brass", Rgb(0.03, 0.025, 0.015), 0.05, Rgb(0.95, 0.78, 0.45),
+                                      0.3, Rgb(0.12, 0.09, 0.05), m),
+                         TwoLobeBasis("black lacquer", Rgb(0.02, 0.02, 0.025), 0.015,
+                                      Rgb(0.05, 0.05, 0.05), 0.2, Rgb(0.02, 0.02, 0.02), m),
+                         Basis("fabric", Rgb(0.45, 0.30, 0.22), "beckmann", 0.7, 0.02),
+                         Basis("rubber", Rgb(0.06, 0.06, 0.065), "ggx", 0.45, 0.03)};
+    s.materials.detail_size_m = 0.003;
+    s.capture.photos = 40;
+    s.capture.width = 640;
+    s.capture.height = 480;
   } else {
     return absl::InvalidArgumentError(absl::StrCat(
         "unknown preset \"", name, "\"; known presets: ", absl::StrJoin(PresetNames(), ", ")));
@@ -625,6 +664,7 @@ std::string SceneToJson(const SceneSpec& s) {
         {"shot_noise", c.shot_noise},
         {"read_noise", c.read_noise},
         {"jpeg_quality", c.jpeg_quality},
+        {"format", c.format},
         {"supersampling", c.supersampling},
         {"make", c.make},
         {"model", c.model}}},

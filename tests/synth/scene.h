@@ -92,6 +92,9 @@ struct CaptureSpec {
   double shot_noise = 0.0005;  // variance per unit signal at ISO 100
   double read_noise = 0.002;   // standard deviation, linear units
   int jpeg_quality = 92;
+  // "jpeg" (8-bit sRGB, clipped at white, as most cameras) or "exr" (linear 32-bit float, not
+  // clipped: what merging an exposure bracket or a camera's RAW gives).
+  std::string format = "jpeg";
   int supersampling = 2;
   std::string make = "SynthCam";
   std::string model = "Flash One";

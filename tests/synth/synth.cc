@@ -226,7 +226,9 @@ double BoundingRadius(const Mesh& mesh) {
   return r;
 }
 
-std::string PhotoName(int k) { return absl::StrFormat("IMG_%04d.jpg", k + 1); }
+std::string PhotoName(const CaptureSpec& capture, int k) {
+  return absl::StrFormat("IMG_%04d.%s", k + 1, capture.format == "exr" ? "exr" : "jpg");
+}
 
 // The room around the object: its floor touches the object's lowest point (less room.sink).
 Room MakeRoom(const SceneSpec& scene, const Mesh& object) {
@@ -263,8 +265,8 @@ absl::Status CheckCamerasInRoom(const SceneSpec& scene, const Room& room,
     }
     return absl::InvalidArgumentError(absl::StrFormat(
         "%s: the camera is %.3f m %s the %s, closer than room.camera_clearance (%.3f m); %s",
-        PhotoName(static_cast<int>(k)), std::abs(d), d < 0 ? "beyond" : "from", what, clearance_m,
-        advice));
+        PhotoName(scene.capture, static_cast<int>(k)), std::abs(d), d < 0 ? "beyond" : "from", what,
+        clearance_m, advice));
   }
   return absl::OkStatus();
 }
@@ -327,7 +329,7 @@ absl::StatusOr<common::NativeModel> BuildTruth(const SceneSpec& scene) {
     common::Image image;
     image.image_id = k + 1;
     image.camera_id = 1;
-    image.name = PhotoName(k);
+    image.name = PhotoName(c, k);
     image.cam_from_world = shots[k].cam_from_world;
     if (shots[k].portrait && c.portrait_tag) {
       // What the pipeline sees after turning the photo upright.
@@ -391,6 +393,8 @@ absl::StatusOr<SynthSummary> Synthesize(const SceneSpec& scene, const std::strin
   const auto start = std::chrono::steady_clock::now();
   size_t object_pixels = 0, saturated = 0;
   const double corner2 = 0.25 * (c.width * c.width + c.height * c.height);
+  // A linear float photo has no white to clip at.
+  const double white = c.format == "exr" ? std::numeric_limits<double>::infinity() : 1.0;
   for (int k = 0; k < c.photos; ++k) {
     const Shot& shot = shots[k];
     const common::PointLight light = common::FlashLight(*truth.flash, shot.cam_from_world);
@@ -416,8 +420,8 @@ absl::StatusOr<SynthSummary> Synthesize(const SceneSpec& scene, const std::strin
           const double sigma =
               std::sqrt(c.shot_noise * gain * signal + c.read_noise * c.read_noise);
           const double noisy = signal + sigma * gauss(rng);
-          clipped |= noisy >= 1.0;
-          v = static_cast<float>(std::clamp(noisy, 0.0, 1.0));
+          clipped |= noisy >= white;
+          v = static_cast<float>(std::clamp(noisy, 0.0, white));
         }
         if (out.coverage.pixels[static_cast<size_t>(y) * img.width + x] > 0) {
           ++object_pixels;
@@ -429,7 +433,7 @@ absl::StatusOr<SynthSummary> Synthesize(const SceneSpec& scene, const std::strin
     common::WriteOptions write;
     write.jpeg_quality = c.jpeg_quality;
     write.exif = exif;
-    SVBRDF_RETURN_IF_ERROR(common::WriteImage((photos / PhotoName(k)).string(), img, write));
+    SVBRDF_RETURN_IF_ERROR(common::WriteImage((photos / PhotoName(c, k)).string(), img, write));
     ++summary.photos;
     if (progress) progress(k + 1, c.photos);
   }

@@ -48,6 +48,10 @@ TEST(SceneTest, PresetsAreValidAndSized) {
   EXPECT_EQ(PresetScene("small")->capture.width, 320);
   EXPECT_EQ(PresetScene("demo")->materials.bases.size(), 3u);
   EXPECT_EQ(PresetScene("bench")->capture.height, 768);
+  // shiny's brass peaks above 100 (a measured metal's), on almost no diffuse.
+  const SceneSpec shiny = *PresetScene("shiny");
+  EXPECT_GT(shiny.materials.bases[0].table.front().maxCoeff(), 100);
+  EXPECT_LT(shiny.materials.bases[0].diffuse.maxCoeff(), 0.05);
   EXPECT_NE(PresetScene("huge").status().message().find("tiny, small, demo, bench"),
             std::string::npos);
 }
@@ -206,6 +210,36 @@ TEST(SynthTest, FocalPlaneExifGivesTheTrueFocalLength) {
   EXPECT_FALSE(exif->focal_length_35mm || exif->focal_length_mm || exif->focal_plane_x_resolution);
   scene.capture.exif_focal = "film";
   EXPECT_NE(ValidateScene(scene).message().find("capture.exif_focal"), std::string::npos);
+}
+
+// format "exr": linear float photos that keep what an 8-bit JPEG clips, with the EXIF the
+// pipeline reads, under names the truth's cameras use too.
+TEST(SynthTest, ExrPhotosKeepWhatTheJpegClips) {
+  SceneSpec scene = *PresetScene("tiny");
+  scene.capture.photos = 1;
+  scene.capture.target_white = 3;  // most of the object above white
+  const std::string jpeg = TempDir("clipped"), exr = TempDir("linear");
+  ASSERT_TRUE(Synthesize(scene, jpeg).ok());
+  scene.capture.format = "exr";
+  ASSERT_TRUE(Synthesize(scene, exr).ok());
+  const auto brightest = [](const common::FloatImage& image) {
+    float m = 0;
+    for (float v : image.pixels) m = std::max(m, v);
+    return m;
+  };
+  auto clipped = common::ReadImage(jpeg + "/photos/IMG_0001.jpg");
+  auto linear = common::ReadImage(exr + "/photos/IMG_0001.exr");
+  ASSERT_TRUE(clipped.ok() && linear.ok());
+  EXPECT_LE(brightest(*clipped), 1.0f);
+  EXPECT_GT(brightest(*linear), 2.0f);
+  auto exif = common::ReadExif(exr + "/photos/IMG_0001.exr");
+  ASSERT_TRUE(exif.ok()) << exif.status();
+  ASSERT_TRUE(exif->exposure_time_s.has_value());
+  auto truth = common::ReadNativeModel(exr + "/truth");
+  ASSERT_TRUE(truth.ok()) << truth.status();
+  EXPECT_EQ(truth->cameras->images.begin()->second.name, "IMG_0001.exr");
+  scene.capture.format = "png";
+  EXPECT_NE(ValidateScene(scene).message().find("capture.format"), std::string::npos);
 }
 
 // radial_k is in the truth and in the photos: barrel distortion (k < 0) pulls the image towards
