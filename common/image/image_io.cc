@@ -113,7 +113,11 @@ double RecoverRational(float value) {
 std::optional<double> FindNumber(const OIIO::ImageSpec& spec, const char* name, bool rational) {
   const OIIO::ParamValue* param = spec.find_attribute(name);
   if (!param || param->type().basetype == OIIO::TypeDesc::STRING) return std::nullopt;
-  const float value = param->get_float();
+  // get_float() gives 0 for some integer types (OpenEXR's unsigned attributes): read them whole.
+  const OIIO::TypeDesc type = param->type();
+  const bool integer =
+      type.basetype >= OIIO::TypeDesc::UINT8 && type.basetype <= OIIO::TypeDesc::INT64;
+  const float value = integer ? static_cast<float>(param->get_int()) : param->get_float();
   if (!std::isfinite(value)) return std::nullopt;
   // OIIO stores EXIF RATIONALs as floats; integer tags (SHORT) are exact already.
   if (rational && param->type().is_floating_point()) return RecoverRational(value);

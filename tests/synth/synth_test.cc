@@ -234,7 +234,11 @@ TEST(SynthTest, ExrPhotosKeepWhatTheJpegClips) {
   EXPECT_GT(brightest(*linear), 2.0f);
   auto exif = common::ReadExif(exr + "/photos/IMG_0001.exr");
   ASSERT_TRUE(exif.ok()) << exif.status();
-  ASSERT_TRUE(exif->exposure_time_s.has_value());
+  ASSERT_TRUE(exif->exposure_time_s && exif->f_number && exif->iso);
+  EXPECT_NEAR(*exif->exposure_time_s, 1.0 / 60, 1e-9);
+  EXPECT_EQ(*exif->f_number, 2.0);
+  EXPECT_EQ(*exif->iso, 100.0);
+  EXPECT_EQ(exif->focal_length_35mm.value_or(0), 35.0);
   auto truth = common::ReadNativeModel(exr + "/truth");
   ASSERT_TRUE(truth.ok()) << truth.status();
   EXPECT_EQ(truth->cameras->images.begin()->second.name, "IMG_0001.exr");
