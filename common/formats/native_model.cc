@@ -199,6 +199,13 @@ absl::StatusOr<Flash> FlashFromJson(const json& j, const std::string& path) {
   if (flash.falloff_exponent < 0) {
     return fail(absl::InvalidArgumentError("falloff_exponent must be >= 0"));
   }
+  auto v = ReadNumber(j, "vignetting", "flash", 0.0);
+  if (!v.ok()) return fail(v.status());
+  flash.vignetting = *v;
+  if (!(flash.vignetting >= 0 && flash.vignetting < 1)) {
+    return fail(absl::InvalidArgumentError(
+        "vignetting must be in [0, 1) (the share of light lost in the image's corners)"));
+  }
   return flash;
 }
 
@@ -225,6 +232,8 @@ absl::Status WriteFlashJson(const std::string& path, const Flash& flash) {
       {"falloff_exponent", flash.falloff_exponent},
       {"falloff_model", "cos(angle to the camera's +z axis)^falloff_exponent"},
       {"ambient", RgbJson(flash.ambient)},
+      {"vignetting", flash.vignetting},
+      {"vignetting_model", "1 - vignetting * (r / r_corner)^2 of each pixel's light"},
   };
   return WriteTextFile(path, j.dump(1) + "\n");
 }

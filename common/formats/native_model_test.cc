@@ -55,6 +55,7 @@ NativeModel SmallModel() {
   flash.intensity = Rgb(10, 11, 12);
   flash.falloff_exponent = 2;
   flash.ambient = Rgb(0.1, 0.2, 0.3);
+  flash.vignetting = 0.2;
   m.flash = flash;
   return m;
 }
@@ -83,6 +84,10 @@ TEST(NativeModelTest, RoundTripsEveryPart) {
   EXPECT_EQ(back->cameras->images.size(), 3u);
   EXPECT_NEAR((back->flash->intensity - m.flash->intensity).abs().maxCoeff(), 0, 1e-12);
   EXPECT_DOUBLE_EQ(back->flash->falloff_exponent, 2);
+  EXPECT_DOUBLE_EQ(back->flash->vignetting, 0.2);
+  EXPECT_NE(
+      ParseFlashJson(R"({"vignetting": 1.5})", "f.json").status().message().find("vignetting"),
+      std::string::npos);
   EXPECT_NEAR((back->flash->ambient - m.flash->ambient).abs().maxCoeff(), 0, 1e-12);
 }
 

@@ -177,6 +177,25 @@ bool SampleBilinear(const FloatImage& image, double x, double y, float* out) {
   return true;
 }
 
+double VignetteFactor(double vignetting, int width, int height, double x, double y) {
+  const double dx = x - width / 2.0, dy = y - height / 2.0;
+  const double corner2 =
+      0.25 * (static_cast<double>(width) * width + static_cast<double>(height) * height);
+  return 1 - vignetting * (dx * dx + dy * dy) / corner2;
+}
+
+void RemoveVignetting(double vignetting, FloatImage* image) {
+  if (vignetting == 0) return;
+  for (int y = 0; y < image->height; ++y) {
+    for (int x = 0; x < image->width; ++x) {
+      const double f = VignetteFactor(vignetting, image->width, image->height, x + 0.5, y + 0.5);
+      for (int c = 0; c < image->channels; ++c) {
+        image->at(x, y, c) = static_cast<float>(image->at(x, y, c) / f);
+      }
+    }
+  }
+}
+
 absl::StatusOr<FloatImage> ApplyOrientation(const FloatImage& image, int exif_orientation) {
   if (exif_orientation < 1 || exif_orientation > 8) {
     return absl::InvalidArgumentError(

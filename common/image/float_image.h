@@ -80,6 +80,14 @@ FloatImage Resize(const FloatImage& image, int width, int height);
 // extent and the outermost pixel centres the border pixels are extended.
 bool SampleBilinear(const FloatImage& image, double x, double y, float* out);
 
+// A lens's vignetting: a pixel at distance r from the image centre records
+// 1 - vignetting * (r / r_corner)^2 of its light, r_corner half the image's diagonal (the
+// simulator's model; radially symmetric, so it holds for portrait frames turned upright).
+// `x`, `y` are continuous pixel coordinates (pixel centres at i + 0.5).
+double VignetteFactor(double vignetting, int width, int height, double x, double y);
+// Divides every pixel by its VignetteFactor: the photo as a lens without vignetting records it.
+void RemoveVignetting(double vignetting, FloatImage* image);
+
 // Turns stored pixels into the upright image that EXIF tag Orientation (0x0112) asks viewers to
 // show: 1 identity, 2 mirror left-right, 3 rotate 180, 4 mirror top-bottom, 5 transpose,
 // 6 rotate 90 degrees clockwise, 7 transverse, 8 rotate 90 degrees counter-clockwise. Values 5-8

@@ -464,6 +464,23 @@ TEST(FloatImageTest, ResizeMatchesBoxAndKeepsTheMean) {
   for (float v : big.pixels) EXPECT_FLOAT_EQ(v, 0.25f);
 }
 
+// 1 - v (r / r_corner)^2: 1 at the centre, 1 - v in the corners; RemoveVignetting undoes it.
+TEST(FloatImageTest, VignettingIsRadialAndRemovable) {
+  EXPECT_DOUBLE_EQ(VignetteFactor(0.2, 40, 30, 20, 15), 1.0);
+  EXPECT_DOUBLE_EQ(VignetteFactor(0.2, 40, 30, 0, 0), 0.8);
+  EXPECT_DOUBLE_EQ(VignetteFactor(0.2, 40, 30, 40, 30), 0.8);
+  EXPECT_DOUBLE_EQ(VignetteFactor(0.2, 30, 40, 15, 0), VignetteFactor(0.2, 40, 30, 0, 15));
+  FloatImage image = FloatImage::Filled(40, 30, 3, 0.5f);
+  for (int y = 0; y < 30; ++y) {
+    for (int x = 0; x < 40; ++x) {
+      for (int c = 0; c < 3; ++c)
+        image.at(x, y, c) *= VignetteFactor(0.2, 40, 30, x + 0.5, y + 0.5);
+    }
+  }
+  RemoveVignetting(0.2, &image);
+  for (float v : image.pixels) EXPECT_NEAR(v, 0.5f, 1e-6f);
+}
+
 TEST(FloatImageTest, SampleBilinearUsesPixelCentres) {
   const FloatImage image = Labelled();
   float value = -1.0f;

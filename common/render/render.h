@@ -39,6 +39,9 @@ struct Flash {
   // The room light the photos had besides the flash: the radiance a white Lambertian shows
   // under it (RenderOptions::ambient). Renders of the photos add it; relighting does not.
   Rgb ambient = Rgb::Zero();
+  // The lens's vignetting in the photos (VignetteFactor, common/image/float_image.h), kept here
+  // as part of the rig's photometric calibration; renders leave it out, the fit divides it out.
+  double vignetting = 0;
 };
 // The flash as a world-space point light for a camera pose.
 PointLight FlashLight(const Flash& flash, const Rigid3d& cam_from_world);

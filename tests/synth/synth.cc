@@ -350,6 +350,7 @@ absl::StatusOr<common::NativeModel> BuildTruth(const SceneSpec& scene) {
   common::Flash flash;
   flash.position_in_cam = c.flash_offset_m;
   flash.falloff_exponent = c.flash_falloff_exponent;
+  flash.vignetting = c.vignetting;
   const double d_mean = radius * 0.5 * (c.distance_min + c.distance_max);
   const double s_base = PhotoExposure{c.exposure_time_s, c.f_number, c.iso}.Scale();
   flash.intensity =
@@ -392,7 +393,6 @@ absl::StatusOr<SynthSummary> Synthesize(const SceneSpec& scene, const std::strin
   summary.triangles = static_cast<int>(truth.mesh->NumTriangles());
   const auto start = std::chrono::steady_clock::now();
   size_t object_pixels = 0, saturated = 0;
-  const double corner2 = 0.25 * (c.width * c.width + c.height * c.height);
   // A linear float photo has no white to clip at.
   const double white = c.format == "exr" ? std::numeric_limits<double>::infinity() : 1.0;
   for (int k = 0; k < c.photos; ++k) {
@@ -411,8 +411,8 @@ absl::StatusOr<SynthSummary> Synthesize(const SceneSpec& scene, const std::strin
     common::FloatImage& img = out.radiance;
     for (int y = 0; y < img.height; ++y) {
       for (int x = 0; x < img.width; ++x) {
-        const double dx = x + 0.5 - c.width / 2.0, dy = y + 0.5 - c.height / 2.0;
-        const double vignette = 1 - c.vignetting * (dx * dx + dy * dy) / corner2;
+        const double vignette =
+            common::VignetteFactor(c.vignetting, c.width, c.height, x + 0.5, y + 0.5);
         bool clipped = false;
         for (int ch = 0; ch < 3; ++ch) {
           float& v = img.at(x, y, ch);

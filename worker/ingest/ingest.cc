@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <optional>
 #include <system_error>
@@ -378,9 +379,13 @@ IngestedPhoto DescribePhoto(const IngestOptions& options, const fs::path& file,
   photo.exif = exif;
   photo.sha256 = decoded.sha256;
 
-  // Saturation: the fraction of pixels with any channel at or above the threshold.
+  // Saturation: the fraction of pixels with any channel at or above the threshold, in encodings
+  // that clip.
+  const std::string& type = decoded.header.pixel_type;
+  photo.clips = type != "half" && type != "float" && type != "double";
   size_t saturated_pixels = 0;
-  const float threshold = static_cast<float>(options.saturation_threshold);
+  const float threshold = photo.clips ? static_cast<float>(options.saturation_threshold)
+                                      : std::numeric_limits<float>::infinity();
   for (size_t p = 0; p < image.NumPixels(); ++p) {
     const float* px = &image.pixels[p * image.channels];
     if (px[0] >= threshold || px[1] >= threshold || px[2] >= threshold) ++saturated_pixels;

@@ -157,7 +157,9 @@ struct IngestedPhoto {
   // RunIngest did not describe.
   std::optional<double> focal_px;
   FocalEstimate focal;
-  double saturated_fraction = 0;  // pixels with any channel >= saturation_threshold
+  // The encoding clips at white: false for float pixels (EXR, float TIFF), which measure above it.
+  bool clips = true;
+  double saturated_fraction = 0;  // pixels with any channel >= saturation_threshold (if it clips)
   double blur = 0;                // BlurScore (worker/ingest/blur.h)
   int group = 0;                  // index into IngestResult::groups
   std::string sha256;             // hex digest of the file's bytes

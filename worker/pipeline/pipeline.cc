@@ -236,9 +236,11 @@ class Driver {
       view.camera = sfm_.model.cameras.at(image.camera_id);
       view.cam_from_world = image.cam_from_world;
       view.exposure_scale = photo->exposure_scale;
+      view.clips = photo->clips;
       views.push_back(view);
       paths.push_back(photo->source_path);
     }
+    SVBRDF_ASSIGN_OR_RETURN(const common::Flash flash, GivenFlash());
     const PhotoLoader load = [&](size_t k) -> absl::StatusOr<common::FloatImage> {
       common::ReadImageOptions read;
       read.apply_exif_orientation = true;  // the cameras are of the upright copies
@@ -248,9 +250,10 @@ class Driver {
             views[k].name, " is ", image.width, "x", image.height, " but its camera is ",
             views[k].camera.width, "x", views[k].camera.height, "; the photo changed since SfM"));
       }
+      // A calibrated lens's vignetting divided out: the fit's radiometry has no term for it.
+      common::RemoveVignetting(flash.vignetting, &image);
       return image;
     };
-    SVBRDF_ASSIGN_OR_RETURN(const common::Flash flash, GivenFlash());
     const SurfaceFromPoints surface = [this](const OrientedPoints& points,
                                              const common::Progress& progress) {
       return PoissonRound(points, progress);
@@ -325,6 +328,7 @@ class Driver {
     f["ambient_share"] = fit.ambient_share;
     f["deblur_alpha"] = fit.deblur_alpha;
     f["flash_calibrated"] = fit.flash_calibrated ? 1 : 0;
+    f["flash_falloff_exponent"] = fit.flash.falloff_exponent;
     f["flash_x"] = fit.flash.position_in_cam.x();  // model units, camera frame
     f["flash_y"] = fit.flash.position_in_cam.y();
     if (fit.flash_calibrated) {
@@ -349,6 +353,7 @@ class Driver {
     f["samples_facing_away"] = static_cast<double>(counts.facing_away);
     f["samples_occluded"] = static_cast<double>(counts.occluded);
     f["samples_bad_pixel"] = static_cast<double>(counts.bad_pixel);
+    f["samples_censored"] = static_cast<double>(counts.censored);
     std::optional<double> explained;
     if (method.heldout_black_rmse > 0) {
       // What the model explains of the held-out photos' light inside the object: 1 - (RMSE /
@@ -405,7 +410,7 @@ class Driver {
     const auto share = [&](size_t n) { return c.in_frame ? 100.0 * n / c.in_frame : 0.0; };
     const std::string samples = absl::StrFormat(
         "of the vertices in the photos' frames, %.0f%% gave samples, %.0f%% faced away from the "
-        "camera or flash, %.0f%% were occluded, %.0f%% saturated or outside the flash's beam",
+        "camera or flash, %.0f%% were occluded, %.0f%% clipped or outside the flash's beam",
         share(c.kept), share(c.facing_away), share(c.occluded), share(c.bad_pixel));
     if (explained && *explained < kPoorlyExplained) {
       report_.warnings.push_back(absl::StrFormat(

@@ -2,7 +2,7 @@
 # normalisation), the basis, weight and normal fits and their solvers, the alternation, one
 # geometry's fit (svbrdf_stage) and the method's outer loop (method).
 svbrdf_library(NAME svbrdf_svbrdf
-               SOURCES solvers.cc observations.cc fit.cc normals.cc offsets.cc svbrdf_options.cc
+               SOURCES solvers.cc observations.cc fit.cc peaks.cc normals.cc offsets.cc svbrdf_options.cc
                        alternation.cc flash_calibration.cc svbrdf_stage.cc heldout.cc method.cc
                DEPS Eigen3::Eigen svbrdf_status svbrdf_brdf svbrdf_camera svbrdf_image
                     svbrdf_mesh svbrdf_progress svbrdf_render

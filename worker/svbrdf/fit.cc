@@ -11,13 +11,18 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/status/status_macros.h"
+#include "worker/svbrdf/peaks.h"
 #include "worker/svbrdf/solvers.h"
 
 namespace svbrdf::worker {
 namespace {
 
 // Sums over vertices run over kChunks fixed chunks, added in chunk order.
-constexpr size_t kChunks = 16;  // FitBases holds one dim x dim matrix per chunk
+constexpr size_t kChunks = 16;
+// A clipped core narrower than this many table bins (0.1 degrees with the default 90) is left.
+constexpr int kMinClippedBins = 3;
+// Active-set passes over the censored samples (each adds only theirs to the sums).
+constexpr int kCensoredPasses = 3;  // FitBases holds one dim x dim matrix per chunk
 size_t ChunkBegin(size_t n, size_t chunk) { return n * chunk / kChunks; }
 
 absl::Status CheckSizes(const Observations& obs, const std::vector<Eigen::Vector3d>& normals,
@@ -69,6 +74,38 @@ struct NormalEquations {
   Eigen::Matrix<double, Eigen::Dynamic, 3> d;  // B x 3
 };
 
+// The bases the censored samples are aimed by in an active-set pass of FitBases, and the room
+// light they were fitted with.
+struct CensoredAim {
+  const common::Materials* materials = nullptr;
+  Eigen::Vector3f ambient = Eigen::Vector3f::Zero();
+};
+
+// What the bases are fitted to for sample s of vertex v. Without `aim`: the samples with no
+// clipped channel, at their radiance. With it, the censored ones only, as a squared hinge: a
+// clipped channel that `aim` predicts below its bound is aimed at the bound, one at or above it at
+// the prediction (no pull), the unclipped channels at their radiance; a sample clipped in every
+// channel and predicted above its bounds is left out.
+std::optional<Eigen::Vector3d> Targets(const VertexSamples& samples, size_t v, const Observation& s,
+                                       const CensoredAim* aim) {
+  Eigen::Vector3d y = s.radiance.cast<double>();
+  if (aim == nullptr) return s.censored == 0 ? std::optional(y) : std::nullopt;
+  if (s.censored == 0) return std::nullopt;
+  const common::Rgb p =
+      PredictSample(*aim->materials, samples.weights[v], samples.normals[v], s, aim->ambient);
+  bool active = false;
+  for (int c = 0; c < 3; ++c) {
+    if (!s.Censored(c)) continue;
+    if (p[c] < y[c]) {
+      active = true;
+    } else {
+      y[c] = p[c];
+    }
+  }
+  if (!active && s.censored == 0b111) return std::nullopt;
+  return y;
+}
+
 // Every sample's design row (blurred over its vertex's neighbours with a footprint), summed into
 // the normal equations. Each row has <= 3B non-zeros, so they are accumulated in table form and
 // changed to increments after. Fixed chunks of vertices are summed in chunk order: the sums do
@@ -76,7 +113,8 @@ struct NormalEquations {
 // (the stopping rule compares near-equal RMSEs, where rounding differences used to change the
 // number of alternations).
 NormalEquations AccumulateTableRows(const common::LobeModel& model, int num_bases,
-                                    const VertexSamples& samples, const Footprint& footprint) {
+                                    const VertexSamples& samples, const Footprint& footprint,
+                                    const CensoredAim* aim) {
   const int n = model.num_bins, nb = num_bases, dim = nb * (1 + n);
   const Observations& observations = samples.observations;
   const size_t nv = observations.NumVertices();
@@ -125,6 +163,9 @@ NormalEquations AccumulateTableRows(const common::LobeModel& model, int num_base
       const std::vector<int>* around = blurred ? &(*footprint.neighbours)[v] : nullptr;
       const double own = around != nullptr && !around->empty() ? 1 - footprint.alpha : 1.0;
       for (const Observation& s : observations.OfVertex(v)) {
+        const std::optional<Eigen::Vector3d> target = Targets(samples, v, s, aim);
+        if (!target) continue;
+        const Eigen::Vector3d& y = *target;
         const bool seen = add_vertex(v, s, own);
         if (seen && own < 1) {
           for (int j : *around) add_vertex(j, s, footprint.alpha / around->size());
@@ -132,11 +173,11 @@ NormalEquations AccumulateTableRows(const common::LobeModel& model, int num_base
         if (seen) {
           for (int p : idx) {
             for (int r : idx) acc.q(p, r) += row[p] * row[r];
-            for (int ch = 0; ch < 3; ++ch) acc.c(p, ch) += row[p] * s.radiance[ch];
+            for (int ch = 0; ch < 3; ++ch) acc.c(p, ch) += row[p] * y[ch];
             for (int b = 0; b < nb; ++b) acc.p(b, p) += room[b] * row[p];
           }
           acc.r += room * room.transpose();
-          acc.d += room * s.radiance.cast<double>().transpose();
+          acc.d += room * y.transpose();
         }
         for (int i : idx) row[i] = 0;
         idx.clear();
@@ -415,26 +456,50 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
   if (num_bases < 1) return absl::InvalidArgumentError("num_bases must be >= 1");
   SVBRDF_RETURN_IF_ERROR(
       CheckSizes(samples.observations, samples.normals, samples.weights, num_bases));
-  const NormalEquations table =
-      AccumulateTableRows(model, num_bases, samples, blurred ? footprint : Footprint{});
-  if (fitted_ambient == nullptr) {
-    SVBRDF_ASSIGN_OR_RETURN(
-        BasesSolution held,
-        SolveBases(options, model, num_bases,
-                   HoldAmbient(table, num_bases, samples.ambient.cast<double>())));
-    return std::move(held.materials);
+  const Footprint used = blurred ? footprint : Footprint{};
+  // The samples without a clipped channel; the censored ones are added by active set below.
+  const NormalEquations exact = AccumulateTableRows(model, num_bases, samples, used, nullptr);
+  Eigen::Vector3d ambient = samples.ambient.cast<double>();
+  const auto solve = [&](const NormalEquations& table) -> absl::StatusOr<common::Materials> {
+    if (fitted_ambient == nullptr) {
+      SVBRDF_ASSIGN_OR_RETURN(
+          BasesSolution held,
+          SolveBases(options, model, num_bases, HoldAmbient(table, num_bases, ambient)));
+      return std::move(held.materials);
+    }
+    SVBRDF_ASSIGN_OR_RETURN(const BasesSolution free,
+                            SolveBases(options, model, num_bases, FreeAmbient(table, num_bases)));
+    ambient = AmbientFromReflected(table, free);
+    common::Materials materials;
+    for (int pass = 0; pass < 2; ++pass) {
+      SVBRDF_ASSIGN_OR_RETURN(
+          BasesSolution held,
+          SolveBases(options, model, num_bases, HoldAmbient(table, num_bases, ambient)));
+      materials = std::move(held.materials);
+      if (pass == 0) ambient = AmbientGivenBases(table, materials);
+    }
+    return materials;
+  };
+  SVBRDF_ASSIGN_OR_RETURN(common::Materials materials, solve(exact));
+  const auto& all = samples.observations.samples;
+  const bool censored =
+      std::any_of(all.begin(), all.end(), [](const Observation& s) { return s.censored != 0; });
+  // Squared hinges by active set: each pass aims the censored samples by the last solution's
+  // bases (never by a continued peak, which would feed on itself).
+  for (int pass = 0; censored && pass < kCensoredPasses; ++pass) {
+    const CensoredAim aim{&materials, ambient.cast<float>()};
+    NormalEquations total = AccumulateTableRows(model, num_bases, samples, used, &aim);
+    total.q += exact.q;
+    total.c += exact.c;
+    total.p += exact.p;
+    total.r += exact.r;
+    total.d += exact.d;
+    SVBRDF_ASSIGN_OR_RETURN(materials, solve(total));
   }
-  SVBRDF_ASSIGN_OR_RETURN(const BasesSolution free,
-                          SolveBases(options, model, num_bases, FreeAmbient(table, num_bases)));
-  Eigen::Vector3d ambient = AmbientFromReflected(table, free);
-  common::Materials materials;
-  for (int pass = 0; pass < 2; ++pass) {
-    SVBRDF_ASSIGN_OR_RETURN(BasesSolution held, SolveBases(options, model, num_bases,
-                                                           HoldAmbient(table, num_bases, ambient)));
-    materials = std::move(held.materials);
-    if (pass == 0) ambient = AmbientGivenBases(table, materials);
+  if (fitted_ambient != nullptr) *fitted_ambient = ambient.cast<float>();
+  if (censored && options.continue_clipped_peaks) {
+    ContinueClippedPeaks(MassPerBin(model, num_bases, samples), kMinClippedBins, &materials);
   }
-  *fitted_ambient = ambient.cast<float>();
   return materials;
 }
 
@@ -467,7 +532,14 @@ absl::StatusOr<WeightFitResult> FitWeights(const WeightFitOptions& options,
                          .matrix();
       }
       q += row.transpose() * row;
-      c += row.transpose() * s.radiance.cast<double>();
+      Eigen::Vector3d y = s.radiance.cast<double>();
+      if (s.censored != 0) {
+        // Aimed by the new bases with the weights they replace (CensoredTarget).
+        const Eigen::Vector3d p =
+            row * Eigen::Map<const Eigen::VectorXf>(initial[v].data(), nb).cast<double>();
+        for (int ch = 0; ch < 3; ++ch) y[ch] = CensoredTarget(s, ch, p[ch]);
+      }
+      c += row.transpose() * y;
       ++used;
     }
     if (used < options.min_samples) {
@@ -499,6 +571,9 @@ double ModelRmse(const common::Materials& materials, const Observations& observa
   tbb::parallel_for(size_t{0}, kChunks, [&](size_t chunk) {
     for (size_t v = ChunkBegin(nv, chunk); v < ChunkBegin(nv, chunk + 1); ++v) {
       for (const Observation& s : observations.OfVertex(v)) {
+        // A bound is no measurement to judge by (its shortfall would decide every comparison
+        // the RMSE makes, B included, as the held-out renders leave clipped pixels out too).
+        if (s.censored != 0) continue;
         const common::Rgb p = PredictSample(materials, weights[v], normals[v], s, ambient);
         sums[chunk] += (p - s.radiance.cast<double>().array()).square().sum();
         counts[chunk] += 3;

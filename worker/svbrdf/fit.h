@@ -41,6 +41,9 @@ struct BasisFitOptions {
   // (glazes, paints, plastics) reflect white, and the channels' shared table separates it
   // better from a coloured albedo. Off for metals and other coloured highlights.
   bool grey_specular = true;
+  // Where censored samples own the bins at the peak, raise them to the lobe that continues the
+  // flanks (peaks.h) instead of the flat top at the clip that the least-energy rule leaves.
+  bool continue_clipped_peaks = true;
   absl::Status Check() const;
 };
 
@@ -115,7 +118,8 @@ void DeblurWeights(const std::vector<std::vector<int>>& neighbours,
 // and the renderer's layout).
 common::Mesh MeshWithWeights(const common::Mesh& mesh, const Weights& weights);
 
-// Root-mean-square error of the model over the samples (all channels), in units of L'.
+// Root-mean-square error of the model over the samples without a clipped channel (all channels),
+// in units of L'.
 double ModelRmse(const common::Materials& materials, const Observations& observations,
                  const std::vector<Eigen::Vector3d>& normals, const Weights& weights,
                  const Eigen::Vector3f& ambient = Eigen::Vector3f::Zero());

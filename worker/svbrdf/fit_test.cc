@@ -11,6 +11,7 @@
 
 #include "common/shapes/shapes.h"
 #include "worker/svbrdf/normals.h"
+#include "worker/svbrdf/peaks.h"
 
 namespace svbrdf::worker {
 namespace {
@@ -115,6 +116,154 @@ TEST(FitBasesTest, RecoversKnownBasesFromExactSamples) {
     EXPECT_LT(lobe_error, 0.02) << "basis " << b;
   }
   EXPECT_LT(ModelRmse(*fit, s.obs, s.normals, s.weights), 1e-3);
+}
+
+// The peaks clipped as a photo clips them: channels at or above `clip` become censored bounds
+// at `clip` (dropped instead with `drop`). Returns how many samples were clipped.
+size_t Clip(float clip, bool drop, Synthetic* s) {
+  std::vector<Observation> kept;
+  size_t clipped = 0;
+  for (Observation o : s->obs.samples) {
+    for (int c = 0; c < 3; ++c) {
+      if (o.radiance[c] < clip) continue;
+      o.radiance[c] = clip;
+      o.censored |= 1 << c;
+    }
+    clipped += o.censored != 0;
+    if (!(drop && o.censored)) kept.push_back(o);
+  }
+  s->obs.samples = kept;
+  s->obs.Index(s->mesh.NumVertices());
+  return clipped;
+}
+
+// Share of the clipped samples of `clipped` that `fit` predicts below 0.95 of their bound.
+double ShareBelowBound(const common::Materials& fit, const Synthetic& clipped) {
+  size_t n = 0, below = 0;
+  for (const Observation& o : clipped.obs.samples) {
+    if (!o.censored) continue;
+    ++n;
+    const Rgb p = PredictSample(fit, clipped.weights[o.vertex], clipped.normals[o.vertex], o);
+    for (int c = 0; c < 3; ++c) {
+      if (o.Censored(c) && p[c] < 0.95 * o.radiance[c]) {
+        ++below;
+        break;
+      }
+    }
+  }
+  return n ? static_cast<double>(below) / n : 0;
+}
+
+// A glossy basis with a warm albedo that clips in red near normal incidence, where its highlight
+// is, as a photo clips it: dropped, those samples take their green and blue with them and the
+// peak is left to the least-energy rule; censored, green and blue still measure it and red is
+// held at the clip.
+TEST(FitBasesTest, CensoredSamplesKeepWhatTheUnclippedChannelsSee) {
+  common::Materials truth = TruthMaterials();
+  truth.bases[0].diffuse = Rgb(0.9, 0.35, 0.15);
+  truth.bases[0].specular =
+      common::TabulateLobe(common::AnalyticLobe::kGgx, 0.22, Rgb::Constant(0.06), truth.model);
+  const Synthetic exact = MakeSynthetic(truth, 24, 7);
+  Synthetic censored = exact, dropped = exact;
+  const float clip = 0.25f;  // red near normal incidence on the warm basis; green and blue never
+  const size_t clipped = Clip(clip, /*drop=*/false, &censored);
+  Clip(clip, /*drop=*/true, &dropped);
+  ASSERT_GT(clipped, exact.obs.samples.size() / 50);
+  ASSERT_LT(clipped, exact.obs.samples.size() / 2);
+
+  auto without = FitBases({}, truth.model, 2, {dropped.obs, dropped.normals, dropped.weights});
+  ASSERT_TRUE(without.ok()) << without.status();
+  auto with = FitBases({}, truth.model, 2, {censored.obs, censored.normals, censored.weights});
+  ASSERT_TRUE(with.ok()) << with.status();
+
+  const double error_without = LobeError(*without, truth, 0, kAllChannels);
+  const double error_with = LobeError(*with, truth, 0, kAllChannels);
+  const double below_without = ShareBelowBound(*without, censored);
+  const double below_with = ShareBelowBound(*with, censored);
+  std::printf(
+      "clipped %zu of %zu samples; lobe error %.3f dropped, %.3f censored; predicted "
+      "below 0.95 x the clip %.3f dropped, %.3f censored\n",
+      clipped, exact.obs.samples.size(), error_without, error_with, below_without, below_with);
+  // Measured: 0.026 dropped, 0.019 censored (a broad lobe's peak follows from its flanks anyway;
+  // the gain grows with how much of the lobe clips).
+  EXPECT_LT(error_with, 0.85 * error_without);
+  EXPECT_LT(error_with, 0.025);
+  EXPECT_LT(below_with, 0.02);
+  // The unclipped samples stay as well explained.
+  EXPECT_LT(ModelRmse(*with, censored.obs, censored.normals, censored.weights), 2e-3);
+}
+
+// The light a table reflects under a light along the normal: integral T cos sin dtheta_h.
+double LobeEnergy(const std::vector<Rgb>& table, const common::LobeModel& model) {
+  double e = 0;
+  for (int k = 1; k < model.num_bins; ++k) {
+    const double t0 = model.BinTheta(k - 1), t1 = model.BinTheta(k), mid = (t0 + t1) / 2;
+    e += (table[k - 1].mean() + table[k].mean()) / 2 * std::cos(mid) * std::sin(mid) * (t1 - t0);
+  }
+  return e;
+}
+
+// A measured-like metal peak (GGX alpha 0.05, T(0) ~ 100) cut flat at a fortieth of its height,
+// as the least-energy rule leaves it where every photo clipped: continued from its flanks it gets
+// its light back; a table no censored sample owns is left alone.
+TEST(ContinueClippedPeaksTest, RestoresTheLightOfAClippedPeak) {
+  common::Materials m;
+  common::BasisBrdf metal;
+  metal.specular =
+      common::TabulateLobe(common::AnalyticLobe::kGgx, 0.05, Rgb(0.95, 0.78, 0.45), m.model);
+  const std::vector<Rgb> truth = metal.specular;
+  const double clip = truth[0].mean() / 40;
+  const int n = m.model.num_bins;
+  BinMass mass{Eigen::MatrixXd::Constant(2, n, 1.0), Eigen::MatrixXd::Zero(2, n)};
+  int edge = 0;
+  while (truth[edge].mean() > clip) ++edge;
+  for (int k = 0; k < edge; ++k) {
+    metal.specular[k] = metal.specular[edge];
+    mass.censored(0, k) = 3;  // samples clipped in every channel own the peak's bins
+  }
+  m.bases = {metal, metal};  // the second: no censored sample
+  const double flat = LobeEnergy(metal.specular, m.model), full = LobeEnergy(truth, m.model);
+  const auto changed = ContinueClippedPeaks(mass, 3, &m);
+  ASSERT_EQ(changed.size(), 1u);
+  EXPECT_EQ(changed[0].basis, 0);
+  EXPECT_EQ(changed[0].clipped_bins, edge);
+  ASSERT_TRUE(m.Validate().ok()) << m.Validate();
+  const double continued = LobeEnergy(m.bases[0].specular, m.model);
+  std::printf(
+      "clipped bins %d (theta_h < %.2f deg): energy %.4f flat, %.4f continued, %.4f true; "
+      "alpha %.4f, T(0) %.1f (true %.1f)\n",
+      edge, m.model.BinTheta(edge) * 180 / std::numbers::pi, flat, continued, full,
+      changed[0].alpha, m.bases[0].specular[0].mean(), truth[0].mean());
+  EXPECT_LT(flat, 0.5 * full);
+  EXPECT_NEAR(continued, full, 0.05 * full);
+  EXPECT_NEAR(changed[0].alpha, 0.05, 0.005);
+  EXPECT_EQ(m.bases[1].specular[0].mean(), metal.specular[0].mean());
+}
+
+// The same through the fit: a metal-like peak that clips in every channel (T(0) ~ 40): censored
+// alone the fit keeps a flat top and a fraction of the lobe's light; continued, nearly all of it.
+TEST(FitBasesTest, ClippedPeakKeepsItsLightThroughTheFit) {
+  common::Materials truth = TruthMaterials();
+  truth.bases[0].specular =
+      common::TabulateLobe(common::AnalyticLobe::kGgx, 0.05, Rgb::Constant(0.3), truth.model);
+  Synthetic s = MakeSynthetic(truth, 48, 11);
+  const size_t clipped = Clip(0.25f, /*drop=*/false, &s);
+  ASSERT_GT(clipped, 50u);
+  const auto fit = [&](bool continue_peaks) {
+    BasisFitOptions options;
+    options.continue_clipped_peaks = continue_peaks;
+    auto m = FitBases(options, truth.model, 2, {s.obs, s.normals, s.weights});
+    EXPECT_TRUE(m.ok()) << m.status();
+    return LobeEnergy(m->bases[0].specular, truth.model);
+  };
+  const double full = LobeEnergy(truth.bases[0].specular, truth.model);
+  const double flat = fit(false), continued = fit(true);
+  std::printf("%zu clipped samples: lobe energy %.4f flat, %.4f continued, %.4f true\n", clipped,
+              flat, continued, full);
+  // Measured: 61% flat, 113% continued (32 bins: the core's edge at 9.4 degrees, three times
+  // the lobe's width, so the continuation spans a factor of 130 in T).
+  EXPECT_LT(flat, 0.7 * full);
+  EXPECT_NEAR(continued, full, 0.2 * full);
 }
 
 // Samples made through the footprint blur (each one (1 - a) x its vertex's prediction + a x the
@@ -337,8 +486,8 @@ TEST(FitBasesTest, FindsNoRoomLightWhereThereIsNone) {
   auto plain = FitBases({}, truth.model, 2, {s.obs, s.normals, s.weights});
   ASSERT_TRUE(fit.ok() && plain.ok());
   // 0.01 x g ~ 0.0016: a tenth of a percent of a white Lambertian's flash light.
-  std::printf("room light fitted where there is none: (%.5f, %.5f, %.5f)\n", fitted[0],
-              fitted[1], fitted[2]);
+  std::printf("room light fitted where there is none: (%.5f, %.5f, %.5f)\n", fitted[0], fitted[1],
+              fitted[2]);
   for (int c = 0; c < 3; ++c) EXPECT_LT(fitted[c], 0.01f) << c;
   for (int c = 0; c < 3; ++c) EXPECT_GE(fitted[c], 0.f) << c;
   for (int b = 0; b < 2; ++b) {

@@ -32,7 +32,7 @@ absl::StatusOr<HeldOutScorer> HeldOutScorer::Create(std::span<const PhotoView> v
     std::vector<uint8_t> unsaturated(photo.NumPixels());
     for (size_t i = 0; i < unsaturated.size(); ++i) {
       const float* p = &photo.pixels[3 * i];
-      unsaturated[i] = std::max({p[0], p[1], p[2]}) < saturation;
+      unsaturated[i] = !view.clips || std::max({p[0], p[1], p[2]}) < saturation;
     }
     scorer.views_.push_back(view);
     scorer.photos_.push_back(std::move(photo));

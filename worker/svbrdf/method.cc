@@ -223,7 +223,7 @@ ScaledPhotos AtScale(std::span<const PhotoView> views, const PhotoLoader& load, 
     SVBRDF_ASSIGN_OR_RETURN(const common::FloatImage full, load(k));
     const int w = sizes[k].camera.width, h = sizes[k].camera.height;
     common::FloatImage image = common::Resize(full, w, h);
-    KeepClipped(full, saturation, &image);
+    if (sizes[k].clips) KeepClipped(full, saturation, &image);
     return image;
   };
   return scaled;

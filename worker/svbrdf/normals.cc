@@ -34,7 +34,7 @@ void Residuals(const VertexProblem& problem, const Eigen::Vector3d& n, Eigen::Ve
   for (size_t k = 0; k < samples.size(); ++k) {
     const common::Rgb p =
         PredictSample(problem.materials, problem.weights, n, samples[k], problem.ambient);
-    for (int c = 0; c < 3; ++c) (*r)[3 * k + c] = p[c] - samples[k].radiance[c];
+    for (int c = 0; c < 3; ++c) (*r)[3 * k + c] = CensoredResidual(samples[k], c, p[c]);
   }
   r->segment<3>(3 * samples.size()) = problem.sqrt_geo * (n - problem.geometric);
   r->segment<3>(3 * samples.size() + 3) = problem.sqrt_smooth * (n - problem.neighbour_mean);

@@ -40,6 +40,23 @@ std::optional<Eigen::Array3d> RadianceFactor(const common::PointLight& light,
   return (light.position_in_world - p).squaredNorm() / (light.intensity * falloff);
 }
 
+// Bits of the channels in which one of the bilinear taps at `px` (those SampleBilinear blends)
+// is at or above `saturation`: the blend is then a lower bound of the unclipped value.
+uint8_t ClippedChannels(const common::FloatImage& image, const Eigen::Vector2d& px,
+                        float saturation) {
+  const int x0 = static_cast<int>(std::floor(px.x() - 0.5));
+  const int y0 = static_cast<int>(std::floor(px.y() - 0.5));
+  uint8_t bits = 0;
+  for (int dy = 0; dy < 2; ++dy) {
+    for (int dx = 0; dx < 2; ++dx) {
+      const int x = std::clamp(x0 + dx, 0, image.width - 1);
+      const int y = std::clamp(y0 + dy, 0, image.height - 1);
+      for (int c = 0; c < 3; ++c) bits |= (image.at(x, y, c) >= saturation) << c;
+    }
+  }
+  return bits;
+}
+
 // Observation::ambient_gain: r^2 / falloff (0 outside the beam, where no sample is kept).
 float AmbientGain(const common::PointLight& light, const Eigen::Vector3d& p) {
   const double falloff = Falloff(light, p);
@@ -144,10 +161,10 @@ absl::StatusOr<Observations> CollectObservations(const ObservationOptions& optio
       for (size_t v = range.begin(); v < range.end(); ++v) {
         if (!candidate[v] || occluded[2 * v] || occluded[2 * v + 1]) continue;
         const Eigen::Vector3d& p = mesh.positions[v];
-        const std::optional<Eigen::Vector3f> radiance =
-            NormalisedRadiance(options, image, view, light, p);
-        if (!radiance) continue;
         Observation s;
+        const std::optional<Eigen::Vector3f> radiance = NormalisedRadiance(
+            options, image, view, light, p, options.censor_saturated ? &s.censored : nullptr);
+        if (!radiance) continue;
         s.vertex = static_cast<uint32_t>(v);
         s.photo = static_cast<uint32_t>(k);
         s.radiance = *radiance;
@@ -161,6 +178,9 @@ absl::StatusOr<Observations> CollectObservations(const ObservationOptions& optio
       out.samples.insert(out.samples.end(), local.begin(), local.end());
     });
     out.counts.kept += out.samples.size() - samples_before;
+    for (size_t i = samples_before; i < out.samples.size(); ++i) {
+      out.counts.censored += out.samples[i].censored != 0;
+    }
     progress.Report(common::Stage::kSvbrdf, static_cast<double>(k + 1) / views.size(),
                     absl::StrCat("[", k + 1, "/", views.size(), "] ", view.name));
   }
@@ -178,7 +198,7 @@ std::optional<Eigen::Vector3f> NormalisedRadiance(const ObservationOptions& opti
                                                   const common::FloatImage& image,
                                                   const PhotoView& view,
                                                   const common::PointLight& light,
-                                                  const Eigen::Vector3d& p) {
+                                                  const Eigen::Vector3d& p, uint8_t* censored) {
   const Eigen::Vector3d in_cam = view.cam_from_world * p;
   if (in_cam.z() <= 0) return std::nullopt;
   const Eigen::Vector2d px = view.camera.ImageFromCam(in_cam);
@@ -188,7 +208,10 @@ std::optional<Eigen::Vector3f> NormalisedRadiance(const ObservationOptions& opti
   }
   float rgb[3];
   if (!common::SampleBilinear(image, px.x(), px.y(), rgb)) return std::nullopt;
-  if (std::max({rgb[0], rgb[1], rgb[2]}) >= options.saturation) return std::nullopt;
+  const uint8_t clipped =
+      view.clips ? ClippedChannels(image, px, static_cast<float>(options.saturation)) : 0;
+  if (clipped != 0 && censored == nullptr) return std::nullopt;
+  if (censored != nullptr) *censored = clipped;
   const std::optional<Eigen::Array3d> factor = RadianceFactor(light, p);
   if (!factor) return std::nullopt;
   Eigen::Vector3f radiance;

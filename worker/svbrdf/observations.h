@@ -32,7 +32,25 @@ struct Observation {
   Eigen::Vector3f to_light = Eigen::Vector3f::UnitZ();   // unit, world frame, vertex -> flash
   Eigen::Vector3f to_viewer = Eigen::Vector3f::UnitZ();  // unit, world frame, vertex -> camera
   float ambient_gain = 0;  // g = r_flash^2 / falloff: L' of a white Lambertian under L_a = 1
+  // Bit c set: channel c was clipped in the photo (a tap of its pixel at or above
+  // ObservationOptions::saturation), so radiance[c] is only a lower bound of L'. The peaks of
+  // shiny lobes are where photos clip; the fit uses these channels as one-sided (censored)
+  // terms: a prediction above the bound costs nothing, one below it what it falls short.
+  uint8_t censored = 0;
+  bool Censored(int c) const { return (censored >> c) & 1; }
 };
+
+// What a fit aims a sample's channel at: the measured value, or for a censored channel the
+// larger of its bound and `predicted` (the current model's value). Refitting to these targets
+// and updating them is a majorise-minimise descent of the censored least-squares cost.
+inline double CensoredTarget(const Observation& s, int c, double predicted) {
+  const double y = s.radiance[c];
+  return s.Censored(c) && predicted > y ? predicted : y;
+}
+// The residual prediction - measurement, 0 for a censored channel predicted at or above its bound.
+inline double CensoredResidual(const Observation& s, int c, double predicted) {
+  return predicted - CensoredTarget(s, c, predicted);
+}
 
 // What became of the (vertex, photo) pairs a collection looked at, summed over the photos: the
 // report says from them why a mesh got few samples.
@@ -40,8 +58,9 @@ struct SampleCounts {
   size_t in_frame = 0;     // the vertex in front of the camera and inside the frame
   size_t facing_away = 0;  // of those: facing away from the camera or the flash, or grazing
   size_t occluded = 0;     // hidden from the camera or the flash by the mesh
-  size_t bad_pixel = 0;    // saturated, or outside the flash's beam
+  size_t bad_pixel = 0;    // saturated (when not censored), or outside the flash's beam
   size_t kept = 0;
+  size_t censored = 0;  // of the kept: with a clipped channel (Observation::censored)
 };
 
 // Samples grouped by vertex: samples of vertex v are [offsets[v], offsets[v+1]).
@@ -67,14 +86,21 @@ struct PhotoView {
   common::Camera camera;
   common::Rigid3d cam_from_world;
   double exposure_scale = 1;  // s_k = ExposureTime * ISO/100 / FNumber^2
+  // The photo's encoding clips at white (8- and 16-bit integers); float photos (EXR, float TIFF,
+  // a merged bracket) keep values above 1 as measured, so nothing in them is censored.
+  bool clips = true;
 };
 
 struct ObservationOptions {
   // Samples whose view or light direction is closer than this to grazing (cosine with the
   // geometric normal) are dropped: they carry little signal and much error.
   double min_cos = 0.15;
-  // A sample is saturated, and dropped, when any channel of the linear pixel is >= this.
+  // A channel is clipped when a bilinear tap of it in the linear photo is >= this.
   double saturation = 0.98;
+  // Keep clipped samples as censored ones (Observation::censored) instead of dropping them. Off
+  // by default: on the `shiny` scene it lowered the fit to the unclipped pixels and the number of
+  // bases chosen (figures: docs/ACCURACY.md, "Highlights").
+  bool censor_saturated = false;
   // Pixels closer than this to the image border are dropped (bilinear lookups stay inside).
   int border_px = 2;
   absl::Status Check() const;  // names the bad field
@@ -101,12 +127,11 @@ absl::StatusOr<Observations> CollectObservations(const ObservationOptions& optio
 
 // L' of world point `p` in one photo (`light` its flash): the bilinear pixel at p's projection with
 // exposure, flash intensity, falloff and inverse-square distance divided out; nullopt when p is
-// behind the camera, within border_px of the image's edge, saturated or outside the beam.
-std::optional<Eigen::Vector3f> NormalisedRadiance(const ObservationOptions& options,
-                                                  const common::FloatImage& image,
-                                                  const PhotoView& view,
-                                                  const common::PointLight& light,
-                                                  const Eigen::Vector3d& p);
+// behind the camera, within border_px of the image's edge or outside the beam, and when a
+// channel is clipped unless `censored` is given: it then gets the clipped channels' bits.
+std::optional<Eigen::Vector3f> NormalisedRadiance(
+    const ObservationOptions& options, const common::FloatImage& image, const PhotoView& view,
+    const common::PointLight& light, const Eigen::Vector3d& p, uint8_t* censored = nullptr);
 
 // The samples as they would be with the flash at `to` instead of `from` (moved in the camera
 // frame): to_light, ambient_gain and the inverse-square and falloff factors of L' recomputed.

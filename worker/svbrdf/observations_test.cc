@@ -125,6 +125,42 @@ TEST(CollectObservationsTest, SamplesMatchTheModelAndRespectOcclusion) {
   EXPECT_LT(p95, 0.05);
 }
 
+// A point whose pixel neighbourhood clips in red only: without `censored` it is dropped, with it
+// kept, red's bit set and the blend of its taps (a lower bound) as red's value; a point next to
+// the clipped pixel, whose bilinear taps include it, is censored too.
+TEST(NormalisedRadianceTest, ClippedChannelsAreCensoredBounds) {
+  PhotoView view;
+  view.camera = common::Camera::Pinhole(1, 20, 20, 20);
+  view.cam_from_world = common::LookAt({0, 0, 1}, {0, 0, 0}, {0, 1, 0});
+  common::FloatImage image = common::FloatImage::Filled(20, 20, 3, 0.2f);
+  image.at(10, 10, 0) = 1.0f;  // pixel (10, 10) clips in red
+  const common::PointLight light{{0, 0, 1}, Rgb::Ones()};
+  const ObservationOptions options;
+  // The world point that projects to pixel centre (10.5, 10.5), and one half a pixel away.
+  const auto at = [&](double x, double y) {
+    return view.cam_from_world.Inverse() * Eigen::Vector3d((x - 10) / 20, (y - 10) / 20, 1);
+  };
+  EXPECT_FALSE(NormalisedRadiance(options, image, view, light, at(10.5, 10.5)).has_value());
+  uint8_t censored = 0;
+  const auto bound = NormalisedRadiance(options, image, view, light, at(10.5, 10.5), &censored);
+  ASSERT_TRUE(bound.has_value());
+  EXPECT_EQ(censored, 1);
+  const auto beside = NormalisedRadiance(options, image, view, light, at(11.0, 10.5), &censored);
+  ASSERT_TRUE(beside.has_value());
+  EXPECT_EQ(censored, 1);
+  EXPECT_LT((*beside)[0], (*bound)[0]);  // half the clipped tap: a weaker bound
+  const auto clear = NormalisedRadiance(options, image, view, light, at(14.5, 14.5), &censored);
+  ASSERT_TRUE(clear.has_value());
+  EXPECT_EQ(censored, 0);
+  // The censored residual: nothing above the bound, the shortfall below it.
+  Observation s;
+  s.radiance = Eigen::Vector3f(1.0f, 0.2f, 0.2f);
+  s.censored = 1;
+  EXPECT_EQ(CensoredResidual(s, 0, 1.5), 0.0);
+  EXPECT_NEAR(CensoredResidual(s, 0, 0.75), -0.25, 1e-6);
+  EXPECT_NEAR(CensoredResidual(s, 1, 0.5), 0.3, 1e-6);
+}
+
 TEST(CollectObservationsTest, RejectsAPhotoOfTheWrongSize) {
   const common::Mesh mesh = common::MakeIcosphere(0.1, 1);
   PhotoView v;

@@ -142,6 +142,9 @@ struct SvbrdfOptions {
     f("lobe_flat_fraction", basis_fit.lobe_flat_fraction,
       "each lobe table is also flat below this fraction of its width (theta_h holding half its "
       "mass)");
+    f("continue_clipped_peaks", basis_fit.continue_clipped_peaks,
+      "where every photo clips a lobe's peak, continue the lobe's flanks into it (a GGX or "
+      "Beckmann fit) instead of a flat top at the clip");
     f("grey_specular", basis_fit.grey_specular,
       "one lobe table per basis for all channels (dielectrics); false for coloured highlights");
     f("offset_range_px", offsets.range_px,
@@ -153,7 +156,9 @@ struct SvbrdfOptions {
     f("offset_significance", offsets.significance,
       "residual drop, in noise variances, for a patch to move");
     f("min_cos", observations.min_cos, "samples more grazing than this cosine are dropped");
-    f("saturation", observations.saturation, "linear value at which a sample is saturated");
+    f("saturation", observations.saturation, "linear value at which a channel is clipped");
+    f("censor_saturated", observations.censor_saturated,
+      "fit clipped channels as lower bounds (the peaks of shiny lobes) instead of dropping them");
     f("normal_geometric_weight", normal_fit.geometric_weight,
       "pull of shading normals toward the geometric normal");
     f("normal_smoothness_weight", normal_fit.smoothness_weight,
