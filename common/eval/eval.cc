@@ -314,6 +314,130 @@ void CompareLobes(const Materials& mt, const Materials& mr, const Rgb& scale,
 
 json OptionalJson(const std::optional<double>& v) { return v ? json(*v) : json(nullptr); }
 
+// What the surface figures compare: both meshes in the truth's frame, the truth's cameras (what
+// they saw counts), the truth's box diagonal, and both models' materials (null: none).
+struct SurfaceInputs {
+  const Mesh& truth_mesh;
+  const Mesh& result_mesh;  // aligned
+  const std::vector<View>& truth_views;
+  double diagonal;
+  const Materials* truth_materials;
+  const Materials* result_materials;
+};
+
+// Geometry (symmetric distances, shading normals) and materials (albedo, lobes) at area-uniform
+// samples of both meshes.
+absl::Status CompareSurfaces(const SurfaceInputs& in, const EvalOptions& options,
+                             EvalReport* report) {
+  const ClosestPointOptions cp{options.closest_point_candidates,
+                               options.closest_point_max_candidates};
+  SVBRDF_ASSIGN_OR_RETURN(auto on_truth, MeshClosestPoint::Create(in.truth_mesh, cp));
+  SVBRDF_ASSIGN_OR_RETURN(auto on_result, MeshClosestPoint::Create(in.result_mesh, cp));
+  const std::vector<SurfaceSample> truth_samples =
+      SampleSurfaceUniform(in.truth_mesh, options.samples, options.seed);
+  const std::vector<SurfaceSample> result_samples =
+      SampleSurfaceUniform(in.result_mesh, options.samples, options.seed + 1);
+  const size_t nt = truth_samples.size(), nr = result_samples.size();
+  std::vector<MeshClosestPoint::Result> truth_to_result(nt), result_to_truth(nr);
+  tbb::parallel_for(size_t{0}, nt, [&](size_t i) {
+    truth_to_result[i] = on_result->Query(truth_samples[i].point);
+  });
+  tbb::parallel_for(size_t{0}, nr, [&](size_t i) {
+    result_to_truth[i] = on_truth->Query(result_samples[i].point);
+  });
+  std::vector<double> distances;
+  distances.reserve(nt + nr);
+  // Materials and shading normals only count where the truth's photos saw the surface.
+  SVBRDF_ASSIGN_OR_RETURN(const std::vector<uint8_t> seen,
+                          SeenSamples(in.truth_mesh, truth_samples, in.truth_views,
+                                      options.min_seen_views, options.min_seen_cos));
+  const size_t num_seen = std::count(seen.begin(), seen.end(), uint8_t{1});
+  report->seen_fraction = static_cast<double>(num_seen) / std::max<size_t>(1, nt);
+  if (num_seen == 0) {
+    report->warnings.push_back(
+        "no truth sample is seen by enough truth cameras: material and normal figures use "
+        "every sample");
+  }
+  const auto counts = [&](size_t i) { return num_seen == 0 || seen[i]; };
+  std::vector<double> angles_deg, angles_deg_all;
+  angles_deg.reserve(nt);
+  for (size_t i = 0; i < nt; ++i) {
+    distances.push_back(truth_to_result[i].distance);
+    const Eigen::Vector3d n_t =
+        InterpolateNormal(in.truth_mesh, in.truth_mesh.normals, truth_samples[i]);
+    const Eigen::Vector3d n_r =
+        InterpolateNormal(in.result_mesh, in.result_mesh.normals, truth_to_result[i].sample);
+    // atan2 keeps precision for tiny angles (acos of a dot near 1 does not).
+    const double angle = std::atan2(n_t.cross(n_r).norm(), n_t.dot(n_r)) * kDegPerRad;
+    angles_deg_all.push_back(angle);
+    if (counts(i)) angles_deg.push_back(angle);
+    report->closest_point_uncertified += !truth_to_result[i].certified;
+  }
+  std::vector<double> truth_seen_distances, result_distances;
+  for (size_t i = 0; i < nt; ++i) {
+    if (counts(i)) truth_seen_distances.push_back(truth_to_result[i].distance);
+  }
+  for (size_t i = 0; i < nr; ++i) {
+    distances.push_back(result_to_truth[i].distance);
+    result_distances.push_back(result_to_truth[i].distance);
+    report->closest_point_uncertified += !result_to_truth[i].certified;
+  }
+  report->geo_mean_dist_rel = Mean(distances) / in.diagonal;
+  report->geo_p95_dist_rel = Quantile(&distances, 0.95) / in.diagonal;
+  report->geo_p95_truth_to_result_seen = Quantile(&truth_seen_distances, 0.95) / in.diagonal;
+  report->geo_p95_result_to_truth = Quantile(&result_distances, 0.95) / in.diagonal;
+  report->normal_err_deg_mean = Mean(angles_deg);
+  report->normal_err_deg_median = Quantile(&angles_deg, 0.5);
+  report->normal_err_deg_mean_all = Mean(angles_deg_all);
+  if (report->closest_point_uncertified > 0) {
+    report->warnings.push_back(
+        absl::StrCat(report->closest_point_uncertified,
+                     " closest-point queries could not be certified exact (raise "
+                     "closest_point_max_candidates); their distances may be slightly too large"));
+  }
+
+  if (in.truth_materials && in.result_materials) {
+    const Materials& mt = *in.truth_materials;
+    const Materials& mr = *in.result_materials;
+    const auto wt = MeshWeights(in.truth_mesh, static_cast<int>(mt.bases.size()));
+    const auto wr = MeshWeights(in.result_mesh, static_cast<int>(mr.bases.size()));
+    std::vector<Rgb> albedo_t(nt), albedo_r(nt);
+    Rgb sum_rt = Rgb::Zero(), sum_rr = Rgb::Zero();
+    double sum_sq = 0;
+    for (size_t i = 0; i < nt; ++i) {
+      albedo_t[i] = AlbedoAt(in.truth_mesh, wt, mt, truth_samples[i]);
+      albedo_r[i] = AlbedoAt(in.result_mesh, wr, mr, truth_to_result[i].sample);
+      if (!counts(i)) continue;
+      sum_rt += albedo_r[i] * albedo_t[i];
+      sum_rr += albedo_r[i] * albedo_r[i];
+      sum_sq += (albedo_r[i] - albedo_t[i]).square().sum();
+    }
+    Rgb scale = Rgb::Ones();
+    for (int c = 0; c < 3; ++c) {
+      if (sum_rr[c] > 0) {
+        scale[c] = sum_rt[c] / sum_rr[c];
+      } else {
+        report->warnings.push_back(
+            absl::StrCat("result albedo is 0 in channel ", c, "; its scale is left at 1"));
+      }
+    }
+    double sum_sq_scaled = 0, sum_sq_scaled_all = 0;
+    for (size_t i = 0; i < nt; ++i) {
+      const double e = (scale * albedo_r[i] - albedo_t[i]).square().sum();
+      sum_sq_scaled_all += e;
+      if (counts(i)) sum_sq_scaled += e;
+    }
+    const size_t n_counted = num_seen == 0 ? nt : num_seen;
+    report->albedo_rmse = std::sqrt(sum_sq / (3.0 * n_counted));
+    report->albedo_rmse_scaled = std::sqrt(sum_sq_scaled / (3.0 * n_counted));
+    report->albedo_rmse_scaled_all = std::sqrt(sum_sq_scaled_all / (3.0 * nt));
+    report->albedo_scale = scale;
+
+    CompareLobes(mt, mr, scale, options, report);
+  }
+  return absl::OkStatus();
+}
+
 // What the relighting figures are computed from: both models, their meshes in the truth's frame,
 // the truth's cameras and the alignment's scale, the scene's centre and R's split.
 struct RelightInputs {
@@ -328,28 +452,8 @@ struct RelightInputs {
   const Split* split;
 };
 
-// Renders T and the aligned R from T's held-out cameras: flash, a light off the camera and a
-// sky; the PSNRs in linear radiance and display-referred.
-absl::Status Relight(const RelightInputs& in, const EvalOptions& options, EvalReport* report) {
-  std::optional<Flash> flash_t = in.truth.flash, flash_r;
-  if (in.result.flash) flash_r = AlignFlash(*in.result.flash, in.scale);
-  if (!flash_t) {
-    flash_t = in.result.flash ? *in.result.flash : Flash{};
-    report->warnings.push_back(
-        in.result.flash
-            ? "truth has no flash.json; rendered it with the result's flash"
-            : "neither model has flash.json; rendered both with a unit flash at the lens");
-  }
-  if (!flash_r) {
-    flash_r = flash_t;
-    report->warnings.push_back("result has no flash.json; rendered it with the truth's flash");
-  }
-  auto renderer_t = Renderer::Create(in.truth_mesh, *in.truth.materials);
-  if (!renderer_t.ok()) return Annotate(renderer_t.status(), "truth model");
-  auto renderer_r = Renderer::Create(in.result_mesh, *in.result.materials);
-  if (!renderer_r.ok()) return Annotate(renderer_r.status(), "result model");
-
-  // Views: R's held-out photos among T's cameras, else all of T's, evenly capped.
+// The views rendered: R's held-out photos among T's cameras, else all of T's (before the cap).
+std::vector<const View*> CandidateViews(const RelightInputs& in, EvalReport* report) {
   std::vector<const View*> candidates;
   report->heldout_source = "all truth cameras";
   if (in.split && !in.split->test.empty()) {
@@ -380,6 +484,32 @@ absl::Status Relight(const RelightInputs& in, const EvalOptions& options, EvalRe
   if (candidates.empty()) {
     for (const View& v : in.truth_views) candidates.push_back(&v);
   }
+  return candidates;
+}
+
+// Renders T and the aligned R from T's held-out cameras: flash, a light off the camera and a
+// sky; the PSNRs in linear radiance and display-referred.
+absl::Status Relight(const RelightInputs& in, const EvalOptions& options, EvalReport* report) {
+  std::optional<Flash> flash_t = in.truth.flash, flash_r;
+  if (in.result.flash) flash_r = AlignFlash(*in.result.flash, in.scale);
+  if (!flash_t) {
+    flash_t = in.result.flash ? *in.result.flash : Flash{};
+    report->warnings.push_back(
+        in.result.flash
+            ? "truth has no flash.json; rendered it with the result's flash"
+            : "neither model has flash.json; rendered both with a unit flash at the lens");
+  }
+  if (!flash_r) {
+    flash_r = flash_t;
+    report->warnings.push_back("result has no flash.json; rendered it with the truth's flash");
+  }
+  auto renderer_t = Renderer::Create(in.truth_mesh, *in.truth.materials);
+  if (!renderer_t.ok()) return Annotate(renderer_t.status(), "truth model");
+  auto renderer_r = Renderer::Create(in.result_mesh, *in.result.materials);
+  if (!renderer_r.ok()) return Annotate(renderer_r.status(), "result model");
+
+  // Views: R's held-out photos among T's cameras, else all of T's, evenly capped.
+  const std::vector<const View*> candidates = CandidateViews(in, report);
   std::vector<const View*> views;
   for (int i : EvenlySpread(static_cast<int>(candidates.size()), options.max_views)) {
     views.push_back(candidates[i]);
@@ -626,112 +756,10 @@ absl::StatusOr<EvalReport> Evaluate(const NativeModel& truth, const NativeModel&
     }
   }
   if (have_geometry) {
-    const ClosestPointOptions cp{options.closest_point_candidates,
-                                 options.closest_point_max_candidates};
-    SVBRDF_ASSIGN_OR_RETURN(auto on_truth, MeshClosestPoint::Create(*truth_mesh, cp));
-    SVBRDF_ASSIGN_OR_RETURN(auto on_result, MeshClosestPoint::Create(*result_mesh, cp));
-    const std::vector<SurfaceSample> truth_samples =
-        SampleSurfaceUniform(*truth_mesh, options.samples, options.seed);
-    const std::vector<SurfaceSample> result_samples =
-        SampleSurfaceUniform(*result_mesh, options.samples, options.seed + 1);
-    const size_t nt = truth_samples.size(), nr = result_samples.size();
-    std::vector<MeshClosestPoint::Result> truth_to_result(nt), result_to_truth(nr);
-    tbb::parallel_for(size_t{0}, nt, [&](size_t i) {
-      truth_to_result[i] = on_result->Query(truth_samples[i].point);
-    });
-    tbb::parallel_for(size_t{0}, nr, [&](size_t i) {
-      result_to_truth[i] = on_truth->Query(result_samples[i].point);
-    });
-    std::vector<double> distances;
-    distances.reserve(nt + nr);
-    // Materials and shading normals only count where the truth's photos saw the surface.
-    SVBRDF_ASSIGN_OR_RETURN(const std::vector<uint8_t> seen,
-                            SeenSamples(*truth_mesh, truth_samples, truth_views,
-                                        options.min_seen_views, options.min_seen_cos));
-    const size_t num_seen = std::count(seen.begin(), seen.end(), uint8_t{1});
-    report.seen_fraction = static_cast<double>(num_seen) / std::max<size_t>(1, nt);
-    if (num_seen == 0) {
-      report.warnings.push_back(
-          "no truth sample is seen by enough truth cameras: material and normal figures use "
-          "every sample");
-    }
-    const auto counts = [&](size_t i) { return num_seen == 0 || seen[i]; };
-    std::vector<double> angles_deg, angles_deg_all;
-    angles_deg.reserve(nt);
-    for (size_t i = 0; i < nt; ++i) {
-      distances.push_back(truth_to_result[i].distance);
-      const Eigen::Vector3d n_t =
-          InterpolateNormal(*truth_mesh, truth_mesh->normals, truth_samples[i]);
-      const Eigen::Vector3d n_r =
-          InterpolateNormal(*result_mesh, result_mesh->normals, truth_to_result[i].sample);
-      // atan2 keeps precision for tiny angles (acos of a dot near 1 does not).
-      const double angle = std::atan2(n_t.cross(n_r).norm(), n_t.dot(n_r)) * kDegPerRad;
-      angles_deg_all.push_back(angle);
-      if (counts(i)) angles_deg.push_back(angle);
-      report.closest_point_uncertified += !truth_to_result[i].certified;
-    }
-    std::vector<double> truth_seen_distances, result_distances;
-    for (size_t i = 0; i < nt; ++i) {
-      if (counts(i)) truth_seen_distances.push_back(truth_to_result[i].distance);
-    }
-    for (size_t i = 0; i < nr; ++i) {
-      distances.push_back(result_to_truth[i].distance);
-      result_distances.push_back(result_to_truth[i].distance);
-      report.closest_point_uncertified += !result_to_truth[i].certified;
-    }
-    report.geo_mean_dist_rel = Mean(distances) / diagonal;
-    report.geo_p95_dist_rel = Quantile(&distances, 0.95) / diagonal;
-    report.geo_p95_truth_to_result_seen = Quantile(&truth_seen_distances, 0.95) / diagonal;
-    report.geo_p95_result_to_truth = Quantile(&result_distances, 0.95) / diagonal;
-    report.normal_err_deg_mean = Mean(angles_deg);
-    report.normal_err_deg_median = Quantile(&angles_deg, 0.5);
-    report.normal_err_deg_mean_all = Mean(angles_deg_all);
-    if (report.closest_point_uncertified > 0) {
-      report.warnings.push_back(
-          absl::StrCat(report.closest_point_uncertified,
-                       " closest-point queries could not be certified exact (raise "
-                       "closest_point_max_candidates); their distances may be slightly too large"));
-    }
-
-    if (have_materials) {
-      const Materials& mt = *truth.materials;
-      const Materials& mr = *result.materials;
-      const auto wt = MeshWeights(*truth_mesh, static_cast<int>(mt.bases.size()));
-      const auto wr = MeshWeights(*result_mesh, static_cast<int>(mr.bases.size()));
-      std::vector<Rgb> albedo_t(nt), albedo_r(nt);
-      Rgb sum_rt = Rgb::Zero(), sum_rr = Rgb::Zero();
-      double sum_sq = 0;
-      for (size_t i = 0; i < nt; ++i) {
-        albedo_t[i] = AlbedoAt(*truth_mesh, wt, mt, truth_samples[i]);
-        albedo_r[i] = AlbedoAt(*result_mesh, wr, mr, truth_to_result[i].sample);
-        if (!counts(i)) continue;
-        sum_rt += albedo_r[i] * albedo_t[i];
-        sum_rr += albedo_r[i] * albedo_r[i];
-        sum_sq += (albedo_r[i] - albedo_t[i]).square().sum();
-      }
-      Rgb scale = Rgb::Ones();
-      for (int c = 0; c < 3; ++c) {
-        if (sum_rr[c] > 0) {
-          scale[c] = sum_rt[c] / sum_rr[c];
-        } else {
-          report.warnings.push_back(
-              absl::StrCat("result albedo is 0 in channel ", c, "; its scale is left at 1"));
-        }
-      }
-      double sum_sq_scaled = 0, sum_sq_scaled_all = 0;
-      for (size_t i = 0; i < nt; ++i) {
-        const double e = (scale * albedo_r[i] - albedo_t[i]).square().sum();
-        sum_sq_scaled_all += e;
-        if (counts(i)) sum_sq_scaled += e;
-      }
-      const size_t n_counted = num_seen == 0 ? nt : num_seen;
-      report.albedo_rmse = std::sqrt(sum_sq / (3.0 * n_counted));
-      report.albedo_rmse_scaled = std::sqrt(sum_sq_scaled / (3.0 * n_counted));
-      report.albedo_rmse_scaled_all = std::sqrt(sum_sq_scaled_all / (3.0 * nt));
-      report.albedo_scale = scale;
-
-      CompareLobes(mt, mr, scale, options, &report);
-    }
+    SVBRDF_RETURN_IF_ERROR(CompareSurfaces({*truth_mesh, *result_mesh, truth_views, diagonal,
+                                            have_materials ? &*truth.materials : nullptr,
+                                            have_materials ? &*result.materials : nullptr},
+                                           options, &report));
   }
 
   // ---- Relighting.

@@ -495,17 +495,23 @@ std::vector<std::string> PresetNames() {
   return {"tiny", "small", "demo", "bench", "room", "shiny"};
 }
 
+// One GGX lobe of a two-lobe table: alpha and the scale of its normal-incidence peak.
+struct GgxLobe {
+  double alpha;
+  Rgb scale;
+};
+
 // A measured-like lobe: a sharp GGX peak on a broad GGX haze (two-lobe fits describe measured
 // metals and glossy paints far better than one), tabulated on `model`'s bins.
-BasisSpec TwoLobeBasis(const std::string& name, Rgb diffuse, double sharp_alpha, Rgb sharp_scale,
-                       double haze_alpha, Rgb haze_scale, const common::LobeModel& model) {
+BasisSpec TwoLobeBasis(const std::string& name, Rgb diffuse, GgxLobe sharp, GgxLobe haze,
+                       const common::LobeModel& model) {
   BasisSpec b;
   b.name = name;
   b.diffuse = diffuse;
-  const auto sharp =
-      common::TabulateLobe(common::AnalyticLobe::kGgx, sharp_alpha, sharp_scale, model);
-  const auto haze = common::TabulateLobe(common::AnalyticLobe::kGgx, haze_alpha, haze_scale, model);
-  for (size_t k = 0; k < sharp.size(); ++k) b.table.push_back(sharp[k] + haze[k]);
+  const auto peak =
+      common::TabulateLobe(common::AnalyticLobe::kGgx, sharp.alpha, sharp.scale, model);
+  const auto wide = common::TabulateLobe(common::AnalyticLobe::kGgx, haze.alpha, haze.scale, model);
+  for (size_t k = 0; k < peak.size(); ++k) b.table.push_back(peak[k] + wide[k]);
   return b;
 }
 
@@ -572,12 +578,13 @@ absl::StatusOr<SceneSpec> PresetScene(const std::string& name) {
     const common::LobeModel& m = s.materials.model;
     s.shape.type = "concave";
     s.shape.subdivisions = 7;
-    s.materials.bases = {TwoLobeBasis("brass", Rgb(0.03, 0.025, 0.015), 0.05, Rgb(0.95, 0.78, 0.45),
-                                      0.3, Rgb(0.12, 0.09, 0.05), m),
-                         TwoLobeBasis("black lacquer", Rgb(0.02, 0.02, 0.025), 0.015,
-                                      Rgb(0.05, 0.05, 0.05), 0.2, Rgb(0.02, 0.02, 0.02), m),
-                         Basis("fabric", Rgb(0.45, 0.30, 0.22), "beckmann", 0.7, 0.02),
-                         Basis("rubber", Rgb(0.06, 0.06, 0.065), "ggx", 0.45, 0.03)};
+    s.materials.bases = {
+        TwoLobeBasis("brass", Rgb(0.03, 0.025, 0.015), {0.05, Rgb(0.95, 0.78, 0.45)},
+                     {0.3, Rgb(0.12, 0.09, 0.05)}, m),
+        TwoLobeBasis("black lacquer", Rgb(0.02, 0.02, 0.025), {0.015, Rgb::Constant(0.05)},
+                     {0.2, Rgb::Constant(0.02)}, m),
+        Basis("fabric", Rgb(0.45, 0.30, 0.22), "beckmann", 0.7, 0.02),
+        Basis("rubber", Rgb(0.06, 0.06, 0.065), "ggx", 0.45, 0.03)};
     s.materials.detail_size_m = 0.003;
     s.capture.photos = 40;
     s.capture.width = 640;
