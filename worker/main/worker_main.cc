@@ -268,7 +268,8 @@ int main(int argc, char** argv) {
                   "COLMAP text model of known cameras: skips SfM (image names = photo names)");
   run->add_option("--mesh", inputs.mesh_path, "PLY mesh to use as the initial geometry: skips mvs");
   run->add_option("--flash", inputs.flash_path,
-                  "flash.json calibration (position in the camera frame, intensity); without it "
+                  "flash.json calibration (position in the camera frame, intensity, beam falloff, "
+                  "lens vignetting); without it "
                   "the flash starts at the lens with unit intensity. Its offset is then searched "
                   "from the photos (svbrdf.calibrate_flash), since SfM's free scale leaves it "
                   "unknown in the model's units");
