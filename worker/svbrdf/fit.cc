@@ -171,13 +171,14 @@ NormalEquations AccumulateTableRows(const common::LobeModel& model, int num_base
           for (int j : *around) add_vertex(j, s, footprint.alpha / around->size());
         }
         if (seen) {
+          const double w = s.weight;
           for (int p : idx) {
-            for (int r : idx) acc.q(p, r) += row[p] * row[r];
-            for (int ch = 0; ch < 3; ++ch) acc.c(p, ch) += row[p] * y[ch];
-            for (int b = 0; b < nb; ++b) acc.p(b, p) += room[b] * row[p];
+            for (int r : idx) acc.q(p, r) += w * row[p] * row[r];
+            for (int ch = 0; ch < 3; ++ch) acc.c(p, ch) += w * row[p] * y[ch];
+            for (int b = 0; b < nb; ++b) acc.p(b, p) += w * room[b] * row[p];
           }
-          acc.r += room * room.transpose();
-          acc.d += room * y.transpose();
+          acc.r += w * room * room.transpose();
+          acc.d += w * room * y.transpose();
         }
         for (int i : idx) row[i] = 0;
         idx.clear();
@@ -531,7 +532,7 @@ absl::StatusOr<WeightFitResult> FitWeights(const WeightFitOptions& options,
                       AmbientTerm(materials.bases[b], ambient, s))
                          .matrix();
       }
-      q += row.transpose() * row;
+      q += s.weight * row.transpose() * row;
       Eigen::Vector3d y = s.radiance.cast<double>();
       if (s.censored != 0) {
         // Aimed by the new bases with the weights they replace (CensoredTarget).
@@ -539,7 +540,7 @@ absl::StatusOr<WeightFitResult> FitWeights(const WeightFitOptions& options,
             row * Eigen::Map<const Eigen::VectorXf>(initial[v].data(), nb).cast<double>();
         for (int ch = 0; ch < 3; ++ch) y[ch] = CensoredTarget(s, ch, p[ch]);
       }
-      c += row.transpose() * y;
+      c += s.weight * row.transpose() * y;
       ++used;
     }
     if (used < options.min_samples) {
@@ -567,7 +568,7 @@ double ModelRmse(const common::Materials& materials, const Observations& observa
   const size_t nv = observations.NumVertices();
   // Per chunk, summed in order (deterministic, as in FitBases).
   std::vector<double> sums(kChunks, 0.0);
-  std::vector<size_t> counts(kChunks, 0);
+  std::vector<double> counts(kChunks, 0.0);  // sums of the samples' weights
   tbb::parallel_for(size_t{0}, kChunks, [&](size_t chunk) {
     for (size_t v = ChunkBegin(nv, chunk); v < ChunkBegin(nv, chunk + 1); ++v) {
       for (const Observation& s : observations.OfVertex(v)) {
@@ -575,18 +576,18 @@ double ModelRmse(const common::Materials& materials, const Observations& observa
         // the RMSE makes, B included, as the held-out renders leave clipped pixels out too).
         if (s.censored != 0) continue;
         const common::Rgb p = PredictSample(materials, weights[v], normals[v], s, ambient);
-        sums[chunk] += (p - s.radiance.cast<double>().array()).square().sum();
-        counts[chunk] += 3;
+        sums[chunk] += s.weight * (p - s.radiance.cast<double>().array()).square().sum();
+        counts[chunk] += 3 * s.weight;
       }
     }
   });
   double sum = 0;
-  size_t count = 0;
+  double count = 0;
   for (size_t chunk = 0; chunk < kChunks; ++chunk) {
     sum += sums[chunk];
     count += counts[chunk];
   }
-  return count ? std::sqrt(sum / count) : 0.0;
+  return count > 0 ? std::sqrt(sum / count) : 0.0;
 }
 
 namespace {

@@ -118,8 +118,8 @@ void DeblurWeights(const std::vector<std::vector<int>>& neighbours,
 // and the renderer's layout).
 common::Mesh MeshWithWeights(const common::Mesh& mesh, const Weights& weights);
 
-// Root-mean-square error of the model over the samples without a clipped channel (all channels),
-// in units of L'.
+// Root-mean-square error of the model over the samples without a clipped channel (all channels,
+// each sample by its Observation::weight), in units of L'.
 double ModelRmse(const common::Materials& materials, const Observations& observations,
                  const std::vector<Eigen::Vector3d>& normals, const Weights& weights,
                  const Eigen::Vector3f& ambient = Eigen::Vector3f::Zero());

@@ -266,6 +266,23 @@ TEST(FitBasesTest, ClippedPeakKeepsItsLightThroughTheFit) {
   EXPECT_NEAR(continued, full, 0.2 * full);
 }
 
+// Observation::weight enters the fits and the RMSE: a bright outlier weighted 0 leaves the bases
+// as the exact samples give them and the RMSE at theirs.
+TEST(FitBasesTest, SampleWeightsDecideTheLeastSquares) {
+  const common::Materials truth = TruthMaterials();
+  Synthetic s = MakeSynthetic(truth, 12, 3);
+  for (size_t i = 0; i < s.obs.samples.size(); i += 50) {
+    s.obs.samples[i].radiance *= 5;  // misplaced highlights
+    s.obs.samples[i].weight = 0;
+  }
+  auto fit = FitBases({}, truth.model, 2, {s.obs, s.normals, s.weights});
+  ASSERT_TRUE(fit.ok()) << fit.status();
+  for (int b = 0; b < 2; ++b) EXPECT_LT(LobeError(*fit, truth, b, 1), 0.02) << b;
+  EXPECT_LT(ModelRmse(*fit, s.obs, s.normals, s.weights), 1e-3);
+  for (size_t i = 0; i < s.obs.samples.size(); i += 50) s.obs.samples[i].weight = 1;
+  EXPECT_GT(ModelRmse(*fit, s.obs, s.normals, s.weights), 0.01);
+}
+
 // Samples made through the footprint blur (each one (1 - a) x its vertex's prediction + a x the
 // mean of its neighbours', with their weights and normals): FitBases with the same Footprint
 // recovers the bases; without it the fit is biased.

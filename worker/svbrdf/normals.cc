@@ -34,7 +34,8 @@ void Residuals(const VertexProblem& problem, const Eigen::Vector3d& n, Eigen::Ve
   for (size_t k = 0; k < samples.size(); ++k) {
     const common::Rgb p =
         PredictSample(problem.materials, problem.weights, n, samples[k], problem.ambient);
-    for (int c = 0; c < 3; ++c) (*r)[3 * k + c] = CensoredResidual(samples[k], c, p[c]);
+    const double w = std::sqrt(samples[k].weight);
+    for (int c = 0; c < 3; ++c) (*r)[3 * k + c] = w * CensoredResidual(samples[k], c, p[c]);
   }
   r->segment<3>(3 * samples.size()) = problem.sqrt_geo * (n - problem.geometric);
   r->segment<3>(3 * samples.size() + 3) = problem.sqrt_smooth * (n - problem.neighbour_mean);
@@ -102,7 +103,9 @@ absl::StatusOr<NormalFitResult> FitNormals(const NormalFitOptions& options,
     for (int j : neighbours[v]) mean += current[j];
     mean = mean.norm() > 1e-12 ? Eigen::Vector3d(mean.normalized()) : geometric[v];
     double data_scale = 0;
-    for (const Observation& s : samples) data_scale += s.radiance.cast<double>().squaredNorm();
+    for (const Observation& s : samples) {
+      data_scale += s.weight * s.radiance.cast<double>().squaredNorm();
+    }
     data_scale = std::max(data_scale, 1e-30);
     const VertexProblem problem{materials,
                                 samples,

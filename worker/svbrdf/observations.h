@@ -38,6 +38,9 @@ struct Observation {
   // terms: a prediction above the bound costs nothing, one below it what it falls short.
   uint8_t censored = 0;
   bool Censored(int c) const { return (censored >> c) & 1; }
+  // The sample's weight in every fit's least squares (SvbrdfOptions::highlight_level): 1, or
+  // less for a highlight, whose residuals a pixel's misplacement makes large.
+  float weight = 1;
 };
 
 // What a fit aims a sample's channel at: the measured value, or for a censored channel the

@@ -69,6 +69,10 @@ absl::Status SvbrdfOptions::Check() const {
     return absl::InvalidArgumentError(
         absl::StrCat("flash_search_step must be in (0, 0.2], got ", flash_search_step));
   }
+  if (!(highlight_level >= 0)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("highlight_level must be >= 0 (0 = off), got ", highlight_level));
+  }
   if (!(lobe_theta_max_deg > 5 && lobe_theta_max_deg <= 90)) {
     return absl::InvalidArgumentError(
         absl::StrCat("lobe_theta_max_deg must be in (5, 90], got ", lobe_theta_max_deg));

@@ -45,6 +45,10 @@ struct SvbrdfOptions {
   // third of that; each geometry round refines it with the smaller step. Off: the flash stays
   // where given (at the lens without --flash).
   bool calibrate_flash = true;
+  // Samples brighter than this (L', after the radiance scale that puts a typical diffuse
+  // estimate near 0.4) weigh less in every fit, 1 / (1 + (L' / level)^2): a sharp highlight's
+  // residual is large wherever it lands a pixel off, and would decide the least squares. 0 = off.
+  double highlight_level = 0;
   double flash_search_step = 0.03;
   // Vertex sampling: vertices carry the material, so their spacing is its resolution. The mesh is
   // remeshed so that an edge spans about `vertex_footprint_px` (> 0) pixels of a typical photo,
@@ -111,6 +115,9 @@ struct SvbrdfOptions {
     f("refine_normals", refine_normals, "fit per-vertex shading normals");
     f("calibrate_flash", calibrate_flash,
       "search the flash's offset from the lens (camera x, y) by the training RMSE");
+    f("highlight_level", highlight_level,
+      "samples brighter than this (L', a typical diffuse near 0.4) weigh less in the fits, "
+      "1 / (1 + (L' / level)^2); 0 = every sample alike");
     f("flash_search_step", flash_search_step,
       "first step of that search, as a fraction of the typical camera distance");
     f("vertex_footprint_px", vertex_footprint_px,

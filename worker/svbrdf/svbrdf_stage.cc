@@ -137,6 +137,13 @@ class SampleCollector {
       const float inverse = static_cast<float>(1 / result_->radiance_scale);
       for (Observation& s : all.samples) s.radiance *= inverse;
     }
+    if (const double level = options_.highlight_level; level > 0) {
+      // Residuals relative to the sample's brightness above the level: 1 / (1 + (L' / level)^2).
+      for (Observation& s : all.samples) {
+        const double x = s.radiance.maxCoeff() / level;
+        s.weight = static_cast<float>(1 / (1 + x * x));
+      }
+    }
     train = {};
     test = {};
     SplitObservations(all, is_test_, &train, &test);
