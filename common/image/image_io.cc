@@ -460,6 +460,11 @@ absl::StatusOr<std::string> ReadWholeFile(const std::string& path) {
 
 }  // namespace
 
+bool ClipsAtWhite(const ImageHeader& header) {
+  const std::string& type = header.pixel_type;
+  return type != "half" && type != "float" && type != "double";
+}
+
 absl::StatusOr<ImageHeader> ReadImageHeader(const std::string& path) {
   absl::StatusOr<std::unique_ptr<OIIO::ImageInput>> input_or = OpenInput(path);
   if (!input_or.ok()) return input_or.status();

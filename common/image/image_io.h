@@ -56,6 +56,9 @@ struct ImageHeader {
   std::string format;      // OpenImageIO format name: "jpeg", "png", "tiff", "openexr", ...
   std::string pixel_type;  // stored sample type: "uint8", "uint16", "half", "float", ...
 };
+// Whether the header's encoding clips at white: integer pixels do; half, float and double
+// pixels (EXR, float TIFF, HDR merges) hold values above 1 as measured.
+bool ClipsAtWhite(const ImageHeader& header);
 
 struct ReadImageOptions {
   // Rotate/mirror the pixels upright as EXIF Orientation asks (see ApplyOrientation); the

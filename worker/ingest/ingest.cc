@@ -381,8 +381,7 @@ IngestedPhoto DescribePhoto(const IngestOptions& options, const fs::path& file,
 
   // Saturation: the fraction of pixels with any channel at or above the threshold, in encodings
   // that clip.
-  const std::string& type = decoded.header.pixel_type;
-  photo.clips = type != "half" && type != "float" && type != "double";
+  photo.clips = common::ClipsAtWhite(decoded.header);
   size_t saturated_pixels = 0;
   const float threshold = photo.clips ? static_cast<float>(options.saturation_threshold)
                                       : std::numeric_limits<float>::infinity();

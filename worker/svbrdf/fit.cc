@@ -18,11 +18,11 @@ namespace svbrdf::worker {
 namespace {
 
 // Sums over vertices run over kChunks fixed chunks, added in chunk order.
-constexpr size_t kChunks = 16;
+constexpr size_t kChunks = 16;  // FitBases holds one dim x dim matrix per chunk
 // A clipped core narrower than this many table bins (0.1 degrees with the default 90) is left.
 constexpr int kMinClippedBins = 3;
 // Active-set passes over the censored samples (each adds only theirs to the sums).
-constexpr int kCensoredPasses = 3;  // FitBases holds one dim x dim matrix per chunk
+constexpr int kCensoredPasses = 3;
 size_t ChunkBegin(size_t n, size_t chunk) { return n * chunk / kChunks; }
 
 absl::Status CheckSizes(const Observations& obs, const std::vector<Eigen::Vector3d>& normals,
@@ -72,6 +72,14 @@ struct NormalEquations {
   Eigen::Matrix<double, Eigen::Dynamic, 3> c;
   Eigen::MatrixXd p, r;                        // B x dim, B x B
   Eigen::Matrix<double, Eigen::Dynamic, 3> d;  // B x 3
+  NormalEquations& operator+=(const NormalEquations& o) {
+    q += o.q;
+    c += o.c;
+    p += o.p;
+    r += o.r;
+    d += o.d;
+    return *this;
+  }
 };
 
 // The bases the censored samples are aimed by in an active-set pass of FitBases, and the room
@@ -187,13 +195,7 @@ NormalEquations AccumulateTableRows(const common::LobeModel& model, int num_base
     }
   });
   NormalEquations total = zero;
-  for (const NormalEquations& a : partial) {
-    total.q += a.q;
-    total.c += a.c;
-    total.p += a.p;
-    total.r += a.r;
-    total.d += a.d;
-  }
+  for (const NormalEquations& a : partial) total += a;
   return total;
 }
 
@@ -490,11 +492,7 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
   for (int pass = 0; censored && pass < kCensoredPasses; ++pass) {
     const CensoredAim aim{&materials, ambient.cast<float>()};
     NormalEquations total = AccumulateTableRows(model, num_bases, samples, used, &aim);
-    total.q += exact.q;
-    total.c += exact.c;
-    total.p += exact.p;
-    total.r += exact.r;
-    total.d += exact.d;
+    total += exact;
     SVBRDF_ASSIGN_OR_RETURN(materials, solve(total));
   }
   if (fitted_ambient != nullptr) *fitted_ambient = ambient.cast<float>();

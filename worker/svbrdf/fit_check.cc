@@ -88,7 +88,7 @@ absl::StatusOr<TruthCapture> LoadCapture(const Args& args) {
     view.exposure_scale = exif.exposure_time_s.value_or(1.0 / 60) * exif.iso.value_or(100) / 100 /
                           std::pow(exif.f_number.value_or(2.0), 2);
     SVBRDF_ASSIGN_OR_RETURN(const common::ImageHeader header, common::ReadImageHeader(path));
-    view.clips = header.pixel_type != "half" && header.pixel_type != "float";  // as ingest
+    view.clips = common::ClipsAtWhite(header);
     c.views.push_back(view);
     c.paths.push_back(path);
   }
