@@ -25,7 +25,7 @@ std::vector<uint8_t> FacesSeenThrough(const std::vector<DepthView>& views,
     const Eigen::Vector3d normal = (mesh.positions[t[1]] - mesh.positions[t[0]])
                                        .cross(mesh.positions[t[2]] - mesh.positions[t[0]])
                                        .normalized();
-    int past = 0, on = 0, hidden = 0;
+    int past = 0, on = 0, hidden = 0, faced = 0;
     for (size_t k = 0; k < views.size(); ++k) {
       const DepthView& view = views[k];
       const Eigen::Vector3d in_cam = view.R * c + view.t;
@@ -37,6 +37,7 @@ std::vector<uint8_t> FacesSeenThrough(const std::vector<DepthView>& views,
       const int x = static_cast<int>(std::floor(pixel.x())),
                 y = static_cast<int>(std::floor(pixel.y()));
       if (!(x >= 1 && y >= 1 && x + 1 < view.width && y + 1 < view.height)) continue;
+      ++faced;
       // Past (or in front) only when the whole 3x3 neighbourhood is: a depth edge next to the
       // face is no evidence. On when any pixel of it is.
       float nearest = 0, farthest = 0;
@@ -60,7 +61,8 @@ std::vector<uint8_t> FacesSeenThrough(const std::vector<DepthView>& views,
       }
     }
     through[f] = (past >= options.min_views && past > on) ||
-                 (hidden >= options.min_views && on == 0 && past == 0);
+                 (hidden >= options.min_views && on == 0 && past == 0) ||
+                 (options.unfaced && faced == 0);
   });
   return through;
 }

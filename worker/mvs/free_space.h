@@ -35,9 +35,14 @@ struct FreeSpaceOptions {
   // it. 0 = off. Default 3: a single depth map's outlier does not carve. The mesh must be
   // oriented (outward normals).
   int min_views = 3;
+  // Also faces that no view faces (the centroid in its frame, in front, the face turned toward
+  // it): under an object that stands on a support, Poisson's cap over the underside no photo
+  // shows. Off for a lone object, whose unseen underside is part of it.
+  bool unfaced = false;
 };
 
-// Per face of `mesh`: 1 where the views saw past its centroid or none saw it (FreeSpaceOptions).
+// Per face of `mesh`: 1 where the views saw past its centroid or none saw it, or (with
+// `unfaced`) none faced it (FreeSpaceOptions).
 std::vector<uint8_t> FacesSeenThrough(const std::vector<DepthView>& views,
                                       const FreeSpaceOptions& options, const common::Mesh& mesh);
 

@@ -122,5 +122,36 @@ TEST(FreeSpaceTest, CarvesTheTentUnderABulgeAndKeepsTheObject) {
   EXPECT_EQ(RemoveFacesSeenThrough(views, off, mesh).triangles.size(), mesh.triangles.size());
 }
 
+// With `unfaced`, the faces no camera turns toward go too: on the sphere (cameras 20 degrees up
+// and 0.4 m from its surface, views closer than kMinCos 0.2 to a face's plane do not count) those
+// whose normal points more than about 48 degrees below the horizon, its underside on the floor;
+// nothing above 37 degrees below.
+TEST(FreeSpaceTest, UnfacedRemovesTheUndersideOnly) {
+  const std::vector<DepthView> views = FloorAndSphereViews();
+  common::Mesh mesh = common::MakeIcosphere(0.1, 3);
+  for (Eigen::Vector3d& p : mesh.positions) p.z() += 0.1;
+  FreeSpaceOptions options;
+  options.unfaced = true;
+  const std::vector<uint8_t> through = FacesSeenThrough(views, options, mesh);
+  int low = 0, low_carved = 0, high_carved = 0, carved = 0;
+  for (size_t f = 0; f < through.size(); ++f) {
+    const Eigen::Vector3i& t = mesh.triangles[f];
+    const Eigen::Vector3d n = (mesh.positions[t[1]] - mesh.positions[t[0]])
+                                  .cross(mesh.positions[t[2]] - mesh.positions[t[0]])
+                                  .normalized();
+    carved += through[f];
+    if (n.z() < -0.92) {  // 67 degrees below the horizon or more
+      ++low;
+      low_carved += through[f];
+    }
+    if (n.z() > -0.6) high_carved += through[f];  // above 37 degrees below
+  }
+  std::printf("unfaced: %d of %zu sphere faces carved; %d of %d far underside, %d above\n", carved,
+              through.size(), low_carved, low, high_carved);
+  EXPECT_GT(low, 0);
+  EXPECT_EQ(low_carved, low);
+  EXPECT_EQ(high_carved, 0);
+}
+
 }  // namespace
 }  // namespace svbrdf::worker

@@ -403,9 +403,11 @@ absl::StatusOr<common::Mesh> MeshPointCloud(const MvsOptions& options,
       points, std::max(3 * point_spacing, options.max_face_distance_voxels * point_spacing), &mesh);
   if (cloud.free_space != nullptr && options.free_space_min_views > 0) {  // needs the orientation
     int removed = 0;
-    mesh = common::LargestComponent(RemoveFacesSeenThrough(
-        *cloud.free_space, {options.free_space_margin, options.free_space_min_views}, mesh,
-        &removed));
+    FreeSpaceOptions free_space{options.free_space_margin, options.free_space_min_views};
+    free_space.unfaced = options.cut_unfaced_on_support && cloud.region != nullptr &&
+                         !cloud.region->support.empty();
+    mesh = common::LargestComponent(
+        RemoveFacesSeenThrough(*cloud.free_space, free_space, mesh, &removed));
     if (cloud.faces_seen_through != nullptr) *cloud.faces_seen_through = removed;
     if (mesh.NumTriangles() == 0) {
       return absl::FailedPreconditionError(

@@ -146,26 +146,27 @@ NormalEquations AccumulateTableRows(const common::LobeModel& model, int num_base
     };
     // Adds `scale` x the row of a sample with vertex u's normal and weights.
     const auto add_vertex = [&](size_t u, const Observation& s, double scale) {
-      const auto a = common::MakeBrdfAngles(samples.normals[u], s.to_light.cast<double>(),
-                                            s.to_viewer.cast<double>());
-      if (!a) return false;
-      const double spec =
-          common::Shadowing(model, *a) * common::FresnelRatio(model, a->cos_d) / (4 * a->cos_o);
-      const bool in_table = a->theta_h <= model.theta_max_rad;
-      const double x = model.BinCoordinate(a->theta_h);
-      const int k = std::min(static_cast<int>(x), n - 2);
-      const double t = std::clamp(x - k, 0.0, 1.0);
-      for (int b = 0; b < nb; ++b) {
-        const double w = scale * samples.weights[u][b];
-        if (w <= 0) continue;
-        add(b, w * a->cos_i / std::numbers::pi);
-        room[b] += w * s.ambient_gain;
-        if (in_table) {
-          add(nb + b * n + k, w * spec * (1 - t));
-          add(nb + b * n + k + 1, w * spec * t);
+      const FootprintAngles over = AnglesOver(samples.normals[u], s);
+      for (int i = 0; i < over.count; ++i) {
+        const common::BrdfAngles& a = over.angles[i];
+        const double spec =
+            common::Shadowing(model, a) * common::FresnelRatio(model, a.cos_d) / (4 * a.cos_o);
+        const bool in_table = a.theta_h <= model.theta_max_rad;
+        const double x = model.BinCoordinate(a.theta_h);
+        const int k = std::min(static_cast<int>(x), n - 2);
+        const double t = std::clamp(x - k, 0.0, 1.0);
+        for (int b = 0; b < nb; ++b) {
+          const double w = scale * over.share[i] * samples.weights[u][b];
+          if (w <= 0) continue;
+          add(b, w * a.cos_i / std::numbers::pi);
+          room[b] += w * s.ambient_gain;
+          if (in_table) {
+            add(nb + b * n + k, w * spec * (1 - t));
+            add(nb + b * n + k + 1, w * spec * t);
+          }
         }
       }
-      return true;
+      return over.count > 0;
     };
     for (size_t v = ChunkBegin(nv, chunk); v < ChunkBegin(nv, chunk + 1); ++v) {
       const std::vector<int>* around = blurred ? &(*footprint.neighbours)[v] : nullptr;
@@ -522,14 +523,7 @@ absl::StatusOr<WeightFitResult> FitWeights(const WeightFitOptions& options,
     int used = 0;
     Eigen::MatrixXd row(3, nb);
     for (const Observation& s : samples) {
-      const auto a =
-          common::MakeBrdfAngles(normals[v], s.to_light.cast<double>(), s.to_viewer.cast<double>());
-      if (!a) continue;
-      for (int b = 0; b < nb; ++b) {
-        row.col(b) = (common::EvalBasis(materials.bases[b], materials.model, *a) * a->cos_i +
-                      AmbientTerm(materials.bases[b], ambient, s))
-                         .matrix();
-      }
+      if (!BasisRows(materials, normals[v], s, ambient, &row)) continue;
       q += s.weight * row.transpose() * row;
       Eigen::Vector3d y = s.radiance.cast<double>();
       if (s.censored != 0) {

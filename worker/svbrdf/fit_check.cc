@@ -19,6 +19,7 @@
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <filesystem>
+#include <numbers>
 
 #include "absl/strings/str_format.h"
 #include "common/formats/native_model.h"
@@ -33,12 +34,17 @@ namespace {
 namespace fs = std::filesystem;
 using namespace svbrdf;
 
+// Albedo and the green lobe at fixed theta_h (the models' bins differ).
 void PrintBases(const char* title, const common::Materials& materials) {
   for (size_t b = 0; b < materials.bases.size(); ++b) {
     const auto& basis = materials.bases[b];
-    std::printf("  %s basis %zu: albedo %.4f %.4f %.4f, T(0) %.4f, T(mid) %.4f\n", title, b,
-                basis.diffuse[0], basis.diffuse[1], basis.diffuse[2], basis.specular.front()[1],
-                basis.specular[basis.specular.size() / 4][1]);
+    std::printf("  %s basis %zu: albedo %.4f %.4f %.4f, T at 0/0.5/1/2/4/8 deg", title, b,
+                basis.diffuse[0], basis.diffuse[1], basis.diffuse[2]);
+    for (double deg : {0.0, 0.5, 1.0, 2.0, 4.0, 8.0}) {
+      std::printf(" %.3g",
+                  common::LookupSpecular(basis, materials.model, deg * std::numbers::pi / 180)[1]);
+    }
+    std::printf("\n");
   }
 }
 
@@ -56,6 +62,9 @@ struct Args {
   double lobe_ridge = worker::BasisFitOptions().lobe_ridge;
   double lobe_theta_max_deg = worker::SvbrdfOptions().lobe_theta_max_deg;
   bool rgb_specular = false;
+  double footprint_sigma_px = worker::ObservationOptions().footprint_sigma_px;
+  double lobe_flat_deg = worker::BasisFitOptions().lobe_flat_deg;
+  double lobe_flat_fraction = worker::BasisFitOptions().lobe_flat_fraction;
 };
 
 // The capture with its truth: the true cameras' views, the true weights and normals, and the
@@ -95,9 +104,11 @@ absl::StatusOr<TruthCapture> LoadCapture(const Args& args) {
   c.load = [paths = c.paths](size_t k) { return common::ReadImage(paths[k]); };
   const common::Mesh& mesh = *c.truth.mesh;
   c.num_bases = static_cast<int>(c.truth.materials->bases.size());
-  SVBRDF_ASSIGN_OR_RETURN(c.obs,
-                          worker::CollectObservations({}, mesh, {c.views, c.load}, *c.truth.flash,
-                                                      common::Progress(), common::CancelToken()));
+  worker::ObservationOptions observing;
+  observing.footprint_sigma_px = args.footprint_sigma_px;
+  SVBRDF_ASSIGN_OR_RETURN(
+      c.obs, worker::CollectObservations(observing, mesh, {c.views, c.load}, *c.truth.flash,
+                                         common::Progress(), common::CancelToken()));
   const auto columns = common::MeshWeights(mesh, c.num_bases);
   c.weights.assign(mesh.NumVertices(), std::vector<float>(c.num_bases));
   for (size_t v = 0; v < mesh.NumVertices(); ++v) {
@@ -320,6 +331,11 @@ int main(int argc, char** argv) {
                  "svbrdf.lobe_theta_max_deg of the fits");
   app.add_flag("--rgb-specular", args.rgb_specular,
                "fit a lobe table per channel (grey_specular off)");
+  app.add_option("--footprint-sigma-px", args.footprint_sigma_px,
+                 "svbrdf.footprint_sigma_px of the observations (0: point samples)");
+  app.add_option("--lobe-flat-deg", args.lobe_flat_deg, "svbrdf.lobe_flat_deg of the fits");
+  app.add_option("--lobe-flat-fraction", args.lobe_flat_fraction,
+                 "svbrdf.lobe_flat_fraction of the fits");
   CLI11_PARSE(app, argc, argv);
 
   absl::StatusOr<TruthCapture> capture = LoadCapture(args);
@@ -327,6 +343,8 @@ int main(int argc, char** argv) {
   PrintNoiseFloor(*capture);
   worker::SvbrdfOptions options;
   options.basis_fit.lobe_ridge = args.lobe_ridge;
+  options.basis_fit.lobe_flat_deg = args.lobe_flat_deg;
+  options.basis_fit.lobe_flat_fraction = args.lobe_flat_fraction;
   options.basis_fit.grey_specular = !args.rgb_specular;
   options.lobe_theta_max_deg = args.lobe_theta_max_deg;
   absl::Status status = FitBasesFromTruth(args, options, *capture);

@@ -11,6 +11,7 @@
 #include "absl/strings/str_cat.h"
 #include "common/raytrace/raytrace.h"
 #include "common/status/status_macros.h"
+#include "worker/svbrdf/normals.h"
 
 namespace svbrdf::worker {
 
@@ -64,6 +65,49 @@ float AmbientGain(const common::PointLight& light, const Eigen::Vector3d& p) {
   return static_cast<float>((light.position_in_world - p).squaredNorm() / falloff);
 }
 
+// Below a twentieth of a degree the footprint changes no lobe a table holds by more than a
+// fraction of a percent, and a point sample costs a fifth of the five sigma points.
+constexpr double kMinSpreadRad = 1e-3;
+
+// The mesh as the footprint needs it: positions, vertex normals and 1-ring neighbours.
+struct SurfaceAround {
+  const common::Mesh& mesh;
+  const std::vector<Eigen::Vector3d>& normals;
+  const std::vector<std::vector<int>>& neighbours;
+};
+
+// The normal's change across `sigma_px` pixels along the image's x and y at vertex v
+// (Observation::normal_spread_x): least squares of the neighbours' normal differences on their
+// projected offsets, dn = G dpx. False (no spread) where the neighbours do not span the image.
+bool NormalSpread(const SurfaceAround& surface, size_t v, const PhotoView& view,
+                  const common::PointLight& light, double sigma_px, Observation* s) {
+  const common::Mesh& mesh = surface.mesh;
+  const std::vector<Eigen::Vector3d>& normals = surface.normals;
+  const Eigen::Vector3d eye = view.cam_from_world.Inverse().translation;
+  const auto half = [&](const Eigen::Vector3d& p) {
+    return ((light.position_in_world - p).normalized() + (eye - p).normalized()).normalized();
+  };
+  const Eigen::Vector2d px = view.camera.ImageFromCam(view.cam_from_world * mesh.positions[v]);
+  const Eigen::Vector3d h = half(mesh.positions[v]);
+  Eigen::Matrix2d pp = Eigen::Matrix2d::Zero();
+  Eigen::Matrix<double, 3, 2> np = Eigen::Matrix<double, 3, 2>::Zero();
+  for (int j : surface.neighbours[v]) {
+    const Eigen::Vector3d in_cam = view.cam_from_world * mesh.positions[j];
+    if (in_cam.z() <= 0) continue;
+    const Eigen::Vector2d dp = view.camera.ImageFromCam(in_cam) - px;
+    pp += dp * dp.transpose();
+    // What moves theta_h is the normal relative to the half vector, which turns the other way
+    // on a convex surface (by a quarter as much again at a distance of four radii).
+    np += ((normals[j] - normals[v]) - (half(mesh.positions[j]) - h)) * dp.transpose();
+  }
+  if (!(pp.determinant() > 1e-6 * pp.trace() * pp.trace())) return false;
+  const Eigen::Matrix<double, 3, 2> g = sigma_px * np * pp.inverse();
+  if (g.colwise().norm().maxCoeff() < kMinSpreadRad) return false;
+  s->normal_spread_x = g.col(0).cast<float>();
+  s->normal_spread_y = g.col(1).cast<float>();
+  return true;
+}
+
 }  // namespace
 
 absl::Status ObservationOptions::Check() const {
@@ -73,6 +117,10 @@ absl::Status ObservationOptions::Check() const {
   if (!(saturation > 0 && saturation <= 1)) {
     return absl::InvalidArgumentError(
         absl::StrCat("saturation must be in (0, 1], got ", saturation));
+  }
+  if (!(footprint_sigma_px >= 0 && footprint_sigma_px <= 3)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("footprint_sigma_px must be in [0, 3], got ", footprint_sigma_px));
   }
   if (border_px < 1) {
     return absl::InvalidArgumentError(absl::StrCat("border_px must be >= 1, got ", border_px));
@@ -91,6 +139,8 @@ absl::StatusOr<Observations> CollectObservations(const ObservationOptions& optio
   SVBRDF_RETURN_IF_ERROR(common::Annotate(mesh.Validate(), "mesh"));
   SVBRDF_ASSIGN_OR_RETURN(auto scene, common::RayScene::Create({&mesh}));
   const std::vector<Eigen::Vector3d> normals = common::ComputeVertexNormals(mesh);
+  const std::vector<std::vector<int>> neighbours =
+      options.footprint_sigma_px > 0 ? VertexNeighbours(mesh) : std::vector<std::vector<int>>();
   const size_t nv = mesh.NumVertices();
   const double eps = 1e-5 * std::max(1e-9, static_cast<double>(scene->bounds().Diagonal().norm()));
 
@@ -172,6 +222,9 @@ absl::StatusOr<Observations> CollectObservations(const ObservationOptions& optio
         s.to_light = to_light_vec.normalized().cast<float>();
         s.to_viewer = (eye - p).normalized().cast<float>();
         s.ambient_gain = AmbientGain(light, p);
+        if (!neighbours.empty()) {
+          NormalSpread({mesh, normals, neighbours}, v, view, light, options.footprint_sigma_px, &s);
+        }
         local.push_back(s);
       }
       std::lock_guard<std::mutex> lock(mutex);
@@ -245,9 +298,56 @@ Observations WithFlash(const Observations& observations, const common::Mesh& mes
   return out;
 }
 
+FootprintAngles AnglesOver(const Eigen::Vector3d& normal, const Observation& s) {
+  FootprintAngles out;
+  const Eigen::Vector3d to_light = s.to_light.cast<double>(),
+                        to_viewer = s.to_viewer.cast<double>();
+  const auto centre = common::MakeBrdfAngles(normal, to_light, to_viewer);
+  if (!centre) return out;
+  if (s.normal_spread_x.isZero() && s.normal_spread_y.isZero()) {
+    out.count = 1;
+    out.angles[0] = *centre;
+    out.share[0] = 1;
+    return out;
+  }
+  // The centre a third, +- sqrt(3) sigma along each axis a sixth each: a Gaussian's second and
+  // fourth moments along both axes (Gauss-Hermite of degree 3).
+  out.angles[0] = *centre;
+  out.share[0] = 1.0 / 3;
+  out.count = 1;
+  const double reach = std::sqrt(3.0);
+  const Eigen::Vector3d dx = reach * s.normal_spread_x.cast<double>();
+  const Eigen::Vector3d dy = reach * s.normal_spread_y.cast<double>();
+  for (const Eigen::Vector3d& d : {dx, Eigen::Vector3d(-dx), dy, Eigen::Vector3d(-dy)}) {
+    const auto a = common::MakeBrdfAngles((normal + d).normalized(), to_light, to_viewer);
+    if (!a) continue;
+    out.angles[out.count] = *a;
+    out.share[out.count++] = 1.0 / 6;
+  }
+  double total = 0;  // sigma points below the surface leave their share to the others
+  for (int i = 0; i < out.count; ++i) total += out.share[i];
+  for (int i = 0; i < out.count; ++i) out.share[i] /= total;
+  return out;
+}
+
 Rgb AmbientTerm(const common::BasisBrdf& basis, const Eigen::Vector3f& ambient,
                 const Observation& sample) {
   return basis.diffuse * ambient.cast<double>().array() * sample.ambient_gain;
+}
+
+bool BasisRows(const common::Materials& materials, const Eigen::Vector3d& normal,
+               const Observation& sample, const Eigen::Vector3f& ambient, Eigen::MatrixXd* rows) {
+  const FootprintAngles over = AnglesOver(normal, sample);
+  if (over.count == 0) return false;
+  for (size_t b = 0; b < materials.bases.size(); ++b) {
+    Rgb value = AmbientTerm(materials.bases[b], ambient, sample);
+    for (int i = 0; i < over.count; ++i) {
+      const common::BrdfAngles& a = over.angles[i];
+      value += over.share[i] * common::EvalBasis(materials.bases[b], materials.model, a) * a.cos_i;
+    }
+    rows->col(b) = value.matrix();
+  }
+  return true;
 }
 
 Rgb PredictSample(const common::Materials& materials, std::span<const float> weights,
@@ -259,11 +359,13 @@ Rgb PredictSample(const common::Materials& materials, std::span<const float> wei
       room += weights[b] * AmbientTerm(materials.bases[b], ambient, sample);
     }
   }
-  const auto angles = common::MakeBrdfAngles(normal, sample.to_light.cast<double>(),
-                                             sample.to_viewer.cast<double>());
-  if (!angles) return room;
-  return common::EvalMixture(materials.bases, materials.model, weights, *angles) * angles->cos_i +
-         room;
+  const FootprintAngles over = AnglesOver(normal, sample);
+  for (int i = 0; i < over.count; ++i) {
+    const common::BrdfAngles& a = over.angles[i];
+    room +=
+        over.share[i] * common::EvalMixture(materials.bases, materials.model, weights, a) * a.cos_i;
+  }
+  return room;
 }
 
 }  // namespace svbrdf::worker

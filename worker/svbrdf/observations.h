@@ -8,6 +8,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <optional>
@@ -41,7 +42,24 @@ struct Observation {
   // The sample's weight in every fit's least squares (SvbrdfOptions::highlight_level): 1, or
   // less for a highlight, whose residuals a pixel's misplacement makes large.
   float weight = 1;
+  // How the surface normal changes across the pixel's footprint (ObservationOptions::
+  // footprint_sigma_px) along the image's x and y, world frame; zero for a point sample. A photo's
+  // pixel averages the surface it spans, and a sharp lobe changes within that (ForFootprint).
+  Eigen::Vector3f normal_spread_x = Eigen::Vector3f::Zero();
+  Eigen::Vector3f normal_spread_y = Eigen::Vector3f::Zero();
 };
+
+// The BRDF angles of a sample at the normals its pixel spans, with their shares (summing to 1):
+// the normal alone for a point sample, else the normal and four sigma points normal +- sqrt(3)
+// spread_x, +- sqrt(3) spread_y (normalised), a third and a sixth each: a lobe a degree wide is
+// averaged over the few tenths of a degree that one pixel of a curved surface spans. Empty
+// (count 0) when the sample is below the surface of `normal` itself.
+struct FootprintAngles {
+  int count = 0;
+  std::array<common::BrdfAngles, 5> angles;
+  std::array<double, 5> share{};
+};
+FootprintAngles AnglesOver(const Eigen::Vector3d& normal, const Observation& s);
 
 // What a fit aims a sample's channel at: the measured value, or for a censored channel the
 // larger of its bound and `predicted` (the current model's value). Refitting to these targets
@@ -106,6 +124,10 @@ struct ObservationOptions {
   bool censor_saturated = false;
   // Pixels closer than this to the image border are dropped (bilinear lookups stay inside).
   int border_px = 2;
+  // Sigma (pixels, [0, 3]) of what one sample integrates: the pixel's area (1/12 px^2 a side) and
+  // the bilinear lookup (1/6) give 0.5. The model is averaged over the normals it spans
+  // (Observation::normal_spread_x); 0 = point samples.
+  double footprint_sigma_px = 0.5;
   absl::Status Check() const;  // names the bad field
 };
 
@@ -147,6 +169,11 @@ Observations WithFlash(const Observations& observations, const common::Mesh& mes
 // The room light a basis of diffuse albedo rho reflects into a sample: rho * ambient * g.
 common::Rgb AmbientTerm(const common::BasisBrdf& basis, const Eigen::Vector3f& ambient,
                         const Observation& sample);
+
+// Column b of `rows` (3 x B): what basis b alone (weight 1) predicts for the sample at `normal`,
+// room light included. False when the sample is below that normal's surface.
+bool BasisRows(const common::Materials& materials, const Eigen::Vector3d& normal,
+               const Observation& sample, const Eigen::Vector3f& ambient, Eigen::MatrixXd* rows);
 
 // The model's prediction of a sample: sum_b w_b (f_b(i, o; n) (n . i) + AmbientTerm(b)); the
 // flash's part is zero when (n, i, o) is degenerate (below the surface). `ambient` is L_a (zero:

@@ -161,6 +161,76 @@ TEST(NormalisedRadianceTest, ClippedChannelsAreCensoredBounds) {
   EXPECT_NEAR(CensoredResidual(s, 1, 0.5), 0.3, 1e-6);
 }
 
+// A sphere with a sharp lobe (GGX alpha 0.02, peak ~800) rendered with the pixel's area (4 x 4
+// samples a pixel): point samples of the true model miss the highlights by the pixel's blur,
+// sigma-point samples over the normals each pixel spans (footprint_sigma_px 0.5) come closer.
+// And the spread itself is the sphere's: sigma x a pixel's size / radius at the disc's centre.
+TEST(CollectObservationsTest, TheFootprintExplainsSharpHighlights) {
+  common::Mesh mesh = common::MakeIcosphere(0.1, 6);
+  common::Materials truth;
+  common::BasisBrdf b;
+  b.diffuse = Rgb::Constant(0.2);
+  b.specular =
+      common::TabulateLobe(common::AnalyticLobe::kGgx, 0.02, Rgb::Constant(1.0), truth.model);
+  truth.bases = {b};
+  common::VertexProperty w0{"w0", std::vector<float>(mesh.NumVertices(), 1.f)};
+  mesh.vertex_properties = {w0};
+  auto renderer = common::Renderer::Create(mesh, truth);
+  ASSERT_TRUE(renderer.ok()) << renderer.status();
+  common::Flash flash;
+  flash.intensity = Rgb::Constant(0.02);
+  std::vector<PhotoView> views;
+  for (const Eigen::Vector3d& eye : {Eigen::Vector3d(0.5, 0, 0), Eigen::Vector3d(0, 0.4, 0.3)}) {
+    PhotoView v;
+    v.name = "view";
+    v.camera = common::Camera::Pinhole(1, 160, 160, 400);
+    v.cam_from_world = common::LookAt(eye, {0, 0, 0}, {0, 0, 1});
+    v.clips = false;
+    views.push_back(v);
+  }
+  common::RenderOptions render;
+  render.supersampling = 4;
+  render.jitter = false;
+  const PhotoLoader load = [&](size_t k) -> absl::StatusOr<common::FloatImage> {
+    return (*renderer)
+        ->RenderPointLight(views[k].camera, views[k].cam_from_world,
+                           common::FlashLight(flash, views[k].cam_from_world), render)
+        .radiance;
+  };
+  const std::vector<float> w = {1.f};
+  // RMS error of the true model over the samples the lobe lights (predicted L' above 1).
+  const auto highlight_rmse = [&](double sigma_px, double* spread_at_centre) {
+    ObservationOptions options;
+    options.footprint_sigma_px = sigma_px;
+    auto obs = CollectObservations(options, mesh, {views, load}, flash, {}, {});
+    EXPECT_TRUE(obs.ok()) << obs.status();
+    double sum = 0;
+    size_t count = 0;
+    for (const Observation& s : obs->samples) {
+      const Rgb p = PredictSample(truth, w, mesh.normals[s.vertex], s);
+      if (p[1] < 1) continue;
+      sum += std::pow(p[1] - s.radiance[1], 2);
+      ++count;
+      const Eigen::Vector3d to_eye = views[s.photo].cam_from_world.Inverse().translation;
+      if (spread_at_centre && s.photo == 0 &&
+          mesh.normals[s.vertex].dot(to_eye.normalized()) > 0.9999) {
+        *spread_at_centre = s.normal_spread_x.norm();
+      }
+    }
+    EXPECT_GT(count, 20u);
+    return std::sqrt(sum / std::max<size_t>(count, 1));
+  };
+  double spread = 0;
+  const double point = highlight_rmse(0, nullptr);
+  const double footprint = highlight_rmse(0.5, &spread);
+  std::printf("highlight RMSE: point samples %.3f, footprint %.3f; spread at the centre %.5f\n",
+              point, footprint, spread);
+  EXPECT_LT(footprint, 0.3 * point);
+  // A pixel at the disc's centre is 0.4 / 400 = 0.001 wide there: 0.01 rad of the sphere's normal,
+  // and the half vector turns 0.0025 rad the other way.
+  EXPECT_NEAR(spread, 0.5 * 0.0125, 0.001);
+}
+
 TEST(CollectObservationsTest, RejectsAPhotoOfTheWrongSize) {
   const common::Mesh mesh = common::MakeIcosphere(0.1, 1);
   PhotoView v;

@@ -103,15 +103,8 @@ absl::Status AccumulateCandidates(const ObservationOptions& lookup, const Offset
         if (!radiance) return;  // a sample counts only where every candidate sees it
         y[t] = *radiance * inverse_scale;
       }
-      const auto a = common::MakeBrdfAngles(in.normals[v], s.to_light.cast<double>(),
-                                            s.to_viewer.cast<double>());
-      if (!a) return;
       Eigen::MatrixXd row(3, c.nb);
-      for (int b = 0; b < c.nb; ++b) {
-        row.col(b) = (common::EvalBasis(in.materials.bases[b], in.materials.model, *a) * a->cos_i +
-                      AmbientTerm(in.materials.bases[b], in.ambient, s))
-                         .matrix();
-      }
+      if (!BasisRows(in.materials, in.normals[v], s, in.ambient, &row)) return;
       double* at = c.sums.data() + v * c.stride;
       Eigen::Map<Eigen::MatrixXd>(at, c.nb, c.nb) += row.transpose() * row;
       for (int t = 0; t < c.num_candidates; ++t) {

@@ -164,6 +164,9 @@ struct SvbrdfOptions {
       "residual drop, in noise variances, for a patch to move");
     f("min_cos", observations.min_cos, "samples more grazing than this cosine are dropped");
     f("saturation", observations.saturation, "linear value at which a channel is clipped");
+    f("footprint_sigma_px", observations.footprint_sigma_px,
+      "sigma (pixels) of what one sample integrates (pixel area + bilinear lookup: 0.5); the "
+      "model is averaged over the normals it spans; 0 = point samples");
     f("censor_saturated", observations.censor_saturated,
       "fit clipped channels as lower bounds (the peaks of shiny lobes) instead of dropping them");
     f("normal_geometric_weight", normal_fit.geometric_weight,
