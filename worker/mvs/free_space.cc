@@ -62,7 +62,7 @@ std::vector<uint8_t> FacesSeenThrough(const std::vector<DepthView>& views,
     }
     through[f] = (past >= options.min_views && past > on) ||
                  (hidden >= options.min_views && on == 0 && past == 0) ||
-                 (options.unfaced && faced == 0);
+                 (faced == 0 && options.support_up && normal.dot(*options.support_up) < -0.5);
   });
   return through;
 }

@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include "common/mesh/mesh.h"
@@ -35,14 +36,16 @@ struct FreeSpaceOptions {
   // it. 0 = off. Default 3: a single depth map's outlier does not carve. The mesh must be
   // oriented (outward normals).
   int min_views = 3;
-  // Also faces that no view faces (the centroid in its frame, in front, the face turned toward
-  // it): under an object that stands on a support, Poisson's cap over the underside no photo
-  // shows. Off for a lone object, whose unseen underside is part of it.
-  bool unfaced = false;
+  // Given the support's up (unit; the object stands on it), also faces that point more than 30
+  // degrees below the horizon and that no view faces (the centroid in its frame, in front, the
+  // face turned toward it): Poisson's cap over the underside no photo shows. None for a lone
+  // object, whose unseen underside is part of it; a side no photo saw (a capture over half a
+  // circle) stays either way.
+  std::optional<Eigen::Vector3d> support_up;
 };
 
-// Per face of `mesh`: 1 where the views saw past its centroid or none saw it, or (with
-// `unfaced`) none faced it (FreeSpaceOptions).
+// Per face of `mesh`: 1 where the views saw past its centroid or none saw it, or (given
+// `support_up`) it faces down and none faced it (FreeSpaceOptions).
 std::vector<uint8_t> FacesSeenThrough(const std::vector<DepthView>& views,
                                       const FreeSpaceOptions& options, const common::Mesh& mesh);
 

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -122,16 +123,16 @@ TEST(FreeSpaceTest, CarvesTheTentUnderABulgeAndKeepsTheObject) {
   EXPECT_EQ(RemoveFacesSeenThrough(views, off, mesh).triangles.size(), mesh.triangles.size());
 }
 
-// With `unfaced`, the faces no camera turns toward go too: on the sphere (cameras 20 degrees up
-// and 0.4 m from its surface, views closer than kMinCos 0.2 to a face's plane do not count) those
-// whose normal points more than about 48 degrees below the horizon, its underside on the floor;
-// nothing above 37 degrees below.
+// Given the support's up, the downward faces no camera turns toward go too: on the sphere (cameras
+// 20 degrees up and 0.4 m from its surface, views closer than kMinCos 0.2 to a face's plane do not
+// count) those whose normal points more than about 48 degrees below the horizon, its underside on
+// the floor; nothing above 37 degrees below.
 TEST(FreeSpaceTest, UnfacedRemovesTheUndersideOnly) {
   const std::vector<DepthView> views = FloorAndSphereViews();
   common::Mesh mesh = common::MakeIcosphere(0.1, 3);
   for (Eigen::Vector3d& p : mesh.positions) p.z() += 0.1;
   FreeSpaceOptions options;
-  options.unfaced = true;
+  options.support_up = Eigen::Vector3d::UnitZ();
   const std::vector<uint8_t> through = FacesSeenThrough(views, options, mesh);
   int low = 0, low_carved = 0, high_carved = 0, carved = 0;
   for (size_t f = 0; f < through.size(); ++f) {
@@ -151,6 +152,10 @@ TEST(FreeSpaceTest, UnfacedRemovesTheUndersideOnly) {
   EXPECT_GT(low, 0);
   EXPECT_EQ(low_carved, low);
   EXPECT_EQ(high_carved, 0);
+  // Upside down (a support above the object), the same unfaced faces point up: none goes.
+  options.support_up = -Eigen::Vector3d::UnitZ();
+  const std::vector<uint8_t> upside_down = FacesSeenThrough(views, options, mesh);
+  EXPECT_EQ(std::count(upside_down.begin(), upside_down.end(), 1), 0);
 }
 
 }  // namespace

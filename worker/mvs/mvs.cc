@@ -404,8 +404,10 @@ absl::StatusOr<common::Mesh> MeshPointCloud(const MvsOptions& options,
   if (cloud.free_space != nullptr && options.free_space_min_views > 0) {  // needs the orientation
     int removed = 0;
     FreeSpaceOptions free_space{options.free_space_margin, options.free_space_min_views};
-    free_space.unfaced = options.cut_unfaced_on_support && cloud.region != nullptr &&
-                         !cloud.region->support.empty();
+    if (options.cut_unfaced_on_support && cloud.region != nullptr &&
+        !cloud.region->support.empty()) {
+      free_space.support_up = cloud.region->support.front().normal;
+    }
     mesh = common::LargestComponent(
         RemoveFacesSeenThrough(*cloud.free_space, free_space, mesh, &removed));
     if (cloud.faces_seen_through != nullptr) *cloud.faces_seen_through = removed;

@@ -127,9 +127,9 @@ struct MvsOptions {
   // what it hangs unseen in the gap under the bulge. 0 views = off. Defaults 3 and 0.03.
   int free_space_min_views = 3;
   double free_space_margin = 0.03;
-  // Where the object's region found a support plane, also remove the faces no view faces
-  // (FreeSpaceOptions::unfaced): the cap Poisson closes the object's underside with above the
-  // floor's cut. Default true.
+  // Where the object's region found a support plane, also remove the faces that point down and
+  // that no view faces (FreeSpaceOptions::support_up): the cap Poisson closes the object's
+  // underside with above the floor's cut. Default true.
   bool cut_unfaced_on_support = true;
   // Vertex count of the final mesh (isotropic remeshing); 0 keeps Poisson's mesh. Default 30000.
   int target_vertices = 30000;
@@ -189,8 +189,8 @@ struct MvsOptions {
     f("free_space_margin", free_space_margin,
       "a depth map saw past a face when deeper by more than this fraction of its depth");
     f("cut_unfaced_on_support", cut_unfaced_on_support,
-      "on an object standing on a support, also remove the faces no photo faces (Poisson's cap "
-      "over the unseen underside)");
+      "on an object standing on a support, also remove the downward faces no photo faces "
+      "(Poisson's cap over the unseen underside)");
     f("target_vertices", target_vertices, "vertex count after remeshing (0 keeps Poisson's)");
     f("poisson_num_threads", poisson_num_threads,
       "poisson_mesher threads (-1 = all cores; its OpenMP threads spin on a busy box)");

@@ -47,7 +47,7 @@ TEST(MvsOptionsTest, VisitFieldsReachesEveryConfigurableField) {
   });
   EXPECT_TRUE(saw_poisson_threads);
   EXPECT_EQ(options.poisson_num_threads, 2);
-  EXPECT_EQ(count, 33);  // every field of MvsOptions: a new field needs a line in VisitFields
+  EXPECT_EQ(count, 34);  // every field of MvsOptions: a new field needs a line in VisitFields
 }
 
 TEST(MeshPointCloudTest, AnEmptyCloudIsAnErrorAndNeverReachesColmap) {

@@ -30,9 +30,10 @@ struct BasisFitOptions {
   double lobe_ridge = 1e-6;
   // The table is flat for theta_h below this (degrees): its increments there are pinned to 0.
   // Few samples reach theta_h ~ 0 and those that do sit on highlights, where a small weight error
-  // of a shiny neighbour material shows as a spike (figures: docs/ACCURACY.md); physical lobes of
-  // roughness >= 0.05 fall by < 25% within 1 degree. Default 1 degree.
-  double lobe_flat_deg = 1.0;
+  // of a shiny neighbour material can show as a spike; the relative rule below holds those off
+  // broad lobes, and a sharp lobe (a lacquer's, half its light within 1 degree) needs the bins
+  // near 0 (figures: docs/ACCURACY.md). Default 0.
+  double lobe_flat_deg = 0;
   // And below this fraction of each lobe's own width (the theta_h below which half its mass
   // lies, measured on a first fit; alpha for GGX): a smooth lobe falls by < 5% there at 0.15,
   // while a broad weak lobe's first bins pick up its shiny neighbours' highlights. 0 = off.
