@@ -353,19 +353,19 @@ bool BasisRows(const common::Materials& materials, const Eigen::Vector3d& normal
 Rgb PredictSample(const common::Materials& materials, std::span<const float> weights,
                   const Eigen::Vector3d& normal, const Observation& sample,
                   const Eigen::Vector3f& ambient) {
-  Rgb room = Rgb::Zero();
+  Rgb predicted = Rgb::Zero();
   if (!ambient.isZero()) {
     for (size_t b = 0; b < materials.bases.size(); ++b) {
-      room += weights[b] * AmbientTerm(materials.bases[b], ambient, sample);
+      predicted += weights[b] * AmbientTerm(materials.bases[b], ambient, sample);
     }
   }
   const FootprintAngles over = AnglesOver(normal, sample);
   for (int i = 0; i < over.count; ++i) {
     const common::BrdfAngles& a = over.angles[i];
-    room +=
+    predicted +=
         over.share[i] * common::EvalMixture(materials.bases, materials.model, weights, a) * a.cos_i;
   }
-  return room;
+  return predicted;
 }
 
 }  // namespace svbrdf::worker

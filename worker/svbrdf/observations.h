@@ -44,7 +44,7 @@ struct Observation {
   float weight = 1;
   // How the surface normal changes across the pixel's footprint (ObservationOptions::
   // footprint_sigma_px) along the image's x and y, world frame; zero for a point sample. A photo's
-  // pixel averages the surface it spans, and a sharp lobe changes within that (ForFootprint).
+  // pixel averages the surface it spans, and a sharp lobe changes within that (AnglesOver).
   Eigen::Vector3f normal_spread_x = Eigen::Vector3f::Zero();
   Eigen::Vector3f normal_spread_y = Eigen::Vector3f::Zero();
 };
