@@ -21,7 +21,8 @@ add_compile_options(-Wall -Wextra)
 # Binaries that use no OpenImageIO symbol should not load it (~0.35 s per process start).
 add_link_options(-Wl,--as-needed)
 if(SVBRDF_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 # libFuzzer targets (tests/fuzz; clang): everything instrumented for coverage, ASan and UBSan.

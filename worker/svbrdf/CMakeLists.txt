@@ -3,7 +3,7 @@
 # geometry's fit (svbrdf_stage) and the method's outer loop (method).
 svbrdf_library(NAME svbrdf_svbrdf
                SOURCES solvers.cc observations.cc fit.cc peaks.cc normals.cc offsets.cc svbrdf_options.cc
-                       alternation.cc flash_calibration.cc svbrdf_stage.cc heldout.cc method.cc
+                       alternation.cc split.cc flash_calibration.cc svbrdf_stage.cc heldout.cc method.cc
                DEPS Eigen3::Eigen svbrdf_status svbrdf_brdf svbrdf_camera svbrdf_image
                     svbrdf_mesh svbrdf_progress svbrdf_render
                PRIVATE_DEPS svbrdf_raytrace svbrdf_stats TBB::tbb)

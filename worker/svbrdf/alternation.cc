@@ -101,9 +101,10 @@ absl::Status Alternate(const FitProblem& problem, const Observations& fit_bases_
                           FitBases(options.basis_fit, options.Lobe(), num_bases,
                                    {fit_bases_on, state->normals, *basis_weights, state->ambient},
                                    footprint, options.fit_ambient ? &state->ambient : nullptr));
-  SVBRDF_ASSIGN_OR_RETURN(WeightFitResult w,
-                          FitWeights(options.weight_fit, state->materials, *problem.train,
-                                     state->normals, state->weights, state->ambient));
+  SVBRDF_ASSIGN_OR_RETURN(
+      WeightFitResult w,
+      FitWeights(options.weight_fit, state->materials,
+                 {*problem.train, state->normals, state->weights, state->ambient}, &neighbours));
   FillWeightHoles(neighbours, w.hole, &w.weights);
   state->weights = std::move(w.weights);
   state->weight_holes = w.holes;

@@ -441,9 +441,66 @@ absl::Status BasisFitOptions::Check() const {
   return absl::OkStatus();
 }
 
+namespace {
+
+// One vertex's weight problem: min 0.5 w^T q w - c^T w.
+struct WeightEquations {
+  Eigen::MatrixXd q;
+  Eigen::VectorXd c;
+};
+
+// The normal equations of vertex v's samples; empty when fewer than `min_samples` are usable.
+WeightEquations VertexWeightEquations(const common::Materials& materials,
+                                      const VertexSamples& samples, size_t v, int min_samples) {
+  const int nb = static_cast<int>(materials.bases.size());
+  WeightEquations e{Eigen::MatrixXd::Zero(nb, nb), Eigen::VectorXd::Zero(nb)};
+  int used = 0;
+  Eigen::MatrixXd row(3, nb);
+  for (const Observation& s : samples.observations.OfVertex(v)) {
+    if (!BasisRows(materials, samples.normals[v], s, samples.ambient, &row)) continue;
+    e.q += s.weight * row.transpose() * row;
+    Eigen::Vector3d y = s.radiance.cast<double>();
+    if (s.censored != 0) {
+      // Aimed by the new bases with the weights they replace (CensoredTarget).
+      const Eigen::Vector3d p =
+          row * Eigen::Map<const Eigen::VectorXf>(samples.weights[v].data(), nb).cast<double>();
+      for (int ch = 0; ch < 3; ++ch) y[ch] = CensoredTarget(s, ch, p[ch]);
+    }
+    e.c += s.weight * row.transpose() * y;
+    ++used;
+  }
+  if (used < min_samples) return {};
+  return e;
+}
+
+// Adds WeightFitOptions::smoothness's prior toward the mean of v's neighbours' `weights` (holes
+// left out) to v's equations.
+void AddNeighbourPrior(const std::vector<std::vector<int>>& neighbours,
+                       const std::vector<uint8_t>& hole, const Weights& weights, size_t v,
+                       const WeightFitOptions& options, WeightEquations* e) {
+  const int nb = static_cast<int>(e->c.size());
+  Eigen::VectorXd mean = Eigen::VectorXd::Zero(nb);
+  int count = 0;
+  for (int j : neighbours[v]) {
+    if (hole[j]) continue;
+    mean += Eigen::Map<const Eigen::VectorXf>(weights[j].data(), nb).cast<double>();
+    ++count;
+  }
+  if (count == 0) return;
+  const double lambda = options.smoothness * e->q.trace() / nb;
+  e->q.diagonal().array() += lambda;
+  e->c += lambda * mean / count;
+}
+
+}  // namespace
+
 absl::Status WeightFitOptions::Check() const {
   if (min_samples < 1) return absl::InvalidArgumentError("min_samples must be >= 1");
   if (!(ridge >= 0)) return absl::InvalidArgumentError("ridge must be >= 0");
+  if (!(smoothness >= 0)) return absl::InvalidArgumentError("smoothness must be >= 0");
+  if (smoothing_sweeps < 0 || smoothing_sweeps > 50) {
+    return absl::InvalidArgumentError("smoothing_sweeps must be in 0..50");
+  }
   return absl::OkStatus();
 }
 
@@ -505,50 +562,46 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
 
 absl::StatusOr<WeightFitResult> FitWeights(const WeightFitOptions& options,
                                            const common::Materials& materials,
-                                           const Observations& observations,
-                                           const std::vector<Eigen::Vector3d>& normals,
-                                           const Weights& initial, const Eigen::Vector3f& ambient) {
+                                           const VertexSamples& samples,
+                                           const std::vector<std::vector<int>>* neighbours) {
   SVBRDF_RETURN_IF_ERROR(options.Check());
   const int nb = static_cast<int>(materials.bases.size());
-  SVBRDF_RETURN_IF_ERROR(CheckSizes(observations, normals, initial, nb));
-  const size_t nv = observations.NumVertices();
+  SVBRDF_RETURN_IF_ERROR(CheckSizes(samples.observations, samples.normals, samples.weights, nb));
+  const size_t nv = samples.observations.NumVertices();
+  if (neighbours != nullptr && neighbours->size() != nv) {
+    return absl::InvalidArgumentError("FitWeights: one list of neighbours per vertex needed");
+  }
   WeightFitResult result;
-  result.weights = initial;
-  result.hole.assign(nv, 0);
-  std::atomic<int> failures{0};
+  result.weights = samples.weights;
+  // Each vertex's normal equations (empty at a hole), kept for the smoothing sweeps.
+  std::vector<WeightEquations> equations(nv);
   tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
-    const auto samples = observations.OfVertex(v);
-    Eigen::MatrixXd q = Eigen::MatrixXd::Zero(nb, nb);
-    Eigen::VectorXd c = Eigen::VectorXd::Zero(nb);
-    int used = 0;
-    Eigen::MatrixXd row(3, nb);
-    for (const Observation& s : samples) {
-      if (!BasisRows(materials, normals[v], s, ambient, &row)) continue;
-      q += s.weight * row.transpose() * row;
-      Eigen::Vector3d y = s.radiance.cast<double>();
-      if (s.censored != 0) {
-        // Aimed by the new bases with the weights they replace (CensoredTarget).
-        const Eigen::Vector3d p =
-            row * Eigen::Map<const Eigen::VectorXf>(initial[v].data(), nb).cast<double>();
-        for (int ch = 0; ch < 3; ++ch) y[ch] = CensoredTarget(s, ch, p[ch]);
-      }
-      c += s.weight * row.transpose() * y;
-      ++used;
-    }
-    if (used < options.min_samples) {
-      result.hole[v] = 1;
-      return;
-    }
-    auto r = SimplexQp(q, c, options.ridge);
-    if (!r.ok()) {
-      ++failures;
-      result.hole[v] = 1;
-      return;
-    }
-    for (int b = 0; b < nb; ++b) result.weights[v][b] = static_cast<float>(r->x[b]);
+    equations[v] = VertexWeightEquations(materials, samples, v, options.min_samples);
   });
-  for (uint8_t h : result.hole) result.holes += h;
-  if (failures > 0 && static_cast<size_t>(failures) == nv) {
+  result.hole.assign(nv, 0);
+  for (size_t v = 0; v < nv; ++v) result.hole[v] = equations[v].q.size() == 0;
+  const bool smooth = neighbours != nullptr && options.smoothness > 0;
+  std::vector<uint8_t> failed(nv, 0);
+  for (int sweep = 0; sweep <= (smooth ? options.smoothing_sweeps : 0); ++sweep) {
+    const Weights previous = result.weights;
+    tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
+      if (result.hole[v]) return;
+      WeightEquations e = equations[v];
+      if (sweep > 0) AddNeighbourPrior(*neighbours, result.hole, previous, v, options, &e);
+      auto r = SimplexQp(e.q, e.c, options.ridge);
+      failed[v] = !r.ok();
+      if (!r.ok()) return;
+      for (int b = 0; b < nb; ++b) result.weights[v][b] = static_cast<float>(r->x[b]);
+    });
+  }
+  // A vertex whose last sweep failed keeps its weights from before and is a hole.
+  size_t failures = 0;
+  for (size_t v = 0; v < nv; ++v) {
+    failures += failed[v];
+    result.hole[v] |= failed[v];
+    result.holes += result.hole[v];
+  }
+  if (failures > 0 && failures == nv) {
     return absl::InternalError("the weight fit failed at every vertex");
   }
   return result;

@@ -84,6 +84,15 @@ absl::StatusOr<common::Materials> FitBases(const BasisFitOptions& options,
 struct WeightFitOptions {
   int min_samples = 3;  // vertices with fewer samples keep their previous weights (holes)
   double ridge = 1e-9;  // relative ridge of the per-vertex problem
+  // A prior toward the mean of the neighbours' weights, weighted by this fraction of the
+  // vertex's own data (the mean diagonal of its normal equations): where its samples cannot tell
+  // two bases apart (materials of one albedo, no sample near either's highlight) the neighbours
+  // decide, where they can the samples do. `smoothing_sweeps` Jacobi sweeps, each from the
+  // last's weights, carry it that many rings. 0 = off (and without FitWeights' `neighbours`);
+  // the default, as at 0.02 (with censoring) `demo` lost 0.3 dB and its lobes 0.06
+  // (docs/ACCURACY.md, "Parting materials of one albedo").
+  double smoothness = 0;
+  int smoothing_sweeps = 4;
   absl::Status Check() const;
 };
 
@@ -93,12 +102,11 @@ struct WeightFitResult {
   int holes = 0;
 };
 
-// `initial` gives the weights kept at holes (and must have one row of B per vertex); `ambient`
-// is the room light L_a.
+// `samples.weights` are the weights kept at holes (one row of B per vertex); `neighbours`
+// (VertexNeighbours) the mesh's 1-rings for the smoothness prior.
 absl::StatusOr<WeightFitResult> FitWeights(
     const WeightFitOptions& options, const common::Materials& materials,
-    const Observations& observations, const std::vector<Eigen::Vector3d>& normals,
-    const Weights& initial, const Eigen::Vector3f& ambient = Eigen::Vector3f::Zero());
+    const VertexSamples& samples, const std::vector<std::vector<int>>* neighbours = nullptr);
 
 // One deconvolution step for the blur of the photos (pixel area, bilinear lookup, JPEG's 2x2
 // chroma): the weights fitted from point lookups are the true ones seen through that blur, which

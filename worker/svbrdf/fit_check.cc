@@ -63,6 +63,7 @@ struct Args {
   double lobe_theta_max_deg = worker::SvbrdfOptions().lobe_theta_max_deg;
   bool rgb_specular = false;
   double footprint_sigma_px = worker::ObservationOptions().footprint_sigma_px;
+  bool censor = false;
   double lobe_flat_deg = worker::BasisFitOptions().lobe_flat_deg;
   double lobe_flat_fraction = worker::BasisFitOptions().lobe_flat_fraction;
 };
@@ -106,6 +107,7 @@ absl::StatusOr<TruthCapture> LoadCapture(const Args& args) {
   c.num_bases = static_cast<int>(c.truth.materials->bases.size());
   worker::ObservationOptions observing;
   observing.footprint_sigma_px = args.footprint_sigma_px;
+  observing.censor_saturated = args.censor;
   SVBRDF_ASSIGN_OR_RETURN(
       c.obs, worker::CollectObservations(observing, mesh, {c.views, c.load}, *c.truth.flash,
                                          common::Progress(), common::CancelToken()));
@@ -182,7 +184,7 @@ absl::Status FitWeightsFromTruth(const worker::SvbrdfOptions& options, const Tru
   const auto& weights = c.weights;
   SVBRDF_ASSIGN_OR_RETURN(
       const worker::WeightFitResult fitted,
-      worker::FitWeights(options.weight_fit, materials, c.obs, c.normals, weights));
+      worker::FitWeights(options.weight_fit, materials, {c.obs, c.normals, weights}));
   // Per vertex (holes excluded): the squared weight error and the truth's 1-ring mean.
   std::vector<double> squared_error(nv, 0.0);
   std::vector<std::vector<double>> truth_mean(nv, std::vector<double>(nb, 0.0));
@@ -262,7 +264,7 @@ absl::Status WriteCeilingModels(const Args& args, const worker::SvbrdfOptions& o
                                                       common::Progress(), common::CancelToken()));
   SVBRDF_ASSIGN_OR_RETURN(
       const worker::WeightFitResult fitted,
-      worker::FitWeights(options.weight_fit, materials, coarse_obs, coarse_normals, sampled));
+      worker::FitWeights(options.weight_fit, materials, {coarse_obs, coarse_normals, sampled}));
   std::printf("ceiling at %.2f px (edge %.3g m, %zu vertices): RMSE sampled %.5f, fitted %.5f\n",
               args.ceiling_px, edge, coarse.NumVertices(),
               worker::ModelRmse(materials, coarse_obs, coarse_normals, sampled),
@@ -333,6 +335,8 @@ int main(int argc, char** argv) {
                "fit a lobe table per channel (grey_specular off)");
   app.add_option("--footprint-sigma-px", args.footprint_sigma_px,
                  "svbrdf.footprint_sigma_px of the observations (0: point samples)");
+  app.add_flag("--censor", args.censor,
+               "keep clipped samples as censored ones (svbrdf.censor_saturated)");
   app.add_option("--lobe-flat-deg", args.lobe_flat_deg, "svbrdf.lobe_flat_deg of the fits");
   app.add_option("--lobe-flat-fraction", args.lobe_flat_fraction,
                  "svbrdf.lobe_flat_fraction of the fits");

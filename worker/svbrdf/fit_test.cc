@@ -6,12 +6,15 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <numbers>
 #include <random>
 
 #include "common/shapes/shapes.h"
 #include "worker/svbrdf/normals.h"
 #include "worker/svbrdf/peaks.h"
+#include "worker/svbrdf/split.h"
+#include "worker/svbrdf/svbrdf_options.h"
 
 namespace svbrdf::worker {
 namespace {
@@ -38,20 +41,29 @@ struct Synthetic {
   Observations obs;
 };
 
+// The weights of a point of the sphere MakeSynthetic makes.
+using WeightsAt = std::function<std::vector<float>(const Eigen::Vector3d&)>;
+
+// Two bases, the first over z > 0 and the second below, blended across the equator.
+std::vector<float> Hemispheres(const Eigen::Vector3d& p) {
+  const double w0 = 0.5 + 0.5 * std::tanh(8 * p.z() / 0.1);
+  return {static_cast<float>(w0), static_cast<float>(1 - w0)};
+}
+
 // Every vertex seen from `views` random directions of its hemisphere with a co-located flash
 // 1.5 cm off the lens (so theta_d is small but not 0), radiance = the truth's prediction. The
 // camera is 0.4 m away, or, with a room light `ambient`, 0.3 to 0.5 m (g = r^2 then varies as
 // it does around a real capture).
 Synthetic MakeSynthetic(const common::Materials& truth, int views, unsigned seed,
-                        const Eigen::Vector3f& ambient = Eigen::Vector3f::Zero()) {
+                        const Eigen::Vector3f& ambient = Eigen::Vector3f::Zero(),
+                        const WeightsAt& weights_at = Hemispheres) {
   Synthetic s;
   s.mesh = common::MakeIcosphere(0.1, 3);
   s.normals = s.mesh.normals;
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(0, 1);
   for (size_t v = 0; v < s.mesh.NumVertices(); ++v) {
-    const double w0 = 0.5 + 0.5 * std::tanh(8 * s.mesh.positions[v].z() / 0.1);
-    s.weights.push_back({static_cast<float>(w0), static_cast<float>(1 - w0)});
+    s.weights.push_back(weights_at(s.mesh.positions[v]));
     const Eigen::Vector3d n = s.normals[v];
     Eigen::Vector3d t = n.unitOrthogonal(), b = n.cross(t);
     for (int k = 0; k < views; ++k) {
@@ -440,7 +452,7 @@ TEST(FitWeightsTest, RecoversKnownWeightsAndFlagsHoles) {
       s.obs.samples.end());
   s.obs.Index(s.mesh.NumVertices());
   const Weights initial(s.mesh.NumVertices(), std::vector<float>{0.5f, 0.5f});
-  auto fit = FitWeights({}, truth, s.obs, s.normals, initial);
+  auto fit = FitWeights({}, truth, {s.obs, s.normals, initial});
   ASSERT_TRUE(fit.ok()) << fit.status();
   EXPECT_EQ(fit->holes, 1);
   EXPECT_EQ(fit->hole[0], 1);
@@ -482,7 +494,7 @@ TEST(FitBasesTest, FitsTheRoomLightWithTheBases) {
             2 * ModelRmse(*fit, s.obs, s.normals, s.weights, fitted));
   // And the weights under the fitted light come back.
   const Weights even(s.mesh.NumVertices(), std::vector<float>{0.5f, 0.5f});
-  auto weights = FitWeights({}, *fit, s.obs, s.normals, even, fitted);
+  auto weights = FitWeights({}, *fit, {s.obs, s.normals, even, fitted});
   ASSERT_TRUE(weights.ok()) << weights.status();
   double worst = 0;
   for (size_t v = 0; v < s.mesh.NumVertices(); ++v) {
@@ -514,12 +526,111 @@ TEST(FitBasesTest, FindsNoRoomLightWhereThereIsNone) {
   }
 }
 
+// Below the equator two materials of one dark albedo, a sharp lobe (x > 0) and a matte one;
+// above it a bright one whose albedo varies (a blend of two bases). K-means of diffuse
+// estimates spends its third cluster on the bright one's variation and leaves the dark two
+// together, which the alternation does not part; the split of the B = 2 fit's dark basis by its
+// lobe parts them, and that fit predicts unseen views far better.
+TEST(SplitRunTest, PartsMaterialsOfOneAlbedoByTheirLobes) {
+  common::Materials truth;
+  truth.model.num_bins = 90;  // fine enough near 0 for the sharp lobe's peak
+  common::BasisBrdf sharp, matte, light, lighter;
+  sharp.diffuse = matte.diffuse = Rgb::Constant(0.05);
+  sharp.specular =
+      common::TabulateLobe(common::AnalyticLobe::kGgx, 0.08, Rgb::Constant(0.5), truth.model);
+  matte.specular =
+      common::TabulateLobe(common::AnalyticLobe::kGgx, 0.5, Rgb::Constant(0.005), truth.model);
+  light.diffuse = Rgb(0.3, 0.25, 0.2);
+  lighter.diffuse = Rgb(0.7, 0.6, 0.5);
+  light.specular = lighter.specular =
+      common::TabulateLobe(common::AnalyticLobe::kGgx, 0.3, Rgb::Constant(0.03), truth.model);
+  truth.bases = {sharp, matte, light, lighter};
+  const WeightsAt layout = [](const Eigen::Vector3d& p) {
+    const float top = 0.5f + 0.5f * static_cast<float>(std::tanh(8 * p.z() / 0.1));
+    const float dark_sharp = 0.5f + 0.5f * static_cast<float>(std::tanh(8 * p.x() / 0.1));
+    const float lighter_share = 0.5f + 0.5f * static_cast<float>(std::sin(40 * p.y()));
+    return std::vector<float>{(1 - top) * dark_sharp, (1 - top) * (1 - dark_sharp),
+                              top * (1 - lighter_share), top * lighter_share};
+  };
+  Synthetic train = MakeSynthetic(truth, 12, 7, Eigen::Vector3f::Zero(), layout);
+  Synthetic test = MakeSynthetic(truth, 6, 8, Eigen::Vector3f::Zero(), layout);
+  AddNoise(0.0005, 1, &train);  // 4% of the dark albedo's L' at normal incidence
+  AddNoise(0.0005, 2, &test);
+  SvbrdfOptions options;
+  options.refine_normals = false;
+  const auto neighbours = VertexNeighbours(train.mesh);
+  const FitProblem problem{
+      &options, &train.mesh, &neighbours, &train.normals, &train.obs, &test.obs, 0};
+  const auto run = [&](FitRun fit) {
+    EXPECT_TRUE(Continue(problem, {5, 0}, {}, {}, &fit).ok());
+    return fit;
+  };
+  // B = 2, 3 as the B trials make them: the better of k-means and the split of the B - 1 fit.
+  std::vector<FitRun> kmeans, chosen;
+  std::vector<std::string> splits;
+  for (int b = 1; b <= 3; ++b) {
+    kmeans.push_back(run(ClusteredRun(b, train.obs, train.normals, train.normals, {})));
+    chosen.push_back(kmeans.back());
+    if (b == 1) continue;
+    std::string description;
+    std::optional<FitRun> split = SplitRun(problem, chosen[b - 2], train.normals, {}, &description);
+    splits.push_back(description);
+    if (!split) continue;
+    const FitRun fit = run(std::move(*split));
+    if (fit.best.test_rmse < chosen.back().best.test_rmse) chosen.back() = fit;
+  }
+  for (int b = 2; b <= 3; ++b) {
+    std::printf("B=%d: test RMSE k-means %.5f, chosen %.5f after %s\n", b,
+                kmeans[b - 1].best.test_rmse, chosen[b - 1].best.test_rmse, splits[b - 2].c_str());
+  }
+  // The share of the dark vertices (not mixtures) on whose side of the two materials' weights
+  // a fit's bases are parted the same way, at best over pairs of its bases.
+  const auto parted = [&](const Weights& weights) {
+    double best = 0;
+    for (int a = 0; a < 3; ++a) {
+      for (int c = 0; c < 3; ++c) {
+        if (a == c) continue;
+        int agree = 0, dark = 0;
+        for (size_t v = 0; v < train.mesh.NumVertices(); ++v) {
+          const auto& w = train.weights[v];
+          if (w[0] + w[1] < 0.9f || std::abs(w[0] - w[1]) < 0.8f) continue;
+          ++dark;
+          agree += (weights[v][a] > weights[v][c]) == (w[0] > w[1]);
+        }
+        best = std::max(best, static_cast<double>(agree) / dark);
+      }
+    }
+    return best;
+  };
+  // The held-out RMSE is decided by single samples within a degree or two of the sharp peak,
+  // which 12 views a vertex hardly reach in training: judged beyond 2 degrees.
+  Observations off_peak;
+  for (const Observation& o : test.obs.samples) {
+    const Eigen::Vector3d h = (o.to_light + o.to_viewer).normalized().cast<double>();
+    if (h.dot(test.normals[o.vertex]) < std::cos(2 * std::numbers::pi / 180)) {
+      off_peak.samples.push_back(o);
+    }
+  }
+  off_peak.Index(test.mesh.NumVertices());
+  const auto off_peak_rmse = [&](const FitRun& fit) {
+    return ModelRmse(fit.best.materials, off_peak, fit.best.normals, fit.best.weights,
+                     fit.best.ambient);
+  };
+  std::printf(
+      "dark vertices parted: k-means B=3 %.3f, chosen B=3 %.3f; held-out RMSE beyond 2 "
+      "degrees %.5f, %.5f\n",
+      parted(kmeans[2].best.weights), parted(chosen[2].best.weights), off_peak_rmse(kmeans[2]),
+      off_peak_rmse(chosen[2]));
+  EXPECT_GT(parted(chosen[2].best.weights), 0.9);
+  EXPECT_LT(off_peak_rmse(chosen[2]), 0.5 * off_peak_rmse(kmeans[2]));
+}
+
 TEST(FitTest, RejectsMismatchedInputs) {
   const common::Materials truth = TruthMaterials();
   const Synthetic s = MakeSynthetic(truth, 2, 3);
   Weights short_weights(3, std::vector<float>{1.f, 0.f});
   EXPECT_FALSE(FitBases({}, truth.model, 2, {s.obs, s.normals, short_weights}).ok());
-  EXPECT_FALSE(FitWeights({}, truth, s.obs, s.normals, short_weights).ok());
+  EXPECT_FALSE(FitWeights({}, truth, {s.obs, s.normals, short_weights}).ok());
 }
 
 // DeblurWeights against the blur it models: two materials split by the plane z = 0 on a sphere,

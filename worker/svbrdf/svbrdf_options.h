@@ -23,6 +23,11 @@ struct SvbrdfOptions {
   double bases_min_gain = 0.15;
   int iterations_per_trial = 10;
   double trial_converged_gain = 0.02;
+  // Each trial of B >= 2 also starts from the best B - 1 fit with one basis split by its lobe
+  // (split.h), and keeps whichever start ends with the lower held-out RMSE: k-means of diffuse
+  // estimates alone cannot part materials of one albedo. Off by default until a whole `demo` run
+  // shows it costs nothing there (figures: docs/ACCURACY.md, "Parting materials of one albedo").
+  bool split_bases = false;
   // The final fit ends when the held-out RMSE rises, falls by less than `converged_gain`
   // (relative, [0, 1)) in one alternation, or after max_iterations alternations in all.
   int max_iterations = 40;
@@ -102,6 +107,8 @@ struct SvbrdfOptions {
     f("max_bases", max_bases, "largest B tried when num_bases is 0");
     f("bases_min_gain", bases_min_gain,
       "B stops growing when one more basis lowers the held-out RMSE by less than this");
+    f("split_bases", split_bases,
+      "also start each B trial from the B - 1 fit with one basis split by its lobe");
     f("iterations_per_trial", iterations_per_trial, "most alternations when trying each B");
     f("trial_converged_gain", trial_converged_gain,
       "a B trial ends when an alternation lowers its held-out RMSE by less than this");
@@ -174,6 +181,10 @@ struct SvbrdfOptions {
     f("normal_smoothness_weight", normal_fit.smoothness_weight,
       "pull of shading normals toward their neighbours");
     f("min_samples", weight_fit.min_samples, "vertices with fewer samples are coverage holes");
+    f("weight_smoothness", weight_fit.smoothness,
+      "pull of each vertex's weights toward its neighbours', relative to its own samples");
+    f("weight_smoothing_sweeps", weight_fit.smoothing_sweeps,
+      "sweeps of the weights' pull toward the neighbours (rings it carries)");
   }
 };
 

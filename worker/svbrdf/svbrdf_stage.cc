@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <optional>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -12,6 +13,7 @@
 #include "common/stats/stats.h"
 #include "common/status/status_macros.h"
 #include "worker/svbrdf/flash_calibration.h"
+#include "worker/svbrdf/split.h"
 
 namespace svbrdf::worker {
 namespace {
@@ -188,6 +190,32 @@ double AmbientShare(const FitState& state, const Observations& samples) {
   return all > 0 ? room / all : 0;
 }
 
+// The split start from `previous` (the B - 1 trial, split.h), run as a trial; it replaces
+// `trial` when its held-out RMSE ends lower.
+absl::Status TrySplit(const FitProblem& problem, const FitRun& previous,
+                      const std::vector<Eigen::Vector3d>& initial_normals,
+                      const common::Progress& progress, const common::CancelToken& cancel,
+                      FitRun* trial) {
+  const SvbrdfOptions& options = *problem.options;
+  std::string description;
+  std::optional<FitRun> split =
+      SplitRun(problem, previous, initial_normals, SplitOptions(), &description);
+  progress.Report(common::Stage::kSvbrdf, 1,
+                  absl::StrCat("B=", previous.num_bases + 1, " split start: ", description));
+  if (!split) return absl::OkStatus();
+  SVBRDF_RETURN_IF_ERROR(Continue(problem,
+                                  {options.iterations_per_trial, options.trial_converged_gain},
+                                  progress, cancel, &*split));
+  const bool better = split->best.test_rmse < trial->best.test_rmse;
+  progress.Report(common::Stage::kSvbrdf, 1,
+                  absl::StrFormat("B=%d: the split start's test RMSE %.5f against k-means' "
+                                  "%.5f: %s kept",
+                                  split->num_bases, split->best.test_rmse, trial->best.test_rmse,
+                                  better ? "the split" : "k-means"));
+  if (better) *trial = std::move(*split);
+  return absl::OkStatus();
+}
+
 // B trials (SvbrdfOptions::num_bases 0), each run until its held-out error stops falling by
 // trial_converged_gain, so that B is compared between converged fits and not between fits of
 // different speeds; the chosen trial's run goes on as the final fit.
@@ -208,6 +236,10 @@ absl::StatusOr<FitRun> ChooseBases(const FitProblem& problem,
     SVBRDF_RETURN_IF_ERROR(Continue(problem,
                                     {options.iterations_per_trial, options.trial_converged_gain},
                                     trial_progress, cancel, &trial));
+    if (b > 1 && options.split_bases) {
+      SVBRDF_RETURN_IF_ERROR(
+          TrySplit(problem, trials.back(), initial_normals, trial_progress, cancel, &trial));
+    }
     bases_trials->emplace_back(b, trial.best.test_rmse);
     trials.push_back(std::move(trial));
     if (b > 1 && trials[b - 1].best.test_rmse >
