@@ -20,10 +20,14 @@ option(SVBRDF_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitiz
 add_compile_options(-Wall -Wextra)
 # Binaries that use no OpenImageIO symbol should not load it (~0.35 s per process start).
 add_link_options(-Wl,--as-needed)
+# Test time limits are multiplied by this: the svbrdf fits run about 100 times slower under the
+# sanitizers (svbrdf_stage_test: 3 s in release, 469 s with ASan and UBSan on 2 cores).
+set(SVBRDF_TEST_TIMEOUT_SCALE 1)
 if(SVBRDF_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
                       -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+  set(SVBRDF_TEST_TIMEOUT_SCALE 10)
 endif()
 # libFuzzer targets (tests/fuzz; clang): everything instrumented for coverage, ASan and UBSan.
 option(SVBRDF_FUZZ "Build the libFuzzer targets (with clang)" OFF)

@@ -11,7 +11,8 @@ set(_tools $<TARGET_FILE:svbrdf-synth> $<TARGET_FILE:svbrdf-worker> $<TARGET_FIL
 # Limits:                                                          heldout novel albedo normal lobe
 add_test(NAME svbrdf_small_given
          COMMAND ${_dir}/svbrdf_small.sh ${_tools} ${_work}/svbrdf_small_given given 32 31 0.045 2.5 0.15)
-set_tests_properties(svbrdf_small_given PROPERTIES LABELS "integration" TIMEOUT 900
+math(EXPR _given_timeout "900 * ${SVBRDF_TEST_TIMEOUT_SCALE}")
+set_tests_properties(svbrdf_small_given PROPERTIES LABELS "integration" TIMEOUT ${_given_timeout}
                                                    FIXTURES_SETUP svbrdf_small_result)
 
 # The whole pipeline from the photos: SfM (its model refined, sfm.refine_filter_factor), MVS,
