@@ -1,6 +1,7 @@
 # svbrdf_proto: C++ messages and gRPC stubs of proto/svbrdf/v1/*.proto (and of grpc.reflection.v1,
-# which Debian's gRPC does not serve). Only code that talks gRPC
-# (server/api, worker/agent, client) links it: the generated headers cost seconds per file.
+# which Debian's gRPC does not serve, and of KEDA's external scaler interface). Only code that
+# talks gRPC (server/api, worker/agent, client) links it: the generated headers cost seconds per
+# file.
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 find_program(SVBRDF_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
@@ -8,7 +9,8 @@ find_program(SVBRDF_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 set(_proto_dir ${CMAKE_CURRENT_SOURCE_DIR})
 set(_gen_dir ${CMAKE_CURRENT_BINARY_DIR}/gen)
 file(MAKE_DIRECTORY ${_gen_dir})
-set(_protos svbrdf/v1/reconstruction.proto svbrdf/v1/worker.proto grpc/reflection/v1/reflection.proto)
+set(_protos svbrdf/v1/reconstruction.proto svbrdf/v1/worker.proto grpc/reflection/v1/reflection.proto
+            keda/externalscaler.proto)
 
 set(_srcs)
 foreach(_proto ${_protos})

@@ -13,6 +13,7 @@
 #include "common/logging/logging.h"
 #include "common/status/status_macros.h"
 #include "server/api/grpc_services.h"
+#include "server/api/keda_scaler.h"
 #include "server/api/reflection_v1.h"
 
 namespace svbrdf::server {
@@ -89,7 +90,9 @@ absl::StatusOr<std::unique_ptr<GrpcServer>> GrpcServer::Start(ServiceCore* core,
   }
   if (options.max_threads < 16) return absl::InvalidArgumentError("max_threads must be >= 16");
   server->services_ = MakeGrpcServices(core, options.upload_idle_timeout_ms);
-  const std::vector<std::string> names = GrpcServiceNames();
+  server->services_.push_back(MakeKedaScalerService(core));
+  std::vector<std::string> names = GrpcServiceNames();
+  names.push_back("externalscaler.ExternalScaler");
   std::vector<std::string> listed = names;
   for (const char* other : {"grpc.health.v1.Health", "grpc.reflection.v1.ServerReflection",
                             "grpc.reflection.v1alpha.ServerReflection"}) {

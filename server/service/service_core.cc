@@ -595,6 +595,12 @@ absl::StatusOr<ServiceStats> ServiceCore::Stats() {
   return stats;
 }
 
+absl::StatusOr<int64_t> ServiceCore::JobsWantingAWorker(const User& caller) {
+  SVBRDF_RETURN_IF_ERROR(CheckWorker(caller));
+  SVBRDF_ASSIGN_OR_RETURN(const QueueStats queue, jobs_->GetQueueStats());
+  return static_cast<int64_t>(queue.queued) + queue.running;
+}
+
 void ServiceCore::TrackStage(int64_t job_id, const std::string& stage) {
   const int64_t now = clock_();
   std::lock_guard lock(mutex_);

@@ -164,6 +164,9 @@ class ServiceCore {
   absl::StatusOr<Job> RetryJob(const User& caller, int64_t job_id);
   absl::Status DeleteJob(const User& caller, int64_t job_id);
   absl::StatusOr<ServiceStats> Stats();
+  // Jobs that want a worker now (QUEUED + RUNNING), what autoscaling scales the workers on
+  // (server/api/keda_scaler.h). For workers and admins only.
+  absl::StatusOr<int64_t> JobsWantingAWorker(const User& caller);
   // Removes blobs that nothing refers to and partial uploads that can never finish: those of
   // jobs that are gone or past UPLOADING, of superseded worker attempts, and those untouched for
   // limits().stale_upload_ms. Runs at Start() and every limits().gc_period_ms; safe alongside

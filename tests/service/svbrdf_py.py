@@ -34,6 +34,20 @@ def load_stubs(proto_dir, work):
     return pb, pb_grpc, wpb, wpb_grpc
 
 
+def load_keda_stubs(proto_dir, work):
+    """Generates KEDA's external scaler stubs into WORK/gen and returns (ks, ks_grpc)."""
+    gen = os.path.join(work, "gen")
+    os.makedirs(gen, exist_ok=True)
+    subprocess.run(["protoc", "--proto_path=" + proto_dir, "--python_out=" + gen,
+                    "--grpc_out=" + gen, "--plugin=protoc-gen-grpc=/usr/bin/grpc_python_plugin",
+                    "keda/externalscaler.proto"], check=True)
+    open(os.path.join(gen, "keda", "__init__.py"), "a").close()
+    sys.path.insert(0, gen)
+    from keda import externalscaler_pb2 as ks
+    from keda import externalscaler_pb2_grpc as ks_grpc
+    return ks, ks_grpc
+
+
 def setup(argv, prefix):
     """The common start of a test: (server_bin, proto_dir, work dir, stubs, data dir) from
     argv = [script, SVBRDF_SERVER_BIN, PROTO_DIR, ...]; stubs as load_stubs returns them."""

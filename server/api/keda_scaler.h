@@ -1,0 +1,23 @@
+// KEDA's external scaler (proto/keda/externalscaler.proto) over one ServiceCore: KEDA scales the
+// svbrdf-worker Deployment on the jobs that want a worker (QUEUED + RUNNING), to zero when there
+// are none (deploy/k8s). The caller is a worker or an admin: its token is the trigger's
+// `token` metadata (from a TriggerAuthentication) or the call's `authorization` header.
+#pragma once
+
+#include <memory>
+
+#include "server/service/service_core.h"
+
+namespace grpc {
+class Service;
+}
+
+namespace svbrdf::server {
+
+// The metric's name in GetMetricSpec and GetMetrics.
+inline constexpr char kKedaMetricName[] = "svbrdf_jobs_wanting_a_worker";
+
+// StreamIsActive looks at the queue every `poll_ms` and writes when activity changes.
+std::unique_ptr<grpc::Service> MakeKedaScalerService(ServiceCore* core, int64_t poll_ms = 2000);
+
+}  // namespace svbrdf::server
