@@ -20,8 +20,8 @@ option(SVBRDF_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitiz
 add_compile_options(-Wall -Wextra)
 # Binaries that use no OpenImageIO symbol should not load it (~0.35 s per process start).
 add_link_options(-Wl,--as-needed)
-# Test time limits are multiplied by this: the svbrdf fits run about 100 times slower under the
-# sanitizers (svbrdf_stage_test: 3 s in release, 469 s with ASan and UBSan on 2 cores).
+# Test time limits are multiplied by this: the svbrdf fits run about 12 times slower under the
+# sanitizers (svbrdf_stage_test: 20 s in release, 238 s with ASan and UBSan on 2 cores).
 set(SVBRDF_TEST_TIMEOUT_SCALE 1)
 if(SVBRDF_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer

@@ -17,3 +17,5 @@ add_subdirectory(mvs)  # the mvs stage on small with the true cameras
 add_subdirectory(svbrdf)  # the svbrdf stage through svbrdf-worker, scored by svbrdf-eval
 add_subdirectory(fuzz)  # libFuzzer targets (fuzz preset) and their ctest runs (label fuzz)
 add_subdirectory(real)  # real photographs from ../shared/data (skipped when absent)
+
+svbrdf_scale_timeouts()  # x10 under the sanitizers (cmake/svbrdf_helpers.cmake)

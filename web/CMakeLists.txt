@@ -40,3 +40,5 @@ if(SVBRDF_NODE AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/node_modules/esbuild)
 else()
   message(STATUS "web/node_modules is missing (deploy/install-deps.sh): the web app is not built")
 endif()
+
+svbrdf_scale_timeouts()  # x10 under the sanitizers (cmake/svbrdf_helpers.cmake)

@@ -9,3 +9,5 @@ add_test(NAME http_capture_app
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/capture_app_test.sh $<TARGET_FILE:svbrdf-server>
                  $<TARGET_FILE:svbrdf-synth> ${CMAKE_BINARY_DIR}/test-work/http_capture_app)
 set_tests_properties(http_capture_app PROPERTIES LABELS "integration;web" TIMEOUT 900)
+
+svbrdf_scale_timeouts()  # x10 under the sanitizers (cmake/svbrdf_helpers.cmake)

@@ -6,3 +6,5 @@ add_test(NAME mvs_small
                  $<TARGET_FILE:mvs_tool> $<TARGET_FILE:svbrdf-eval>
                  ${CMAKE_BINARY_DIR}/test-work/mvs_small small)
 set_tests_properties(mvs_small PROPERTIES LABELS "integration" TIMEOUT 1800)
+
+svbrdf_scale_timeouts()  # x10 under the sanitizers (cmake/svbrdf_helpers.cmake)

@@ -43,3 +43,5 @@ add_test(NAME pipeline_mvs_small
          COMMAND ${_pipe}/mvs_small.sh $<TARGET_FILE:svbrdf-synth> $<TARGET_FILE:svbrdf-worker>
                  $<TARGET_FILE:svbrdf-eval> ${_work}/pipeline_mvs_small)
 set_tests_properties(pipeline_mvs_small PROPERTIES LABELS "integration;slow" TIMEOUT 2400)
+
+svbrdf_scale_timeouts()  # x10 under the sanitizers (cmake/svbrdf_helpers.cmake)

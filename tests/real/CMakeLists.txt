@@ -10,3 +10,5 @@ add_test(NAME real_rodin_part
                  ${CMAKE_BINARY_DIR}/test-work/real_rodin_part)
 set_tests_properties(real_rodin_part PROPERTIES LABELS "integration;slow" TIMEOUT 900
                                                 SKIP_RETURN_CODE 77)
+
+svbrdf_scale_timeouts()  # x10 under the sanitizers (cmake/svbrdf_helpers.cmake)

@@ -55,6 +55,9 @@ function(svbrdf_python_test NAME SCRIPT TIMEOUT)
 endfunction()
 # Interop: a client built only from the .proto files runs a job with a fake worker.
 svbrdf_python_test(python_client_test python_client_test.py 120)
+# KEDA's external scaler (proto/keda): the queue's length as the operator asks for it, to zero.
+svbrdf_python_test(keda_scaler_test keda_scaler_test.py 120)
+set_tests_properties(keda_scaler_test PROPERTIES LABELS "integration;deploy")
 # Faults: 50 SIGKILLs of the server (seed 1) during uploads, commits and completions; after each
 # restart the database is intact and nothing acknowledged is lost or duplicated, and the last
 # start's garbage collection leaves nothing behind (crash_test.py says what it checks).
@@ -77,3 +80,5 @@ set_tests_properties(service_worker_e2e_kill9 service_worker_e2e_server_kill9
                      PROPERTIES LABELS "integration;slow" TIMEOUT 1200)
 set_tests_properties(service_worker_e2e_cancel PROPERTIES LABELS "integration" TIMEOUT 600)
 set_tests_properties(service_worker_e2e_drain PROPERTIES LABELS "integration" TIMEOUT 600)
+
+svbrdf_scale_timeouts()  # x10 under the sanitizers (cmake/svbrdf_helpers.cmake)

@@ -10,3 +10,5 @@ add_test(NAME synth_cli_errors
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_errors_test.sh $<TARGET_FILE:svbrdf-synth>
                  ${CMAKE_BINARY_DIR}/test-work/synth_cli_errors)
 set_tests_properties(synth_cli_errors PROPERTIES LABELS "unit" TIMEOUT 60)
+
+svbrdf_scale_timeouts()  # x10 under the sanitizers (cmake/svbrdf_helpers.cmake)

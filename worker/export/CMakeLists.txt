@@ -17,3 +17,5 @@ add_test(NAME export_gltf_validator
                  ${CMAKE_BINARY_DIR}/test-work/export_gltf_validator)
 set_tests_properties(export_gltf_validator PROPERTIES LABELS "integration" TIMEOUT 300
                      SKIP_RETURN_CODE 77)
+
+svbrdf_scale_timeouts()  # x10 under the sanitizers (cmake/svbrdf_helpers.cmake)
