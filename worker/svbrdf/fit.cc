@@ -573,25 +573,31 @@ absl::StatusOr<WeightFitResult> FitWeights(const WeightFitOptions& options,
   }
   WeightFitResult result;
   result.weights = samples.weights;
-  // Each vertex's normal equations (empty at a hole), kept for the smoothing sweeps.
-  std::vector<WeightEquations> equations(nv);
-  tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
-    equations[v] = VertexWeightEquations(materials, samples, v, options.min_samples);
-  });
   result.hole.assign(nv, 0);
-  for (size_t v = 0; v < nv; ++v) result.hole[v] = equations[v].q.size() == 0;
-  const bool smooth = neighbours != nullptr && options.smoothness > 0;
   std::vector<uint8_t> failed(nv, 0);
-  for (int sweep = 0; sweep <= (smooth ? options.smoothing_sweeps : 0); ++sweep) {
+  const auto solve = [&](size_t v, const WeightEquations& e) {
+    auto r = SimplexQp(e.q, e.c, options.ridge);
+    failed[v] = !r.ok();
+    if (!r.ok()) return;
+    for (int b = 0; b < nb; ++b) result.weights[v][b] = static_cast<float>(r->x[b]);
+  };
+  const bool smooth = neighbours != nullptr && options.smoothness > 0;
+  // Each vertex's normal equations (empty at a hole), kept for the smoothing sweeps only.
+  std::vector<WeightEquations> equations(smooth ? nv : 0);
+  tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
+    WeightEquations e = VertexWeightEquations(materials, samples, v, options.min_samples);
+    result.hole[v] = e.q.size() == 0;
+    if (result.hole[v]) return;
+    solve(v, e);
+    if (smooth) equations[v] = std::move(e);
+  });
+  for (int sweep = 1; smooth && sweep <= options.smoothing_sweeps; ++sweep) {
     const Weights previous = result.weights;
     tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
       if (result.hole[v]) return;
       WeightEquations e = equations[v];
-      if (sweep > 0) AddNeighbourPrior(*neighbours, result.hole, previous, v, options, &e);
-      auto r = SimplexQp(e.q, e.c, options.ridge);
-      failed[v] = !r.ok();
-      if (!r.ok()) return;
-      for (int b = 0; b < nb; ++b) result.weights[v][b] = static_cast<float>(r->x[b]);
+      AddNeighbourPrior(*neighbours, result.hole, previous, v, options, &e);
+      solve(v, e);
     });
   }
   // A vertex whose last sweep failed keeps its weights from before and is a hole.
