@@ -8,11 +8,12 @@ set(_tools $<TARGET_FILE:svbrdf-synth> $<TARGET_FILE:svbrdf-worker> $<TARGET_FIL
 
 # True cameras, mesh and flash: the material fit alone (~75 s). Limits below the measured figures
 # of the current method (figures: docs/ACCURACY.md, svbrdf_small_given).
-# Limits:                                                          heldout novel albedo normal lobe
 add_test(NAME svbrdf_small_given
-         COMMAND ${_dir}/svbrdf_small.sh ${_tools} ${_work}/svbrdf_small_given given 32 31 0.045 2.5 0.15)
-math(EXPR _given_timeout "900 * ${SVBRDF_TEST_TIMEOUT_SCALE}")
-set_tests_properties(svbrdf_small_given PROPERTIES LABELS "integration" TIMEOUT ${_given_timeout}
+         COMMAND ${_dir}/svbrdf_small.sh ${_tools} ${_work}/svbrdf_small_given given small
+                 "r['bases_result'] == r['bases_truth']" "r['heldout_psnr_db'] >= 32"
+                 "r['novel_light_psnr_db'] >= 31" "r['albedo_rmse_scaled'] <= 0.045"
+                 "r['normal_err_deg_mean'] <= 2.5" "r['lobe_err_rel'] <= 0.15")
+set_tests_properties(svbrdf_small_given PROPERTIES LABELS "integration" TIMEOUT 900
                                                    FIXTURES_SETUP svbrdf_small_result)
 
 # The whole pipeline from the photos: SfM (its model refined, sfm.refine_filter_factor), MVS,
@@ -23,5 +24,11 @@ set_tests_properties(svbrdf_small_given PROPERTIES LABELS "integration" TIMEOUT 
 # at 1.5x it; the refined geometry must be <= 0.75 x the initial's geo_mean_dist_rel (the demo
 # target's 25%). Figures: docs/ACCURACY.md, svbrdf_small_full.
 add_test(NAME svbrdf_small_full
-         COMMAND ${_dir}/svbrdf_small.sh ${_tools} ${_work}/svbrdf_small_full full 33 32 0.04 3 0.2)
+         COMMAND ${_dir}/svbrdf_small.sh ${_tools} ${_work}/svbrdf_small_full full small
+                 "r['bases_result'] == r['bases_truth']" "r['heldout_psnr_db'] >= 33"
+                 "r['novel_light_psnr_db'] >= 32" "r['albedo_rmse_scaled'] <= 0.04"
+                 "r['normal_err_deg_mean'] <= 3" "r['lobe_err_rel'] <= 0.2"
+                 "r['geo_mean_dist_rel'] <= 0.75 * i['geo_mean_dist_rel']")
 set_tests_properties(svbrdf_small_full PROPERTIES LABELS "integration;slow" TIMEOUT 1800)
+
+svbrdf_scale_timeouts()  # x10 under the sanitizers (cmake/svbrdf_helpers.cmake)

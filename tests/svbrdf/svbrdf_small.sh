@@ -1,24 +1,26 @@
 #!/usr/bin/env bash
-# Integration: the svbrdf stage through `svbrdf-worker run` on the simulator's `small` capture,
-# then svbrdf-eval of OUT/result against the truth.
+# Integration: the svbrdf stage through `svbrdf-worker run` on a simulator capture, then
+# svbrdf-eval of OUT/result against the truth.
 #   MODE=given: true cameras, mesh and flash (--cameras/--mesh/--flash), so only the material fit
 #               is measured (~1 min);
-#   MODE=full:  the whole pipeline from the photos (SfM, MVS, svbrdf; ~5 min, label slow).
-# Thresholds (set in tests/svbrdf/CMakeLists.txt; figures: docs/ACCURACY.md) are looser than the
-# `demo` targets because small's photos are 320x240: the 4 mm material detail is 4 pixels wide,
-# and even the TRUE bases fitted with true normals leave a weight error of 0.07 RMS
-# (svbrdf_fit_check), which caps the albedo and relighting figures.
-# MODE=full also requires the refined geometry to beat the initial mesh by the demo target's 25%
-# (<= 0.75 x its geo_mean_dist_rel).
-# usage: svbrdf_small.sh SYNTH WORKER EVAL WORK MODE MIN_HELDOUT_DB MIN_NOVEL_DB MAX_ALBEDO
-#        MAX_NORMAL_DEG MAX_LOBE
+#   MODE=full:  the whole pipeline from the photos (SfM, MVS, svbrdf; ~5 min, label slow), and
+#               OUT/init (the initial mesh) is scored too, and model.glb validated.
+# SCENE is a preset name or a scene file. Each CHECK is a Python condition on `r`, the result's
+# svbrdf-eval figures, and in MODE=full `i`, the initial mesh's (limits: tests/svbrdf/
+# CMakeLists.txt; figures: docs/ACCURACY.md). The limits of `small` are looser than the `demo`
+# targets because its photos are 320x240: the 4 mm material detail is 4 pixels wide, and even the
+# TRUE bases fitted with true normals leave a weight error of 0.07 RMS (svbrdf_fit_check), which
+# caps the albedo and relighting figures.
+# usage: svbrdf_small.sh SYNTH WORKER EVAL WORK MODE SCENE CHECK...
 set -euo pipefail
-synth=$1 worker=$2 eval=$3 work=$4 mode=$5
-min_heldout=$6 min_novel=$7 max_albedo=$8 max_normal=$9 max_lobe=${10}
+synth=$1 worker=$2 eval=$3 work=$4 mode=$5 scene=$6
+shift 6
 fail() { echo "FAIL: $*"; exit 1; }
+[ $# -gt 0 ] || fail "no CHECK given: a test that checks nothing cannot fail"
 json() { python3 -c "import json,sys; r=json.load(open(sys.argv[1])); print($2)" "$1"; }
 rm -rf "$work" && mkdir -p "$work"
-"$synth" --preset small --out "$work/capture" --log-level warn > /dev/null 2>&1
+if [ -f "$scene" ]; then scene_arg=(--scene "$scene"); else scene_arg=(--preset "$scene"); fi
+"$synth" "${scene_arg[@]}" --out "$work/capture" --log-level warn > /dev/null 2>&1
 truth=$work/capture/truth
 given=()
 if [ "$mode" = given ]; then
@@ -66,26 +68,27 @@ PY
 "$eval" --truth "$truth" --result "$work/out/result" --json > "$work/eval.json" \
   || fail "svbrdf-eval failed: $(cat "$work/eval.json")"
 "$eval" --truth "$truth" --result "$work/out/result" 2>/dev/null || true
-check() {  # check KEY OP LIMIT
-  local value
-  value=$(json "$work/eval.json" "r['$1']")
-  python3 -c "import sys; sys.exit(0 if $value $2 $3 else 1)" || fail "$1 = $value, needs $2 $3"
-  echo "ok: $1 = $value ($2 $3)"
-}
-check bases_result == "$(json "$work/eval.json" 'r["bases_truth"]')"
-check heldout_psnr_db '>=' "$min_heldout"
-check novel_light_psnr_db '>=' "$min_novel"
-check albedo_rmse_scaled '<=' "$max_albedo"
-check normal_err_deg_mean '<=' "$max_normal"
-check lobe_err_rel '<=' "$max_lobe"
+echo '{}' > "$work/eval_init.json"
 if [ "$mode" = full ]; then
-  # Geometry refinement (Poisson from the fitted shading normals) beats the initial MVS mesh.
   "$eval" --truth "$truth" --result "$work/out/init" --json > "$work/eval_init.json" \
     || fail "svbrdf-eval of OUT/init failed"
-  geo_init=$(json "$work/eval_init.json" 'r["geo_mean_dist_rel"]')
-  echo "initial mesh: geo_mean_dist_rel = $geo_init"
+  echo "initial mesh: geo_mean_dist_rel $(json "$work/eval_init.json" 'r["geo_mean_dist_rel"]')," \
+       "normal_err_deg_mean $(json "$work/eval_init.json" 'r["normal_err_deg_mean"]')"
   json "$report" '"\n".join("geometry round %d: %d vertices, rendered test %.5f" % (g["round"], g["vertices"], g["test_rmse_rendered"]) for g in r["svbrdf"]["geometry_rounds"])'
-  check geo_mean_dist_rel '<=' "0.75 * $geo_init"
+fi
+python3 - "$work/eval.json" "$work/eval_init.json" "$@" <<'PY' || fail "a check failed (above)"
+import json, re, sys
+r, i = json.load(open(sys.argv[1])), json.load(open(sys.argv[2]))
+failed = 0
+for check in sys.argv[3:]:
+    ok = eval(check, {}, {"r": r, "i": i})
+    values = ", ".join(f"{m.group(0)} = {eval(m.group(0), {}, {'r': r, 'i': i}):.6g}"
+                       for m in re.finditer(r"\b[ri]\['\w+'\]", check))
+    print(("ok: " if ok else "FAIL: ") + check + " (" + values + ")")
+    failed += not ok
+sys.exit(1 if failed else 0)
+PY
+if [ "$mode" = full ]; then
   # The export stage's model.glb passes the Khronos glTF validator with 0 errors.
   validator=$(cd "$(dirname "$0")/../export/validator" && pwd)
   if command -v node > /dev/null; then
