@@ -34,9 +34,11 @@ class KedaScalerService final : public ks::ExternalScaler::Service {
   grpc::Status StreamIsActive(grpc::ServerContext* context, const ks::ScaledObjectRef* request,
                               grpc::ServerWriter<ks::IsActiveResponse>* writer) override {
     return ToGrpcStatus([&]() -> absl::Status {
-      SVBRDF_ASSIGN_OR_RETURN(const User caller, Caller(*context, *request));
+      // One synchronous thread per stream (KEDA opens one per ScaledObject), polling; the token
+      // is checked on every poll, so a revoked one ends the stream.
       int written = -1;  // none yet
       while (!context->IsCancelled() && !core_.stopping()) {
+        SVBRDF_ASSIGN_OR_RETURN(const User caller, Caller(*context, *request));
         SVBRDF_ASSIGN_OR_RETURN(const int64_t wanting, core_.JobsWantingAWorker(caller));
         const int active = wanting > 0;
         if (active != written) {

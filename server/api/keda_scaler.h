@@ -1,7 +1,9 @@
 // KEDA's external scaler (proto/keda/externalscaler.proto) over one ServiceCore: KEDA scales the
 // svbrdf-worker Deployment on the jobs that want a worker (QUEUED + RUNNING), to zero when there
-// are none (deploy/k8s). The caller is a worker or an admin: its token is the trigger's
-// `token` metadata (from a TriggerAuthentication) or the call's `authorization` header.
+// are none. The caller is a worker or an admin: its token is the trigger's `token` metadata or
+// the call's `authorization` header. KEDA sends only the trigger's metadata (a
+// TriggerAuthentication gives it TLS material, not metadata), so the token sits in the
+// ScaledObject: give KEDA a worker token of its own, revocable alone.
 #pragma once
 
 #include <memory>

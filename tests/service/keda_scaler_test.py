@@ -90,7 +90,7 @@ def main():
         assert not scaler.IsActive(ref()).result and metric() == 0
         uploading = api.CreateJob(pb.CreateJobRequest(name="open"), metadata=alice)
         assert not scaler.IsActive(ref()).result and metric() == 0
-        stream = scaler.StreamIsActive(ref())
+        stream = scaler.StreamIsActive(ref(), timeout=60)
         assert next(stream).result is False
         print("ok: empty queue: IsActive false, metric 0, StreamIsActive false")
 
