@@ -101,8 +101,7 @@ class KedaScalerService final : public ks::ExternalScaler::Service {
       if (header != metadata.end())
         authorization.assign(header->second.data(), header->second.size());
     }
-    SVBRDF_ASSIGN_OR_RETURN(User caller, core_.Authenticate(authorization));
-    return caller;
+    return core_.Authenticate(authorization);
   }
 
   // The trigger's `jobsPerWorker` (default 1): the metric's target per replica.
